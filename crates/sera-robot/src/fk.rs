@@ -28,9 +28,22 @@ impl RobotModel {
     /// ```
     #[inline]
     pub fn fk_into(&self, q: &[f64], out: &mut [Isometry3<f64>]) {
+        self.fk_into_with_base(&Isometry3::identity(), q, out);
+    }
+
+    /// As [`RobotModel::fk_into`], but every pose is `world_from_link` for a robot whose
+    /// root link sits at `world_from_root` (saves one multiplication per link over
+    /// transforming afterwards).
+    #[inline]
+    pub fn fk_into_with_base(
+        &self,
+        world_from_root: &Isometry3<f64>,
+        q: &[f64],
+        out: &mut [Isometry3<f64>],
+    ) {
         assert_eq!(out.len(), self.links.len(), "fk_into: output length");
         assert_eq!(q.len(), self.dof(), "fk_into: joint vector length");
-        out[self.root.0] = Isometry3::identity();
+        out[self.root.0] = *world_from_root;
         for &jid in &self.topo_joints {
             let joint = &self.joints[jid.0];
             let parent = out[joint.parent.0];

@@ -214,6 +214,73 @@ impl RobotModel {
         chain
     }
 
+    /// The links rigidly attached to the root (the root and every link reached from it
+    /// through fixed joints only): the robot's base, which may rest on a table.
+    pub fn base_links(&self) -> Vec<LinkId> {
+        (0..self.links.len())
+            .map(LinkId)
+            .filter(|&l| {
+                self.chain_to(l)
+                    .iter()
+                    .all(|j| self.joints[j.0].kind == JointKind::Fixed)
+            })
+            .collect()
+    }
+
+    /// `true` when two links are joined directly by one joint.
+    pub fn adjacent(&self, a: LinkId, b: LinkId) -> bool {
+        self.joints
+            .iter()
+            .any(|j| (j.parent == a && j.child == b) || (j.parent == b && j.child == a))
+    }
+
+    /// For every link `l` and DoF `d`, an upper bound `R[l][d]` on how far (metres) any
+    /// point within `reach_of_link[l]` of link `l`'s origin moves per unit change of DoF
+    /// `d` (radian or metre), over *all* configurations within the limits.
+    ///
+    /// Why it holds: a point moving because revolute joint `j` turns by `δ` travels at most
+    /// `|δ|` times its distance from `j`'s axis, which is at most the distance from `j`'s
+    /// origin, which is at most the sum of the joint-origin offsets between `j` and the
+    /// link (plus prismatic travel) plus the point's distance from the link origin
+    /// (triangle inequality; rotations keep lengths). A prismatic joint moves every
+    /// point by exactly `|δ|`. Mimic joints add `|multiplier|` times their own lever.
+    /// Summing over joints bounds the path length of the point along any straight
+    /// joint-space segment, which is what swept collision checks need.
+    pub fn displacement_bounds(&self, reach_of_link: &[f64]) -> Vec<Vec<f64>> {
+        let mut out = vec![vec![0.0; self.dof()]; self.links.len()];
+        for (l, row) in out.iter_mut().enumerate() {
+            let chain = self.chain_to(LinkId(l));
+            for (k, &jid) in chain.iter().enumerate() {
+                let joint = &self.joints[jid.0];
+                let (dof, mult) = match (joint.dof_index, joint.mimic) {
+                    (Some(d), _) => (d, 1.0),
+                    (None, Some(m)) => match self.joints[m.master.0].dof_index {
+                        Some(d) => (d, m.multiplier.abs()),
+                        None => continue,
+                    },
+                    _ => continue,
+                };
+                let lever = match joint.kind {
+                    JointKind::Prismatic => 1.0,
+                    JointKind::Fixed => continue,
+                    _ => {
+                        let mut len = reach_of_link.get(l).copied().unwrap_or(0.0);
+                        for &later in &chain[k + 1..] {
+                            let lj = &self.joints[later.0];
+                            len += lj.parent_from_joint.translation.vector.norm();
+                            if lj.kind == JointKind::Prismatic {
+                                len += lj.limits.lower.abs().max(lj.limits.upper.abs());
+                            }
+                        }
+                        len
+                    }
+                };
+                row[dof] += mult * lever;
+            }
+        }
+        out
+    }
+
     /// A link with no children that is the farthest (in joints) from the root: the
     /// default IK tip and end effector.
     pub fn default_tip(&self) -> LinkId {

@@ -1,1 +1,41 @@
-//! placeholder
+//! # sera-scene: the dual-arm scene and its exact geometric queries
+//!
+//! The second step of sera's data flow. A [`Scene`] places robots ([`sera_robot`]) at base
+//! poses beside static boxes (the table), turns every link's collision geometry into a
+//! `parry3d-f64` shape and fixes the list of pairs to check (an allowed-collision matrix:
+//! adjacent links and base-on-table contacts are excluded). A [`QueryContext`] answers:
+//!
+//! * [`QueryContext::in_collision`] — the fast boolean, with early exit;
+//! * [`QueryContext::clearance`] — minimum distance, the pair, and the closest points in
+//!   world and in each link's own frame (the SERA paper's eq. 1);
+//! * [`QueryContext::swept_check`] — a straight joint-space segment, with a guarantee
+//!   that no collision is missed between the checked states.
+//!
+//! ```
+//! use sera_scene::{QueryContext, Scene};
+//! let scene = Scene::builtin("dual_manipulator_h")?;
+//! let mut ctx = QueryContext::new(&scene);
+//! // Both arms reach straight toward each other: the end links meet mid-table.
+//! let reach = [0.0, 1.2, -0.6, 0.0, 0.0, 0.0];
+//! assert!(ctx.in_collision(&reach, &reach));
+//! assert!(!ctx.in_collision(&[0.0; 6], &[0.0; 6]));
+//! # Ok::<(), sera_scene::SceneError>(())
+//! ```
+
+mod body;
+mod error;
+mod export;
+pub mod obb;
+mod query;
+mod scene;
+mod swept;
+
+pub use body::{Body, MeshMode, Owner};
+pub use error::{Result, SceneError};
+pub use export::{export_shapes, ShapeExport};
+pub use query::{Clearance, ClosestPair, QueryContext};
+pub use scene::{
+    Arm, ArmEntry, BoxEntry, CollisionEntry, LinkRef, Pair, PairKind, PairMask, Scene, SceneFile,
+    StaticBox, BUILTIN_SCENES, DUAL_MANIPULATOR_H_TOML,
+};
+pub use swept::{SweptOutcome, SweptSettings};

@@ -1,0 +1,140 @@
+//! Collision bodies: one parry shape per URDF `<collision>` element, with a bounding sphere.
+//!
+//! Meshes become their convex hull by default (every parry query supports convex
+//! polyhedra, and the distance is exact for the hull); [`MeshMode::TriMesh`] keeps the
+//! triangles for intersection tests where concavity matters.
+
+use nalgebra::{Isometry3, Point3, Vector3};
+use parry3d_f64::shape::{Ball, Capsule, Cuboid, Cylinder, SharedShape};
+use sera_robot::{Geometry, LinkId};
+
+use crate::error::{Result, SceneError};
+
+/// How mesh collision geometry is represented.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MeshMode {
+    /// Convex hull of the vertices (default).
+    #[default]
+    ConvexHull,
+    /// The triangle mesh itself.
+    TriMesh,
+}
+
+/// Who a body belongs to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Owner {
+    /// Link `link` of arm `arm`.
+    Arm {
+        /// Arm index in the scene.
+        arm: usize,
+        /// Link of that arm's robot.
+        link: LinkId,
+    },
+    /// Static box `index` of the scene.
+    Static {
+        /// Index into the scene's static boxes.
+        index: usize,
+    },
+}
+
+/// A collision body.
+#[derive(Debug, Clone)]
+pub struct Body {
+    /// Owner (arm link or static box).
+    pub owner: Owner,
+    /// For arm bodies `link_from_shape`; for static bodies `world_from_shape`.
+    pub frame_from_shape: Isometry3<f64>,
+    /// The parry shape.
+    pub shape: SharedShape,
+    /// The cuboid, when the shape is one (fast SAT path).
+    pub cuboid: Option<Cuboid>,
+    /// Bounding-sphere centre in the shape frame.
+    pub sphere_center: Point3<f64>,
+    /// Bounding-sphere radius.
+    pub sphere_radius: f64,
+    /// A short description for reports: `box 0.054x0.054x0.126`, `mesh path`, ...
+    pub description: String,
+}
+
+impl Body {
+    /// Builds the body of one URDF collision element.
+    pub(crate) fn from_geometry(
+        owner: Owner,
+        link_name: &str,
+        frame_from_shape: Isometry3<f64>,
+        geometry: &Geometry,
+        mesh_mode: MeshMode,
+    ) -> Result<Self> {
+        let (shape, description) = match geometry {
+            Geometry::Box { half_extents } => (
+                SharedShape::cuboid(half_extents.x, half_extents.y, half_extents.z),
+                format!(
+                    "box {}x{}x{}",
+                    2.0 * half_extents.x,
+                    2.0 * half_extents.y,
+                    2.0 * half_extents.z
+                ),
+            ),
+            Geometry::Sphere { radius } => {
+                (SharedShape::new(Ball::new(*radius)), format!("sphere r={radius}"))
+            }
+            Geometry::Cylinder { radius, length } => (
+                // URDF cylinders are along z; parry's along y: rotate in frame_from_shape.
+                SharedShape::new(Cylinder::new(length / 2.0, *radius)),
+                format!("cylinder r={radius} l={length}"),
+            ),
+            Geometry::Capsule { radius, length } => (
+                SharedShape::new(Capsule::new_z(length / 2.0, *radius)),
+                format!("capsule r={radius} l={length}"),
+            ),
+            Geometry::Mesh { path, mesh } => {
+                let shape = match mesh_mode {
+                    MeshMode::ConvexHull => SharedShape::convex_hull(&mesh.vertices),
+                    MeshMode::TriMesh => {
+                        SharedShape::trimesh(mesh.vertices.clone(), mesh.triangles.clone()).ok()
+                    }
+                }
+                .ok_or_else(|| SceneError::Shape {
+                    link: link_name.to_owned(),
+                    path: path.clone(),
+                    message: "degenerate mesh (flat or too few distinct vertices)".into(),
+                })?;
+                (shape, format!("mesh {}", path.display()))
+            }
+        };
+        let frame_from_shape = match geometry {
+            Geometry::Cylinder { .. } => {
+                frame_from_shape
+                    * nalgebra::UnitQuaternion::from_axis_angle(
+                        &Vector3::x_axis(),
+                        std::f64::consts::FRAC_PI_2,
+                    )
+            }
+            _ => frame_from_shape,
+        };
+        Ok(Self::new(owner, frame_from_shape, shape, description))
+    }
+
+    /// A body from a parry shape.
+    pub(crate) fn new(
+        owner: Owner,
+        frame_from_shape: Isometry3<f64>,
+        shape: SharedShape,
+        description: String,
+    ) -> Self {
+        let aabb = shape.compute_local_aabb();
+        let sphere_center = aabb.center();
+        let sphere_radius = aabb.half_extents().norm();
+        let cuboid = shape.as_cuboid().copied();
+        Self {
+            owner,
+            frame_from_shape,
+            shape,
+            cuboid,
+            sphere_center,
+            sphere_radius,
+            description,
+        }
+    }
+}

@@ -1,0 +1,390 @@
+//! Collision and clearance queries on a [`Scene`] at given joint values.
+//!
+//! A [`QueryContext`] owns the scratch buffers (link poses, body poses, bounding spheres),
+//! so queries never allocate. Every query runs the same three steps:
+//!
+//! 1. forward kinematics of every arm, straight into world frame;
+//! 2. a broad phase on bounding spheres (one per collision body, centre cached in the link
+//!    frame) that rejects most pairs with a dot product;
+//! 3. the exact narrow phase of `parry3d-f64` on the survivors: SAT for cuboid pairs in
+//!    [`QueryContext::in_collision`], GJK (and EPA for penetration depth) in
+//!    [`QueryContext::clearance`], where pairs are visited in order of their sphere lower
+//!    bound and skipped as soon as that bound exceeds the best distance found.
+
+use nalgebra::{Isometry3, Point3};
+use parry3d_f64::query::{self, details, ClosestPoints};
+use parry3d_f64::shape::Shape;
+use serde::Serialize;
+
+use crate::body::Owner;
+use crate::scene::{LinkRef, Pair, PairKind, PairMask, Scene};
+
+/// The closest (or deepest-penetrating) pair of a clearance query.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ClosestPair {
+    /// The pair's kind.
+    pub kind: PairKind,
+    /// First link (or box).
+    pub a: LinkRef,
+    /// Second link (or box).
+    pub b: LinkRef,
+    /// Signed distance: positive = gap, negative = penetration depth (m).
+    pub signed_distance_m: f64,
+    /// Closest (contact) point on `a`, world frame.
+    pub a_in_world: [f64; 3],
+    /// Closest (contact) point on `b`, world frame.
+    pub b_in_world: [f64; 3],
+    /// The same point on `a` in `a`'s own link frame (paper eq. 1), or box frame.
+    pub a_in_link: [f64; 3],
+    /// The same point on `b` in `b`'s own link frame, or box frame.
+    pub b_in_link: [f64; 3],
+}
+
+/// Result of a clearance query.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Clearance {
+    /// Minimum distance over the considered pairs, ≥ 0; 0 exactly when in collision.
+    pub distance_m: f64,
+    /// `true` when some pair touches or overlaps.
+    pub in_collision: bool,
+    /// The pair that attains the minimum (`None` for a scene without pairs).
+    pub closest: Option<ClosestPair>,
+}
+
+/// Scratch buffers for queries on one scene; create one per thread.
+#[derive(Debug, Clone)]
+pub struct QueryContext<'s> {
+    pub(crate) scene: &'s Scene,
+    link_poses: Vec<Vec<Isometry3<f64>>>,
+    body_world: Vec<Isometry3<f64>>,
+    pub(crate) sphere_world: Vec<Point3<f64>>,
+    center_in_link: Vec<Point3<f64>>,
+    order: Vec<(f64, u32)>,
+    /// `pose_stamp[i] == stamp` when `body_world[i]` is up to date.
+    pose_stamp: Vec<u64>,
+    stamp: u64,
+}
+
+impl<'s> QueryContext<'s> {
+    /// A context for `scene`.
+    pub fn new(scene: &'s Scene) -> Self {
+        let link_poses = scene
+            .arms
+            .iter()
+            .map(|a| vec![Isometry3::identity(); a.robot.links.len()])
+            .collect();
+        let body_world: Vec<Isometry3<f64>> =
+            scene.bodies.iter().map(|b| b.frame_from_shape).collect();
+        let center_in_link: Vec<Point3<f64>> = scene
+            .bodies
+            .iter()
+            .map(|b| b.frame_from_shape * b.sphere_center)
+            .collect();
+        let sphere_world = center_in_link.clone();
+        Self {
+            scene,
+            link_poses,
+            body_world,
+            sphere_world,
+            center_in_link,
+            order: Vec::with_capacity(scene.pairs.len()),
+            pose_stamp: vec![0; scene.bodies.len()],
+            stamp: 0,
+        }
+    }
+
+    /// The scene.
+    pub fn scene(&self) -> &'s Scene {
+        self.scene
+    }
+
+    /// `world_from_link` of every link of `arm` at the last configuration set.
+    pub fn link_poses(&self, arm: usize) -> &[Isometry3<f64>] {
+        &self.link_poses[arm]
+    }
+
+    /// World pose of body `i` at the last configuration set.
+    pub fn body_pose(&self, i: usize) -> &Isometry3<f64> {
+        &self.body_world[i]
+    }
+
+    /// Sets the joint values (one DoF vector per arm) and updates every pose.
+    ///
+    /// Unchecked, for hot loops: validate user input with [`Scene::check_joints`].
+    ///
+    /// # Panics
+    /// When the number of vectors or their lengths do not match the scene (programming
+    /// errors).
+    #[inline]
+    pub fn set_configuration(&mut self, qs: &[&[f64]]) {
+        self.set_configuration_lazy(qs);
+        for i in 0..self.body_world.len() {
+            self.ensure_pose(i);
+        }
+    }
+
+    /// FK and bounding spheres only; body poses are filled in by [`Self::ensure_pose`].
+    #[inline]
+    fn set_configuration_lazy(&mut self, qs: &[&[f64]]) {
+        assert_eq!(qs.len(), self.scene.arms.len(), "one joint vector per arm");
+        for (ai, arm) in self.scene.arms.iter().enumerate() {
+            arm.robot
+                .fk_into_with_base(&arm.world_from_base, qs[ai], &mut self.link_poses[ai]);
+        }
+        self.stamp += 1;
+        for (i, body) in self.scene.bodies.iter().enumerate() {
+            if let Owner::Arm { arm, link } = body.owner {
+                self.sphere_world[i] = self.link_poses[arm][link.0] * self.center_in_link[i];
+            }
+        }
+    }
+
+    #[inline]
+    fn ensure_pose(&mut self, i: usize) {
+        if self.pose_stamp[i] != self.stamp {
+            let body = &self.scene.bodies[i];
+            if let Owner::Arm { arm, link } = body.owner {
+                self.body_world[i] = self.link_poses[arm][link.0] * body.frame_from_shape;
+            }
+            self.pose_stamp[i] = self.stamp;
+        }
+    }
+
+    /// Sphere lower bound on the distance of a pair (may be negative). Against a static
+    /// box the sphere is compared with the box itself, which is much tighter than the
+    /// box's own bounding sphere (the table's is 0.86 m).
+    #[inline]
+    pub(crate) fn sphere_gap(&self, p: &Pair) -> f64 {
+        let (a, b) = (&self.scene.bodies[p.a], &self.scene.bodies[p.b]);
+        if let (Owner::Static { .. }, Some(cb)) = (b.owner, &b.cuboid) {
+            let c = b.frame_from_shape.inverse_transform_point(&self.sphere_world[p.a]);
+            let outside = (c.coords.abs() - cb.half_extents).map(|x| x.max(0.0));
+            return outside.norm() - a.sphere_radius;
+        }
+        (self.sphere_world[p.a] - self.sphere_world[p.b]).norm() - a.sphere_radius - b.sphere_radius
+    }
+
+    /// Sphere test, then the exact test (body poses computed on demand).
+    #[inline]
+    fn pair_intersects(&mut self, p: &Pair) -> bool {
+        let (a, b) = (&self.scene.bodies[p.a], &self.scene.bodies[p.b]);
+        if matches!(b.owner, Owner::Static { .. }) {
+            if self.sphere_gap(p) > 0.0 {
+                return false;
+            }
+        } else {
+            let r = a.sphere_radius + b.sphere_radius;
+            if (self.sphere_world[p.a] - self.sphere_world[p.b]).norm_squared() > r * r {
+                return false;
+            }
+        }
+        self.ensure_pose(p.a);
+        self.ensure_pose(p.b);
+        let (pa, pb) = (&self.body_world[p.a], &self.body_world[p.b]);
+        match (&a.cuboid, &b.cuboid) {
+            (Some(ca), Some(cb)) => {
+                crate::obb::cuboids_overlap(pa, &ca.half_extents, pb, &cb.half_extents)
+            }
+            _ => query::intersection_test(pa, &*a.shape, pb, &*b.shape).unwrap_or(true),
+        }
+    }
+
+    /// `true` when any pair selected by `mask` touches or overlaps (early exit).
+    pub fn in_collision_with(&mut self, qs: &[&[f64]], mask: PairMask) -> bool {
+        self.set_configuration_lazy(qs);
+        let scene = self.scene;
+        scene
+            .pairs
+            .iter()
+            .any(|p| mask.contains(p.kind) && self.pair_intersects(p))
+    }
+
+    /// Fast path of a two-arm scene: is anything (arm–arm, arm–table, self) in collision?
+    ///
+    /// # Example
+    /// ```
+    /// let scene = sera_scene::Scene::builtin("dual_manipulator_h").unwrap();
+    /// let mut ctx = sera_scene::QueryContext::new(&scene);
+    /// assert!(!ctx.in_collision(&[0.0; 6], &[0.0; 6]));
+    /// ```
+    #[inline]
+    pub fn in_collision(&mut self, q1: &[f64], q2: &[f64]) -> bool {
+        self.in_collision_with(&[q1, q2], PairMask::ALL)
+    }
+
+    /// Every colliding pair selected by `mask` (diagnostic form of `in_collision`).
+    pub fn colliding_pairs(&mut self, qs: &[&[f64]], mask: PairMask) -> Vec<(LinkRef, LinkRef, PairKind)> {
+        self.set_configuration(qs);
+        let scene = self.scene;
+        let mut out = Vec::new();
+        for p in scene.pairs.iter().filter(|p| mask.contains(p.kind)) {
+            if self.pair_intersects(p) {
+                out.push((
+                    scene.owner_ref(scene.bodies[p.a].owner),
+                    scene.owner_ref(scene.bodies[p.b].owner),
+                    p.kind,
+                ));
+            }
+        }
+        out
+    }
+
+    /// Exact distance of one pair (0 when overlapping), no points: the swept check's query.
+    #[inline]
+    pub(crate) fn pair_distance(&self, p: &Pair) -> f64 {
+        let (a, b) = (&self.scene.bodies[p.a], &self.scene.bodies[p.b]);
+        let (pa, pb) = (&self.body_world[p.a], &self.body_world[p.b]);
+        match (a.shape.as_support_map(), b.shape.as_support_map()) {
+            (Some(ma), Some(mb)) => details::distance_support_map_support_map(&pa.inv_mul(pb), ma, mb),
+            _ => query::distance(pa, &*a.shape, pb, &*b.shape).unwrap_or(0.0),
+        }
+    }
+
+    /// For two cuboids, the largest gap along a face normal of either box (a lower bound
+    /// on their distance, tighter than the spheres'); `-inf` for other shapes.
+    #[inline]
+    fn face_gap(&self, p: &Pair) -> f64 {
+        let (a, b) = (&self.scene.bodies[p.a], &self.scene.bodies[p.b]);
+        match (&a.cuboid, &b.cuboid) {
+            (Some(ca), Some(cb)) => crate::obb::cuboids_face_gap(
+                &self.body_world[p.a],
+                &ca.half_extents,
+                &self.body_world[p.b],
+                &cb.half_extents,
+            ),
+            _ => f64::NEG_INFINITY,
+        }
+    }
+
+    /// Signed distance and the two points in each shape's own frame.
+    fn pair_points(&self, p: &Pair) -> (f64, Point3<f64>, Point3<f64>) {
+        let (a, b) = (&self.scene.bodies[p.a], &self.scene.bodies[p.b]);
+        let (pa, pb) = (&self.body_world[p.a], &self.body_world[p.b]);
+        let pos12 = pa.inv_mul(pb);
+        if let (Some(ma), Some(mb)) = (a.shape.as_support_map(), b.shape.as_support_map()) {
+            match details::closest_points_support_map_support_map(&pos12, ma, mb, f64::MAX) {
+                ClosestPoints::WithinMargin(p1, p2) => {
+                    return ((p1 - pos12 * p2).norm(), p1, p2);
+                }
+                _ => {
+                    if let Some(c) = details::contact_support_map_support_map(&pos12, ma, mb, 0.0) {
+                        return (c.dist.min(0.0), c.point1, c.point2);
+                    }
+                }
+            }
+        }
+        generic_points(pa, &*a.shape, pb, &*b.shape)
+    }
+
+    /// Minimum distance, the pair attaining it and its closest points in world and link
+    /// frames, over the pairs selected by `mask`.
+    pub fn clearance_with(&mut self, qs: &[&[f64]], mask: PairMask) -> Clearance {
+        self.set_configuration(qs);
+        self.order.clear();
+        for (i, p) in self.scene.pairs.iter().enumerate() {
+            if mask.contains(p.kind) {
+                let gap = self.sphere_gap(p);
+                self.order.push((gap, i as u32));
+            }
+        }
+        // Visit pairs by increasing sphere bound; stop when the bound exceeds the best.
+        let mut best: Option<(f64, usize, Point3<f64>, Point3<f64>)> = None;
+        let mut order = std::mem::take(&mut self.order);
+        order.sort_unstable_by(|x, y| x.0.total_cmp(&y.0));
+        for &(gap, i) in &order {
+            if let Some((d, ..)) = best {
+                if gap >= d {
+                    break;
+                }
+            }
+            let pair = &self.scene.pairs[i as usize];
+            if let Some((d, ..)) = best {
+                if self.face_gap(pair) >= d {
+                    continue;
+                }
+            }
+            let (d, pa, pb) = self.pair_points(pair);
+            if best.as_ref().is_none_or(|b| d < b.0) {
+                best = Some((d, i as usize, pa, pb));
+            }
+        }
+        self.order = order;
+        match best {
+            None => Clearance {
+                distance_m: f64::INFINITY,
+                in_collision: false,
+                closest: None,
+            },
+            Some((d, i, pa, pb)) => {
+                let pair = self.scene.pairs[i];
+                let closest = self.closest_pair(&pair, d, pa, pb);
+                // The SAT test decides contact for cuboids; keep both answers consistent.
+                let in_collision = d <= 0.0 || self.pair_intersects(&pair);
+                Clearance {
+                    distance_m: if in_collision { 0.0 } else { d },
+                    in_collision,
+                    closest: Some(closest),
+                }
+            }
+        }
+    }
+
+    /// Clearance over every pair of a two-arm scene.
+    ///
+    /// # Example
+    /// ```
+    /// let scene = sera_scene::Scene::builtin("dual_manipulator_h").unwrap();
+    /// let mut ctx = sera_scene::QueryContext::new(&scene);
+    /// let c = ctx.clearance(&[0.0; 6], &[0.0; 6]);
+    /// assert!(c.distance_m > 0.0 && !c.in_collision);
+    /// ```
+    pub fn clearance(&mut self, q1: &[f64], q2: &[f64]) -> Clearance {
+        self.clearance_with(&[q1, q2], PairMask::ALL)
+    }
+
+    fn closest_pair(&self, pair: &Pair, d: f64, pa: Point3<f64>, pb: Point3<f64>) -> ClosestPair {
+        let scene = self.scene;
+        let frame = |i: usize, p: Point3<f64>| -> ([f64; 3], [f64; 3]) {
+            let body = &scene.bodies[i];
+            let world = self.body_world[i] * p;
+            let in_link = match body.owner {
+                Owner::Arm { .. } => body.frame_from_shape * p,
+                Owner::Static { .. } => p,
+            };
+            ([world.x, world.y, world.z], [in_link.x, in_link.y, in_link.z])
+        };
+        let (aw, al) = frame(pair.a, pa);
+        let (bw, bl) = frame(pair.b, pb);
+        ClosestPair {
+            kind: pair.kind,
+            a: scene.owner_ref(scene.bodies[pair.a].owner),
+            b: scene.owner_ref(scene.bodies[pair.b].owner),
+            signed_distance_m: d,
+            a_in_world: aw,
+            b_in_world: bw,
+            a_in_link: al,
+            b_in_link: bl,
+        }
+    }
+}
+
+/// Points for shapes without support maps (triangle meshes), through parry's dispatcher.
+fn generic_points(
+    pa: &Isometry3<f64>,
+    sa: &dyn Shape,
+    pb: &Isometry3<f64>,
+    sb: &dyn Shape,
+) -> (f64, Point3<f64>, Point3<f64>) {
+    if let Ok(Some(c)) = query::contact(pa, sa, pb, sb, 0.0) {
+        if c.dist <= 0.0 {
+            // parry's dispatched queries answer in world space.
+            return (c.dist, pa.inverse_transform_point(&c.point1), pb.inverse_transform_point(&c.point2));
+        }
+    }
+    match query::closest_points(pa, sa, pb, sb, f64::MAX) {
+        Ok(ClosestPoints::WithinMargin(p1, p2)) => {
+            ((p1 - p2).norm(), pa.inverse_transform_point(&p1), pb.inverse_transform_point(&p2))
+        }
+        _ => (0.0, Point3::origin(), Point3::origin()),
+    }
+}

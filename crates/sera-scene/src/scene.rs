@@ -1,0 +1,583 @@
+//! The scene: arms at base poses, static boxes, collision bodies and the pair list.
+//!
+//! The pair list is decided once, when the scene is built, like an SRDF's
+//! allowed-collision matrix: every arm–arm link pair, every arm link against every static
+//! box except the arm's base links (which stand on the table), and every pair of links of
+//! one arm except adjacent links, links of the rigid base group and the pairs the scene
+//! allows explicitly. Queries then only walk that list.
+
+use std::collections::HashSet;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use parry3d_f64::shape::SharedShape;
+use sera_robot::{load_robot, LinkId, LoadOptions, RobotModel};
+use serde::{Deserialize, Serialize};
+
+use crate::body::{Body, MeshMode, Owner};
+use crate::error::{Result, SceneError};
+
+/// Names accepted by [`Scene::builtin`].
+pub const BUILTIN_SCENES: &[&str] = &["dual_manipulator_h"];
+
+/// The TOML text of the built-in default scene (SPEC.md), also shipped as
+/// `assets/scenes/dual_manipulator_h.toml`.
+pub const DUAL_MANIPULATOR_H_TOML: &str =
+    include_str!("../../../assets/scenes/dual_manipulator_h.toml");
+
+/// An arm placed in the world.
+#[derive(Debug, Clone)]
+pub struct Arm {
+    /// Arm name (`arm_1`, `arm_2`, ...).
+    pub name: String,
+    /// The robot (shared between arms of the same model).
+    pub robot: Arc<RobotModel>,
+    /// Pose of the robot's root link in the world.
+    pub world_from_base: Isometry3<f64>,
+    /// End-effector link (IK tip).
+    pub end_link: LinkId,
+    /// Per link, per DoF: the displacement bound of [`RobotModel::displacement_bounds`]
+    /// for this link's collision bodies.
+    pub displacement_bounds: Vec<Vec<f64>>,
+}
+
+/// A static box (e.g. the table).
+#[derive(Debug, Clone)]
+pub struct StaticBox {
+    /// Name used in reports and allowed-collision lists.
+    pub name: String,
+    /// Full side lengths (m).
+    pub size: Vector3<f64>,
+    /// Pose of the box centre.
+    pub world_from_box: Isometry3<f64>,
+}
+
+/// What kind of pair a collision pair is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PairKind {
+    /// Links of two different arms.
+    ArmArm,
+    /// An arm link and a static box.
+    ArmStatic,
+    /// Two links of the same arm.
+    SelfCollision,
+}
+
+/// Which pair kinds a query considers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PairMask {
+    /// Arm–arm pairs.
+    pub arm_arm: bool,
+    /// Arm–static pairs.
+    pub arm_static: bool,
+    /// Self-collision pairs.
+    pub self_collision: bool,
+}
+
+impl PairMask {
+    /// Every pair.
+    pub const ALL: Self = Self {
+        arm_arm: true,
+        arm_static: true,
+        self_collision: true,
+    };
+    /// Only arm–arm pairs (the paper's collision flag between the two arms).
+    pub const ARM_ARM: Self = Self {
+        arm_arm: true,
+        arm_static: false,
+        self_collision: false,
+    };
+
+    /// Whether `kind` is selected.
+    #[inline]
+    pub fn contains(&self, kind: PairKind) -> bool {
+        match kind {
+            PairKind::ArmArm => self.arm_arm,
+            PairKind::ArmStatic => self.arm_static,
+            PairKind::SelfCollision => self.self_collision,
+        }
+    }
+}
+
+/// A pair of bodies that queries check.
+#[derive(Debug, Clone, Copy)]
+pub struct Pair {
+    /// First body index.
+    pub a: usize,
+    /// Second body index.
+    pub b: usize,
+    /// Its kind.
+    pub kind: PairKind,
+}
+
+/// A named link or static box in reports: `arm_2/link4`, `table`.
+#[derive(Debug, Clone, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub struct LinkRef {
+    /// Arm name, or `None` for a static box.
+    pub arm: Option<String>,
+    /// Link or box name.
+    pub name: String,
+}
+
+impl std::fmt::Display for LinkRef {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match &self.arm {
+            Some(a) => write!(f, "{a}/{}", self.name),
+            None => write!(f, "{}", self.name),
+        }
+    }
+}
+
+/// A scene file (TOML). Unknown keys are errors.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneFile {
+    /// Scene name.
+    pub name: String,
+    /// Arms, in order (`q1` is the first).
+    #[serde(rename = "arm")]
+    pub arms: Vec<ArmEntry>,
+    /// Static boxes.
+    #[serde(rename = "box", default)]
+    pub boxes: Vec<BoxEntry>,
+    /// Collision settings.
+    #[serde(default)]
+    pub collision: CollisionEntry,
+}
+
+/// One `[[arm]]` of a scene file.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ArmEntry {
+    /// Arm name.
+    pub name: String,
+    /// `builtin:NAME` or a URDF path (relative to the scene file).
+    pub urdf: String,
+    /// Base position (m).
+    #[serde(default)]
+    pub xyz: [f64; 3],
+    /// Base orientation, roll-pitch-yaw (rad), URDF convention.
+    #[serde(default)]
+    pub rpy: [f64; 3],
+    /// End-effector link (default: the deepest link).
+    #[serde(default)]
+    pub end_link: Option<String>,
+}
+
+/// One `[[box]]` of a scene file.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BoxEntry {
+    /// Box name.
+    pub name: String,
+    /// Full side lengths (m).
+    pub size: [f64; 3],
+    /// Centre position (m).
+    #[serde(default)]
+    pub xyz: [f64; 3],
+    /// Orientation, roll-pitch-yaw (rad).
+    #[serde(default)]
+    pub rpy: [f64; 3],
+}
+
+/// The `[collision]` table of a scene file.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CollisionEntry {
+    /// Extra allowed pairs, `["arm_1/link2", "arm_1/link4"]` or with a box name.
+    #[serde(default)]
+    pub allowed: Vec<[String; 2]>,
+    /// How meshes are represented.
+    #[serde(default)]
+    pub mesh_mode: MeshMode,
+    /// Search path for `package://` meshes (relative to the scene file).
+    #[serde(default)]
+    pub package_paths: Vec<PathBuf>,
+}
+
+/// A built scene, ready for queries (see [`crate::QueryContext`]).
+#[derive(Debug, Clone)]
+pub struct Scene {
+    /// Scene name.
+    pub name: String,
+    /// The arms.
+    pub arms: Vec<Arm>,
+    /// Static boxes.
+    pub statics: Vec<StaticBox>,
+    /// All collision bodies (arm bodies first, arm by arm, then statics).
+    pub bodies: Vec<Body>,
+    /// Pairs that queries check.
+    pub pairs: Vec<Pair>,
+    /// Pairs excluded from checking, with the reason (`adjacent`, `base`, `allowed`).
+    pub excluded: Vec<(LinkRef, LinkRef, &'static str)>,
+}
+
+fn isometry(xyz: [f64; 3], rpy: [f64; 3]) -> Isometry3<f64> {
+    Isometry3::from_parts(
+        Translation3::new(xyz[0], xyz[1], xyz[2]),
+        UnitQuaternion::from_euler_angles(rpy[0], rpy[1], rpy[2]),
+    )
+}
+
+impl Scene {
+    /// The built-in scene `name` (without `builtin:`).
+    ///
+    /// # Errors
+    /// [`SceneError::UnknownBuiltin`].
+    pub fn builtin(name: &str) -> Result<Self> {
+        match name {
+            "dual_manipulator_h" => {
+                Self::from_toml_str(DUAL_MANIPULATOR_H_TOML, "builtin:dual_manipulator_h", None)
+            }
+            other => Err(SceneError::UnknownBuiltin {
+                name: other.to_owned(),
+                available: BUILTIN_SCENES.join(", "),
+            }),
+        }
+    }
+
+    /// `builtin:NAME` or a TOML scene file path.
+    ///
+    /// # Errors
+    /// Any [`SceneError`] from reading or building the scene.
+    pub fn load(spec: &str) -> Result<Self> {
+        match spec.strip_prefix("builtin:") {
+            Some(name) => Self::builtin(name),
+            None => {
+                let path = Path::new(spec);
+                let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
+                    path: path.to_owned(),
+                    source,
+                })?;
+                Self::from_toml_str(&text, spec, path.parent())
+            }
+        }
+    }
+
+    /// Parses a TOML scene. `file` names it in errors; `dir` resolves relative paths.
+    ///
+    /// # Errors
+    /// [`SceneError::Toml`] for syntax errors and unknown keys, and the errors of
+    /// [`Scene::from_file`].
+    pub fn from_toml_str(text: &str, file: &str, dir: Option<&Path>) -> Result<Self> {
+        let parsed: SceneFile = toml::from_str(text).map_err(|e| SceneError::Toml {
+            file: file.to_owned(),
+            message: e.to_string(),
+        })?;
+        Self::from_file(&parsed, file, dir)
+    }
+
+    /// Builds a scene from its parsed description.
+    ///
+    /// # Errors
+    /// [`SceneError::Robot`] when an arm's URDF fails to load, [`SceneError::Invalid`] for
+    /// bad sizes, duplicate names or unknown names in `allowed`, [`SceneError::Shape`].
+    pub fn from_file(f: &SceneFile, file: &str, dir: Option<&Path>) -> Result<Self> {
+        let invalid = |field: String, message: String| SceneError::Invalid {
+            scene: file.to_owned(),
+            field,
+            message,
+        };
+        if f.arms.is_empty() {
+            return Err(invalid("arm".into(), "a scene needs at least one [[arm]]".into()));
+        }
+        let resolve = |p: &Path| match dir {
+            Some(d) if p.is_relative() => d.join(p),
+            _ => p.to_owned(),
+        };
+        let options = LoadOptions {
+            package_paths: f.collision.package_paths.iter().map(|p| resolve(p)).collect(),
+        };
+        let mut names = HashSet::new();
+        let mut loaded: Vec<(String, Arc<RobotModel>)> = Vec::new();
+        let mut arms = Vec::new();
+        for (i, a) in f.arms.iter().enumerate() {
+            if !names.insert(a.name.clone()) {
+                return Err(invalid(format!("arm[{i}].name"), format!("duplicate name '{}'", a.name)));
+            }
+            for (k, v) in a.xyz.iter().chain(&a.rpy).enumerate() {
+                if !v.is_finite() {
+                    let which = if k < 3 { "xyz" } else { "rpy" };
+                    return Err(invalid(format!("arm[{i}].{which}"), format!("{v} is not finite")));
+                }
+            }
+            let spec = if a.urdf.starts_with("builtin:") {
+                a.urdf.clone()
+            } else {
+                resolve(Path::new(&a.urdf)).display().to_string()
+            };
+            let robot = match loaded.iter().find(|(s, _)| *s == spec) {
+                Some((_, r)) => r.clone(),
+                None => {
+                    let r = Arc::new(load_robot(&spec, &options).map_err(|source| {
+                        SceneError::Robot {
+                            context: format!("scene {file}: arm '{}'", a.name),
+                            source,
+                        }
+                    })?);
+                    loaded.push((spec, r.clone()));
+                    r
+                }
+            };
+            let end_link = match &a.end_link {
+                Some(n) => robot.link_id(n).map_err(|source| SceneError::Robot {
+                    context: format!("scene {file}: arm '{}' end_link", a.name),
+                    source,
+                })?,
+                None => robot.default_tip(),
+            };
+            arms.push(Arm {
+                name: a.name.clone(),
+                robot,
+                world_from_base: isometry(a.xyz, a.rpy),
+                end_link,
+                displacement_bounds: Vec::new(),
+            });
+        }
+        let mut statics = Vec::new();
+        for (i, b) in f.boxes.iter().enumerate() {
+            if !names.insert(b.name.clone()) {
+                return Err(invalid(format!("box[{i}].name"), format!("duplicate name '{}'", b.name)));
+            }
+            if b.size.iter().any(|&s| !(s.is_finite() && s > 0.0)) {
+                return Err(invalid(
+                    format!("box[{i}].size"),
+                    format!("{:?}: sizes must be positive and finite", b.size),
+                ));
+            }
+            if b.xyz.iter().chain(&b.rpy).any(|v| !v.is_finite()) {
+                return Err(invalid(format!("box[{i}].xyz/rpy"), "values must be finite".into()));
+            }
+            statics.push(StaticBox {
+                name: b.name.clone(),
+                size: Vector3::from(b.size),
+                world_from_box: isometry(b.xyz, b.rpy),
+            });
+        }
+        Self::assemble(
+            f.name.clone(),
+            arms,
+            statics,
+            &f.collision.allowed,
+            f.collision.mesh_mode,
+            file,
+        )
+    }
+
+    fn assemble(
+        name: String,
+        mut arms: Vec<Arm>,
+        statics: Vec<StaticBox>,
+        allowed: &[[String; 2]],
+        mesh_mode: MeshMode,
+        file: &str,
+    ) -> Result<Self> {
+        let mut bodies = Vec::new();
+        for (ai, arm) in arms.iter_mut().enumerate() {
+            let robot = &arm.robot;
+            let mut reach = vec![0.0f64; robot.links.len()];
+            for (li, link) in robot.links.iter().enumerate() {
+                for c in &link.collisions {
+                    let body = Body::from_geometry(
+                        Owner::Arm {
+                            arm: ai,
+                            link: LinkId(li),
+                        },
+                        &link.name,
+                        c.link_from_geometry,
+                        &c.geometry,
+                        mesh_mode,
+                    )?;
+                    let center_in_link = body.frame_from_shape * body.sphere_center;
+                    reach[li] = reach[li].max(center_in_link.coords.norm() + body.sphere_radius);
+                    bodies.push(body);
+                }
+            }
+            arm.displacement_bounds = robot.displacement_bounds(&reach);
+        }
+        for (si, s) in statics.iter().enumerate() {
+            bodies.push(Body::new(
+                Owner::Static { index: si },
+                s.world_from_box,
+                SharedShape::cuboid(s.size.x / 2.0, s.size.y / 2.0, s.size.z / 2.0),
+                format!("box {}x{}x{}", s.size.x, s.size.y, s.size.z),
+            ));
+        }
+        let mut scene = Self {
+            name,
+            arms,
+            statics,
+            bodies,
+            pairs: Vec::new(),
+            excluded: Vec::new(),
+        };
+        let mut allowed_set = HashSet::new();
+        for (i, [a, b]) in allowed.iter().enumerate() {
+            for n in [a, b] {
+                if !scene.has_ref(n) {
+                    return Err(SceneError::Invalid {
+                        scene: file.to_owned(),
+                        field: format!("collision.allowed[{i}]"),
+                        message: format!("'{n}' names no arm link or box"),
+                    });
+                }
+            }
+            allowed_set.insert((a.clone(), b.clone()));
+            allowed_set.insert((b.clone(), a.clone()));
+        }
+        let base: Vec<Vec<LinkId>> = scene.arms.iter().map(|a| a.robot.base_links()).collect();
+        let reach = scene.reach_spheres();
+        let mut excluded_seen = HashSet::new();
+        let n = scene.bodies.len();
+        for i in 0..n {
+            for j in i + 1..n {
+                let (oa, ob) = (scene.bodies[i].owner, scene.bodies[j].owner);
+                let kind = match (oa, ob) {
+                    (Owner::Static { .. }, Owner::Static { .. }) => continue,
+                    (Owner::Arm { arm: x, .. }, Owner::Arm { arm: y, .. }) if x == y => {
+                        PairKind::SelfCollision
+                    }
+                    (Owner::Arm { .. }, Owner::Arm { .. }) => PairKind::ArmArm,
+                    _ => PairKind::ArmStatic,
+                };
+                let (ra, rb) = (scene.owner_ref(oa), scene.owner_ref(ob));
+                let reason = match (kind, oa, ob) {
+                    _ if allowed_set.contains(&(ra.to_string(), rb.to_string())) => Some("allowed"),
+                    (PairKind::SelfCollision, Owner::Arm { arm, link: la }, Owner::Arm { link: lb, .. }) => {
+                        let robot = &scene.arms[arm].robot;
+                        if la == lb {
+                            continue;
+                        } else if robot.adjacent(la, lb) {
+                            Some("adjacent")
+                        } else if base[arm].contains(&la) && base[arm].contains(&lb) {
+                            Some("base")
+                        } else {
+                            None
+                        }
+                    }
+                    (PairKind::ArmStatic, Owner::Arm { arm, link }, _)
+                    | (PairKind::ArmStatic, _, Owner::Arm { arm, link }) => {
+                        base[arm].contains(&link).then_some("base")
+                    }
+                    _ => None,
+                };
+                let reason = reason.or_else(|| {
+                    let ((ca, ra), (cb, rb)) = (reach[i], reach[j]);
+                    ((ca - cb).norm() > ra + rb).then_some("out_of_reach")
+                });
+                match reason {
+                    Some(r) => {
+                        if excluded_seen.insert((ra.clone(), rb.clone())) {
+                            scene.excluded.push((ra, rb, r));
+                        }
+                    }
+                    None => scene.pairs.push(Pair { a: i, b: j, kind }),
+                }
+            }
+        }
+        // Arm–arm pairs first: they are what a dual-arm query is most often about.
+        scene.pairs.sort_by_key(|p| match p.kind {
+            PairKind::ArmArm => 0,
+            PairKind::SelfCollision => 1,
+            PairKind::ArmStatic => 2,
+        });
+        Ok(scene)
+    }
+
+    /// For every body, a fixed sphere `(centre, radius)` that contains it in *every*
+    /// configuration within the joint limits: centred on the first movable joint of its
+    /// chain, with the lever-arm length of [`RobotModel::displacement_bounds`]'s argument.
+    /// Pairs whose spheres are apart can never collide and are not checked.
+    fn reach_spheres(&self) -> Vec<(nalgebra::Point3<f64>, f64)> {
+        let mut zero_poses: Vec<Vec<Isometry3<f64>>> = Vec::new();
+        for arm in &self.arms {
+            let mut poses = vec![Isometry3::identity(); arm.robot.links.len()];
+            let q0: Vec<f64> = arm
+                .robot
+                .dof_limits()
+                .iter()
+                .map(|&(lo, hi)| 0.0f64.clamp(lo.min(hi), hi.max(lo)))
+                .collect();
+            arm.robot.fk_into_with_base(&arm.world_from_base, &q0, &mut poses);
+            zero_poses.push(poses);
+        }
+        self.bodies
+            .iter()
+            .map(|b| {
+                let center_in_frame = b.frame_from_shape * b.sphere_center;
+                match b.owner {
+                    Owner::Static { .. } => (center_in_frame, b.sphere_radius),
+                    Owner::Arm { arm, link } => {
+                        let robot = &self.arms[arm].robot;
+                        let chain = robot.chain_to(link);
+                        let first = chain.iter().position(|j| robot.joints[j.0].kind.is_movable());
+                        let poses = &zero_poses[arm];
+                        match first {
+                            None => (poses[link.0] * center_in_frame, b.sphere_radius),
+                            Some(k) => {
+                                let joint = &robot.joints[chain[k].0];
+                                let anchor = poses[joint.parent.0] * joint.parent_from_joint;
+                                let mut radius = center_in_frame.coords.norm() + b.sphere_radius;
+                                for (m, jid) in chain[k..].iter().enumerate() {
+                                    let j = &robot.joints[jid.0];
+                                    if m > 0 {
+                                        radius += j.parent_from_joint.translation.vector.norm();
+                                    }
+                                    if j.kind == sera_robot::JointKind::Prismatic {
+                                        radius += j.limits.lower.abs().max(j.limits.upper.abs());
+                                    }
+                                }
+                                (anchor.translation.vector.into(), radius)
+                            }
+                        }
+                    }
+                }
+            })
+            .collect()
+    }
+
+    fn has_ref(&self, name: &str) -> bool {
+        self.statics.iter().any(|s| s.name == name)
+            || name.split_once('/').is_some_and(|(arm, link)| {
+                self.arms
+                    .iter()
+                    .any(|a| a.name == arm && a.robot.link_id(link).is_ok())
+            })
+    }
+
+    /// The report name of a body owner.
+    pub fn owner_ref(&self, owner: Owner) -> LinkRef {
+        match owner {
+            Owner::Arm { arm, link } => LinkRef {
+                arm: Some(self.arms[arm].name.clone()),
+                name: self.arms[arm].robot.links[link.0].name.clone(),
+            },
+            Owner::Static { index } => LinkRef {
+                arm: None,
+                name: self.statics[index].name.clone(),
+            },
+        }
+    }
+
+    /// Checks one joint vector per arm (length, finite, limits), naming the arm.
+    ///
+    /// # Errors
+    /// [`SceneError::ArmCount`] or [`SceneError::Robot`] naming the arm and joint.
+    pub fn check_joints(&self, qs: &[&[f64]]) -> Result<()> {
+        if qs.len() != self.arms.len() {
+            return Err(SceneError::ArmCount {
+                expected: self.arms.len(),
+                got: qs.len(),
+            });
+        }
+        for (arm, q) in self.arms.iter().zip(qs) {
+            arm.robot.check_joints(q).map_err(|source| SceneError::Robot {
+                context: format!("arm '{}'", arm.name),
+                source,
+            })?;
+        }
+        Ok(())
+    }
+}

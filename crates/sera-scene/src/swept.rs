@@ -1,0 +1,168 @@
+//! Swept (continuous) collision checking of a straight joint-space segment.
+//!
+//! # Guarantee
+//! Every arm moves along `q(t) = qa + t (qb - qa)`, `t ∈ [0, 1]`, all at once. For each
+//! body the scene knows a bound `B` on how far any of its points can travel per unit `t`
+//! (the lever-arm bound of [`sera_robot::RobotModel::displacement_bounds`], summed over the
+//! DoF changes). Two bodies at distance `d` therefore cannot touch before `t + d / (B_a +
+//! B_b)`. The check advances `t` by the smallest such step over all pairs (conservative
+//! advancement), so:
+//!
+//! * [`SweptOutcome::Free`] means **every** configuration of the segment, not only the
+//!   checked ones, has every selected pair at a distance > 0: no collision can be missed
+//!   between checked states;
+//! * [`SweptOutcome::Collision`] means some checked state had a pair closer than
+//!   `tolerance_m` (default 0.1 mm): a real contact, or a near miss within the tolerance,
+//!   reported on the safe side.
+//!
+//! The number of states grows as the segment gets closer to contact; far from obstacles
+//! a handful suffice.
+
+use serde::Serialize;
+
+use crate::body::Owner;
+use crate::query::QueryContext;
+use crate::scene::{LinkRef, PairMask};
+
+/// Settings of the swept check.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SweptSettings {
+    /// Distance below which a state counts as contact (default 1e-4 m).
+    pub tolerance_m: f64,
+    /// Safety cap on checked states; reaching it reports a collision (default 100,000).
+    pub max_states: usize,
+}
+
+impl Default for SweptSettings {
+    fn default() -> Self {
+        Self {
+            tolerance_m: 1e-4,
+            max_states: 100_000,
+        }
+    }
+}
+
+/// Outcome of a swept check.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "outcome", rename_all = "snake_case")]
+pub enum SweptOutcome {
+    /// The whole segment is collision-free.
+    Free {
+        /// States evaluated.
+        states_checked: usize,
+    },
+    /// A state within `tolerance_m` of contact was found.
+    Collision {
+        /// Segment parameter of that state (0 = start, 1 = end).
+        t: f64,
+        /// The pair.
+        a: LinkRef,
+        /// The pair.
+        b: LinkRef,
+        /// States evaluated.
+        states_checked: usize,
+    },
+}
+
+impl SweptOutcome {
+    /// `true` for [`SweptOutcome::Free`].
+    pub fn is_free(&self) -> bool {
+        matches!(self, SweptOutcome::Free { .. })
+    }
+}
+
+impl QueryContext<'_> {
+    /// Checks the straight joint-space segment from `qa` to `qb` (one DoF vector per arm
+    /// at each end) against the pairs selected by `mask`. See the module docs for the
+    /// guarantee.
+    ///
+    /// # Panics
+    /// When vector counts or lengths do not match the scene.
+    pub fn swept_check(
+        &mut self,
+        qa: &[&[f64]],
+        qb: &[&[f64]],
+        mask: PairMask,
+        settings: &SweptSettings,
+    ) -> SweptOutcome {
+        let scene = self.scene;
+        assert_eq!(qa.len(), scene.arms.len());
+        assert_eq!(qb.len(), scene.arms.len());
+        // Motion bound of every body per unit t.
+        let speed: Vec<f64> = scene
+            .bodies
+            .iter()
+            .map(|b| match b.owner {
+                Owner::Arm { arm, link } => scene.arms[arm].displacement_bounds[link.0]
+                    .iter()
+                    .zip(qa[arm].iter().zip(qb[arm]))
+                    .map(|(r, (a, b))| r * (b - a).abs())
+                    .sum(),
+                Owner::Static { .. } => 0.0,
+            })
+            .collect();
+        let mut q: Vec<Vec<f64>> = qa.iter().map(|v| v.to_vec()).collect();
+        let mut t = 0.0f64;
+        let mut states = 0usize;
+        loop {
+            for (arm, v) in q.iter_mut().enumerate() {
+                for (k, x) in v.iter_mut().enumerate() {
+                    *x = qa[arm][k] + t * (qb[arm][k] - qa[arm][k]);
+                }
+            }
+            let refs: Vec<&[f64]> = q.iter().map(|v| v.as_slice()).collect();
+            self.set_configuration(&refs);
+            states += 1;
+            let remaining = 1.0 - t;
+            let mut step = f64::INFINITY;
+            for p in scene.pairs.iter().filter(|p| mask.contains(p.kind)) {
+                let rel = speed[p.a] + speed[p.b];
+                if rel == 0.0 && t > 0.0 {
+                    continue; // this pair's distance cannot change along the segment
+                }
+                let gap = self.sphere_gap(p);
+                if gap > settings.tolerance_m && gap - rel * remaining > 0.0 {
+                    continue; // the spheres cannot meet before the end
+                }
+                let d = self.pair_distance(p);
+                if d <= settings.tolerance_m {
+                    return SweptOutcome::Collision {
+                        t,
+                        a: scene.owner_ref(scene.bodies[p.a].owner),
+                        b: scene.owner_ref(scene.bodies[p.b].owner),
+                        states_checked: states,
+                    };
+                }
+                if rel > 0.0 {
+                    step = step.min(d / rel);
+                }
+            }
+            if step > remaining {
+                return SweptOutcome::Free {
+                    states_checked: states,
+                };
+            }
+            if states >= settings.max_states {
+                return SweptOutcome::Collision {
+                    t,
+                    a: LinkRef {
+                        arm: None,
+                        name: "max_states reached".into(),
+                    },
+                    b: LinkRef {
+                        arm: None,
+                        name: "max_states reached".into(),
+                    },
+                    states_checked: states,
+                };
+            }
+            t += step;
+        }
+    }
+
+    /// Two-arm form of [`QueryContext::swept_check`] over every pair kind.
+    pub fn swept_free(&mut self, q1a: &[f64], q2a: &[f64], q1b: &[f64], q2b: &[f64]) -> bool {
+        self.swept_check(&[q1a, q2a], &[q1b, q2b], PairMask::ALL, &SweptSettings::default())
+            .is_free()
+    }
+}
