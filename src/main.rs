@@ -1,1 +1,65 @@
-fn main() {}
+//! `sera`: the command-line tool. Parsing and reporting live here; every computation is a
+//! library call (`sera-robot`, `sera-scene`). Errors are printed with their full context
+//! chain and exit with status 2; a broken pipe is not an error.
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+mod bench;
+mod demo;
+mod input;
+mod robot_cmd;
+mod scene_cmd;
+
+/// Reactive whole-body obstacle avoidance between collaborating robot arms (SERA).
+#[derive(Debug, Parser)]
+#[command(name = "sera", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Run the main job on the built-in default scene and print what it found.
+    Demo(demo::DemoArgs),
+    /// Forward kinematics: the world pose of every link.
+    Fk(robot_cmd::FkArgs),
+    /// Inverse kinematics: joint values that reach a position (and optional orientation).
+    Ik(robot_cmd::IkArgs),
+    /// Collision check and clearance of a two-arm configuration.
+    Check(scene_cmd::CheckArgs),
+    /// Scene utilities.
+    #[command(subcommand)]
+    Scene(scene_cmd::SceneCommand),
+    /// Benchmarks that print one JSON object.
+    #[command(subcommand)]
+    Bench(bench::BenchCommand),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Demo(a) => demo::run(&a),
+        Command::Fk(a) => robot_cmd::fk(&a),
+        Command::Ik(a) => robot_cmd::ik(&a),
+        Command::Check(a) => scene_cmd::check(&a),
+        Command::Scene(c) => scene_cmd::run(&c),
+        Command::Bench(c) => bench::run(&c),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            if e
+                .chain()
+                .filter_map(|c| c.downcast_ref::<std::io::Error>())
+                .any(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+            {
+                return ExitCode::SUCCESS;
+            }
+            eprintln!("error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}

@@ -1,0 +1,164 @@
+//! `sera bench …`: timings printed as one JSON object (medians over batches; the machine
+//! is shared and noisy, so a single timing means little).
+
+use std::time::Instant;
+
+use anyhow::Result;
+use clap::{Args, Subcommand};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use sera_scene::{PairMask, QueryContext, Scene, SweptSettings};
+use serde::Serialize;
+
+use crate::input::print_json;
+
+/// `sera bench …`.
+#[derive(Debug, Subcommand)]
+pub enum BenchCommand {
+    /// FK, collision and clearance throughput on one core.
+    Geometry(GeometryArgs),
+}
+
+/// `sera bench geometry`.
+#[derive(Debug, Args)]
+pub struct GeometryArgs {
+    /// Scene.
+    #[arg(long, default_value = "builtin:dual_manipulator_h")]
+    pub scene: String,
+    /// Seed of the random configuration pool.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Configurations in the pool (cycled through).
+    #[arg(long, default_value_t = 1024)]
+    pub pool: usize,
+    /// Timed batches; the median batch is reported.
+    #[arg(long, default_value_t = 21)]
+    pub batches: usize,
+    /// Print JSON (the default is also JSON; the flag is accepted for scripts).
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The figures of `sera bench geometry`.
+#[derive(Debug, Clone, Serialize)]
+pub struct GeometryReport {
+    /// Scene name.
+    pub scene: String,
+    /// Single-arm FK calls per second (all links).
+    pub fk_per_s: f64,
+    /// Median ns per single-arm FK.
+    pub fk_ns_median: f64,
+    /// Dual-arm `in_collision` checks per second (both arms' FK included).
+    pub collision_checks_per_s: f64,
+    /// Median ns per `in_collision`.
+    pub in_collision_ns_median: f64,
+    /// Full `clearance` queries per second (both arms' FK included).
+    pub clearance_queries_per_s: f64,
+    /// Median ns per `clearance`.
+    pub clearance_ns_median: f64,
+    /// Swept checks of random 0.05 rad-per-joint segments per second.
+    pub swept_checks_per_s: f64,
+    /// Share of pool configurations in collision (any pair).
+    pub pool_collision_share: f64,
+    /// Threads used (1).
+    pub threads: usize,
+    /// Pool size.
+    pub pool: usize,
+    /// Seed.
+    pub seed: u64,
+    /// Batches per figure.
+    pub batches: usize,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// Times `f` over `calls` calls per batch; returns the median ns per call.
+fn time_ns(batches: usize, calls: usize, mut f: impl FnMut(usize)) -> f64 {
+    f(0); // warm-up
+    let per_batch: Vec<f64> = (0..batches.max(1))
+        .map(|_| {
+            let t = Instant::now();
+            for i in 0..calls {
+                f(i);
+            }
+            t.elapsed().as_nanos() as f64 / calls as f64
+        })
+        .collect();
+    median(per_batch)
+}
+
+/// Runs the geometry benchmark.
+pub fn geometry(a: &GeometryArgs) -> Result<GeometryReport> {
+    let scene = Scene::load(&a.scene)?;
+    anyhow::ensure!(scene.arms.len() == 2, "bench geometry needs a two-arm scene");
+    anyhow::ensure!(a.pool > 0, "--pool must be positive");
+    let mut rng = ChaCha8Rng::seed_from_u64(a.seed);
+    let draw = |rng: &mut ChaCha8Rng, arm: usize| -> Vec<f64> {
+        scene.arms[arm]
+            .robot
+            .dof_limits()
+            .iter()
+            .map(|&(lo, hi)| rng.random_range(lo..=hi))
+            .collect()
+    };
+    let pool: Vec<(Vec<f64>, Vec<f64>)> = (0..a.pool).map(|_| (draw(&mut rng, 0), draw(&mut rng, 1))).collect();
+    let robot = &scene.arms[0].robot;
+    let mut poses = vec![nalgebra::Isometry3::identity(); robot.links.len()];
+    let n = pool.len();
+    let fk_ns = time_ns(a.batches, 20_000, |i| {
+        robot.fk_into(std::hint::black_box(&pool[i % n].0), &mut poses);
+        std::hint::black_box(&poses);
+    });
+    let mut ctx = QueryContext::new(&scene);
+    let mut hits = 0usize;
+    for (q1, q2) in &pool {
+        hits += usize::from(ctx.in_collision(q1, q2));
+    }
+    let coll_ns = time_ns(a.batches, 10_000, |i| {
+        let (q1, q2) = &pool[i % n];
+        std::hint::black_box(ctx.in_collision(std::hint::black_box(q1), q2));
+    });
+    let clear_ns = time_ns(a.batches, 4_000, |i| {
+        let (q1, q2) = &pool[i % n];
+        std::hint::black_box(ctx.clearance(std::hint::black_box(q1), q2));
+    });
+    let segments: Vec<_> = pool
+        .iter()
+        .map(|(q1, q2)| {
+            let step = |q: &Vec<f64>, rng: &mut ChaCha8Rng| -> Vec<f64> {
+                q.iter().map(|v| (v + rng.random_range(-0.05..0.05)).clamp(-1.5, 1.5)).collect()
+            };
+            (q1.clone(), q2.clone(), step(q1, &mut rng), step(q2, &mut rng))
+        })
+        .collect();
+    let settings = SweptSettings::default();
+    let swept_ns = time_ns(a.batches.min(7), 500, |i| {
+        let (a1, a2, b1, b2) = &segments[i % n];
+        std::hint::black_box(ctx.swept_check(&[a1, a2], &[b1, b2], PairMask::ALL, &settings));
+    });
+    Ok(GeometryReport {
+        scene: scene.name.clone(),
+        fk_per_s: 1e9 / fk_ns,
+        fk_ns_median: fk_ns,
+        collision_checks_per_s: 1e9 / coll_ns,
+        in_collision_ns_median: coll_ns,
+        clearance_queries_per_s: 1e9 / clear_ns,
+        clearance_ns_median: clear_ns,
+        swept_checks_per_s: 1e9 / swept_ns,
+        pool_collision_share: hits as f64 / n as f64,
+        threads: 1,
+        pool: n,
+        seed: a.seed,
+        batches: a.batches,
+    })
+}
+
+/// Dispatches `sera bench …`.
+pub fn run(c: &BenchCommand) -> Result<()> {
+    match c {
+        BenchCommand::Geometry(a) => print_json(&geometry(a)?),
+    }
+}

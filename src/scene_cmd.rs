@@ -1,0 +1,112 @@
+//! `sera check` and `sera scene export`.
+
+use anyhow::{Context, Result};
+use clap::{Args, Subcommand};
+use sera_scene::{export_shapes, PairMask, QueryContext, Scene};
+use serde_json::json;
+
+use crate::input::{parse_list, print_json};
+
+/// A scene and one configuration per arm.
+#[derive(Debug, Args)]
+pub struct ConfigArgs {
+    /// `builtin:dual_manipulator_h` or a TOML scene file.
+    #[arg(long, default_value = "builtin:dual_manipulator_h")]
+    pub scene: String,
+    /// Joint values of arm_1 (DoF order, comma-separated).
+    #[arg(long, allow_hyphen_values = true)]
+    pub q1: String,
+    /// Joint values of arm_2 (omit for a one-arm scene).
+    #[arg(long, allow_hyphen_values = true)]
+    pub q2: Option<String>,
+}
+
+impl ConfigArgs {
+    /// Loads the scene and checks the joint vectors against it.
+    pub fn load(&self) -> Result<(Scene, Vec<Vec<f64>>)> {
+        let scene = Scene::load(&self.scene).with_context(|| format!("loading scene {}", self.scene))?;
+        let mut qs = vec![parse_list("--q1", &self.q1)?];
+        if let Some(q2) = &self.q2 {
+            qs.push(parse_list("--q2", q2)?);
+        }
+        let refs: Vec<&[f64]> = qs.iter().map(|v| v.as_slice()).collect();
+        scene.check_joints(&refs)?;
+        Ok((scene, qs))
+    }
+}
+
+/// `sera check`.
+#[derive(Debug, Args)]
+pub struct CheckArgs {
+    #[command(flatten)]
+    config: ConfigArgs,
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+/// `sera check`: in_collision, clearance, the closest pair and its points.
+pub fn check(a: &CheckArgs) -> Result<()> {
+    let (scene, qs) = a.config.load()?;
+    let refs: Vec<&[f64]> = qs.iter().map(|v| v.as_slice()).collect();
+    let mut ctx = QueryContext::new(&scene);
+    let in_collision = ctx.in_collision_with(&refs, PairMask::ALL);
+    let clearance = ctx.clearance_with(&refs, PairMask::ALL);
+    let colliding = ctx.colliding_pairs(&refs, PairMask::ALL);
+    if a.json {
+        return print_json(&json!({
+            "scene": scene.name,
+            "in_collision": in_collision,
+            "clearance": clearance,
+            "colliding_pairs": colliding.iter().map(|(x, y, k)| json!({"a": x.to_string(), "b": y.to_string(), "kind": k})).collect::<Vec<_>>(),
+        }));
+    }
+    println!("scene {}: in_collision = {in_collision}", scene.name);
+    println!("clearance = {:.6} m", clearance.distance_m);
+    if let Some(c) = &clearance.closest {
+        println!("closest pair ({:?}): {} — {} (signed distance {:.6} m)", c.kind, c.a, c.b, c.signed_distance_m);
+        println!("  on {}: world {:?}, link frame {:?}", c.a, c.a_in_world, c.a_in_link);
+        println!("  on {}: world {:?}, link frame {:?}", c.b, c.b_in_world, c.b_in_link);
+    }
+    for (x, y, k) in &colliding {
+        println!("colliding ({k:?}): {x} — {y}");
+    }
+    Ok(())
+}
+
+/// `sera scene …`.
+#[derive(Debug, Subcommand)]
+pub enum SceneCommand {
+    /// Every collision shape (type, size or mesh, world pose) at a configuration.
+    Export(ExportArgs),
+}
+
+/// `sera scene export`.
+#[derive(Debug, Args)]
+pub struct ExportArgs {
+    #[command(flatten)]
+    config: ConfigArgs,
+    /// Print JSON (the default and only format; accepted for symmetry).
+    #[arg(long)]
+    json: bool,
+}
+
+/// Dispatches `sera scene …`.
+pub fn run(c: &SceneCommand) -> Result<()> {
+    match c {
+        SceneCommand::Export(a) => {
+            let (scene, qs) = a.config.load()?;
+            let refs: Vec<&[f64]> = qs.iter().map(|v| v.as_slice()).collect();
+            let mut ctx = QueryContext::new(&scene);
+            ctx.set_configuration(&refs);
+            print_json(&json!({
+                "scene": scene.name,
+                "arms": scene.arms.iter().zip(&qs).map(|(arm, q)| json!({
+                    "name": arm.name, "robot": arm.robot.name, "source": arm.robot.source,
+                    "joint_names": arm.robot.dof_names(), "q": q,
+                })).collect::<Vec<_>>(),
+                "shapes": export_shapes(&ctx),
+            }))
+        }
+    }
+}
