@@ -53,6 +53,9 @@ pub struct Body {
     pub sphere_center: Point3<f64>,
     /// Bounding-sphere radius.
     pub sphere_radius: f64,
+    /// Bit `d` set when DoF `d` of the owning arm moves this body (its chain's joints);
+    /// 0 for static bodies.
+    pub dof_mask: u64,
     /// A short description for reports: `box 0.054x0.054x0.126`, `mesh path`, ...
     pub description: String,
 }
@@ -134,6 +137,7 @@ impl Body {
             cuboid,
             sphere_center,
             sphere_radius,
+            dof_mask: 0,
             description,
         }
     }

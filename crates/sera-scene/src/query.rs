@@ -287,25 +287,35 @@ impl<'s> QueryContext<'s> {
                 self.order.push((gap, i as u32));
             }
         }
-        // Visit pairs by increasing sphere bound; stop when the bound exceeds the best.
-        let mut best: Option<(f64, usize, Point3<f64>, Point3<f64>)> = None;
+        // Exact distance of the pair with the smallest bound first; then only pairs whose
+        // bound is below that distance can matter: sort just those and visit them in order,
+        // stopping when the bound exceeds the best distance found.
         let mut order = std::mem::take(&mut self.order);
-        order.sort_unstable_by(|x, y| x.0.total_cmp(&y.0));
+        let mut best: Option<(f64, usize, Point3<f64>, Point3<f64>)> = None;
+        if let Some(first) = order
+            .iter()
+            .enumerate()
+            .min_by(|x, y| x.1 .0.total_cmp(&y.1 .0))
+            .map(|(k, _)| k)
+        {
+            let i = order.swap_remove(first).1 as usize;
+            let (d, pa, pb) = self.pair_points(&self.scene.pairs[i]);
+            best = Some((d, i, pa, pb));
+            order.retain(|x| x.0 < d);
+            order.sort_unstable_by(|x, y| x.0.total_cmp(&y.0));
+        }
         for &(gap, i) in &order {
-            if let Some((d, ..)) = best {
-                if gap >= d {
-                    break;
-                }
+            let Some((d, ..)) = best else { break };
+            if gap >= d {
+                break;
             }
             let pair = &self.scene.pairs[i as usize];
-            if let Some((d, ..)) = best {
-                if self.face_gap(pair) >= d {
-                    continue;
-                }
+            if self.face_gap(pair) >= d {
+                continue;
             }
-            let (d, pa, pb) = self.pair_points(pair);
-            if best.as_ref().is_none_or(|b| d < b.0) {
-                best = Some((d, i as usize, pa, pb));
+            let (d_pair, pa, pb) = self.pair_points(pair);
+            if d_pair < d {
+                best = Some((d_pair, i as usize, pa, pb));
             }
         }
         self.order = order;

@@ -390,6 +390,16 @@ impl Scene {
                         &c.geometry,
                         mesh_mode,
                     )?;
+                    let mut body = body;
+                    for j in robot.chain_to(LinkId(li)) {
+                        let joint = &robot.joints[j.0];
+                        let dof = joint.dof_index.or_else(|| {
+                            joint.mimic.and_then(|m| robot.joints[m.master.0].dof_index)
+                        });
+                        if let Some(d) = dof.filter(|&d| d < 64) {
+                            body.dof_mask |= 1 << d;
+                        }
+                    }
                     let center_in_link = body.frame_from_shape * body.sphere_center;
                     reach[li] = reach[li].max(center_in_link.coords.norm() + body.sphere_radius);
                     bodies.push(body);

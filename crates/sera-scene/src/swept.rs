@@ -5,7 +5,8 @@
 //! body the scene knows a bound `B` on how far any of its points can travel per unit `t`
 //! (the lever-arm bound of [`sera_robot::RobotModel::displacement_bounds`], summed over the
 //! DoF changes). Two bodies at distance `d` therefore cannot touch before `t + d / (B_a +
-//! B_b)`. The check advances `t` by the smallest such step over all pairs (conservative
+//! B_b)`; for two links of the same arm only the joints between them count, since the
+//! joints they share move both rigidly. The check advances `t` by the smallest such step over all pairs (conservative
 //! advancement), so:
 //!
 //! * [`SweptOutcome::Free`] means **every** configuration of the segment, not only the
@@ -88,17 +89,34 @@ impl QueryContext<'_> {
         let scene = self.scene;
         assert_eq!(qa.len(), scene.arms.len());
         assert_eq!(qb.len(), scene.arms.len());
-        // Motion bound of every body per unit t.
-        let speed: Vec<f64> = scene
-            .bodies
-            .iter()
-            .map(|b| match b.owner {
+        // Motion bound of a body per unit t, counting only the DoFs in `dofs`.
+        let speed = |i: usize, dofs: u64| -> f64 {
+            match scene.bodies[i].owner {
                 Owner::Arm { arm, link } => scene.arms[arm].displacement_bounds[link.0]
                     .iter()
                     .zip(qa[arm].iter().zip(qb[arm]))
-                    .map(|(r, (a, b))| r * (b - a).abs())
+                    .enumerate()
+                    .filter(|(d, _)| *d >= 64 || dofs & (1 << d) != 0)
+                    .map(|(_, (r, (a, b)))| r * (b - a).abs())
                     .sum(),
                 Owner::Static { .. } => 0.0,
+            }
+        };
+        // Relative motion bound of every pair. Two links of one arm move rigidly together
+        // under the joints they share, which cannot change their distance: only the joints
+        // between them count.
+        let rel_speed: Vec<f64> = scene
+            .pairs
+            .iter()
+            .map(|p| {
+                let (ma, mb) = (scene.bodies[p.a].dof_mask, scene.bodies[p.b].dof_mask);
+                match p.kind {
+                    crate::scene::PairKind::SelfCollision => {
+                        let shared = ma & mb;
+                        speed(p.a, ma & !shared) + speed(p.b, mb & !shared)
+                    }
+                    _ => speed(p.a, u64::MAX) + speed(p.b, u64::MAX),
+                }
             })
             .collect();
         let mut q: Vec<Vec<f64>> = qa.iter().map(|v| v.to_vec()).collect();
@@ -115,8 +133,10 @@ impl QueryContext<'_> {
             states += 1;
             let remaining = 1.0 - t;
             let mut step = f64::INFINITY;
-            for p in scene.pairs.iter().filter(|p| mask.contains(p.kind)) {
-                let rel = speed[p.a] + speed[p.b];
+            for (p, &rel) in scene.pairs.iter().zip(&rel_speed) {
+                if !mask.contains(p.kind) {
+                    continue;
+                }
                 if rel == 0.0 && t > 0.0 {
                     continue; // this pair's distance cannot change along the segment
                 }

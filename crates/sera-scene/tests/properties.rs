@@ -1,0 +1,152 @@
+//! Properties of the queries on the built-in scene (proptest): distance ≥ 0, zero exactly
+//! when colliding, symmetric in the two arms, unchanged by a rigid motion of the whole
+//! world; closest points consistent between world and link frames; our cuboid SAT agrees
+//! with parry's.
+
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use parry3d_f64::shape::Cuboid;
+use proptest::prelude::*;
+use sera_scene::{obb, PairMask, QueryContext, Scene, DUAL_MANIPULATOR_H_TOML};
+
+const LIM: f64 = 1.570796327;
+
+fn q6() -> impl Strategy<Value = Vec<f64>> {
+    proptest::collection::vec(-LIM..LIM, 6)
+}
+
+fn swapped_scene() -> Scene {
+    // The same scene with arm_1 and arm_2 listed the other way round.
+    let text = DUAL_MANIPULATOR_H_TOML;
+    let first = text.find("[[arm]]").unwrap();
+    let second = text[first + 1..].find("[[arm]]").unwrap() + first + 1;
+    let boxes = text.find("[[box]]").unwrap();
+    let swapped = format!(
+        "{}{}{}{}",
+        &text[..first],
+        &text[second..boxes],
+        &text[first..second],
+        &text[boxes..]
+    );
+    Scene::from_toml_str(&swapped, "swapped", None).unwrap()
+}
+
+fn moved_scene(world: &Isometry3<f64>) -> Scene {
+    let mut scene = Scene::builtin("dual_manipulator_h").unwrap();
+    for arm in &mut scene.arms {
+        arm.world_from_base = world * arm.world_from_base;
+    }
+    let mut file: sera_scene::SceneFile = toml::from_str(DUAL_MANIPULATOR_H_TOML).unwrap();
+    for (entry, arm) in file.arms.iter_mut().zip(&scene.arms) {
+        let t = arm.world_from_base.translation.vector;
+        let (r, p, y) = arm.world_from_base.rotation.euler_angles();
+        entry.xyz = [t.x, t.y, t.z];
+        entry.rpy = [r, p, y];
+    }
+    for b in &mut file.boxes {
+        let pose = world * Translation3::new(b.xyz[0], b.xyz[1], b.xyz[2]);
+        let t = pose.translation.vector;
+        let (r, p, y) = pose.rotation.euler_angles();
+        b.xyz = [t.x, t.y, t.z];
+        b.rpy = [r, p, y];
+    }
+    Scene::from_file(&file, "moved", None).unwrap()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(400))]
+
+    #[test]
+    fn distance_is_nonnegative_and_zero_iff_colliding(q1 in q6(), q2 in q6()) {
+        let scene = Scene::builtin("dual_manipulator_h").unwrap();
+        let mut ctx = QueryContext::new(&scene);
+        let c = ctx.clearance(&q1, &q2);
+        let hit = ctx.in_collision(&q1, &q2);
+        prop_assert!(c.distance_m >= 0.0);
+        prop_assert_eq!(c.in_collision, hit);
+        prop_assert_eq!(c.distance_m == 0.0, hit);
+        prop_assert_eq!(hit, !ctx.colliding_pairs(&[&q1, &q2], PairMask::ALL).is_empty());
+        let p = c.closest.unwrap();
+        prop_assert!((p.signed_distance_m.max(0.0) - c.distance_m).abs() < 1e-12);
+        if !hit {
+            // The reported points are that far apart.
+            let d = (Vector3::from(p.a_in_world) - Vector3::from(p.b_in_world)).norm();
+            prop_assert!((d - c.distance_m).abs() < 1e-7, "{} vs {}", d, c.distance_m);
+        }
+    }
+
+    #[test]
+    fn clearance_is_symmetric_in_the_two_arms(q1 in q6(), q2 in q6()) {
+        let a = Scene::builtin("dual_manipulator_h").unwrap();
+        let b = swapped_scene();
+        let ca = QueryContext::new(&a).clearance(&q1, &q2);
+        let cb = QueryContext::new(&b).clearance(&q2, &q1);
+        prop_assert_eq!(ca.in_collision, cb.in_collision);
+        prop_assert!((ca.distance_m - cb.distance_m).abs() < 1e-9, "{} vs {}", ca.distance_m, cb.distance_m);
+    }
+
+    #[test]
+    fn clearance_is_invariant_under_a_rigid_motion_of_the_world(
+        q1 in q6(), q2 in q6(),
+        t in proptest::collection::vec(-2.0..2.0f64, 3),
+        r in proptest::collection::vec(-3.0..3.0f64, 3),
+    ) {
+        let world = Isometry3::from_parts(
+            Translation3::new(t[0], t[1], t[2]),
+            UnitQuaternion::from_euler_angles(r[0], r[1], r[2]),
+        );
+        let a = Scene::builtin("dual_manipulator_h").unwrap();
+        let b = moved_scene(&world);
+        let ca = QueryContext::new(&a).clearance(&q1, &q2);
+        let cb = QueryContext::new(&b).clearance(&q1, &q2);
+        prop_assert_eq!(ca.in_collision, cb.in_collision);
+        prop_assert!((ca.distance_m - cb.distance_m).abs() < 1e-9);
+        if let (Some(pa), Some(pb)) = (ca.closest, cb.closest) {
+            if !ca.in_collision {
+                // Link-frame points do not depend on where the world is.
+                for k in 0..3 {
+                    prop_assert!((pa.a_in_link[k] - pb.a_in_link[k]).abs() < 1e-6);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn link_frame_points_map_back_to_world_points(q1 in q6(), q2 in q6()) {
+        let scene = Scene::builtin("dual_manipulator_h").unwrap();
+        let mut ctx = QueryContext::new(&scene);
+        let c = ctx.clearance(&q1, &q2);
+        let p = c.closest.unwrap();
+        for (r, link_pt, world_pt) in [(&p.a, p.a_in_link, p.a_in_world), (&p.b, p.b_in_link, p.b_in_world)] {
+            let world_from_frame = match &r.arm {
+                Some(arm) => {
+                    let ai = scene.arms.iter().position(|a| &a.name == arm).unwrap();
+                    let li = scene.arms[ai].robot.link_id(&r.name).unwrap();
+                    ctx.link_poses(ai)[li.0]
+                }
+                None => scene.statics.iter().find(|s| s.name == r.name).unwrap().world_from_box,
+            };
+            let back = world_from_frame * Point3::from(link_pt);
+            prop_assert!((back.coords - Vector3::from(world_pt)).norm() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn our_cuboid_sat_agrees_with_parry(
+        ha in proptest::collection::vec(0.01..0.3f64, 3),
+        hb in proptest::collection::vec(0.01..0.3f64, 3),
+        t in proptest::collection::vec(-0.6..0.6f64, 3),
+        r in proptest::collection::vec(-3.2..3.2f64, 6),
+    ) {
+        let pa = Isometry3::from_parts(Translation3::identity(), UnitQuaternion::from_euler_angles(r[0], r[1], r[2]));
+        let pb = Isometry3::from_parts(Translation3::new(t[0], t[1], t[2]), UnitQuaternion::from_euler_angles(r[3], r[4], r[5]));
+        let (ha, hb) = (Vector3::new(ha[0], ha[1], ha[2]), Vector3::new(hb[0], hb[1], hb[2]));
+        let ours = obb::cuboids_overlap(&pa, &ha, &pb, &hb);
+        let theirs = parry3d_f64::query::details::intersection_test_cuboid_cuboid(&pa.inv_mul(&pb), &Cuboid::new(ha), &Cuboid::new(hb));
+        let dist = parry3d_f64::query::details::distance_support_map_support_map(&pa.inv_mul(&pb), &Cuboid::new(ha), &Cuboid::new(hb));
+        // Only a grazing contact (distance within 1e-9) may be decided either way.
+        if dist > 1e-9 || dist == 0.0 && theirs {
+            prop_assert_eq!(ours, theirs, "distance {}", dist);
+        }
+        prop_assert!(obb::cuboids_face_gap(&pa, &ha, &pb, &hb) <= dist + 1e-9);
+    }
+}
