@@ -93,7 +93,10 @@ fn time_ns(batches: usize, calls: usize, mut f: impl FnMut(usize)) -> f64 {
 /// Runs the geometry benchmark.
 pub fn geometry(a: &GeometryArgs) -> Result<GeometryReport> {
     let scene = Scene::load(&a.scene)?;
-    anyhow::ensure!(scene.arms.len() == 2, "bench geometry needs a two-arm scene");
+    anyhow::ensure!(
+        scene.arms.len() == 2,
+        "bench geometry needs a two-arm scene"
+    );
     anyhow::ensure!(a.pool > 0, "--pool must be positive");
     let mut rng = ChaCha8Rng::seed_from_u64(a.seed);
     let draw = |rng: &mut ChaCha8Rng, arm: usize| -> Vec<f64> {
@@ -104,7 +107,9 @@ pub fn geometry(a: &GeometryArgs) -> Result<GeometryReport> {
             .map(|&(lo, hi)| rng.random_range(lo..=hi))
             .collect()
     };
-    let pool: Vec<(Vec<f64>, Vec<f64>)> = (0..a.pool).map(|_| (draw(&mut rng, 0), draw(&mut rng, 1))).collect();
+    let pool: Vec<(Vec<f64>, Vec<f64>)> = (0..a.pool)
+        .map(|_| (draw(&mut rng, 0), draw(&mut rng, 1)))
+        .collect();
     let robot = &scene.arms[0].robot;
     let mut poses = vec![nalgebra::Isometry3::identity(); robot.links.len()];
     let n = pool.len();
@@ -129,9 +134,16 @@ pub fn geometry(a: &GeometryArgs) -> Result<GeometryReport> {
         .iter()
         .map(|(q1, q2)| {
             let step = |q: &Vec<f64>, rng: &mut ChaCha8Rng| -> Vec<f64> {
-                q.iter().map(|v| (v + rng.random_range(-0.05..0.05)).clamp(-1.5, 1.5)).collect()
+                q.iter()
+                    .map(|v| (v + rng.random_range(-0.05..0.05)).clamp(-1.5, 1.5))
+                    .collect()
             };
-            (q1.clone(), q2.clone(), step(q1, &mut rng), step(q2, &mut rng))
+            (
+                q1.clone(),
+                q2.clone(),
+                step(q1, &mut rng),
+                step(q2, &mut rng),
+            )
         })
         .collect();
     let settings = SweptSettings::default();

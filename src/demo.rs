@@ -18,7 +18,10 @@ pub struct DemoArgs {
 }
 
 fn fmt_q(q: &[f64]) -> String {
-    q.iter().map(|v| format!("{v:+.3}")).collect::<Vec<_>>().join(", ")
+    q.iter()
+        .map(|v| format!("{v:+.3}"))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// Runs the demo.
@@ -60,14 +63,25 @@ pub fn run(a: &DemoArgs) -> Result<()> {
         &IkSettings::default(),
     )?;
     println!("\n== IK: arm_2 end link to the touch-frame centre, 0.15 m above the table ==");
-    println!("  q2 = [{}]  (error {:.1e} m)", fmt_q(&sol.q), sol.position_error_m);
+    println!(
+        "  q2 = [{}]  (error {:.1e} m)",
+        fmt_q(&sol.q),
+        sol.position_error_m
+    );
 
     let mut ctx = QueryContext::new(&scene);
     let zero = [0.0; 6];
     println!("\n== checks ==");
     let c = ctx.clearance(&zero, &zero);
-    let pair = c.closest.as_ref().map(|p| format!("{} — {}", p.a, p.b)).unwrap_or_default();
-    println!("  both arms at q = 0: in_collision = {} ({pair}): the forearms overlap mid-table", c.in_collision);
+    let pair = c
+        .closest
+        .as_ref()
+        .map(|p| format!("{} — {}", p.a, p.b))
+        .unwrap_or_default();
+    println!(
+        "  both arms at q = 0: in_collision = {} ({pair}): the forearms overlap mid-table",
+        c.in_collision
+    );
     let q1_safe = [0.8, -0.3, 0.2, 0.0, 0.0, 0.0];
     let c = ctx.clearance(&q1_safe, &sol.q);
     if let Some(p) = &c.closest {
@@ -78,9 +92,17 @@ pub fn run(a: &DemoArgs) -> Result<()> {
             p.a,
             p.b
         );
-        println!("    closest point on {} in its own link frame: {:?}", p.b, p.b_in_link);
+        println!(
+            "    closest point on {} in its own link frame: {:?}",
+            p.b, p.b_in_link
+        );
     }
-    let swept = ctx.swept_check(&[&q1_safe, &zero], &[&q1_safe, &sol.q], PairMask::ALL, &SweptSettings::default());
+    let swept = ctx.swept_check(
+        &[&q1_safe, &zero],
+        &[&q1_safe, &sol.q],
+        PairMask::ALL,
+        &SweptSettings::default(),
+    );
     println!("  swept arm_2 from q = 0 to the IK solution: {swept:?}");
 
     println!("\n== geometry benchmark (one core, medians) ==");
@@ -91,7 +113,10 @@ pub fn run(a: &DemoArgs) -> Result<()> {
         batches: 11,
         json: false,
     })?;
-    println!("  FK (one arm, all links): {:.0} ns   ({:.2e} /s)", report.fk_ns_median, report.fk_per_s);
+    println!(
+        "  FK (one arm, all links): {:.0} ns   ({:.2e} /s)",
+        report.fk_ns_median, report.fk_per_s
+    );
     println!(
         "  in_collision (both arms' FK included): {:.0} ns   ({:.2e} /s)",
         report.in_collision_ns_median, report.collision_checks_per_s
@@ -100,8 +125,14 @@ pub fn run(a: &DemoArgs) -> Result<()> {
         "  clearance (both arms' FK included): {:.0} ns   ({:.2e} /s)",
         report.clearance_ns_median, report.clearance_queries_per_s
     );
-    println!("  swept check of a short segment: {:.2e} /s", report.swept_checks_per_s);
-    println!("  share of random configurations in collision: {:.1}%", 100.0 * report.pool_collision_share);
+    println!(
+        "  swept check of a short segment: {:.2e} /s",
+        report.swept_checks_per_s
+    );
+    println!(
+        "  share of random configurations in collision: {:.1}%",
+        100.0 * report.pool_collision_share
+    );
     println!("\n(later stages — dataset, sensors, VAE, latent graph, reactive planning, Table 1 — are not built yet)");
     Ok(())
 }

@@ -11,9 +11,9 @@ pub fn parse_list(flag: &str, text: &str) -> Result<Vec<f64>> {
     text.split(',')
         .enumerate()
         .map(|(i, t)| {
-            t.trim()
-                .parse::<f64>()
-                .with_context(|| format!("{flag}: element {} '{}' is not a number", i + 1, t.trim()))
+            t.trim().parse::<f64>().with_context(|| {
+                format!("{flag}: element {} '{}' is not a number", i + 1, t.trim())
+            })
         })
         .collect()
 }
@@ -22,7 +22,10 @@ pub fn parse_list(flag: &str, text: &str) -> Result<Vec<f64>> {
 pub fn parse3(flag: &str, text: &str) -> Result<[f64; 3]> {
     let v = parse_list(flag, text)?;
     if v.len() != 3 {
-        bail!("{flag}: expected 3 comma-separated numbers, got {}", v.len());
+        bail!(
+            "{flag}: expected 3 comma-separated numbers, got {}",
+            v.len()
+        );
     }
     if let Some(bad) = v.iter().find(|x| !x.is_finite()) {
         bail!("{flag}: {bad} is not a finite number");

@@ -65,7 +65,10 @@ pub fn fk(a: &FkArgs) -> Result<()> {
         }));
     }
     println!("robot {} ({} DoF), q = {:?}", robot.name, robot.dof(), q);
-    println!("{:<16} {:>10} {:>10} {:>10}   quaternion xyzw", "link", "x", "y", "z");
+    println!(
+        "{:<16} {:>10} {:>10} {:>10}   quaternion xyzw",
+        "link", "x", "y", "z"
+    );
     for (l, p) in robot.links.iter().zip(&poses) {
         let t = p.translation.vector;
         let r = xyzw(&p.rotation);
@@ -113,7 +116,9 @@ pub fn ik(a: &IkArgs) -> Result<()> {
     let orientation = match &a.rpy {
         Some(r) => {
             let r = parse3("--rpy", r)?;
-            Some(nalgebra::UnitQuaternion::from_euler_angles(r[0], r[1], r[2]))
+            Some(nalgebra::UnitQuaternion::from_euler_angles(
+                r[0], r[1], r[2],
+            ))
         }
         None => None,
     };
@@ -147,7 +152,14 @@ pub fn ik(a: &IkArgs) -> Result<()> {
             "attempts": sol.attempts,
         }));
     }
-    println!("q = {}", sol.q.iter().map(|v| format!("{v:.6}")).collect::<Vec<_>>().join(","));
+    println!(
+        "q = {}",
+        sol.q
+            .iter()
+            .map(|v| format!("{v:.6}"))
+            .collect::<Vec<_>>()
+            .join(",")
+    );
     println!(
         "position error {:.2e} m, orientation error {:.2e} rad, {} attempt(s)",
         sol.position_error_m, sol.orientation_error_rad, sol.attempts

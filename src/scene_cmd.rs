@@ -24,7 +24,8 @@ pub struct ConfigArgs {
 impl ConfigArgs {
     /// Loads the scene and checks the joint vectors against it.
     pub fn load(&self) -> Result<(Scene, Vec<Vec<f64>>)> {
-        let scene = Scene::load(&self.scene).with_context(|| format!("loading scene {}", self.scene))?;
+        let scene =
+            Scene::load(&self.scene).with_context(|| format!("loading scene {}", self.scene))?;
         let mut qs = vec![parse_list("--q1", &self.q1)?];
         if let Some(q2) = &self.q2 {
             qs.push(parse_list("--q2", q2)?);
@@ -64,9 +65,18 @@ pub fn check(a: &CheckArgs) -> Result<()> {
     println!("scene {}: in_collision = {in_collision}", scene.name);
     println!("clearance = {:.6} m", clearance.distance_m);
     if let Some(c) = &clearance.closest {
-        println!("closest pair ({:?}): {} — {} (signed distance {:.6} m)", c.kind, c.a, c.b, c.signed_distance_m);
-        println!("  on {}: world {:?}, link frame {:?}", c.a, c.a_in_world, c.a_in_link);
-        println!("  on {}: world {:?}, link frame {:?}", c.b, c.b_in_world, c.b_in_link);
+        println!(
+            "closest pair ({:?}): {} — {} (signed distance {:.6} m)",
+            c.kind, c.a, c.b, c.signed_distance_m
+        );
+        println!(
+            "  on {}: world {:?}, link frame {:?}",
+            c.a, c.a_in_world, c.a_in_link
+        );
+        println!(
+            "  on {}: world {:?}, link frame {:?}",
+            c.b, c.b_in_world, c.b_in_link
+        );
     }
     for (x, y, k) in &colliding {
         println!("colliding ({k:?}): {x} — {y}");

@@ -58,8 +58,7 @@ impl RobotModel {
             JointKind::Fixed => joint.parent_from_joint,
             JointKind::Revolute | JointKind::Continuous => {
                 let angle = self.joint_value(joint, q);
-                joint.parent_from_joint
-                    * UnitQuaternion::from_axis_angle(&joint.axis, angle)
+                joint.parent_from_joint * UnitQuaternion::from_axis_angle(&joint.axis, angle)
             }
             JointKind::Prismatic => {
                 let d = self.joint_value(joint, q);

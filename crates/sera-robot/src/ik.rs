@@ -130,7 +130,12 @@ impl<'a> IkSolver<'a> {
     /// `start` errors of [`RobotModel::check_joints`] (length, NaN; a start outside the
     /// limits is an error too), [`RobotError::NonFiniteTarget`], or
     /// [`RobotError::Unreachable`] when no attempt converges.
-    pub fn solve(&self, target: &IkTarget, start: &[f64], settings: &IkSettings) -> Result<IkSolution> {
+    pub fn solve(
+        &self,
+        target: &IkTarget,
+        start: &[f64],
+        settings: &IkSettings,
+    ) -> Result<IkSolution> {
         self.robot.check_joints(start)?;
         if target.position.iter().any(|v| !v.is_finite()) {
             return Err(RobotError::NonFiniteTarget {
@@ -197,7 +202,12 @@ impl<'a> IkSolver<'a> {
     }
 
     /// Errors (position m, orientation rad) and the stacked weighted error vector.
-    fn error(&self, target: &IkTarget, poses: &[Isometry3<f64>], w: f64) -> (f64, f64, DVector<f64>) {
+    fn error(
+        &self,
+        target: &IkTarget,
+        poses: &[Isometry3<f64>],
+        w: f64,
+    ) -> (f64, f64, DVector<f64>) {
         let tip = &poses[self.tip.0];
         let dp = target.position - tip.translation.vector;
         match target.orientation {
@@ -306,5 +316,8 @@ impl<'a> IkSolver<'a> {
 
 fn finite_range(lo: f64, hi: f64) -> (f64, f64) {
     let pi = std::f64::consts::PI;
-    (if lo.is_finite() { lo } else { -pi }, if hi.is_finite() { hi } else { pi })
+    (
+        if lo.is_finite() { lo } else { -pi },
+        if hi.is_finite() { hi } else { pi },
+    )
 }

@@ -23,9 +23,11 @@ impl TriangleMesh {
     /// Axis-aligned bounds `(min, max)` of the vertices, or `None` for an empty mesh.
     pub fn bounds(&self) -> Option<(Point3<f64>, Point3<f64>)> {
         let first = *self.vertices.first()?;
-        Some(self.vertices.iter().fold((first, first), |(lo, hi), p| {
-            (lo.inf(p), hi.sup(p))
-        }))
+        Some(
+            self.vertices
+                .iter()
+                .fold((first, first), |(lo, hi), p| (lo.inf(p), hi.sup(p))),
+        )
     }
 }
 
@@ -173,7 +175,10 @@ pub fn parse_obj(bytes: &[u8]) -> std::result::Result<TriangleMesh, String> {
                     idx.push(i as u32);
                 }
                 if idx.len() < 3 {
-                    return Err(format!("line {}: face with fewer than 3 vertices", lineno + 1));
+                    return Err(format!(
+                        "line {}: face with fewer than 3 vertices",
+                        lineno + 1
+                    ));
                 }
                 for k in 1..idx.len() - 1 {
                     mesh.triangles.push([idx[0], idx[k], idx[k + 1]]);

@@ -94,7 +94,11 @@ fn prevalidate(text: &str, file: &str) -> Result<Lines> {
         ));
     }
     if root.attribute("name").is_none() {
-        return Err(invalid(root, "<robot>".into(), "missing attribute 'name'".into()));
+        return Err(invalid(
+            root,
+            "<robot>".into(),
+            "missing attribute 'name'".into(),
+        ));
     }
     let mut lines = Lines::default();
     for n in root.children().filter(|n| n.is_element()) {
@@ -103,12 +107,24 @@ fn prevalidate(text: &str, file: &str) -> Result<Lines> {
             continue;
         }
         let Some(name) = n.attribute("name") else {
-            return Err(invalid(n, format!("<{tag}>"), "missing attribute 'name'".into()));
+            return Err(invalid(
+                n,
+                format!("<{tag}>"),
+                "missing attribute 'name'".into(),
+            ));
         };
         let element = format!("<{tag} name=\"{name}\">");
-        let map = if tag == "link" { &mut lines.link } else { &mut lines.joint };
+        let map = if tag == "link" {
+            &mut lines.link
+        } else {
+            &mut lines.joint
+        };
         if map.insert(name.to_owned(), line_of(n)).is_some() {
-            return Err(invalid(n, element, format!("duplicate {tag} name '{name}'")));
+            return Err(invalid(
+                n,
+                element,
+                format!("duplicate {tag} name '{name}'"),
+            ));
         }
         // Numeric attributes anywhere below must parse: a typo must not become a 0.
         for d in n.descendants().filter(|d| d.is_element()) {
@@ -119,19 +135,25 @@ fn prevalidate(text: &str, file: &str) -> Result<Lines> {
                         | ("axis", "xyz")
                         | ("box", "size")
                         | ("mesh", "scale")
-                        | (_, "radius" | "length" | "lower" | "upper" | "velocity" | "effort")
+                        | (
+                            _,
+                            "radius" | "length" | "lower" | "upper" | "velocity" | "effort"
+                        )
                         | ("mimic", "multiplier" | "offset")
                 );
                 if numeric
-                    && a
-                        .value()
+                    && a.value()
                         .split_whitespace()
                         .any(|t| t.parse::<f64>().map_or(true, |v| !v.is_finite()))
                 {
                     return Err(invalid(
                         d,
                         format!("{element} <{}>", d.tag_name().name()),
-                        format!("attribute '{}' = \"{}\" is not a finite number", a.name(), a.value()),
+                        format!(
+                            "attribute '{}' = \"{}\" is not a finite number",
+                            a.name(),
+                            a.value()
+                        ),
                     ));
                 }
             }
@@ -152,7 +174,11 @@ fn prevalidate(text: &str, file: &str) -> Result<Lines> {
                     .children()
                     .any(|c| c.has_tag_name(part) && c.attribute("link").is_some());
                 if !ok {
-                    return Err(invalid(n, element, format!("missing <{part} link=\"...\"/>")));
+                    return Err(invalid(
+                        n,
+                        element,
+                        format!("missing <{part} link=\"...\"/>"),
+                    ));
                 }
             }
             if matches!(jtype, "revolute" | "prismatic") {
@@ -175,7 +201,11 @@ fn prevalidate(text: &str, file: &str) -> Result<Lines> {
         if tag == "link" {
             for g in n.descendants().filter(|d| d.has_tag_name("geometry")) {
                 let Some(shape) = g.children().find(|c| c.is_element()) else {
-                    return Err(invalid(g, format!("{element} <geometry>"), "empty <geometry>".into()));
+                    return Err(invalid(
+                        g,
+                        format!("{element} <geometry>"),
+                        "empty <geometry>".into(),
+                    ));
                 };
                 let required: &[&str] = match shape.tag_name().name() {
                     "box" => &["size"],
@@ -317,14 +347,23 @@ fn build(
             urdf_rs::JointType::Continuous => JointKind::Continuous,
             urdf_rs::JointType::Prismatic => JointKind::Prismatic,
             ref other => {
-                return Err(invalid_joint(&j.name, format!("joint type {other:?} is not supported")))
+                return Err(invalid_joint(
+                    &j.name,
+                    format!("joint type {other:?} is not supported"),
+                ))
             }
         };
         let parent = *link_index.get(j.parent.link.as_str()).ok_or_else(|| {
-            invalid_joint(&j.name, format!("parent link '{}' does not exist", j.parent.link))
+            invalid_joint(
+                &j.name,
+                format!("parent link '{}' does not exist", j.parent.link),
+            )
         })?;
         let child = *link_index.get(j.child.link.as_str()).ok_or_else(|| {
-            invalid_joint(&j.name, format!("child link '{}' does not exist", j.child.link))
+            invalid_joint(
+                &j.name,
+                format!("child link '{}' does not exist", j.child.link),
+            )
         })?;
         if let Some(prev) = links[child].parent_joint {
             return Err(invalid_joint(
@@ -353,7 +392,11 @@ fn build(
             JointKind::Continuous => JointLimits {
                 lower: f64::NEG_INFINITY,
                 upper: f64::INFINITY,
-                velocity: if j.limit.velocity > 0.0 { j.limit.velocity } else { f64::INFINITY },
+                velocity: if j.limit.velocity > 0.0 {
+                    j.limit.velocity
+                } else {
+                    f64::INFINITY
+                },
                 effort: j.limit.effort,
             },
             _ => {
@@ -402,11 +445,17 @@ fn build(
             offset += multiplier * mm.offset.unwrap_or(0.0);
             multiplier *= k;
             master = *joint_index.get(mm.joint.as_str()).ok_or_else(|| {
-                invalid_joint(&robot.joints[master].name, format!("mimic joint '{}' does not exist", mm.joint))
+                invalid_joint(
+                    &robot.joints[master].name,
+                    format!("mimic joint '{}' does not exist", mm.joint),
+                )
             })?;
         }
         if !joints[master].kind.is_movable() || !joints[ji].kind.is_movable() {
-            return Err(invalid_joint(&j.name, "mimic needs two movable joints".into()));
+            return Err(invalid_joint(
+                &j.name,
+                "mimic needs two movable joints".into(),
+            ));
         }
         joints[ji].mimic = Some(Mimic {
             master: JointId(master),
@@ -447,7 +496,10 @@ fn build(
                 message: format!(
                     "{} root links ({}): every link but one must be some joint's child",
                     many.len(),
-                    many.iter().map(|&i| links[i].name.as_str()).collect::<Vec<_>>().join(", ")
+                    many.iter()
+                        .map(|&i| links[i].name.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
                 ),
             })
         }
@@ -521,7 +573,9 @@ fn resolve_mesh(
     } else if let Some(b) = base_dir {
         b.join(p)
     } else {
-        return Err(format!("relative path '{plain}' but the URDF has no folder (loaded from text)"));
+        return Err(format!(
+            "relative path '{plain}' but the URDF has no folder (loaded from text)"
+        ));
     };
     if candidate.is_file() {
         Ok(candidate)

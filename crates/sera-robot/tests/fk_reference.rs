@@ -66,7 +66,10 @@ fn check(folder: &str, urdf: &str, json: &str) {
         serde_json::from_str(&std::fs::read_to_string(dir.join(json)).unwrap()).unwrap();
     let (p, r, n) = compare(&robot, &reference);
     println!("{folder}/{urdf}: {n} link poses, max position error {p:.3e} m, max rotation error {r:.3e} rad");
-    assert!(p < 1e-9 && r < 1e-9, "{folder}: position {p} m, rotation {r} rad");
+    assert!(
+        p < 1e-9 && r < 1e-9,
+        "{folder}: position {p} m, rotation {r} rad"
+    );
 }
 
 #[test]
@@ -100,10 +103,9 @@ fn ur5_matches_pinocchio() {
 #[test]
 fn builtin_equals_robotis_urdf_for_the_six_arm_joints() {
     let dir = shared_robots().join("manipulator_h");
-    let reference: Value = serde_json::from_str(
-        &std::fs::read_to_string(dir.join("fk_reference.json")).unwrap(),
-    )
-    .unwrap();
+    let reference: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("fk_reference.json")).unwrap())
+            .unwrap();
     let robot = builtin("manipulator_h").unwrap();
     let (p, r, n) = compare(&robot, &reference);
     println!("builtin:manipulator_h: {n} poses, max errors {p:.3e} m, {r:.3e} rad");

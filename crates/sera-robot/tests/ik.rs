@@ -6,7 +6,10 @@ use rand_chacha::ChaCha8Rng;
 use sera_robot::{builtin, IkSettings, IkSolver, IkTarget, RobotError};
 
 fn random_q(rng: &mut ChaCha8Rng, limits: &[(f64, f64)]) -> Vec<f64> {
-    limits.iter().map(|&(lo, hi)| rng.random_range(lo..=hi)).collect()
+    limits
+        .iter()
+        .map(|&(lo, hi)| rng.random_range(lo..=hi))
+        .collect()
 }
 
 #[test]
@@ -81,7 +84,12 @@ fn the_solution_nearest_to_start_is_returned() {
     };
     // Starting at the answer itself, the answer must come back.
     let sol = ik.solve(&target, &q, &IkSettings::default()).unwrap();
-    let d: f64 = sol.q.iter().zip(q).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    let d: f64 = sol
+        .q
+        .iter()
+        .zip(q)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
     assert!(d < 1e-6, "moved {d} rad away from an exact start");
 }
 
@@ -91,7 +99,11 @@ fn an_unreachable_target_is_an_error_not_a_clamp() {
     let ik = IkSolver::new(&robot, robot.link_id("end_link").unwrap());
     // 2 m away: far beyond the 0.81 m reach.
     let err = ik
-        .solve(&IkTarget::position(2.0, 0.0, 0.5), &[0.0; 6], &IkSettings::default())
+        .solve(
+            &IkTarget::position(2.0, 0.0, 0.5),
+            &[0.0; 6],
+            &IkSettings::default(),
+        )
         .unwrap_err();
     match err {
         RobotError::Unreachable {
@@ -103,10 +115,18 @@ fn an_unreachable_target_is_an_error_not_a_clamp() {
     // Just beyond the straight-arm reach: joint2's axis is 0.159 m up and the straight arm
     // spans 0.6484 m from it (robots/README.md), so 0.66 m straight ahead cannot be reached.
     assert!(ik
-        .solve(&IkTarget::position(0.66, 0.0, 0.159), &[0.0; 6], &IkSettings::default())
+        .solve(
+            &IkTarget::position(0.66, 0.0, 0.159),
+            &[0.0; 6],
+            &IkSettings::default()
+        )
         .is_err());
     // ...while 0.64 m can.
     assert!(ik
-        .solve(&IkTarget::position(0.64, 0.0, 0.159), &[0.0; 6], &IkSettings::default())
+        .solve(
+            &IkTarget::position(0.64, 0.0, 0.159),
+            &[0.0; 6],
+            &IkSettings::default()
+        )
         .is_ok());
 }

@@ -79,9 +79,10 @@ impl Body {
                     2.0 * half_extents.z
                 ),
             ),
-            Geometry::Sphere { radius } => {
-                (SharedShape::new(Ball::new(*radius)), format!("sphere r={radius}"))
-            }
+            Geometry::Sphere { radius } => (
+                SharedShape::new(Ball::new(*radius)),
+                format!("sphere r={radius}"),
+            ),
             Geometry::Cylinder { radius, length } => (
                 // URDF cylinders are along z; parry's along y: rotate in frame_from_shape.
                 SharedShape::new(Cylinder::new(length / 2.0, *radius)),

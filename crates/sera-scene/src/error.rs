@@ -7,16 +7,16 @@ use std::path::PathBuf;
 #[non_exhaustive]
 pub enum SceneError {
     /// Loading an arm's robot failed, or its joint values are invalid.
-    #[error("{context}: {source}")]
+    #[error("{context}")]
     Robot {
         /// Which arm or file.
         context: String,
-        /// The robot-level error.
+        /// The robot-level error (boxed: it is large and rare).
         #[source]
-        source: sera_robot::RobotError,
+        source: Box<sera_robot::RobotError>,
     },
     /// A scene file could not be read.
-    #[error("cannot read scene {path}: {source}")]
+    #[error("cannot read scene {path}")]
     Io {
         /// The file.
         path: PathBuf,

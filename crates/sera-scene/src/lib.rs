@@ -15,10 +15,13 @@
 //! use sera_scene::{QueryContext, Scene};
 //! let scene = Scene::builtin("dual_manipulator_h")?;
 //! let mut ctx = QueryContext::new(&scene);
-//! // Both arms reach straight toward each other: the end links meet mid-table.
-//! let reach = [0.0, 1.2, -0.6, 0.0, 0.0, 0.0];
-//! assert!(ctx.in_collision(&reach, &reach));
-//! assert!(!ctx.in_collision(&[0.0; 6], &[0.0; 6]));
+//! // At q = 0 both forearms point at each other and overlap mid-table.
+//! assert!(ctx.in_collision(&[0.0; 6], &[0.0; 6]));
+//! // Each arm turned 1.2 rad about its base: clear of each other, of the table and itself.
+//! let turned = [1.2, 0.0, 0.0, 0.0, 0.0, 0.0];
+//! let c = ctx.clearance(&turned, &turned);
+//! assert!(!c.in_collision && c.distance_m > 0.0);
+//! println!("closest: {:?}", c.closest.map(|p| (p.a, p.b, p.a_in_link)));
 //! # Ok::<(), sera_scene::SceneError>(())
 //! ```
 

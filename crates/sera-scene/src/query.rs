@@ -157,7 +157,9 @@ impl<'s> QueryContext<'s> {
     pub(crate) fn sphere_gap(&self, p: &Pair) -> f64 {
         let (a, b) = (&self.scene.bodies[p.a], &self.scene.bodies[p.b]);
         if let (Owner::Static { .. }, Some(cb)) = (b.owner, &b.cuboid) {
-            let c = b.frame_from_shape.inverse_transform_point(&self.sphere_world[p.a]);
+            let c = b
+                .frame_from_shape
+                .inverse_transform_point(&self.sphere_world[p.a]);
             let outside = (c.coords.abs() - cb.half_extents).map(|x| x.max(0.0));
             return outside.norm() - a.sphere_radius;
         }
@@ -205,7 +207,8 @@ impl<'s> QueryContext<'s> {
     /// ```
     /// let scene = sera_scene::Scene::builtin("dual_manipulator_h").unwrap();
     /// let mut ctx = sera_scene::QueryContext::new(&scene);
-    /// assert!(!ctx.in_collision(&[0.0; 6], &[0.0; 6]));
+    /// assert!(ctx.in_collision(&[0.0; 6], &[0.0; 6])); // forearms overlap mid-table
+    /// assert!(!ctx.in_collision(&[1.2, 0.0, 0.0, 0.0, 0.0, 0.0], &[1.2, 0.0, 0.0, 0.0, 0.0, 0.0]));
     /// ```
     #[inline]
     pub fn in_collision(&mut self, q1: &[f64], q2: &[f64]) -> bool {
@@ -213,7 +216,11 @@ impl<'s> QueryContext<'s> {
     }
 
     /// Every colliding pair selected by `mask` (diagnostic form of `in_collision`).
-    pub fn colliding_pairs(&mut self, qs: &[&[f64]], mask: PairMask) -> Vec<(LinkRef, LinkRef, PairKind)> {
+    pub fn colliding_pairs(
+        &mut self,
+        qs: &[&[f64]],
+        mask: PairMask,
+    ) -> Vec<(LinkRef, LinkRef, PairKind)> {
         self.set_configuration(qs);
         let scene = self.scene;
         let mut out = Vec::new();
@@ -235,7 +242,9 @@ impl<'s> QueryContext<'s> {
         let (a, b) = (&self.scene.bodies[p.a], &self.scene.bodies[p.b]);
         let (pa, pb) = (&self.body_world[p.a], &self.body_world[p.b]);
         match (a.shape.as_support_map(), b.shape.as_support_map()) {
-            (Some(ma), Some(mb)) => details::distance_support_map_support_map(&pa.inv_mul(pb), ma, mb),
+            (Some(ma), Some(mb)) => {
+                details::distance_support_map_support_map(&pa.inv_mul(pb), ma, mb)
+            }
             _ => query::distance(pa, &*a.shape, pb, &*b.shape).unwrap_or(0.0),
         }
     }
@@ -345,8 +354,11 @@ impl<'s> QueryContext<'s> {
     /// ```
     /// let scene = sera_scene::Scene::builtin("dual_manipulator_h").unwrap();
     /// let mut ctx = sera_scene::QueryContext::new(&scene);
-    /// let c = ctx.clearance(&[0.0; 6], &[0.0; 6]);
+    /// let turned = [1.2, 0.0, 0.0, 0.0, 0.0, 0.0];
+    /// let c = ctx.clearance(&turned, &turned);
     /// assert!(c.distance_m > 0.0 && !c.in_collision);
+    /// let pair = c.closest.unwrap();
+    /// assert!(pair.signed_distance_m > 0.0);
     /// ```
     pub fn clearance(&mut self, q1: &[f64], q2: &[f64]) -> Clearance {
         self.clearance_with(&[q1, q2], PairMask::ALL)
@@ -361,7 +373,10 @@ impl<'s> QueryContext<'s> {
                 Owner::Arm { .. } => body.frame_from_shape * p,
                 Owner::Static { .. } => p,
             };
-            ([world.x, world.y, world.z], [in_link.x, in_link.y, in_link.z])
+            (
+                [world.x, world.y, world.z],
+                [in_link.x, in_link.y, in_link.z],
+            )
         };
         let (aw, al) = frame(pair.a, pa);
         let (bw, bl) = frame(pair.b, pb);
@@ -388,13 +403,19 @@ fn generic_points(
     if let Ok(Some(c)) = query::contact(pa, sa, pb, sb, 0.0) {
         if c.dist <= 0.0 {
             // parry's dispatched queries answer in world space.
-            return (c.dist, pa.inverse_transform_point(&c.point1), pb.inverse_transform_point(&c.point2));
+            return (
+                c.dist,
+                pa.inverse_transform_point(&c.point1),
+                pb.inverse_transform_point(&c.point2),
+            );
         }
     }
     match query::closest_points(pa, sa, pb, sb, f64::MAX) {
-        Ok(ClosestPoints::WithinMargin(p1, p2)) => {
-            ((p1 - p2).norm(), pa.inverse_transform_point(&p1), pb.inverse_transform_point(&p2))
-        }
+        Ok(ClosestPoints::WithinMargin(p1, p2)) => (
+            (p1 - p2).norm(),
+            pa.inverse_transform_point(&p1),
+            pb.inverse_transform_point(&p2),
+        ),
         _ => (0.0, Point3::origin(), Point3::origin()),
     }
 }

@@ -281,26 +281,40 @@ impl Scene {
             message,
         };
         if f.arms.is_empty() {
-            return Err(invalid("arm".into(), "a scene needs at least one [[arm]]".into()));
+            return Err(invalid(
+                "arm".into(),
+                "a scene needs at least one [[arm]]".into(),
+            ));
         }
         let resolve = |p: &Path| match dir {
             Some(d) if p.is_relative() => d.join(p),
             _ => p.to_owned(),
         };
         let options = LoadOptions {
-            package_paths: f.collision.package_paths.iter().map(|p| resolve(p)).collect(),
+            package_paths: f
+                .collision
+                .package_paths
+                .iter()
+                .map(|p| resolve(p))
+                .collect(),
         };
         let mut names = HashSet::new();
         let mut loaded: Vec<(String, Arc<RobotModel>)> = Vec::new();
         let mut arms = Vec::new();
         for (i, a) in f.arms.iter().enumerate() {
             if !names.insert(a.name.clone()) {
-                return Err(invalid(format!("arm[{i}].name"), format!("duplicate name '{}'", a.name)));
+                return Err(invalid(
+                    format!("arm[{i}].name"),
+                    format!("duplicate name '{}'", a.name),
+                ));
             }
             for (k, v) in a.xyz.iter().chain(&a.rpy).enumerate() {
                 if !v.is_finite() {
                     let which = if k < 3 { "xyz" } else { "rpy" };
-                    return Err(invalid(format!("arm[{i}].{which}"), format!("{v} is not finite")));
+                    return Err(invalid(
+                        format!("arm[{i}].{which}"),
+                        format!("{v} is not finite"),
+                    ));
                 }
             }
             let spec = if a.urdf.starts_with("builtin:") {
@@ -314,7 +328,7 @@ impl Scene {
                     let r = Arc::new(load_robot(&spec, &options).map_err(|source| {
                         SceneError::Robot {
                             context: format!("scene {file}: arm '{}'", a.name),
-                            source,
+                            source: Box::new(source),
                         }
                     })?);
                     loaded.push((spec, r.clone()));
@@ -324,7 +338,7 @@ impl Scene {
             let end_link = match &a.end_link {
                 Some(n) => robot.link_id(n).map_err(|source| SceneError::Robot {
                     context: format!("scene {file}: arm '{}' end_link", a.name),
-                    source,
+                    source: Box::new(source),
                 })?,
                 None => robot.default_tip(),
             };
@@ -339,7 +353,10 @@ impl Scene {
         let mut statics = Vec::new();
         for (i, b) in f.boxes.iter().enumerate() {
             if !names.insert(b.name.clone()) {
-                return Err(invalid(format!("box[{i}].name"), format!("duplicate name '{}'", b.name)));
+                return Err(invalid(
+                    format!("box[{i}].name"),
+                    format!("duplicate name '{}'", b.name),
+                ));
             }
             if b.size.iter().any(|&s| !(s.is_finite() && s > 0.0)) {
                 return Err(invalid(
@@ -348,7 +365,10 @@ impl Scene {
                 ));
             }
             if b.xyz.iter().chain(&b.rpy).any(|v| !v.is_finite()) {
-                return Err(invalid(format!("box[{i}].xyz/rpy"), "values must be finite".into()));
+                return Err(invalid(
+                    format!("box[{i}].xyz/rpy"),
+                    "values must be finite".into(),
+                ));
             }
             statics.push(StaticBox {
                 name: b.name.clone(),
@@ -455,7 +475,11 @@ impl Scene {
                 let (ra, rb) = (scene.owner_ref(oa), scene.owner_ref(ob));
                 let reason = match (kind, oa, ob) {
                     _ if allowed_set.contains(&(ra.to_string(), rb.to_string())) => Some("allowed"),
-                    (PairKind::SelfCollision, Owner::Arm { arm, link: la }, Owner::Arm { link: lb, .. }) => {
+                    (
+                        PairKind::SelfCollision,
+                        Owner::Arm { arm, link: la },
+                        Owner::Arm { link: lb, .. },
+                    ) => {
                         let robot = &scene.arms[arm].robot;
                         if la == lb {
                             continue;
@@ -510,7 +534,8 @@ impl Scene {
                 .iter()
                 .map(|&(lo, hi)| 0.0f64.clamp(lo.min(hi), hi.max(lo)))
                 .collect();
-            arm.robot.fk_into_with_base(&arm.world_from_base, &q0, &mut poses);
+            arm.robot
+                .fk_into_with_base(&arm.world_from_base, &q0, &mut poses);
             zero_poses.push(poses);
         }
         self.bodies
@@ -522,7 +547,9 @@ impl Scene {
                     Owner::Arm { arm, link } => {
                         let robot = &self.arms[arm].robot;
                         let chain = robot.chain_to(link);
-                        let first = chain.iter().position(|j| robot.joints[j.0].kind.is_movable());
+                        let first = chain
+                            .iter()
+                            .position(|j| robot.joints[j.0].kind.is_movable());
                         let poses = &zero_poses[arm];
                         match first {
                             None => (poses[link.0] * center_in_frame, b.sphere_radius),
@@ -583,10 +610,12 @@ impl Scene {
             });
         }
         for (arm, q) in self.arms.iter().zip(qs) {
-            arm.robot.check_joints(q).map_err(|source| SceneError::Robot {
-                context: format!("arm '{}'", arm.name),
-                source,
-            })?;
+            arm.robot
+                .check_joints(q)
+                .map_err(|source| SceneError::Robot {
+                    context: format!("arm '{}'", arm.name),
+                    source: Box::new(source),
+                })?;
         }
         Ok(())
     }

@@ -182,7 +182,12 @@ impl QueryContext<'_> {
 
     /// Two-arm form of [`QueryContext::swept_check`] over every pair kind.
     pub fn swept_free(&mut self, q1a: &[f64], q2a: &[f64], q1b: &[f64], q2b: &[f64]) -> bool {
-        self.swept_check(&[q1a, q2a], &[q1b, q2b], PairMask::ALL, &SweptSettings::default())
-            .is_free()
+        self.swept_check(
+            &[q1a, q2a],
+            &[q1b, q2b],
+            PairMask::ALL,
+            &SweptSettings::default(),
+        )
+        .is_free()
     }
 }

@@ -13,7 +13,11 @@ use sera_scene::{PairMask, QueryContext, Scene};
 fn builtin_allowed_pairs_never_touch_with_meshes() {
     let urdf = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("../../../shared/robots/manipulator_h/manipulator_h.urdf");
-    assert!(urdf.is_file(), "reference robot not found at {}", urdf.display());
+    assert!(
+        urdf.is_file(),
+        "reference robot not found at {}",
+        urdf.display()
+    );
     let mesh_scene = format!(
         "name = \"mesh\"\n[[arm]]\nname = \"arm_1\"\nurdf = \"{}\"\n[collision]\nmesh_mode = \"convex_hull\"\n",
         urdf.display()
@@ -30,14 +34,27 @@ fn builtin_allowed_pairs_never_touch_with_meshes() {
     let (mut mesh_hits, mut box_hits) = (0, 0);
     let n = 3000;
     for _ in 0..n {
-        let q: Vec<f64> = (0..6).map(|_| rng.random_range(-1.570796327..1.570796327)).collect();
+        let q: Vec<f64> = (0..6)
+            .map(|_| rng.random_range(-1.570796327..1.570796327))
+            .collect();
         let is_pair = |(a, b, _): &(sera_scene::LinkRef, sera_scene::LinkRef, _)| {
             (a.name == "link1" && b.name == "link3") || (a.name == "link3" && b.name == "link1")
         };
-        mesh_hits += cm.colliding_pairs(&[&q], PairMask::ALL).iter().filter(|p| is_pair(p)).count();
-        box_hits += cb.colliding_pairs(&[&q], PairMask::ALL).iter().filter(|p| is_pair(p)).count();
+        mesh_hits += cm
+            .colliding_pairs(&[&q], PairMask::ALL)
+            .iter()
+            .filter(|p| is_pair(p))
+            .count();
+        box_hits += cb
+            .colliding_pairs(&[&q], PairMask::ALL)
+            .iter()
+            .filter(|p| is_pair(p))
+            .count();
     }
     println!("link1-link3: {mesh_hits}/{n} with mesh hulls, {box_hits}/{n} with cuboids");
     assert_eq!(mesh_hits, 0);
-    assert!(box_hits > n / 5, "the cuboid artefact this entry exists for: {box_hits}");
+    assert!(
+        box_hits > n / 5,
+        "the cuboid artefact this entry exists for: {box_hits}"
+    );
 }

@@ -25,7 +25,11 @@ fn cubes_at_known_distances() {
     for (q1, q2) in [(0.0, 0.0), (0.2, 0.3), (-0.4, 0.1), (0.44, 0.45)] {
         let c = ctx.clearance_with(&[&[q1], &[q2]], PairMask::ARM_ARM);
         let expected = 0.9 - q1 - q2;
-        assert!(close(c.distance_m, expected, 1e-9), "{q1} {q2}: {} vs {expected}", c.distance_m);
+        assert!(
+            close(c.distance_m, expected, 1e-9),
+            "{q1} {q2}: {} vs {expected}",
+            c.distance_m
+        );
         assert!(!c.in_collision);
         let p = c.closest.unwrap();
         assert_eq!(p.kind, PairKind::ArmArm);
@@ -50,7 +54,11 @@ fn touching_overlapping_and_nested_cubes_collide() {
     let c = ctx.clearance(&[0.46], &[0.47]);
     assert!(c.in_collision);
     let p = c.closest.unwrap();
-    assert!(close(p.signed_distance_m, -0.03, 1e-6), "{}", p.signed_distance_m);
+    assert!(
+        close(p.signed_distance_m, -0.03, 1e-6),
+        "{}",
+        p.signed_distance_m
+    );
     // Nested: same centre (q1 = 0.5, 1 - q2 = 0.5).
     assert!(ctx.in_collision(&[0.5], &[0.5]));
     let c = ctx.clearance(&[0.5], &[0.5]);
@@ -68,7 +76,11 @@ fn spheres_at_known_distances() {
     for (q1, q2) in [(0.0, 0.0), (0.5, -0.3), (0.9, -0.05)] {
         let c = ctx.clearance(&[q1], &[q2]);
         let expected = (0.9f64 + q2 - q1).max(0.0);
-        assert!(close(c.distance_m, expected, 1e-9), "{} vs {expected}", c.distance_m);
+        assert!(
+            close(c.distance_m, expected, 1e-9),
+            "{} vs {expected}",
+            c.distance_m
+        );
         assert_eq!(c.in_collision, expected == 0.0);
         // Both blocks are 0.45 m above the floor: the floor pair is the closest when the
         // balls are farther apart than that.
@@ -82,13 +94,20 @@ fn a_tilted_cube_is_closer_by_its_corner() {
     // half-diagonal is 0.05·√2, so the gap shrinks by 0.05·(√2 − 1).
     let text = std::fs::read_to_string(data("boxes.toml"))
         .unwrap()
-        .replace("rpy = [0.0, 0.0, 3.141592653589793]", "rpy = [0.0, 0.0, 3.9269908169872414]");
+        .replace(
+            "rpy = [0.0, 0.0, 3.141592653589793]",
+            "rpy = [0.0, 0.0, 3.9269908169872414]",
+        );
     let scene = Scene::from_toml_str(&text, "tilted", Some(&PathBuf::from(data("")))).unwrap();
     let mut ctx = QueryContext::new(&scene);
     // With yaw 5π/4 the slide axis is tilted too: keep q2 = 0 so the centre stays at x = 1.
     let c = ctx.clearance_with(&[&[0.0], &[0.0]], PairMask::ARM_ARM);
     let expected = 1.0 - 0.05 - 0.05 * 2f64.sqrt();
-    assert!(close(c.distance_m, expected, 1e-9), "{} vs {expected}", c.distance_m);
+    assert!(
+        close(c.distance_m, expected, 1e-9),
+        "{} vs {expected}",
+        c.distance_m
+    );
 }
 
 #[test]
@@ -97,7 +116,14 @@ fn the_table_is_a_collision_for_every_link_but_the_base() {
     let mut ctx = QueryContext::new(&scene);
     // Upright arms do not touch the table although link1 stands on it.
     assert!(ctx
-        .colliding_pairs(&[&[0.0; 6], &[0.0; 6]], PairMask { arm_arm: false, arm_static: true, self_collision: false })
+        .colliding_pairs(
+            &[&[0.0; 6], &[0.0; 6]],
+            PairMask {
+                arm_arm: false,
+                arm_static: true,
+                self_collision: false
+            }
+        )
         .is_empty());
     // arm_1 bent down hard: the wrist goes through the table top.
     let down = [0.0, 1.5, 1.2, 0.0, 0.0, 0.0];
@@ -119,7 +145,8 @@ fn the_table_is_a_collision_for_every_link_but_the_base() {
 
 #[test]
 fn builtin_scene_equals_its_toml_file() {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../assets/scenes/dual_manipulator_h.toml");
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../assets/scenes/dual_manipulator_h.toml");
     let a = Scene::builtin("dual_manipulator_h").unwrap();
     let b = Scene::load(&path.display().to_string()).unwrap();
     assert_eq!(a.pairs.len(), b.pairs.len());
@@ -128,8 +155,16 @@ fn builtin_scene_equals_its_toml_file() {
     // SPEC.md: arm_2 at (0.70, 0, 0) with yaw π; table top at z = 0, 1.4 × 1.0 × 0.05.
     let t = a.arms[1].world_from_base.translation.vector;
     assert!(close(t.x, 0.70, 1e-12) && t.y == 0.0 && t.z == 0.0);
-    assert!(close(a.arms[1].world_from_base.rotation.angle(), std::f64::consts::PI, 1e-12));
+    assert!(close(
+        a.arms[1].world_from_base.rotation.angle(),
+        std::f64::consts::PI,
+        1e-12
+    ));
     let table = &a.statics[0];
     assert_eq!(table.size.as_slice(), &[1.4, 1.0, 0.05]);
-    assert!(close(table.world_from_box.translation.vector.z + table.size.z / 2.0, 0.0, 1e-12));
+    assert!(close(
+        table.world_from_box.translation.vector.z + table.size.z / 2.0,
+        0.0,
+        1e-12
+    ));
 }

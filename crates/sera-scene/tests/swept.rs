@@ -24,7 +24,12 @@ fn a_collision_between_free_endpoints_is_found() {
     assert!(!ctx.in_collision(&a, &q2));
     assert!(!ctx.in_collision(&b, &q2));
     assert!(ctx.in_collision(&lerp(&a, &b, 0.5), &q2));
-    let out = ctx.swept_check(&[&a, &q2], &[&b, &q2], PairMask::ALL, &SweptSettings::default());
+    let out = ctx.swept_check(
+        &[&a, &q2],
+        &[&b, &q2],
+        PairMask::ALL,
+        &SweptSettings::default(),
+    );
     match out {
         SweptOutcome::Collision { t, .. } => assert!(t > 0.0 && t < 0.5, "t = {t}"),
         other => panic!("missed the collision: {other:?}"),
@@ -38,7 +43,12 @@ fn a_free_segment_far_from_contact_needs_few_states() {
     let q1a = [-1.2, -0.5, 0.3, 0.0, 0.0, 0.0];
     let q1b = [-1.0, -0.4, 0.2, 0.0, 0.3, 0.0];
     let q2 = [1.2, -0.5, 0.3, 0.0, 0.0, 0.0];
-    match ctx.swept_check(&[&q1a, &q2], &[&q1b, &q2], PairMask::ALL, &SweptSettings::default()) {
+    match ctx.swept_check(
+        &[&q1a, &q2],
+        &[&q1b, &q2],
+        PairMask::ALL,
+        &SweptSettings::default(),
+    ) {
         SweptOutcome::Free { states_checked } => assert!(states_checked < 50, "{states_checked}"),
         other => panic!("{other:?}"),
     }
@@ -46,13 +56,25 @@ fn a_free_segment_far_from_contact_needs_few_states() {
 
 fn segment() -> impl Strategy<Value = (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>)> {
     let q = || proptest::collection::vec(-LIM..LIM, 6);
-    (q(), q(), proptest::collection::vec(-0.6..0.6f64, 6), proptest::collection::vec(-0.6..0.6f64, 6)).prop_map(
-        |(a1, a2, d1, d2)| {
-            let b1 = a1.iter().zip(&d1).map(|(x, d)| (x + d).clamp(-LIM, LIM)).collect();
-            let b2 = a2.iter().zip(&d2).map(|(x, d)| (x + d).clamp(-LIM, LIM)).collect();
-            (a1, a2, b1, b2)
-        },
+    (
+        q(),
+        q(),
+        proptest::collection::vec(-0.6..0.6f64, 6),
+        proptest::collection::vec(-0.6..0.6f64, 6),
     )
+        .prop_map(|(a1, a2, d1, d2)| {
+            let b1 = a1
+                .iter()
+                .zip(&d1)
+                .map(|(x, d)| (x + d).clamp(-LIM, LIM))
+                .collect();
+            let b2 = a2
+                .iter()
+                .zip(&d2)
+                .map(|(x, d)| (x + d).clamp(-LIM, LIM))
+                .collect();
+            (a1, a2, b1, b2)
+        })
 }
 
 proptest! {

@@ -1,0 +1,352 @@
+//! The `sera` binary end to end: outputs against independent truth, and every kind of bad
+//! input ending in a clear message and exit status 2 — never a panic.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn sera(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_sera"))
+        .args(args)
+        .output()
+        .expect("run sera")
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Asserts exit status 2, no panic, and that stderr contains every `needle`.
+fn fails_with(args: &[&str], needles: &[&str]) {
+    let o = sera(args);
+    let err = stderr(&o);
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "args {args:?}: status {:?}, stderr {err}",
+        o.status
+    );
+    assert!(!err.contains("panicked"), "panic for {args:?}: {err}");
+    for n in needles {
+        assert!(err.contains(n), "args {args:?}: stderr lacks '{n}':\n{err}");
+    }
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("sera-cli-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> String {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p.display().to_string()
+}
+
+fn shared(rel: &str) -> PathBuf {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared")
+        .join(rel);
+    assert!(p.exists(), "{} not found", p.display());
+    p
+}
+
+#[test]
+fn fk_json_matches_the_reference_file() {
+    let reference: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(shared("robots/manipulator_h/fk_reference.json")).unwrap(),
+    )
+    .unwrap();
+    let sample = &reference["samples"][3];
+    let q: Vec<String> = sample["q"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| format!("{}", v.as_f64().unwrap()))
+        .collect();
+    let o = sera(&[
+        "fk",
+        "--robot",
+        "builtin:manipulator_h",
+        "--q",
+        &q.join(","),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let got: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(got["joint_names"], reference["joint_names"]);
+    for (name, pose) in sample["links"].as_object().unwrap() {
+        for key in ["xyz", "xyzw"] {
+            let (a, b) = (
+                got["links"][name][key].as_array().unwrap(),
+                pose[key].as_array().unwrap(),
+            );
+            for (x, y) in a.iter().zip(b) {
+                assert!(
+                    (x.as_f64().unwrap() - y.as_f64().unwrap()).abs() < 1e-9,
+                    "{name} {key}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn ik_reaches_what_fk_says() {
+    let o = sera(&["ik", "--xyz", "0.3,0.1,0.25", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let sol: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let q: Vec<String> = sol["q"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.to_string())
+        .collect();
+    let o = sera(&["fk", "--q", &q.join(","), "--json"]);
+    let fk: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let p = fk["links"]["end_link"]["xyz"].as_array().unwrap();
+    for (got, want) in p.iter().zip([0.3, 0.1, 0.25]) {
+        assert!((got.as_f64().unwrap() - want).abs() < 1e-4);
+    }
+    fails_with(
+        &["ik", "--xyz", "2,0,0.5"],
+        &["unreachable", "best position error"],
+    );
+}
+
+#[test]
+fn check_and_export_agree_with_each_other() {
+    let o = sera(&[
+        "check",
+        "--q1",
+        "0,0,0,0,0,0",
+        "--q2",
+        "0,0,0,0,0,0",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let c: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(c["in_collision"], true); // the forearms overlap at q = 0 (SPEC geometry)
+    let o = sera(&[
+        "check",
+        "--q1",
+        "1.2,0,0,0,0,0",
+        "--q2",
+        "1.2,0,0,0,0,0",
+        "--json",
+    ]);
+    let c: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(c["in_collision"], false);
+    assert!(c["clearance"]["distance_m"].as_f64().unwrap() > 0.0);
+    assert!(c["clearance"]["closest"]["a_in_link"].is_array());
+
+    let o = sera(&[
+        "scene",
+        "export",
+        "--q1",
+        "0,0,0,0,0,0",
+        "--q2",
+        "0,0,0,0,0,0",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let e: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let shapes = e["shapes"].as_array().unwrap();
+    assert_eq!(shapes.len(), 15); // 7 links per arm + the table
+    let table = shapes.iter().find(|s| s["owner"] == "table").unwrap();
+    assert_eq!(table["type"], "box");
+    assert_eq!(table["size"], serde_json::json!([1.4, 1.0, 0.05]));
+    // arm_2/link1's box centre: base at x = 0.70, box centre 0.063 up.
+    let l1 = shapes.iter().find(|s| s["owner"] == "arm_2/link1").unwrap();
+    let xyz: Vec<f64> = serde_json::from_value(l1["xyz"].clone()).unwrap();
+    assert!((xyz[0] - 0.70).abs() < 1e-12 && (xyz[2] - 0.063).abs() < 1e-12);
+}
+
+#[test]
+fn bench_geometry_prints_one_json_object() {
+    let o = sera(&[
+        "bench",
+        "geometry",
+        "--json",
+        "--pool",
+        "64",
+        "--batches",
+        "3",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let b: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    for k in [
+        "fk_per_s",
+        "collision_checks_per_s",
+        "clearance_queries_per_s",
+    ] {
+        assert!(b[k].as_f64().unwrap() > 0.0, "{k}");
+    }
+}
+
+#[test]
+fn demo_runs() {
+    let o = sera(&["demo"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stdout(&o).contains("scene dual_manipulator_h"));
+}
+
+// ---- bad input: one test per case ----
+
+#[test]
+fn malformed_urdf_names_file_and_line() {
+    let d = temp_dir("malformed");
+    let f = write(
+        &d,
+        "bad.urdf",
+        "<robot name=\"r\">\n  <link name=\"a\">\n  </joint>\n</robot>\n",
+    );
+    fails_with(
+        &["fk", "--robot", &f, "--q", "0"],
+        &["bad.urdf:3", "malformed URDF XML"],
+    );
+}
+
+#[test]
+fn truncated_urdf_names_file() {
+    let d = temp_dir("truncated");
+    let full = std::fs::read_to_string(shared("robots/manipulator_h/manipulator_h.urdf")).unwrap();
+    let f = write(&d, "cut.urdf", &full[..full.len() / 2]);
+    fails_with(
+        &["fk", "--robot", &f, "--q", "0,0,0,0,0,0"],
+        &["cut.urdf", "malformed URDF XML"],
+    );
+}
+
+#[test]
+fn invalid_urdf_element_is_named() {
+    let d = temp_dir("invalid");
+    let f = write(
+        &d,
+        "nochild.urdf",
+        "<robot name=\"r\">\n<link name=\"a\"/>\n<link name=\"b\"/>\n<joint name=\"j\" type=\"revolute\">\n<parent link=\"a\"/>\n<limit lower=\"-1\" upper=\"1\" velocity=\"1\" effort=\"1\"/>\n</joint>\n</robot>\n",
+    );
+    fails_with(
+        &["fk", "--robot", &f, "--q", "0"],
+        &["nochild.urdf:4", "<joint name=\"j\">", "missing <child"],
+    );
+    let g = write(
+        &d,
+        "nan.urdf",
+        "<robot name=\"r\">\n<link name=\"a\"/>\n<link name=\"b\"/>\n<joint name=\"j\" type=\"revolute\">\n<parent link=\"a\"/><child link=\"b\"/>\n<origin xyz=\"0 0 zero\"/>\n<limit lower=\"-1\" upper=\"1\" velocity=\"1\" effort=\"1\"/>\n</joint>\n</robot>\n",
+    );
+    fails_with(
+        &["fk", "--robot", &g, "--q", "0"],
+        &["nan.urdf:6", "'xyz'", "zero"],
+    );
+}
+
+#[test]
+fn missing_mesh_names_the_mesh_and_the_link() {
+    let d = temp_dir("mesh");
+    let f = write(
+        &d,
+        "mesh.urdf",
+        "<robot name=\"r\">\n<link name=\"a\"><collision><geometry><mesh filename=\"meshes/nowhere.stl\"/></geometry></collision></link>\n</robot>\n",
+    );
+    fails_with(
+        &["fk", "--robot", &f, "--q", ""],
+        &["mesh.urdf", "link 'a'", "meshes/nowhere.stl", "not found"],
+    );
+}
+
+#[test]
+fn unknown_builtin_lists_the_available_ones() {
+    fails_with(
+        &["fk", "--robot", "builtin:nope", "--q", "0"],
+        &["unknown builtin robot 'nope'", "manipulator_h"],
+    );
+    fails_with(
+        &["check", "--scene", "builtin:nope", "--q1", "0"],
+        &["unknown builtin scene 'nope'", "dual_manipulator_h"],
+    );
+}
+
+#[test]
+fn wrong_joint_count_says_how_many() {
+    fails_with(
+        &["fk", "--q", "0,0,0"],
+        &["expects 6 joint values", "got 3", "joint1"],
+    );
+    fails_with(
+        &["check", "--q1", "0,0,0,0,0,0", "--q2", "0,0"],
+        &["arm 'arm_2'", "expects 6", "got 2"],
+    );
+    fails_with(
+        &["check", "--q1", "0,0,0,0,0,0"],
+        &["2 arms but 1 joint vectors"],
+    );
+}
+
+#[test]
+fn nan_and_infinity_are_rejected_by_joint() {
+    fails_with(
+        &["fk", "--q", "0,0,NaN,0,0,0"],
+        &["joint 'joint3'", "not a finite number"],
+    );
+    fails_with(
+        &["check", "--q1", "0,0,0,0,0,inf", "--q2", "0,0,0,0,0,0"],
+        &["arm 'arm_1'", "joint 'joint6'", "inf"],
+    );
+    fails_with(
+        &["fk", "--q", "0,0,abc,0,0,0"],
+        &["--q", "element 3", "'abc'"],
+    );
+    fails_with(
+        &["ik", "--xyz", "0.3,nan,0.2"],
+        &["--xyz", "not a finite number"],
+    );
+}
+
+#[test]
+fn values_outside_limits_name_joint_value_and_limit() {
+    fails_with(
+        &["fk", "--q", "0,2.0,0,0,0,0"],
+        &["joint 'joint2'", "value 2", "[-1.570796327, 1.570796327]"],
+    );
+    fails_with(
+        &["ik", "--xyz", "0.3,0,0.2", "--start", "0,0,0,0,0,-1.6"],
+        &["joint 'joint6'", "-1.6"],
+    );
+}
+
+#[test]
+fn unknown_toml_key_is_named() {
+    let d = temp_dir("toml");
+    let f = write(
+        &d,
+        "scene.toml",
+        "name = \"s\"\n[[arm]]\nname = \"arm_1\"\nurdf = \"builtin:manipulator_h\"\nposition = [0, 0, 0]\n",
+    );
+    fails_with(
+        &["check", "--scene", &f, "--q1", "0,0,0,0,0,0"],
+        &["scene.toml", "unknown field `position`", "line 5"],
+    );
+    let g = write(&d, "broken.toml", "name = \"s\"\n[[arm]\n");
+    fails_with(
+        &["check", "--scene", &g, "--q1", "0,0,0,0,0,0"],
+        &["broken.toml"],
+    );
+    let h = write(
+        &d,
+        "badbox.toml",
+        "name = \"s\"\n[[arm]]\nname = \"arm_1\"\nurdf = \"builtin:manipulator_h\"\n[[box]]\nname = \"b\"\nsize = [1, -1, 1]\n",
+    );
+    fails_with(
+        &["check", "--scene", &h, "--q1", "0,0,0,0,0,0"],
+        &["box[0].size", "positive"],
+    );
+    fails_with(
+        &["check", "--scene", "/no/such/scene.toml", "--q1", "0"],
+        &["/no/such/scene.toml"],
+    );
+}
