@@ -1,6 +1,7 @@
 //! Criterion benches of the geometric hot paths on the built-in scene: FK of one arm,
 //! dual-arm `in_collision` and `clearance` (both arms' FK included), and a swept check.
 //! Inputs: a seeded pool of 1,024 random configurations within the limits, cycled through.
+#![allow(missing_docs)] // criterion's macros generate undocumented items
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use rand::{Rng, SeedableRng};

@@ -31,11 +31,13 @@ fn builtin_allowed_pairs_never_touch_with_meshes() {
     .unwrap();
     let (mut cm, mut cb) = (QueryContext::new(&meshes), QueryContext::new(&boxes));
     let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let limits = boxes.arms[0].robot.dof_limits();
     let (mut mesh_hits, mut box_hits) = (0, 0);
     let n = 3000;
     for _ in 0..n {
-        let q: Vec<f64> = (0..6)
-            .map(|_| rng.random_range(-1.570796327..1.570796327))
+        let q: Vec<f64> = limits
+            .iter()
+            .map(|&(lo, hi)| rng.random_range(lo..hi))
             .collect();
         let is_pair = |(a, b, _): &(sera_scene::LinkRef, sera_scene::LinkRef, _)| {
             (a.name == "link1" && b.name == "link3") || (a.name == "link3" && b.name == "link1")

@@ -8,7 +8,8 @@ use parry3d_f64::shape::Cuboid;
 use proptest::prelude::*;
 use sera_scene::{obb, PairMask, QueryContext, Scene, DUAL_MANIPULATOR_H_TOML};
 
-const LIM: f64 = 1.570796327;
+/// Inside the ±1.570796327 joint limits of the Manipulator-H.
+const LIM: f64 = 1.57;
 
 fn q6() -> impl Strategy<Value = Vec<f64>> {
     proptest::collection::vec(-LIM..LIM, 6)

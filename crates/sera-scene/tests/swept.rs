@@ -6,7 +6,8 @@ use nalgebra::Point3;
 use proptest::prelude::*;
 use sera_scene::{Owner, PairMask, QueryContext, Scene, SweptOutcome, SweptSettings};
 
-const LIM: f64 = 1.570796327;
+/// Inside the ±1.570796327 joint limits of the Manipulator-H.
+const LIM: f64 = 1.57;
 
 fn lerp(a: &[f64], b: &[f64], t: f64) -> Vec<f64> {
     a.iter().zip(b).map(|(x, y)| x + t * (y - x)).collect()
