@@ -4,10 +4,80 @@
 //! the caller owns, no allocation and no checks beyond `debug_assert!`. [`RobotModel::fk`] is
 //! the checked form for user input.
 
-use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
 
 use crate::error::Result;
 use crate::model::{Joint, JointKind, RobotModel};
+
+/// Where a joint's value comes from in the DoF vector.
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum Source {
+    /// `q[i]`.
+    Dof(usize),
+    /// `multiplier * q[i] + offset`.
+    Mimic(usize, f64, f64),
+}
+
+impl Source {
+    #[inline]
+    fn value(self, q: &[f64]) -> f64 {
+        match self {
+            Source::Dof(i) => q[i],
+            Source::Mimic(i, m, o) => m * q[i] + o,
+        }
+    }
+}
+
+/// The motion a joint adds after its origin.
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum Motion {
+    Fixed,
+    Rotate { axis: Vector3<f64>, source: Source },
+    Slide { axis: Vector3<f64>, source: Source },
+}
+
+/// One joint of the FK plan, flattened for the hot loop (link indices, origin split into
+/// translation and an optional rotation, the value source resolved).
+#[derive(Debug, Clone)]
+pub(crate) struct FkStep {
+    pub(crate) parent: usize,
+    pub(crate) child: usize,
+    pub(crate) origin_translation: Vector3<f64>,
+    pub(crate) origin_rotation: Option<UnitQuaternion<f64>>,
+    pub(crate) motion: Motion,
+}
+
+/// Builds the FK plan from joints in topological order.
+pub(crate) fn plan(model: &RobotModel, topo: &[crate::model::JointId]) -> Vec<FkStep> {
+    topo.iter()
+        .map(|jid| {
+            let j = &model.joints[jid.0];
+            let source = match (j.dof_index, j.mimic) {
+                (Some(i), _) => Some(Source::Dof(i)),
+                (None, Some(m)) => model.joints[m.master.0]
+                    .dof_index
+                    .map(|i| Source::Mimic(i, m.multiplier, m.offset)),
+                _ => None,
+            };
+            let axis = j.axis.into_inner();
+            let motion = match (j.kind, source) {
+                (JointKind::Revolute | JointKind::Continuous, Some(source)) => {
+                    Motion::Rotate { axis, source }
+                }
+                (JointKind::Prismatic, Some(source)) => Motion::Slide { axis, source },
+                _ => Motion::Fixed,
+            };
+            let rot = j.parent_from_joint.rotation;
+            FkStep {
+                parent: j.parent.0,
+                child: j.child.0,
+                origin_translation: j.parent_from_joint.translation.vector,
+                origin_rotation: (rot.angle() != 0.0).then_some(rot),
+                motion,
+            }
+        })
+        .collect()
+}
 
 impl RobotModel {
     /// Computes `root_from_link` for every link into `out` (indexed by `LinkId`).
@@ -44,10 +114,35 @@ impl RobotModel {
         assert_eq!(out.len(), self.links.len(), "fk_into: output length");
         assert_eq!(q.len(), self.dof(), "fk_into: joint vector length");
         out[self.root.0] = *world_from_root;
-        for &jid in &self.topo_joints {
-            let joint = &self.joints[jid.0];
-            let parent = out[joint.parent.0];
-            out[joint.child.0] = parent * self.joint_transform(joint, q);
+        for step in &self.fk_plan {
+            let parent = out[step.parent];
+            // parent * origin, without a quaternion product when the origin has no rotation.
+            let (t, r) = match step.origin_rotation {
+                None => (
+                    parent.translation.vector + parent.rotation * step.origin_translation,
+                    parent.rotation,
+                ),
+                Some(rot) => (
+                    parent.translation.vector + parent.rotation * step.origin_translation,
+                    parent.rotation * rot,
+                ),
+            };
+            out[step.child] = match step.motion {
+                Motion::Fixed => Isometry3::from_parts(t.into(), r),
+                Motion::Rotate { axis, source } => {
+                    let (s, c) = (0.5 * source.value(q)).sin_cos();
+                    let about = UnitQuaternion::new_unchecked(Quaternion::new(
+                        c,
+                        axis.x * s,
+                        axis.y * s,
+                        axis.z * s,
+                    ));
+                    Isometry3::from_parts(t.into(), r * about)
+                }
+                Motion::Slide { axis, source } => {
+                    Isometry3::from_parts((t + r * (axis * source.value(q))).into(), r)
+                }
+            };
         }
     }
 

@@ -161,8 +161,9 @@ pub struct RobotModel {
     pub root: LinkId,
     /// The DoF joints, in DoF order.
     pub dof_joints: Vec<JointId>,
-    /// Joints in an order where every joint comes after the joint of its parent link.
-    pub(crate) topo_joints: Vec<JointId>,
+    /// Joints in an order where every joint comes after the joint of its parent link,
+    /// flattened for [`RobotModel::fk_into`].
+    pub(crate) fk_plan: Vec<crate::fk::FkStep>,
 }
 
 impl RobotModel {

@@ -523,15 +523,17 @@ fn build(
             message: "some joints are not reachable from the root link (a cycle)".into(),
         });
     }
-    Ok(RobotModel {
+    let mut model = RobotModel {
         name: robot.name,
         source: file.to_owned(),
         links,
         joints,
         root: LinkId(root),
         dof_joints,
-        topo_joints,
-    })
+        fk_plan: Vec::new(),
+    };
+    model.fk_plan = crate::fk::plan(&model, &topo_joints);
+    Ok(model)
 }
 
 /// Resolves a URDF mesh filename; on failure returns the list of tried paths.

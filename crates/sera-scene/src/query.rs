@@ -60,6 +60,9 @@ pub struct QueryContext<'s> {
     pub(crate) sphere_world: Vec<Point3<f64>>,
     center_in_link: Vec<Point3<f64>>,
     order: Vec<(f64, u32)>,
+    /// Per pair: squared sum of the bounding-sphere radii (`NaN` for pairs with a static
+    /// box, which use the sphere-vs-box test).
+    pair_r2: Vec<f64>,
     /// `pose_stamp[i] == stamp` when `body_world[i]` is up to date.
     pose_stamp: Vec<u64>,
     stamp: u64,
@@ -88,6 +91,17 @@ impl<'s> QueryContext<'s> {
             sphere_world,
             center_in_link,
             order: Vec::with_capacity(scene.pairs.len()),
+            pair_r2: scene
+                .pairs
+                .iter()
+                .map(|p| {
+                    let (a, b) = (&scene.bodies[p.a], &scene.bodies[p.b]);
+                    match b.owner {
+                        Owner::Static { .. } => f64::NAN,
+                        Owner::Arm { .. } => (a.sphere_radius + b.sphere_radius).powi(2),
+                    }
+                })
+                .collect(),
             pose_stamp: vec![0; scene.bodies.len()],
             stamp: 0,
         }
@@ -166,20 +180,27 @@ impl<'s> QueryContext<'s> {
         (self.sphere_world[p.a] - self.sphere_world[p.b]).norm() - a.sphere_radius - b.sphere_radius
     }
 
+    /// The broad phase of pair `k`: `false` when its bounding volumes are apart.
+    #[inline(always)]
+    fn spheres_meet(&self, k: usize, p: &Pair) -> bool {
+        let r2 = self.pair_r2[k];
+        if r2.is_nan() {
+            self.sphere_gap(p) <= 0.0
+        } else {
+            (self.sphere_world[p.a] - self.sphere_world[p.b]).norm_squared() <= r2
+        }
+    }
+
     /// Sphere test, then the exact test (body poses computed on demand).
     #[inline]
-    fn pair_intersects(&mut self, p: &Pair) -> bool {
+    fn pair_intersects(&mut self, k: usize, p: &Pair) -> bool {
+        self.spheres_meet(k, p) && self.narrow_intersects(p)
+    }
+
+    /// The exact test of a pair whose spheres meet.
+    #[inline(never)]
+    fn narrow_intersects(&mut self, p: &Pair) -> bool {
         let (a, b) = (&self.scene.bodies[p.a], &self.scene.bodies[p.b]);
-        if matches!(b.owner, Owner::Static { .. }) {
-            if self.sphere_gap(p) > 0.0 {
-                return false;
-            }
-        } else {
-            let r = a.sphere_radius + b.sphere_radius;
-            if (self.sphere_world[p.a] - self.sphere_world[p.b]).norm_squared() > r * r {
-                return false;
-            }
-        }
         self.ensure_pose(p.a);
         self.ensure_pose(p.b);
         let (pa, pb) = (&self.body_world[p.a], &self.body_world[p.b]);
@@ -195,10 +216,12 @@ impl<'s> QueryContext<'s> {
     pub fn in_collision_with(&mut self, qs: &[&[f64]], mask: PairMask) -> bool {
         self.set_configuration_lazy(qs);
         let scene = self.scene;
-        scene
-            .pairs
-            .iter()
-            .any(|p| mask.contains(p.kind) && self.pair_intersects(p))
+        for (k, p) in scene.pairs.iter().enumerate() {
+            if mask.contains(p.kind) && self.spheres_meet(k, p) && self.narrow_intersects(p) {
+                return true;
+            }
+        }
+        false
     }
 
     /// Fast path of a two-arm scene: is anything (arm–arm, arm–table, self) in collision?
@@ -224,8 +247,13 @@ impl<'s> QueryContext<'s> {
         self.set_configuration(qs);
         let scene = self.scene;
         let mut out = Vec::new();
-        for p in scene.pairs.iter().filter(|p| mask.contains(p.kind)) {
-            if self.pair_intersects(p) {
+        for (k, p) in scene
+            .pairs
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| mask.contains(p.kind))
+        {
+            if self.pair_intersects(k, p) {
                 out.push((
                     scene.owner_ref(scene.bodies[p.a].owner),
                     scene.owner_ref(scene.bodies[p.b].owner),
@@ -338,7 +366,7 @@ impl<'s> QueryContext<'s> {
                 let pair = self.scene.pairs[i];
                 let closest = self.closest_pair(&pair, d, pa, pb);
                 // The SAT test decides contact for cuboids; keep both answers consistent.
-                let in_collision = d <= 0.0 || self.pair_intersects(&pair);
+                let in_collision = d <= 0.0 || self.pair_intersects(i, &pair);
                 Clearance {
                     distance_m: if in_collision { 0.0 } else { d },
                     in_collision,
