@@ -151,3 +151,58 @@ proptest! {
         prop_assert!(obb::cuboids_face_gap(&pa, &ha, &pb, &hb) <= dist + 1e-9);
     }
 }
+
+/// Pairs dropped as `out_of_reach` at load time must really never meet: check their exact
+/// distance directly with parry at random configurations (and at the limits' corners).
+#[test]
+fn pairs_dropped_as_out_of_reach_never_meet() {
+    use rand::{Rng, SeedableRng};
+    let scene = Scene::builtin("dual_manipulator_h").unwrap();
+    let body_of = |r: &sera_scene::LinkRef| {
+        scene
+            .bodies
+            .iter()
+            .position(|b| &scene.owner_ref(b.owner) == r)
+            .unwrap()
+    };
+    let dropped: Vec<(usize, usize)> = scene
+        .excluded
+        .iter()
+        .filter(|e| e.2 == "out_of_reach")
+        .map(|e| (body_of(&e.0), body_of(&e.1)))
+        .collect();
+    assert!(!dropped.is_empty());
+    let mut ctx = QueryContext::new(&scene);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let mut min_gap = f64::INFINITY;
+    for k in 0..3000 {
+        let mut draw = || -> Vec<f64> {
+            (0..6)
+                .map(|_| {
+                    if k % 3 == 0 {
+                        [-LIM, LIM][rng.random_range(0..2)]
+                    } else {
+                        rng.random_range(-LIM..LIM)
+                    }
+                })
+                .collect()
+        };
+        let (q1, q2) = (draw(), draw());
+        ctx.set_configuration(&[&q1, &q2]);
+        for &(a, b) in &dropped {
+            let d = parry3d_f64::query::distance(
+                ctx.body_pose(a),
+                &*scene.bodies[a].shape,
+                ctx.body_pose(b),
+                &*scene.bodies[b].shape,
+            )
+            .unwrap();
+            min_gap = min_gap.min(d);
+        }
+    }
+    println!(
+        "{} dropped pairs, smallest distance seen {min_gap:.4} m",
+        dropped.len()
+    );
+    assert!(min_gap > 0.0);
+}
