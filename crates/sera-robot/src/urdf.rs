@@ -270,7 +270,9 @@ fn build(
         .map(|(i, j)| (j.name.as_str(), i))
         .collect();
 
-    let mut mesh_cache: HashMap<PathBuf, Arc<crate::mesh::TriangleMesh>> = HashMap::new();
+    // One copy per (file, scale): links that reuse a mesh share it.
+    let mut mesh_cache: HashMap<(PathBuf, [u64; 3]), Arc<crate::mesh::TriangleMesh>> =
+        HashMap::new();
     let mut links = Vec::with_capacity(robot.links.len());
     for l in &robot.links {
         let mut collisions = Vec::new();
@@ -298,7 +300,7 @@ fn build(
                         }
                     })?;
                     let scale = scale.map(|s| s.0).unwrap_or([1.0; 3]);
-                    let key = path.with_extension(format!("{:?}", scale));
+                    let key = (path.clone(), scale.map(f64::to_bits));
                     let mesh = match mesh_cache.get(&key) {
                         Some(m) => m.clone(),
                         None => {
