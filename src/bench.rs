@@ -99,16 +99,14 @@ pub fn geometry(a: &GeometryArgs) -> Result<GeometryReport> {
     );
     anyhow::ensure!(a.pool > 0, "--pool must be positive");
     let mut rng = ChaCha8Rng::seed_from_u64(a.seed);
-    let draw = |rng: &mut ChaCha8Rng, arm: usize| -> Vec<f64> {
-        scene.arms[arm]
-            .robot
-            .dof_limits()
-            .iter()
-            .map(|&(lo, hi)| rng.random_range(lo..=hi))
-            .collect()
-    };
+    let (arm1, arm2) = (&scene.arms[0].robot, &scene.arms[1].robot);
     let pool: Vec<(Vec<f64>, Vec<f64>)> = (0..a.pool)
-        .map(|_| (draw(&mut rng, 0), draw(&mut rng, 1)))
+        .map(|_| {
+            (
+                arm1.random_configuration(&mut rng),
+                arm2.random_configuration(&mut rng),
+            )
+        })
         .collect();
     let robot = &scene.arms[0].robot;
     let mut poses = vec![nalgebra::Isometry3::identity(); robot.links.len()];

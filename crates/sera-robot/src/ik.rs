@@ -162,7 +162,7 @@ impl<'a> IkSolver<'a> {
             if attempt > 0 {
                 for &d in &self.dofs {
                     let lim = self.robot.joints[self.robot.dof_joints[d].0].limits;
-                    let (lo, hi) = finite_range(lim.lower, lim.upper);
+                    let (lo, hi) = lim.sampling_range();
                     q[d] = rng.random_range(lo..=hi);
                 }
             }
@@ -312,12 +312,4 @@ impl<'a> IkSolver<'a> {
         }
         (pe, oe)
     }
-}
-
-fn finite_range(lo: f64, hi: f64) -> (f64, f64) {
-    let pi = std::f64::consts::PI;
-    (
-        if lo.is_finite() { lo } else { -pi },
-        if hi.is_finite() { hi } else { pi },
-    )
 }

@@ -54,6 +54,25 @@ pub struct JointLimits {
     pub effort: f64,
 }
 
+impl JointLimits {
+    /// The position range to sample from: the limits, or [-π, π] where a limit is infinite.
+    pub fn sampling_range(&self) -> (f64, f64) {
+        let pi = std::f64::consts::PI;
+        (
+            if self.lower.is_finite() {
+                self.lower
+            } else {
+                -pi
+            },
+            if self.upper.is_finite() {
+                self.upper
+            } else {
+                pi
+            },
+        )
+    }
+}
+
 /// `value = multiplier * master + offset`, as URDF `<mimic>`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Mimic {
@@ -185,6 +204,18 @@ impl RobotModel {
         self.dof_joints
             .iter()
             .map(|j| (self.joints[j.0].limits.lower, self.joints[j.0].limits.upper))
+            .collect()
+    }
+
+    /// A configuration drawn uniformly within the position limits (DoF order); a joint
+    /// without limits (continuous) is drawn from [-π, π].
+    pub fn random_configuration(&self, rng: &mut impl rand::Rng) -> Vec<f64> {
+        self.dof_joints
+            .iter()
+            .map(|j| {
+                let (lo, hi) = self.joints[j.0].limits.sampling_range();
+                rng.random_range(lo..=hi)
+            })
             .collect()
     }
 

@@ -4,21 +4,21 @@
 #![allow(missing_docs)] // criterion's macros generate undocumented items
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use sera_scene::{PairMask, QueryContext, Scene, SweptSettings};
 
 fn pool(scene: &Scene, n: usize) -> Vec<(Vec<f64>, Vec<f64>)> {
     let mut rng = ChaCha8Rng::seed_from_u64(0);
-    let mut draw = |arm: usize| -> Vec<f64> {
-        scene.arms[arm]
-            .robot
-            .dof_limits()
-            .iter()
-            .map(|&(lo, hi)| rng.random_range(lo..=hi))
-            .collect()
-    };
-    (0..n).map(|_| (draw(0), draw(1))).collect()
+    let (a, b) = (&scene.arms[0].robot, &scene.arms[1].robot);
+    (0..n)
+        .map(|_| {
+            (
+                a.random_configuration(&mut rng),
+                b.random_configuration(&mut rng),
+            )
+        })
+        .collect()
 }
 
 fn geometry(c: &mut Criterion) {
