@@ -17,6 +17,93 @@ use crate::input::print_json;
 pub enum BenchCommand {
     /// FK, collision and clearance throughput on one core.
     Geometry(GeometryArgs),
+    /// Ultrasonic readings per second for a full set of sensors on arm_2, one core.
+    Sensors(SensorsArgs),
+}
+
+/// `sera bench sensors`.
+#[derive(Debug, Args)]
+pub struct SensorsArgs {
+    /// Scene.
+    #[arg(long, default_value = "builtin:dual_manipulator_h")]
+    pub scene: String,
+    /// Seed of the random configuration pool.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Timed batches; the median batch is reported.
+    #[arg(long, default_value_t = 11)]
+    pub batches: usize,
+    /// Print JSON (the output is JSON either way).
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The figures of `sera bench sensors`.
+#[derive(Debug, Clone, Serialize)]
+pub struct SensorsReport {
+    /// Scene name.
+    pub scene: String,
+    /// Sensors in the set: one at the centre of every face of arm_2's link cuboids.
+    pub sensors: usize,
+    /// Readings per second (every sensor hears every other body, bundle of rays included).
+    pub readings_per_s: f64,
+    /// Median ns per reading.
+    pub reading_ns_median: f64,
+    /// Full-set scans per second (one configuration update + every sensor read once).
+    pub full_scans_per_s: f64,
+    /// Share of readings with an echo.
+    pub echo_share: f64,
+    /// Threads used (1).
+    pub threads: usize,
+}
+
+/// Runs the sensors benchmark.
+pub fn sensors(a: &SensorsArgs) -> Result<SensorsReport> {
+    use sera_sensors::{link_faces, SensorArray, SensorSite, Status, UltrasonicModel};
+    let scene = Scene::load(&a.scene)?;
+    anyhow::ensure!(scene.arms.len() == 2, "bench sensors needs a two-arm scene");
+    let sites: Vec<SensorSite> = link_faces(&scene, 1)
+        .iter()
+        .map(|f| SensorSite {
+            name: f.name(&scene),
+            arm: 1,
+            link: f.link,
+            link_from_sensor: f.site(0.0, 0.0, 0.0, 0.0),
+        })
+        .collect();
+    let n_sensors = sites.len();
+    let mut array = SensorArray::new(sites, UltrasonicModel::default(), a.seed);
+    let mut rng = ChaCha8Rng::seed_from_u64(a.seed);
+    let (arm1, arm2) = (&scene.arms[0].robot, &scene.arms[1].robot);
+    let pool: Vec<(Vec<f64>, Vec<f64>)> = (0..256)
+        .map(|_| {
+            (
+                arm1.random_configuration(&mut rng),
+                arm2.random_configuration(&mut rng),
+            )
+        })
+        .collect();
+    let mut ctx = QueryContext::new(&scene);
+    let mut out = Vec::with_capacity(n_sensors);
+    let mut echoes = 0usize;
+    let mut total = 0usize;
+    let scan_ns = time_ns(a.batches, 200, |i| {
+        let (q1, q2) = &pool[i % pool.len()];
+        ctx.set_configuration(&[q1, q2]);
+        out.clear();
+        array.read_all(0.0, &ctx, &mut out);
+        echoes += out.iter().filter(|r| r.status == Status::Echo).count();
+        total += out.len();
+    });
+    Ok(SensorsReport {
+        scene: scene.name.clone(),
+        sensors: n_sensors,
+        readings_per_s: 1e9 * n_sensors as f64 / scan_ns,
+        reading_ns_median: scan_ns / n_sensors as f64,
+        full_scans_per_s: 1e9 / scan_ns,
+        echo_share: echoes as f64 / total.max(1) as f64,
+        threads: 1,
+    })
 }
 
 /// `sera bench geometry`.
@@ -170,5 +257,6 @@ pub fn geometry(a: &GeometryArgs) -> Result<GeometryReport> {
 pub fn run(c: &BenchCommand) -> Result<()> {
     match c {
         BenchCommand::Geometry(a) => print_json(&geometry(a)?),
+        BenchCommand::Sensors(a) => print_json(&sensors(a)?),
     }
 }
