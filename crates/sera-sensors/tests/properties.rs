@@ -3,7 +3,6 @@
 //! and a sensor facing a body it touches reads the blind zone, not a range.
 
 use nalgebra::Point3;
-use parry3d_f64::query::PointQuery;
 use proptest::prelude::*;
 use sera_scene::{Owner, QueryContext, Scene};
 use sera_sensors::{link_faces, Echo, SensorSite, TargetFilter, UltrasonicModel};
