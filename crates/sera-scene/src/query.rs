@@ -215,6 +215,12 @@ impl<'s> QueryContext<'s> {
     /// `true` when any pair selected by `mask` touches or overlaps (early exit).
     pub fn in_collision_with(&mut self, qs: &[&[f64]], mask: PairMask) -> bool {
         self.set_configuration_lazy(qs);
+        self.in_collision_current(mask)
+    }
+
+    /// [`QueryContext::in_collision_with`] at the configuration last set with
+    /// [`QueryContext::set_configuration`].
+    pub fn in_collision_current(&mut self, mask: PairMask) -> bool {
         let scene = self.scene;
         for (k, p) in scene.pairs.iter().enumerate() {
             if mask.contains(p.kind) && self.spheres_meet(k, p) && self.narrow_intersects(p) {
@@ -317,6 +323,12 @@ impl<'s> QueryContext<'s> {
     /// frames, over the pairs selected by `mask`.
     pub fn clearance_with(&mut self, qs: &[&[f64]], mask: PairMask) -> Clearance {
         self.set_configuration(qs);
+        self.clearance_current(mask)
+    }
+
+    /// [`QueryContext::clearance_with`] at the configuration last set with
+    /// [`QueryContext::set_configuration`] (saves the FK when several queries share it).
+    pub fn clearance_current(&mut self, mask: PairMask) -> Clearance {
         self.order.clear();
         for (i, p) in self.scene.pairs.iter().enumerate() {
             if mask.contains(p.kind) {

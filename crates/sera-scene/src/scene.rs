@@ -90,6 +90,13 @@ impl PairMask {
         self_collision: false,
     };
 
+    /// Everything but arm–arm pairs: contact with the table (statics) or with oneself.
+    pub const ENVIRONMENT: Self = Self {
+        arm_arm: false,
+        arm_static: true,
+        self_collision: true,
+    };
+
     /// Whether `kind` is selected.
     #[inline]
     pub fn contains(&self, kind: PairKind) -> bool {

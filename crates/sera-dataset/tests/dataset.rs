@@ -1,0 +1,229 @@
+//! Dataset generation: samples are what the docs say they are (checked against the scene's
+//! own queries and FK), output bytes do not depend on the thread count, shards merge into
+//! the single-run file, and an interrupted run resumes to the same bytes.
+
+use std::path::{Path, PathBuf};
+
+use nalgebra::Point3;
+use sera_dataset::io::{read_table, Format, TableWriter};
+use sera_dataset::run::{generate, merge, read_meta, RunOptions, Shard};
+use sera_dataset::{schema, DatasetSpec, Generator};
+use sera_scene::{PairMask, QueryContext, Scene};
+
+fn spec(samples: u64) -> DatasetSpec {
+    DatasetSpec {
+        samples,
+        seed: 7,
+        chunk_rows: 500,
+        ..DatasetSpec::default()
+    }
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("sera-dataset-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn opts(out: &Path, format: Format) -> RunOptions {
+    RunOptions {
+        out: out.to_owned(),
+        format,
+        shard: None,
+        resume: false,
+        command: vec!["test".into()],
+        scene_spec: "builtin:dual_manipulator_h".into(),
+    }
+}
+
+fn run_with_threads(threads: usize, out: &Path, spec: &DatasetSpec, format: Format) -> Vec<u8> {
+    let scene = Scene::builtin("dual_manipulator_h").unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    let meta = pool
+        .install(|| generate(&scene, spec, &opts(out, format), &|_, _| {}))
+        .unwrap();
+    std::fs::read(out.join(meta.file)).unwrap()
+}
+
+#[test]
+fn samples_are_what_the_docs_say() {
+    let scene = Scene::builtin("dual_manipulator_h").unwrap();
+    let s = spec(3000);
+    let g = Generator::new(&scene, s.clone());
+    let mut t = g.chunk(0);
+    t.append(&g.chunk(1));
+    assert_eq!(t.rows(), 1000);
+    let col = |n: &str| t.f64s(n).unwrap();
+    let names: Vec<String> = scene
+        .arms
+        .iter()
+        .flat_map(|a| {
+            a.robot
+                .dof_names()
+                .into_iter()
+                .map(move |j| format!("{}_{j}", a.name))
+        })
+        .collect();
+    assert_eq!(names[0], "arm_1_joint1");
+    assert_eq!(names[11], "arm_2_joint6");
+    let flags = t.i32s("flag").unwrap();
+    let motion = t.i64s("motion").unwrap();
+    let mut ctx = QueryContext::new(&scene);
+    let mut colliding = 0;
+    for r in 0..t.rows() {
+        let q: Vec<f64> = names.iter().map(|n| col(n)[r]).collect();
+        let (q1, q2) = q.split_at(6);
+        scene.check_joints(&[q1, q2]).unwrap();
+        let hit = ctx.in_collision_with(&[q1, q2], PairMask::ARM_ARM);
+        assert_eq!(flags[r] == 0, hit, "row {r}");
+        assert_eq!(col("clearance_m")[r] == 0.0, hit);
+        colliding += usize::from(hit);
+        assert_eq!(
+            t.bools("env_contact").unwrap()[r],
+            ctx.in_collision_with(&[q1, q2], PairMask::ENVIRONMENT)
+        );
+        // The arm_2 point in its link frame maps back to the world point through FK.
+        let link = scene.arms[1]
+            .robot
+            .link_id(&t.strs("contact_link").unwrap()[r])
+            .unwrap();
+        ctx.set_configuration(&[q1, q2]);
+        let p = ctx.link_poses(1)[link.0]
+            * Point3::new(
+                col("contact_link_x")[r],
+                col("contact_link_y")[r],
+                col("contact_link_z")[r],
+            );
+        let w = Point3::new(
+            col("contact_x")[r],
+            col("contact_y")[r],
+            col("contact_z")[r],
+        );
+        assert!((p - w).norm() < 1e-9);
+        // Along a motion, no joint moves faster than the speed limit.
+        if r > 0 && motion[r] == motion[r - 1] {
+            for n in &names {
+                assert!(
+                    (col(n)[r] - col(n)[r - 1]).abs()
+                        <= s.joint_speed_rad_s * s.sample_period_s + 1e-12
+                );
+            }
+        }
+    }
+    println!("{colliding}/1000 colliding rows");
+    assert!(
+        colliding > 50,
+        "the conflict motions should make the arms meet: {colliding}"
+    );
+    assert!(colliding < 900);
+}
+
+#[test]
+fn bytes_do_not_depend_on_the_thread_count() {
+    let s = spec(2300);
+    let (t1, t2, c1, c2) = (tmp("t1"), tmp("t2"), tmp("c1"), tmp("c2"));
+    let a = run_with_threads(1, &t1, &s, Format::Parquet);
+    let b = run_with_threads(2, &t2, &s, Format::Parquet);
+    assert_eq!(a, b);
+    let c = run_with_threads(1, &c1, &s, Format::Csv);
+    let d = run_with_threads(2, &c2, &s, Format::Csv);
+    assert_eq!(c, d);
+    // Parquet and CSV hold the same table.
+    let scene = Scene::builtin("dual_manipulator_h").unwrap();
+    let cols = schema(&scene);
+    let tp = read_table(&t1.join("samples.parquet"), Format::Parquet, &cols).unwrap();
+    let tc = read_table(&c1.join("samples.csv"), Format::Csv, &cols).unwrap();
+    assert_eq!(tp, tc);
+    assert_eq!(tp.rows(), 2300);
+    let meta = read_meta(&t1).unwrap();
+    assert_eq!(meta.counts.rows, 2300);
+    assert!(meta.complete && meta.collision_ratio > 0.0);
+    assert!(!t1.join(".parts").exists());
+}
+
+#[test]
+fn shards_merge_into_the_single_run_file() {
+    let s = spec(2300); // 5 chunks, cut into 3 shards of 1, 2, 2 chunks
+    let single = run_with_threads(2, &tmp("single"), &s, Format::Parquet);
+    let scene = Scene::builtin("dual_manipulator_h").unwrap();
+    let mut dirs = Vec::new();
+    for i in [2, 0, 1] {
+        let d = tmp(&format!("shard{i}"));
+        let mut o = opts(&d, Format::Parquet);
+        o.shard = Some(Shard { index: i, count: 3 });
+        generate(&scene, &s, &o, &|_, _| {}).unwrap();
+        dirs.push(d);
+    }
+    let out = tmp("merged");
+    let meta = merge(&dirs, &out, vec!["merge".into()]).unwrap();
+    assert_eq!(meta.counts.rows, 2300);
+    assert_eq!(std::fs::read(out.join("samples.parquet")).unwrap(), single);
+    // A missing shard is an error naming the gap.
+    let err = merge(&dirs[..2], &tmp("bad-merge"), vec![])
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("missing") || err.contains("cover"), "{err}");
+}
+
+#[test]
+fn an_interrupted_run_resumes_to_the_same_bytes() {
+    let s = spec(2300);
+    let reference = run_with_threads(2, &tmp("ref"), &s, Format::Parquet);
+    // Fake an interruption: the spec file, two finished chunks and a half-written third.
+    let scene = Scene::builtin("dual_manipulator_h").unwrap();
+    let out = tmp("resume");
+    let parts = out.join(".parts");
+    std::fs::create_dir_all(&parts).unwrap();
+    let g = Generator::new(&scene, s.clone());
+    let cols = schema(&scene);
+    for k in [0u64, 3] {
+        let mut w = TableWriter::create(
+            &parts.join(format!("chunk-{k:08}.parquet")),
+            Format::Parquet,
+            &cols,
+        )
+        .unwrap();
+        w.write(&g.chunk(k)).unwrap();
+        w.finish().unwrap();
+    }
+    std::fs::write(parts.join("chunk-00000001.tmp"), b"half a file").unwrap();
+    let spec_json =
+        serde_json::to_string_pretty(&(&s, &Option::<Shard>::None, Format::Parquet)).unwrap();
+    std::fs::write(parts.join("spec.json"), spec_json).unwrap();
+    // Without --resume: refused, nothing overwritten.
+    let err = generate(&scene, &s, &opts(&out, Format::Parquet), &|_, _| {})
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("--resume"), "{err}");
+    assert!(!out.join("meta.json").exists() && !out.join("samples.parquet").exists());
+    // With --resume: only the missing chunks are generated.
+    let generated = std::sync::Mutex::new(Vec::new());
+    let mut o = opts(&out, Format::Parquet);
+    o.resume = true;
+    generate(&scene, &s, &o, &|done, _| {
+        generated.lock().unwrap().push(done)
+    })
+    .unwrap();
+    assert_eq!(
+        generated.lock().unwrap()[0],
+        1000,
+        "two chunks of 500 were already done"
+    );
+    assert_eq!(
+        std::fs::read(out.join("samples.parquet")).unwrap(),
+        reference
+    );
+    // Resuming against other settings is refused.
+    let out2 = tmp("resume2");
+    std::fs::create_dir_all(out2.join(".parts")).unwrap();
+    std::fs::write(out2.join(".parts/spec.json"), "{}").unwrap();
+    let mut o2 = opts(&out2, Format::Parquet);
+    o2.resume = true;
+    assert!(generate(&scene, &s, &o2, &|_, _| {})
+        .unwrap_err()
+        .to_string()
+        .contains("other settings"));
+}
