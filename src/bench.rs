@@ -19,6 +19,88 @@ pub enum BenchCommand {
     Geometry(GeometryArgs),
     /// Ultrasonic readings per second for a full set of sensors on arm_2, one core.
     Sensors(SensorsArgs),
+    /// Labelled samples per second of dataset generation (in memory, all threads).
+    Generate(GenerateBenchArgs),
+}
+
+/// `sera bench generate`.
+#[derive(Debug, Args)]
+pub struct GenerateBenchArgs {
+    /// Scene.
+    #[arg(long, default_value = "builtin:dual_manipulator_h")]
+    pub scene: String,
+    /// Samples per timed run.
+    #[arg(long, default_value_t = 200_000)]
+    pub samples: u64,
+    /// Timed runs; the median is reported.
+    #[arg(long, default_value_t = 3)]
+    pub runs: usize,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Print JSON (the output is JSON either way).
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The figures of `sera bench generate`.
+#[derive(Debug, Clone, Serialize)]
+pub struct GenerateReport {
+    /// Scene name.
+    pub scene: String,
+    /// Median labelled samples per second (generation + labelling + contact points; no file I/O).
+    pub samples_per_s: f64,
+    /// The same per minute.
+    pub samples_per_min: f64,
+    /// Worker threads.
+    pub threads: usize,
+    /// Samples per run.
+    pub samples: u64,
+    /// Share of colliding samples.
+    pub collision_ratio: f64,
+}
+
+/// Runs the generation benchmark.
+pub fn generate(a: &GenerateBenchArgs) -> Result<GenerateReport> {
+    use rayon::prelude::*;
+    use sera_dataset::{Counts, DatasetSpec, Generator};
+    let scene = Scene::load(&a.scene)?;
+    anyhow::ensure!(
+        scene.arms.len() == 2,
+        "bench generate needs a two-arm scene"
+    );
+    let spec = DatasetSpec {
+        samples: a.samples,
+        ..DatasetSpec::default()
+    };
+    spec.validate()?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(a.threads.unwrap_or(0))
+        .build()?;
+    let generator = Generator::new(&scene, spec.clone());
+    let mut rates = Vec::new();
+    let mut counts = Counts::default();
+    for _ in 0..a.runs.max(1) {
+        let t = Instant::now();
+        let c: Vec<Counts> = pool.install(|| {
+            (0..spec.chunks())
+                .into_par_iter()
+                .map(|k| Counts::of(&generator.chunk(k)))
+                .collect()
+        });
+        rates.push(a.samples as f64 / t.elapsed().as_secs_f64());
+        counts = Counts::default();
+        c.iter().for_each(|x| counts.add(x));
+    }
+    let rate = median(rates);
+    Ok(GenerateReport {
+        scene: scene.name.clone(),
+        samples_per_s: rate,
+        samples_per_min: 60.0 * rate,
+        threads: pool.current_num_threads(),
+        samples: a.samples,
+        collision_ratio: counts.collision_ratio(),
+    })
 }
 
 /// `sera bench sensors`.
@@ -258,5 +340,6 @@ pub fn run(c: &BenchCommand) -> Result<()> {
     match c {
         BenchCommand::Geometry(a) => print_json(&geometry(a)?),
         BenchCommand::Sensors(a) => print_json(&sensors(a)?),
+        BenchCommand::Generate(a) => print_json(&generate(a)?),
     }
 }

@@ -7,6 +7,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod bench;
+mod dataset_cmd;
 mod demo;
 mod input;
 mod robot_cmd;
@@ -33,6 +34,11 @@ enum Command {
     /// Scene utilities.
     #[command(subcommand)]
     Scene(scene_cmd::SceneCommand),
+    /// Generate a labelled dataset of synchronous dual-arm motion (Parquet or CSV).
+    Generate(dataset_cmd::GenerateArgs),
+    /// Dataset utilities.
+    #[command(subcommand)]
+    Dataset(dataset_cmd::DatasetCommand),
     /// Benchmarks that print one JSON object.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
@@ -46,6 +52,8 @@ fn main() -> ExitCode {
         Command::Ik(a) => robot_cmd::ik(&a),
         Command::Check(a) => scene_cmd::check(&a),
         Command::Scene(c) => scene_cmd::run(&c),
+        Command::Generate(a) => dataset_cmd::generate(&a),
+        Command::Dataset(c) => dataset_cmd::run(&c),
         Command::Bench(c) => bench::run(&c),
     };
     match result {

@@ -1,0 +1,157 @@
+//! `sera generate` / `sera dataset merge` end to end, and the files opened by pandas and
+//! polars (Python; `.ci/run` installs them).
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn sera(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_sera"))
+        .args(args)
+        .output()
+        .expect("run sera")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("sera-dscli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+#[test]
+fn pandas_and_polars_read_what_sera_writes() {
+    let (pq, csv) = (tmp("pq"), tmp("csv"));
+    for (dir, extra) in [(&pq, None), (&csv, Some("--csv"))] {
+        let d = dir.display().to_string();
+        let mut args = vec![
+            "generate",
+            "--samples",
+            "3000",
+            "--seed",
+            "3",
+            "--chunk-rows",
+            "1000",
+            "--out",
+            &d,
+        ];
+        args.extend(extra);
+        let o = sera(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let out = String::from_utf8_lossy(&o.stdout);
+        assert!(
+            out.contains("3000 rows") && out.contains("colliding rows"),
+            "{out}"
+        );
+    }
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(pq.join("meta.json")).unwrap()).unwrap();
+    let colliding = meta["counts"]["colliding"].as_u64().unwrap();
+    let script = format!(
+        r#"
+import json, pandas as pd, polars as pl
+a = pd.read_parquet("{p}/samples.parquet")
+b = pd.read_csv("{c}/samples.csv")
+c = pl.read_parquet("{p}/samples.parquet")
+assert a.shape == b.shape == c.shape == (3000, 33), (a.shape, b.shape, c.shape)
+assert list(a.columns) == list(b.columns) == c.columns
+assert a["arm_2_joint6"].dtype == "float64" and a["flag"].dtype == "int32"
+pd.testing.assert_frame_equal(a.drop(columns=["contact_link", "other_link"]), b.drop(columns=["contact_link", "other_link"]), check_dtype=False)
+assert (a.contact_link == b.contact_link).all()
+print(json.dumps({{"colliding": int((a.flag == 0).sum()), "polars_colliding": int((c["flag"] == 0).sum())}}))
+"#,
+        p = pq.display(),
+        c = csv.display()
+    );
+    let o = Command::new("python3")
+        .arg("-c")
+        .arg(&script)
+        .output()
+        .expect("python3");
+    assert!(
+        o.status.success(),
+        "pandas/polars could not read the files (install: pip install pandas pyarrow polars):\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let got: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(got["colliding"].as_u64().unwrap(), colliding);
+    assert_eq!(got["polars_colliding"].as_u64().unwrap(), colliding);
+}
+
+#[test]
+fn shards_via_the_cli_merge_into_the_single_run_file() {
+    let single = tmp("single");
+    let s = single.display().to_string();
+    assert!(sera(&[
+        "generate",
+        "--samples",
+        "2500",
+        "--chunk-rows",
+        "500",
+        "--out",
+        &s
+    ])
+    .status
+    .success());
+    let mut dirs = Vec::new();
+    for i in 0..2 {
+        let d = tmp(&format!("shard{i}"));
+        let shard = format!("{i}/2");
+        let ds = d.display().to_string();
+        let o = sera(&[
+            "generate",
+            "--samples",
+            "2500",
+            "--chunk-rows",
+            "500",
+            "--shard",
+            &shard,
+            "--out",
+            &ds,
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        dirs.push(ds);
+    }
+    let merged = tmp("merged");
+    let m = merged.display().to_string();
+    let o = sera(&["dataset", "merge", &dirs[1], &dirs[0], "--out", &m]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        std::fs::read(single.join("samples.parquet")).unwrap(),
+        std::fs::read(merged.join("samples.parquet")).unwrap()
+    );
+}
+
+#[test]
+fn bad_generate_settings_are_clear_errors() {
+    let d = tmp("bad");
+    let ds = d.display().to_string();
+    for (args, needle) in [
+        (
+            vec!["generate", "--samples", "0", "--out", &ds],
+            "'samples' = 0",
+        ),
+        (
+            vec!["generate", "--shard", "3/2", "--out", &ds],
+            "0 <= i < n",
+        ),
+        (
+            vec!["generate", "--conflict-probability", "1.5", "--out", &ds],
+            "conflict_probability",
+        ),
+        (
+            vec!["generate", "--scene", "builtin:nope", "--out", &ds],
+            "unknown builtin scene",
+        ),
+    ] {
+        let o = sera(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(needle), "{args:?}: {err}");
+    }
+    // A finished dataset is not overwritten.
+    assert!(sera(&["generate", "--samples", "100", "--out", &ds])
+        .status
+        .success());
+    let o = sera(&["generate", "--samples", "100", "--out", &ds]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("already holds a finished dataset"));
+}
