@@ -10,6 +10,8 @@ mod bench;
 mod dataset_cmd;
 mod demo;
 mod input;
+mod place_cmd;
+mod plots;
 mod robot_cmd;
 mod scene_cmd;
 
@@ -39,6 +41,8 @@ enum Command {
     /// Dataset utilities.
     #[command(subcommand)]
     Dataset(dataset_cmd::DatasetCommand),
+    /// Choose sensor sites from a dataset (paper method and greedy coverage), with plots.
+    PlaceSensors(place_cmd::PlaceArgs),
     /// Benchmarks that print one JSON object.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
@@ -54,6 +58,7 @@ fn main() -> ExitCode {
         Command::Scene(c) => scene_cmd::run(&c),
         Command::Generate(a) => dataset_cmd::generate(&a),
         Command::Dataset(c) => dataset_cmd::run(&c),
+        Command::PlaceSensors(a) => place_cmd::run(&a),
         Command::Bench(c) => bench::run(&c),
     };
     match result {

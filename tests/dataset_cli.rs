@@ -155,3 +155,72 @@ fn bad_generate_settings_are_clear_errors() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("already holds a finished dataset"));
 }
+
+#[test]
+fn place_sensors_writes_sensors_report_and_plots() {
+    let data = tmp("place");
+    let d = data.display().to_string();
+    assert!(
+        sera(&["generate", "--samples", "40000", "--seed", "5", "--out", &d])
+            .status
+            .success()
+    );
+    let out = data.join("sensors.json");
+    let o = sera(&[
+        "place-sensors",
+        "--data",
+        &d,
+        "--out",
+        &out.display().to_string(),
+        "--max-events",
+        "300",
+    ]);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        stdout.contains("greedy coverage") && stdout.contains("paper"),
+        "{stdout}"
+    );
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let methods = r["methods"].as_array().unwrap();
+    assert_eq!(methods.len(), 2);
+    for m in methods {
+        for key in ["train_curve", "test_curve"] {
+            let c: Vec<f64> = serde_json::from_value(m[key].clone()).unwrap();
+            assert!(
+                c.windows(2).all(|w| w[1] >= w[0]),
+                "{key} not monotone: {c:?}"
+            );
+            assert!(c.iter().all(|v| (0.0..=1.0).contains(v)));
+        }
+    }
+    assert_eq!(methods[1]["sensors"].as_array().unwrap().len(), 12);
+    let sensors = r["sensors"].as_array().unwrap();
+    assert!(!sensors.is_empty() && sensors.len() <= 12);
+    assert!(sensors.iter().all(|s| s["arm"] == "arm_2"));
+    let plots = data.join("sensors_plots");
+    let png = std::fs::read(plots.join("coverage.png")).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+    let faces = std::fs::read_dir(&plots).unwrap().filter(|e| {
+        e.as_ref()
+            .unwrap()
+            .file_name()
+            .to_string_lossy()
+            .starts_with("face_arm_2_link3")
+    });
+    assert!(
+        faces.count() >= 4,
+        "the paper's four long faces of link3 are plotted"
+    );
+    // A dataset directory that is not one: a clear error.
+    let o = sera(&[
+        "place-sensors",
+        "--data",
+        "/nonexistent",
+        "--out",
+        "/tmp/x.json",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("/nonexistent"));
+}

@@ -6,9 +6,11 @@
 //! [`sera_scene::Scene`]; a [`SensorArray`] adds the update period, noise and faults.
 
 pub mod array;
+pub mod placement;
 pub mod site;
 pub mod ultrasonic;
 
 pub use array::{Faults, NoiseBurst, Reading, SensorArray, Status};
+pub use placement::{CollisionEvent, LinkContact, PlacementSettings};
 pub use site::{link_faces, Face, SensorSite, SiteRecord};
 pub use ultrasonic::{Echo, TargetFilter, UltrasonicModel};

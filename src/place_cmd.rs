@@ -1,0 +1,331 @@
+//! `sera place-sensors`: sensor sites from a dataset, by the paper's method and by greedy
+//! coverage, compared on held-out collision events.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use nalgebra::Point3;
+use sera_dataset::io::read_table;
+use sera_dataset::run::read_meta;
+use sera_dataset::Table;
+use sera_scene::Scene;
+use sera_sensors::placement::{self, CollisionEvent, FaceContacts, LinkContact, PlacementSettings};
+use sera_sensors::{SensorSite, SiteRecord, UltrasonicModel};
+use serde::Serialize;
+
+/// `sera place-sensors`.
+#[derive(Debug, Args)]
+pub struct PlaceArgs {
+    /// Dataset directory (from `sera generate`).
+    #[arg(long)]
+    data: PathBuf,
+    /// Output sensors file (JSON); the report and plots go beside it.
+    #[arg(long, default_value = "sensors.json")]
+    out: PathBuf,
+    /// Share of the training events the chosen sensors must detect.
+    #[arg(long, default_value_t = PlacementSettings::default().target_share)]
+    target_share: f64,
+    /// Most sensors to choose.
+    #[arg(long, default_value_t = PlacementSettings::default().max_sensors)]
+    max_sensors: usize,
+    /// Detection range for an arm_1 echo (m).
+    #[arg(long, default_value_t = PlacementSettings::default().detection_range_m)]
+    detection_range: f64,
+    /// Candidate sites per face edge.
+    #[arg(long, default_value_t = PlacementSettings::default().grid)]
+    grid: usize,
+    /// Use at most this many collision events (spread evenly over the dataset); 0 = all.
+    #[arg(long, default_value_t = 4000)]
+    max_events: usize,
+    /// Skip the PNG plots.
+    #[arg(long)]
+    no_plots: bool,
+}
+
+/// Events and contacts read from a dataset, split into training and held-out parts.
+pub struct Events {
+    /// Contacts (all colliding rows) of training motions.
+    pub train_contacts: Vec<LinkContact>,
+    /// First contact of each colliding training motion.
+    pub train: Vec<CollisionEvent>,
+    /// The same for held-out motions (every fifth motion).
+    pub test: Vec<CollisionEvent>,
+}
+
+/// Builds events from a dataset table: each motion's first colliding row is a contact, the
+/// rows `min_lead_s`..`window_s` before it are its detection window. Every fifth motion (in
+/// file order) is held out.
+pub fn events(scene: &Scene, t: &Table, s: &PlacementSettings) -> Result<Events> {
+    let get = |n: &str| {
+        t.f64s(n)
+            .with_context(|| format!("dataset column '{n}' missing or not float64"))
+    };
+    let motion = t.i64s("motion").context("dataset column 'motion'")?;
+    let flag = t.i32s("flag").context("dataset column 'flag'")?;
+    let time = get("t_s")?;
+    let link = t
+        .strs("contact_link")
+        .context("dataset column 'contact_link'")?;
+    let (px, py, pz) = (
+        get("contact_link_x")?,
+        get("contact_link_y")?,
+        get("contact_link_z")?,
+    );
+    let joint_cols: Vec<Vec<&[f64]>> = scene
+        .arms
+        .iter()
+        .map(|a| {
+            a.robot
+                .dof_names()
+                .iter()
+                .map(|j| get(&format!("{}_{j}", a.name)))
+                .collect::<Result<Vec<_>>>()
+        })
+        .collect::<Result<_>>()?;
+    let arm2 = &scene.arms[1].robot;
+    let contact = |r: usize| -> Result<LinkContact> {
+        Ok(LinkContact {
+            link: arm2
+                .link_id(&link[r])
+                .with_context(|| format!("row {r}: contact_link '{}'", link[r]))?,
+            point_in_link: Point3::new(px[r], py[r], pz[r]),
+        })
+    };
+    let q = |arm: usize, r: usize| -> Vec<f64> { joint_cols[arm].iter().map(|c| c[r]).collect() };
+    let mut ev = Events {
+        train_contacts: Vec::new(),
+        train: Vec::new(),
+        test: Vec::new(),
+    };
+    let mut start = 0;
+    let mut index = 0usize;
+    while start < t.rows() {
+        let mut end = start;
+        while end < t.rows() && motion[end] == motion[start] {
+            end += 1;
+        }
+        let held_out = index % 5 == 4;
+        if !held_out {
+            for r in (start..end).filter(|&r| flag[r] == 0) {
+                ev.train_contacts.push(contact(r)?);
+            }
+        }
+        if let Some(c) = (start..end).find(|&r| flag[r] == 0) {
+            let tc = time[c];
+            let window = (start..c)
+                .filter(|&r| {
+                    time[r] >= tc - s.window_s - 1e-9 && time[r] <= tc - s.min_lead_s + 1e-9
+                })
+                .map(|r| (q(0, r), q(1, r)))
+                .collect();
+            let e = CollisionEvent {
+                contact: contact(c)?,
+                window,
+            };
+            if held_out {
+                ev.test.push(e);
+            } else {
+                ev.train.push(e);
+            }
+        }
+        start = end;
+        index += 1;
+    }
+    Ok(ev)
+}
+
+fn thin<T: Clone>(v: &[T], max: usize) -> Vec<T> {
+    if max == 0 || v.len() <= max {
+        return v.to_vec();
+    }
+    (0..max).map(|i| v[i * v.len() / max].clone()).collect()
+}
+
+/// One method's result in the report.
+#[derive(Debug, Serialize)]
+pub struct MethodReport {
+    /// Method name.
+    pub method: String,
+    /// Sensors, in the order they were chosen.
+    pub sensors: Vec<SiteRecord>,
+    /// Share of training events detected after 1, 2, … sensors.
+    pub train_curve: Vec<f64>,
+    /// Share of held-out events detected after 1, 2, … sensors.
+    pub test_curve: Vec<f64>,
+}
+
+/// `sensors.json`.
+#[derive(Debug, Serialize)]
+pub struct PlacementReport {
+    /// The dataset used.
+    pub data: String,
+    /// Sensor model parameters.
+    pub model: UltrasonicModel,
+    /// Placement settings.
+    pub settings: PlacementSettings,
+    /// Training / held-out event counts.
+    pub events: [usize; 2],
+    /// Contacts used for the paper's distributions.
+    pub contacts: usize,
+    /// The chosen sensors (greedy coverage): what the planner mounts.
+    pub sensors: Vec<SiteRecord>,
+    /// Greedy coverage, then the paper's method.
+    pub methods: Vec<MethodReport>,
+    /// Contacts per face (name, count, mean u, mean v).
+    pub faces: Vec<(String, usize, f64, f64)>,
+}
+
+/// Runs the placement and writes the outputs.
+pub fn run(a: &PlaceArgs) -> Result<()> {
+    let meta =
+        read_meta(&a.data).with_context(|| format!("reading dataset {}", a.data.display()))?;
+    if !meta.complete {
+        bail!("dataset {} is not complete", a.data.display());
+    }
+    let scene =
+        Scene::load(&meta.scene).with_context(|| format!("loading scene {}", meta.scene))?;
+    let table = read_table(&a.data.join(&meta.file), meta.file_format, &meta.columns)
+        .with_context(|| format!("reading {}", a.data.join(&meta.file).display()))?;
+    let settings = PlacementSettings {
+        target_share: a.target_share,
+        max_sensors: a.max_sensors,
+        detection_range_m: a.detection_range,
+        grid: a.grid,
+        ..PlacementSettings::default()
+    };
+    let ev = events(&scene, &table, &settings)?;
+    let (train, test) = (
+        thin(&ev.train, a.max_events),
+        thin(&ev.test, a.max_events / 4),
+    );
+    if train.is_empty() || test.is_empty() {
+        bail!("the dataset has too few collision events ({} training, {} held-out): generate more samples", train.len(), test.len());
+    }
+    eprintln!(
+        "{} training and {} held-out collision events, {} training contacts",
+        train.len(),
+        test.len(),
+        ev.train_contacts.len()
+    );
+    let model = UltrasonicModel::default();
+    let tagged = placement::tag_faces(&scene, 1, &ev.train_contacts);
+    let paper = placement::paper_sites(&scene, 1, &tagged, 3);
+    let paper_sites: Vec<SensorSite> = paper.iter().map(|(s, _)| s.clone()).collect();
+    let cands = placement::candidates(&scene, 1, &settings);
+    eprintln!(
+        "scoring {} candidate sites and {} paper sites …",
+        cands.len(),
+        paper_sites.len()
+    );
+    let cover_train = placement::coverage_matrix(&scene, &model, &cands, &train, &settings);
+    let (chosen, greedy_train) =
+        placement::greedy(&cover_train, settings.target_share, settings.max_sensors);
+    let chosen_sites: Vec<SensorSite> = chosen.iter().map(|&c| cands[c].clone()).collect();
+    let order: Vec<usize> = (0..chosen_sites.len()).collect();
+    let greedy_test = placement::curve(
+        &placement::coverage_matrix(&scene, &model, &chosen_sites, &test, &settings),
+        &order,
+    );
+    let paper_order: Vec<usize> = (0..paper_sites.len()).collect();
+    let paper_train = placement::curve(
+        &placement::coverage_matrix(&scene, &model, &paper_sites, &train, &settings),
+        &paper_order,
+    );
+    let paper_test = placement::curve(
+        &placement::coverage_matrix(&scene, &model, &paper_sites, &test, &settings),
+        &paper_order,
+    );
+    let records = |v: &[SensorSite]| v.iter().map(|s| s.record(&scene)).collect::<Vec<_>>();
+    let report = PlacementReport {
+        data: a.data.display().to_string(),
+        model,
+        settings,
+        events: [train.len(), test.len()],
+        contacts: ev.train_contacts.len(),
+        sensors: records(&chosen_sites),
+        methods: vec![
+            MethodReport {
+                method: "greedy coverage (sera)".into(),
+                sensors: records(&chosen_sites),
+                train_curve: greedy_train,
+                test_curve: greedy_test,
+            },
+            MethodReport {
+                method: "paper: E[Px,Py] per face of the 3 longest links".into(),
+                sensors: records(&paper_sites),
+                train_curve: paper_train,
+                test_curve: paper_test,
+            },
+        ],
+        faces: tagged.iter().map(|f| face_summary(&scene, f)).collect(),
+    };
+    write_outputs(&scene, a, &report, &tagged, &paper_sites, &chosen_sites)?;
+    print_summary(&report);
+    Ok(())
+}
+
+fn face_summary(scene: &Scene, f: &FaceContacts) -> (String, usize, f64, f64) {
+    let n = f.uv.len();
+    let (su, sv) = f.uv.iter().fold((0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1));
+    let d = n.max(1) as f64;
+    (f.face.name(scene), n, su / d, sv / d)
+}
+
+fn print_summary(r: &PlacementReport) {
+    println!(
+        "collision events: {} training, {} held-out",
+        r.events[0], r.events[1]
+    );
+    for m in &r.methods {
+        let last = |v: &[f64]| v.last().copied().unwrap_or(0.0) * 100.0;
+        println!(
+            "{:<48} {:>2} sensors: detects {:5.1}% of training, {:5.1}% of held-out events",
+            m.method,
+            m.sensors.len(),
+            last(&m.train_curve),
+            last(&m.test_curve)
+        );
+        let curve: Vec<String> = m
+            .test_curve
+            .iter()
+            .map(|v| format!("{:.0}", v * 100.0))
+            .collect();
+        println!(
+            "  held-out coverage after 1..n sensors (%): {}",
+            curve.join(" ")
+        );
+    }
+}
+
+fn write_outputs(
+    scene: &Scene,
+    a: &PlaceArgs,
+    report: &PlacementReport,
+    tagged: &[FaceContacts],
+    paper: &[SensorSite],
+    chosen: &[SensorSite],
+) -> Result<()> {
+    let json = serde_json::to_string_pretty(report)?;
+    let tmp = a.out.with_extension("json.tmp");
+    std::fs::write(&tmp, json).with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, &a.out).with_context(|| format!("writing {}", a.out.display()))?;
+    println!("sensors: {}", a.out.display());
+    if a.no_plots {
+        return Ok(());
+    }
+    let dir = plots_dir(&a.out);
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    let files = crate::plots::placement(scene, &dir, report, tagged, paper, chosen)?;
+    println!("plots: {} files in {}", files, dir.display());
+    Ok(())
+}
+
+/// `sensors.json` → `sensors_plots/`.
+pub fn plots_dir(out: &Path) -> PathBuf {
+    let stem = out
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("sensors");
+    out.with_file_name(format!("{stem}_plots"))
+}

@@ -1,0 +1,299 @@
+//! PNG figures (plotters): sensor-placement face plots and coverage curves.
+//!
+//! Text needs a TrueType font; sera uses the system's DejaVu Sans (Debian package
+//! `fonts-dejavu-core`) or the file named by `SERA_FONT`.
+
+use std::path::Path;
+use std::sync::OnceLock;
+
+use anyhow::{anyhow, bail, Result};
+use plotters::prelude::*;
+use plotters::style::{register_font, FontStyle};
+use sera_scene::Scene;
+use sera_sensors::placement::FaceContacts;
+use sera_sensors::SensorSite;
+
+use crate::place_cmd::PlacementReport;
+
+const FONT_PATHS: &[&str] = &[
+    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+    "/usr/share/fonts/TTF/DejaVuSans.ttf",
+    "/usr/share/fonts/dejavu/DejaVuSans.ttf",
+    "/Library/Fonts/Arial.ttf",
+];
+
+/// Registers a font for plot text once per process.
+pub fn ensure_font() -> Result<()> {
+    static DONE: OnceLock<std::result::Result<(), String>> = OnceLock::new();
+    DONE.get_or_init(|| {
+        let candidates: Vec<String> = std::env::var("SERA_FONT")
+            .into_iter()
+            .chain(FONT_PATHS.iter().map(|s| s.to_string()))
+            .collect();
+        for p in &candidates {
+            if let Ok(bytes) = std::fs::read(p) {
+                let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+                return register_font("sans-serif", FontStyle::Normal, bytes)
+                    .map_err(|_| format!("{p} is not a usable TrueType font"));
+            }
+        }
+        Err(format!(
+            "no font for plot text (tried SERA_FONT and {}); install fonts-dejavu-core or set SERA_FONT",
+            FONT_PATHS.join(", ")
+        ))
+    })
+    .clone()
+    .map_err(|e| anyhow!(e))
+}
+
+fn err<E: std::fmt::Display>(e: E) -> anyhow::Error {
+    anyhow!("drawing a plot: {e}")
+}
+
+fn histogram(values: impl Iterator<Item = f64>, lo: f64, hi: f64, bins: usize) -> Vec<usize> {
+    let mut h = vec![0; bins];
+    for v in values {
+        let k = (((v - lo) / (hi - lo)) * bins as f64).floor();
+        if k >= 0.0 {
+            h[(k as usize).min(bins - 1)] += 1;
+        }
+    }
+    h
+}
+
+/// One face: the contact scatter in the face's planar coordinates with marginal histograms,
+/// the paper's site (mean, red cross) and the greedy sensors on the face (blue triangles).
+fn face_plot(
+    path: &Path,
+    title: &str,
+    f: &FaceContacts,
+    paper: &[(f64, f64)],
+    greedy: &[(f64, f64)],
+) -> Result<()> {
+    let (hu, hv) = f.face.half_size_uv();
+    let root = BitMapBackend::new(path, (900, 860)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let (top, bottom) = root.split_vertically(180);
+    let (top_left, top_right) = top.split_horizontally(700);
+    let (main, right) = bottom.split_horizontally(700);
+    let bins = 24;
+    let hu_counts = histogram(f.uv.iter().map(|p| p.0), -hu, hu, bins);
+    let hv_counts = histogram(f.uv.iter().map(|p| p.1), -hv, hv, bins);
+    let max_u = *hu_counts.iter().max().unwrap_or(&1).max(&1) as f64;
+    let max_v = *hv_counts.iter().max().unwrap_or(&1).max(&1) as f64;
+
+    let mut hist_u = ChartBuilder::on(&top_left)
+        .margin_left(10)
+        .margin_right(10)
+        .margin_top(30)
+        .y_label_area_size(60)
+        .caption(title, ("sans-serif", 20))
+        .build_cartesian_2d(-hu..hu, 0.0..max_u * 1.05)
+        .map_err(err)?;
+    hist_u
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_labels(0)
+        .y_desc("contacts")
+        .draw()
+        .map_err(err)?;
+    let wu = 2.0 * hu / bins as f64;
+    hist_u
+        .draw_series(hu_counts.iter().enumerate().map(|(i, &c)| {
+            let x0 = -hu + wu * i as f64;
+            Rectangle::new([(x0, 0.0), (x0 + wu, c as f64)], BLUE.mix(0.5).filled())
+        }))
+        .map_err(err)?;
+    top_right
+        .draw(&Text::new(
+            format!("{} contacts", f.uv.len()),
+            (10, 80),
+            ("sans-serif", 18),
+        ))
+        .map_err(err)?;
+
+    let mut scatter = ChartBuilder::on(&main)
+        .margin(10)
+        .x_label_area_size(45)
+        .y_label_area_size(60)
+        .build_cartesian_2d(-hu..hu, -hv..hv)
+        .map_err(err)?;
+    scatter
+        .configure_mesh()
+        .x_desc("u on the face (m, link box frame)")
+        .y_desc("v on the face (m)")
+        .draw()
+        .map_err(err)?;
+    scatter
+        .draw_series(
+            f.uv.iter()
+                .map(|&(u, v)| Circle::new((u, v), 2, BLUE.mix(0.25).filled())),
+        )
+        .map_err(err)?;
+    scatter
+        .draw_series(
+            greedy
+                .iter()
+                .map(|&(u, v)| TriangleMarker::new((u, v), 9, GREEN.mix(0.9).filled())),
+        )
+        .map_err(err)?
+        .label("greedy coverage sensor")
+        .legend(|(x, y)| TriangleMarker::new((x, y), 6, GREEN.filled()));
+    scatter
+        .draw_series(
+            paper
+                .iter()
+                .map(|&(u, v)| Cross::new((u, v), 10, RED.stroke_width(3))),
+        )
+        .map_err(err)?
+        .label("paper site E[Px, Py]")
+        .legend(|(x, y)| Cross::new((x, y), 6, RED.stroke_width(2)));
+    scatter
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 15))
+        .draw()
+        .map_err(err)?;
+
+    let mut hist_v = ChartBuilder::on(&right)
+        .margin(10)
+        .margin_bottom(55)
+        .x_label_area_size(30)
+        .build_cartesian_2d(0.0..max_v * 1.05, -hv..hv)
+        .map_err(err)?;
+    hist_v
+        .configure_mesh()
+        .disable_y_mesh()
+        .y_labels(0)
+        .x_labels(3)
+        .draw()
+        .map_err(err)?;
+    let wv = 2.0 * hv / bins as f64;
+    hist_v
+        .draw_series(hv_counts.iter().enumerate().map(|(i, &c)| {
+            let y0 = -hv + wv * i as f64;
+            Rectangle::new([(0.0, y0), (c as f64, y0 + wv)], BLUE.mix(0.5).filled())
+        }))
+        .map_err(err)?;
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+/// Coverage (share of held-out and training events detected) against the number of sensors.
+fn coverage_plot(path: &Path, report: &PlacementReport) -> Result<()> {
+    let root = BitMapBackend::new(path, (900, 600)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let n = report
+        .methods
+        .iter()
+        .map(|m| m.test_curve.len().max(m.train_curve.len()))
+        .max()
+        .unwrap_or(1)
+        .max(1);
+    let mut chart = ChartBuilder::on(&root)
+        .margin(15)
+        .caption(
+            "Collisions detected before contact vs number of sensors",
+            ("sans-serif", 22),
+        )
+        .x_label_area_size(45)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0usize..n + 1, 0.0..100.0)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("sensors")
+        .y_desc("events detected (%)")
+        .draw()
+        .map_err(err)?;
+    for (m, colour) in report.methods.iter().zip([GREEN, RED]) {
+        let pts = |v: &[f64]| -> Vec<(usize, f64)> {
+            std::iter::once((0, 0.0))
+                .chain(v.iter().enumerate().map(|(i, s)| (i + 1, s * 100.0)))
+                .collect()
+        };
+        chart
+            .draw_series(LineSeries::new(pts(&m.test_curve), colour.stroke_width(3)))
+            .map_err(err)?
+            .label(format!("{} — held-out", m.method))
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(3))
+            });
+        chart
+            .draw_series(
+                pts(&m.test_curve)
+                    .into_iter()
+                    .map(|p| Circle::new(p, 4, colour.filled())),
+            )
+            .map_err(err)?;
+        chart
+            .draw_series(LineSeries::new(
+                pts(&m.train_curve),
+                colour.mix(0.5).stroke_width(1),
+            ))
+            .map_err(err)?
+            .label(format!("{} — training", m.method))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.mix(0.5)));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .draw()
+        .map_err(err)?;
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+/// Writes the placement figures into `dir`; returns how many files were written.
+pub fn placement(
+    scene: &Scene,
+    dir: &Path,
+    report: &PlacementReport,
+    tagged: &[FaceContacts],
+    paper: &[SensorSite],
+    chosen: &[SensorSite],
+) -> Result<usize> {
+    ensure_font()?;
+    let mut files = 0;
+    coverage_plot(&dir.join("coverage.png"), report)?;
+    files += 1;
+    for f in tagged {
+        let on_face = |sites: &[SensorSite]| -> Vec<(f64, f64)> {
+            sites
+                .iter()
+                .filter(|s| s.link == f.face.link)
+                .filter_map(|s| {
+                    let p = nalgebra::Point3::from(s.link_from_sensor.translation.vector);
+                    let pb = f.face.link_from_box.inverse_transform_point(&p);
+                    let (axis, positive) = sera_sensors::Face::classify(&f.face.half_extents, &pb);
+                    (axis == f.face.axis && positive == f.face.positive).then(|| f.face.uv_of(&p))
+                })
+                .collect()
+        };
+        let (p, g) = (on_face(paper), on_face(chosen));
+        if p.is_empty() && g.is_empty() {
+            continue; // only the faces that carry a sensor of either method
+        }
+        let name = f.face.name(scene);
+        let file = dir.join(format!(
+            "face_{}.png",
+            name.replace('+', "p").replace('-', "m").replace('/', "_")
+        ));
+        face_plot(
+            &file,
+            &format!("{name}: collision points and sensor sites"),
+            f,
+            &p,
+            &g,
+        )?;
+        files += 1;
+    }
+    if files == 0 {
+        bail!("nothing to plot");
+    }
+    Ok(files)
+}
