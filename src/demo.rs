@@ -133,6 +133,7 @@ pub fn run(a: &DemoArgs) -> Result<()> {
         "  share of random configurations in collision: {:.1}%",
         100.0 * report.pool_collision_share
     );
-    println!("\n(later stages — dataset, sensors, VAE, latent graph, reactive planning, Table 1 — are not built yet)");
+    println!("\nnext: `sera generate --out data/` (labelled dataset) and `sera place-sensors --data data/`");
+    println!("(later stages — VAE, latent graph, reactive planning, Table 1 — are not built yet)");
     Ok(())
 }
