@@ -218,22 +218,28 @@ pub fn run(a: &PlaceArgs) -> Result<()> {
         cands.len(),
         paper_sites.len()
     );
-    let cover_train = placement::coverage_matrix(&scene, &model, &cands, &train, &settings);
+    let progress = crate::dataset_cmd::Progress::new("events scored");
+    let cover_train =
+        placement::coverage_matrix(&scene, &model, &cands, &train, &settings, &|d, t| {
+            progress.update(d as u64, t as u64)
+        });
+    progress.finish();
+    let quiet = |_: usize, _: usize| {};
     let (chosen, greedy_train) =
         placement::greedy(&cover_train, settings.target_share, settings.max_sensors);
     let chosen_sites: Vec<SensorSite> = chosen.iter().map(|&c| cands[c].clone()).collect();
     let order: Vec<usize> = (0..chosen_sites.len()).collect();
     let greedy_test = placement::curve(
-        &placement::coverage_matrix(&scene, &model, &chosen_sites, &test, &settings),
+        &placement::coverage_matrix(&scene, &model, &chosen_sites, &test, &settings, &quiet),
         &order,
     );
     let paper_order: Vec<usize> = (0..paper_sites.len()).collect();
     let paper_train = placement::curve(
-        &placement::coverage_matrix(&scene, &model, &paper_sites, &train, &settings),
+        &placement::coverage_matrix(&scene, &model, &paper_sites, &train, &settings, &quiet),
         &paper_order,
     );
     let paper_test = placement::curve(
-        &placement::coverage_matrix(&scene, &model, &paper_sites, &test, &settings),
+        &placement::coverage_matrix(&scene, &model, &paper_sites, &test, &settings, &quiet),
         &paper_order,
     );
     let records = |v: &[SensorSite]| v.iter().map(|s| s.record(&scene)).collect::<Vec<_>>();

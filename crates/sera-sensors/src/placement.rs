@@ -201,14 +201,17 @@ pub fn candidates(scene: &Scene, arm: usize, s: &PlacementSettings) -> Vec<Senso
 }
 
 /// `detected[c][e]`: does site `c` detect event `e`? (Parallel over events.)
+/// `progress(events_done, events)` is called from worker threads.
 pub fn coverage_matrix(
     scene: &Scene,
     model: &UltrasonicModel,
     sites: &[SensorSite],
     events: &[CollisionEvent],
     s: &PlacementSettings,
+    progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Vec<Vec<bool>> {
     let bundle = model.bundle();
+    let done = std::sync::atomic::AtomicUsize::new(0);
     let per_event: Vec<Vec<bool>> = events
         .par_iter()
         .map_init(
@@ -228,6 +231,8 @@ pub fn coverage_matrix(
                         }
                     }
                 }
+                let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+                progress(d, events.len());
                 hit
             },
         )
