@@ -1,0 +1,368 @@
+//! Training: Adam on minibatches of the negative evidence lower bound.
+//!
+//! Per sample (normalised joints `x`, flag `f`, decoder output `y`, posterior `μ, log σ²`):
+//! `loss = ½ Σ_j (y_j − x_j)²  +  w_f · BCE(y_flag, f)  +  β · ½ Σ_k (σ_k² + μ_k² − 1 − log σ_k²)`,
+//! averaged over the batch: a unit-variance Gaussian likelihood for the joints, a Bernoulli
+//! likelihood for the flag, and the KL divergence to N(0, I). Validation uses the same loss
+//! with `z = μ` (no sampling), so it is deterministic.
+
+use rand::seq::SliceRandom;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+use serde::{Deserialize, Serialize};
+
+use crate::model::{Vae, LOGVAR_RANGE};
+use crate::net::{relu_backward, Dense};
+
+/// Optimiser and schedule; `Default` = sera's values (the paper gives none).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainConfig {
+    /// Adam learning rate (default 1e-3).
+    pub learning_rate: f64,
+    /// Minibatch size (default 256).
+    pub batch_size: usize,
+    /// Most epochs (default 30).
+    pub epochs: usize,
+    /// Stop after this many epochs without a better validation loss (default 4).
+    pub patience: usize,
+    /// Share of rows held out for validation (default 0.1).
+    pub validation_share: f64,
+    /// Seed of initialisation, split, shuffling and sampling (default 0).
+    pub seed: u64,
+    /// Adam β₁ (0.9), β₂ (0.999), ε (1e-8).
+    pub adam: [f64; 3],
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        Self {
+            learning_rate: 1e-3,
+            batch_size: 256,
+            epochs: 30,
+            patience: 4,
+            validation_share: 0.1,
+            seed: 0,
+            adam: [0.9, 0.999, 1e-8],
+        }
+    }
+}
+
+/// Loss terms, averaged per sample.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Losses {
+    /// The objective.
+    pub total: f64,
+    /// `½ Σ (y − x)²` over the normalised joints.
+    pub reconstruction: f64,
+    /// Flag binary cross-entropy.
+    pub flag: f64,
+    /// KL divergence to the prior.
+    pub kl: f64,
+}
+
+/// Adam moments of one layer.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Moments {
+    /// First moments (weights, bias).
+    pub m: (Vec<f32>, Vec<f32>),
+    /// Second moments (weights, bias).
+    pub v: (Vec<f32>, Vec<f32>),
+}
+
+impl Moments {
+    fn zeros(l: &Dense) -> Self {
+        Self {
+            m: (vec![0.0; l.w.len()], vec![0.0; l.b.len()]),
+            v: (vec![0.0; l.w.len()], vec![0.0; l.b.len()]),
+        }
+    }
+}
+
+/// Per-step buffers (allocated once per batch size).
+#[derive(Debug, Default, Clone)]
+struct Workspace {
+    rows: usize,
+    enc: Vec<Vec<f32>>,
+    dec: Vec<Vec<f32>>,
+    z: Vec<f32>,
+    eps: Vec<f32>,
+    d1: Vec<f32>,
+    d2: Vec<f32>,
+    grads: Vec<(Vec<f32>, Vec<f32>)>,
+}
+
+/// The model under training with its optimiser state.
+#[derive(Debug, Clone)]
+pub struct Trainer {
+    /// The model.
+    pub vae: Vae,
+    /// Settings.
+    pub config: TrainConfig,
+    /// Adam moments, encoder layers then decoder layers.
+    pub moments: Vec<Moments>,
+    /// Adam steps taken.
+    pub steps: u64,
+    ws: Workspace,
+}
+
+fn bce_with_logit(l: f32, f: f32) -> f32 {
+    l.max(0.0) - l * f + (-l.abs()).exp().ln_1p()
+}
+
+impl Trainer {
+    /// A trainer for `vae`.
+    pub fn new(vae: Vae, config: TrainConfig) -> Self {
+        let moments = vae.encoder.iter().chain(&vae.decoder).map(Moments::zeros).collect();
+        Self {
+            vae,
+            config,
+            moments,
+            steps: 0,
+            ws: Workspace::default(),
+        }
+    }
+
+    fn prepare(&mut self, rows: usize) {
+        if self.ws.rows == rows {
+            return;
+        }
+        let v = &self.vae;
+        let l = v.config.latent;
+        let widest = v.encoder.iter().chain(&v.decoder).map(|d| d.outputs.max(d.inputs)).max().unwrap_or(1);
+        self.ws = Workspace {
+            rows,
+            enc: v.encoder.iter().map(|d| vec![0.0; rows * d.outputs]).collect(),
+            dec: v.decoder.iter().map(|d| vec![0.0; rows * d.outputs]).collect(),
+            z: vec![0.0; rows * l],
+            eps: vec![0.0; rows * l],
+            d1: vec![0.0; rows * widest],
+            d2: vec![0.0; rows * widest],
+            grads: v.encoder.iter().chain(&v.decoder).map(|d| (vec![0.0; d.w.len()], vec![0.0; d.b.len()])).collect(),
+        };
+    }
+
+    /// Forward pass on normalised rows `x` (`rows × width`); `eps` = `None` uses `z = μ`.
+    fn forward(&mut self, x: &[f32], rows: usize, eps: Option<&[f32]>) {
+        self.prepare(rows);
+        let (ws, vae) = (&mut self.ws, &self.vae);
+        let l = vae.config.latent;
+        let ne = vae.encoder.len();
+        for (i, layer) in vae.encoder.iter().enumerate() {
+            let (before, after) = ws.enc.split_at_mut(i);
+            let input: &[f32] = if i == 0 { x } else { &before[i - 1] };
+            layer.forward(input, rows, &mut after[0], i + 1 != ne);
+        }
+        let head = &mut ws.enc[ne - 1];
+        for r in 0..rows {
+            for k in 0..l {
+                let lv = &mut head[r * 2 * l + l + k];
+                *lv = lv.clamp(LOGVAR_RANGE.0, LOGVAR_RANGE.1);
+                let mu = head[r * 2 * l + k];
+                let e = eps.map_or(0.0, |e| e[r * l + k]);
+                ws.eps[r * l + k] = e;
+                ws.z[r * l + k] = mu + (0.5 * head[r * 2 * l + l + k]).exp() * e;
+            }
+        }
+        let nd = vae.decoder.len();
+        for (i, layer) in vae.decoder.iter().enumerate() {
+            let (before, after) = ws.dec.split_at_mut(i);
+            let input: &[f32] = if i == 0 { &ws.z } else { &before[i - 1] };
+            layer.forward(input, rows, &mut after[0], i + 1 != nd);
+        }
+    }
+
+    /// Loss of the last forward pass against `x`; when `grad` is set, leaves `dL/dy` in
+    /// `ws.d1`.
+    fn loss(&mut self, x: &[f32], rows: usize, grad: bool) -> Losses {
+        let vae = &self.vae;
+        let (w, j, l) = (vae.config.width(), vae.config.joints, vae.config.latent);
+        let (beta, fw) = (vae.config.beta, vae.config.flag_weight as f32);
+        let ws = &mut self.ws;
+        let y = ws.dec.last().map(Vec::as_slice).unwrap_or(&[]);
+        let head = ws.enc.last().map(Vec::as_slice).unwrap_or(&[]);
+        let inv = 1.0 / rows as f32;
+        let (mut rec, mut bce, mut kl) = (0f64, 0f64, 0f64);
+        for r in 0..rows {
+            for k in 0..j {
+                let d = y[r * w + k] - x[r * w + k];
+                rec += 0.5 * (d * d) as f64;
+                if grad {
+                    ws.d1[r * w + k] = d * inv;
+                }
+            }
+            let (logit, f) = (y[r * w + j], x[r * w + j]);
+            bce += bce_with_logit(logit, f) as f64;
+            if grad {
+                ws.d1[r * w + j] = fw * (1.0 / (1.0 + (-logit).exp()) - f) * inv;
+            }
+            for k in 0..l {
+                let (mu, lv) = (head[r * 2 * l + k] as f64, head[r * 2 * l + l + k] as f64);
+                kl += 0.5 * (lv.exp() + mu * mu - 1.0 - lv);
+            }
+        }
+        let n = rows as f64;
+        let (rec, bce, kl) = (rec / n, bce / n, kl / n);
+        Losses {
+            total: rec + vae.config.flag_weight * bce + beta * kl,
+            reconstruction: rec,
+            flag: bce,
+            kl,
+        }
+    }
+
+    /// Gradients of the last forward/loss pass into `ws.grads`.
+    fn backward(&mut self, x: &[f32], rows: usize) {
+        let vae = &self.vae;
+        let ws = &mut self.ws;
+        let l = vae.config.latent;
+        let beta = vae.config.beta as f32;
+        let (ne, nd) = (vae.encoder.len(), vae.decoder.len());
+        let inv = 1.0 / rows as f32;
+        // Decoder, from dL/dy in d1 down to dL/dz.
+        for i in (0..nd).rev() {
+            let layer = &vae.decoder[i];
+            let input: &[f32] = if i == 0 { &ws.z } else { &ws.dec[i - 1] };
+            let (gw, gb) = &mut ws.grads[ne + i];
+            let dy = &ws.d1[..rows * layer.outputs];
+            let dx = &mut ws.d2[..rows * layer.inputs];
+            layer.backward(input, dy, rows, gw, gb, Some(dx));
+            if i > 0 {
+                relu_backward(dx, &ws.dec[i - 1]);
+            }
+            std::mem::swap(&mut ws.d1, &mut ws.d2);
+        }
+        // Through the reparameterisation and the KL term into the encoder head (d2).
+        let head = &ws.enc[ne - 1];
+        for r in 0..rows {
+            for k in 0..l {
+                let dz = ws.d1[r * l + k];
+                let (mu, lv) = (head[r * 2 * l + k], head[r * 2 * l + l + k]);
+                let s = (0.5 * lv).exp();
+                ws.d2[r * 2 * l + k] = dz + beta * mu * inv;
+                ws.d2[r * 2 * l + l + k] = dz * ws.eps[r * l + k] * 0.5 * s + beta * 0.5 * (lv.exp() - 1.0) * inv;
+            }
+        }
+        std::mem::swap(&mut ws.d1, &mut ws.d2);
+        for i in (0..ne).rev() {
+            let layer = &vae.encoder[i];
+            let input: &[f32] = if i == 0 { x } else { &ws.enc[i - 1] };
+            let (gw, gb) = &mut ws.grads[i];
+            let dy = &ws.d1[..rows * layer.outputs];
+            if i > 0 {
+                let dx = &mut ws.d2[..rows * layer.inputs];
+                layer.backward(input, dy, rows, gw, gb, Some(dx));
+                relu_backward(dx, &ws.enc[i - 1]);
+                std::mem::swap(&mut ws.d1, &mut ws.d2);
+            } else {
+                layer.backward(input, dy, rows, gw, gb, None);
+            }
+        }
+    }
+
+    fn adam(&mut self) {
+        self.steps += 1;
+        let [b1, b2, eps] = self.config.adam;
+        let t = self.steps as i32;
+        let lr = (self.config.learning_rate * (1.0 - b2.powi(t)).sqrt() / (1.0 - b1.powi(t))) as f32;
+        let (b1, b2, eps) = (b1 as f32, b2 as f32, eps as f32);
+        let layers = self.vae.encoder.iter_mut().chain(self.vae.decoder.iter_mut());
+        for ((layer, mo), (gw, gb)) in layers.zip(&mut self.moments).zip(&self.ws.grads) {
+            for (p, (g, (m, v))) in layer.w.iter_mut().zip(gw.iter().zip(mo.m.0.iter_mut().zip(mo.v.0.iter_mut()))) {
+                *m = b1 * *m + (1.0 - b1) * g;
+                *v = b2 * *v + (1.0 - b2) * g * g;
+                *p -= lr * *m / (v.sqrt() + eps);
+            }
+            for (p, (g, (m, v))) in layer.b.iter_mut().zip(gb.iter().zip(mo.m.1.iter_mut().zip(mo.v.1.iter_mut()))) {
+                *m = b1 * *m + (1.0 - b1) * g;
+                *v = b2 * *v + (1.0 - b2) * g * g;
+                *p -= lr * *m / (v.sqrt() + eps);
+            }
+        }
+    }
+
+    /// One Adam step on normalised rows `x` with reparameterisation noise `eps`
+    /// (`rows × latent`); returns the batch's losses before the step.
+    pub fn step(&mut self, x: &[f32], eps: &[f32]) -> Losses {
+        let rows = x.len() / self.vae.config.width();
+        self.forward(x, rows, Some(eps));
+        let losses = self.loss(x, rows, true);
+        self.backward(x, rows);
+        self.adam();
+        losses
+    }
+
+    /// Gradients of the loss on `x` with noise `eps`, flattened in layer order (weights then
+    /// bias per layer, encoder first) — for gradient checks.
+    pub fn gradients(&mut self, x: &[f32], eps: &[f32]) -> (Losses, Vec<f32>) {
+        let rows = x.len() / self.vae.config.width();
+        self.forward(x, rows, Some(eps));
+        let losses = self.loss(x, rows, true);
+        self.backward(x, rows);
+        let g = self.ws.grads.iter().flat_map(|(w, b)| w.iter().chain(b.iter()).copied()).collect();
+        (losses, g)
+    }
+
+    /// Loss on `x` with noise `eps` (no gradients).
+    pub fn loss_with(&mut self, x: &[f32], eps: &[f32]) -> Losses {
+        let rows = x.len() / self.vae.config.width();
+        self.forward(x, rows, Some(eps));
+        self.loss(x, rows, false)
+    }
+
+    /// Deterministic loss (`z = μ`) of normalised rows, in blocks.
+    pub fn evaluate(&mut self, x: &[f32]) -> Losses {
+        let w = self.vae.config.width();
+        let rows = x.len() / w;
+        let block = 4096;
+        let mut sum = Losses::default();
+        for start in (0..rows).step_by(block) {
+            let n = block.min(rows - start);
+            let xs = &x[start * w..(start + n) * w];
+            self.forward(xs, n, None);
+            let l = self.loss(xs, n, false);
+            let f = n as f64 / rows as f64;
+            sum.total += l.total * f;
+            sum.reconstruction += l.reconstruction * f;
+            sum.flag += l.flag * f;
+            sum.kl += l.kl * f;
+        }
+        sum
+    }
+
+    /// One epoch over normalised rows `x`: shuffled by `(seed, epoch)`, noise from the same
+    /// stream; `batch_done(batches_done, batches)` after every batch. Returns the mean
+    /// training losses.
+    pub fn epoch(&mut self, x: &[f32], epoch: u64, batch_done: &mut dyn FnMut(usize, usize)) -> Losses {
+        let w = self.vae.config.width();
+        let l = self.vae.config.latent;
+        let rows = x.len() / w;
+        let mut rng = ChaCha8Rng::seed_from_u64(self.config.seed ^ 0x5e7a);
+        rng.set_stream(epoch);
+        let mut order: Vec<usize> = (0..rows).collect();
+        order.shuffle(&mut rng);
+        let bs = self.config.batch_size.max(1);
+        let batches = rows.div_ceil(bs);
+        let mut batch = vec![0f32; bs * w];
+        let mut eps = vec![0f32; bs * l];
+        let mut sum = Losses::default();
+        for (bi, idx) in order.chunks(bs).enumerate() {
+            let n = idx.len();
+            for (r, &i) in idx.iter().enumerate() {
+                batch[r * w..(r + 1) * w].copy_from_slice(&x[i * w..(i + 1) * w]);
+            }
+            for e in &mut eps[..n * l] {
+                *e = StandardNormal.sample(&mut rng);
+            }
+            let ls = self.step(&batch[..n * w], &eps[..n * l]);
+            let f = n as f64 / rows as f64;
+            sum.total += ls.total * f;
+            sum.reconstruction += ls.reconstruction * f;
+            sum.flag += ls.flag * f;
+            sum.kl += ls.kl * f;
+            batch_done(bi + 1, batches);
+        }
+        sum
+    }
+}
