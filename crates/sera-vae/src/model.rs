@@ -131,13 +131,19 @@ pub struct Vae {
 /// Log-variances are clamped into this range for numerical safety.
 pub const LOGVAR_RANGE: (f32, f32) = (-12.0, 8.0);
 
-/// Scratch buffers for batch inference; reused across calls so nothing is allocated per
-/// row (or per call once warm).
+/// Buffers of one inference thread.
 #[derive(Debug, Default, Clone)]
-pub struct Scratch {
+struct Buffers {
     a: Vec<f32>,
     b: Vec<f32>,
     x: Vec<f32>,
+}
+
+/// Scratch buffers for batch inference, one set per worker thread; reused across calls so
+/// nothing is allocated per row (or per call once warm).
+#[derive(Debug, Default, Clone)]
+pub struct Scratch {
+    threads: Vec<Buffers>,
 }
 
 /// Rows per inference block: large enough for an efficient matrix product, small enough
@@ -183,18 +189,43 @@ impl Vae {
     }
 
     /// Runs `layers` on `rows` rows of `input` (ReLU after all but the last), leaving the
-    /// result in `scratch.a`.
-    fn run(layers: &[Dense], input: &[f32], rows: usize, scratch: &mut Scratch) {
+    /// result in `buf.a`.
+    fn run(layers: &[Dense], input: &[f32], rows: usize, buf: &mut Buffers) {
         let last = layers.len() - 1;
-        let (mut cur, mut nxt) = (std::mem::take(&mut scratch.a), std::mem::take(&mut scratch.b));
+        let (mut cur, mut nxt) = (std::mem::take(&mut buf.a), std::mem::take(&mut buf.b));
         for (i, l) in layers.iter().enumerate() {
             nxt.resize(rows * l.outputs, 0.0);
             let src: &[f32] = if i == 0 { input } else { &cur };
             l.forward(src, rows, &mut nxt, i != last);
             std::mem::swap(&mut cur, &mut nxt);
         }
-        scratch.a = cur;
-        scratch.b = nxt;
+        buf.a = cur;
+        buf.b = nxt;
+    }
+
+    /// Splits `rows` into one contiguous part per rayon thread and runs `part(buffers,
+    /// first_row, rows)` on each in parallel; every part works in blocks of [`BLOCK_ROWS`]
+    /// with single-threaded matrix products (independent blocks scale better than split
+    /// products).
+    fn parallel_parts<F>(rows: usize, scratch: &mut Scratch, part: F)
+    where
+        F: Fn(&mut Buffers, usize, usize) + Sync,
+    {
+        let threads = rayon::current_num_threads().max(1).min(rows.div_ceil(BLOCK_ROWS).max(1));
+        if scratch.threads.len() < threads {
+            scratch.threads.resize(threads, Buffers::default());
+        }
+        let per = rows.div_ceil(threads);
+        rayon::scope(|s| {
+            for (t, buf) in scratch.threads.iter_mut().take(threads).enumerate() {
+                let (start, end) = (t * per, ((t + 1) * per).min(rows));
+                if start >= end {
+                    continue;
+                }
+                let part = &part;
+                s.spawn(move |_| part(buf, start, end - start));
+            }
+        });
     }
 
     /// Encodes raw rows (`rows × width`: joints then flag) into posterior means and
@@ -206,21 +237,31 @@ impl Vae {
         let (w, l) = (self.config.width(), self.config.latent);
         let rows = raw.len() / w;
         assert!(mean.len() >= rows * l && logvar.len() >= rows * l, "encode_batch: output length");
-        for start in (0..rows).step_by(BLOCK_ROWS) {
-            let n = BLOCK_ROWS.min(rows - start);
-            let mut x = std::mem::take(&mut scratch.x);
-            x.resize(n * w, 0.0);
-            self.normalize_into(&raw[start * w..(start + n) * w], &mut x);
-            Self::run(&self.encoder, &x, n, scratch);
-            scratch.x = x;
-            for r in 0..n {
-                let h = &scratch.a[r * 2 * l..(r + 1) * 2 * l];
-                mean[(start + r) * l..(start + r + 1) * l].copy_from_slice(&h[..l]);
-                for k in 0..l {
-                    logvar[(start + r) * l + k] = h[l + k].clamp(LOGVAR_RANGE.0, LOGVAR_RANGE.1);
+        let (mean_p, logvar_p) = (SyncPtr(mean.as_mut_ptr()), SyncPtr(logvar.as_mut_ptr()));
+        Self::parallel_parts(rows, scratch, |buf, first, count| {
+            for start in (first..first + count).step_by(BLOCK_ROWS) {
+                let n = BLOCK_ROWS.min(first + count - start);
+                let mut x = std::mem::take(&mut buf.x);
+                x.resize(n * w, 0.0);
+                self.normalize_into(&raw[start * w..(start + n) * w], &mut x);
+                Self::run(&self.encoder, &x, n, buf);
+                buf.x = x;
+                // SAFETY: parts cover disjoint row ranges of the outputs, checked above.
+                let (mean, logvar) = unsafe {
+                    (
+                        std::slice::from_raw_parts_mut(mean_p.get().add(start * l), n * l),
+                        std::slice::from_raw_parts_mut(logvar_p.get().add(start * l), n * l),
+                    )
+                };
+                for r in 0..n {
+                    let h = &buf.a[r * 2 * l..(r + 1) * 2 * l];
+                    mean[r * l..(r + 1) * l].copy_from_slice(&h[..l]);
+                    for k in 0..l {
+                        logvar[r * l + k] = h[l + k].clamp(LOGVAR_RANGE.0, LOGVAR_RANGE.1);
+                    }
                 }
             }
-        }
+        });
     }
 
     /// Decodes latent points (`rows × latent`) into raw joint values (`rows × joints`,
@@ -232,17 +273,39 @@ impl Vae {
         let (w, l, j) = (self.config.width(), self.config.latent, self.config.joints);
         let rows = z.len() / l;
         assert!(joints.len() >= rows * j && safe_prob.len() >= rows, "decode_batch: output length");
-        for start in (0..rows).step_by(BLOCK_ROWS) {
-            let n = BLOCK_ROWS.min(rows - start);
-            Self::run(&self.decoder, &z[start * l..(start + n) * l], n, scratch);
-            for r in 0..n {
-                let y = &scratch.a[r * w..(r + 1) * w];
-                let out = &mut joints[(start + r) * j..(start + r + 1) * j];
-                for k in 0..j {
-                    out[k] = y[k] * self.normalizer.std[k] + self.normalizer.mean[k];
+        let (joints_p, prob_p) = (SyncPtr(joints.as_mut_ptr()), SyncPtr(safe_prob.as_mut_ptr()));
+        Self::parallel_parts(rows, scratch, |buf, first, count| {
+            for start in (first..first + count).step_by(BLOCK_ROWS) {
+                let n = BLOCK_ROWS.min(first + count - start);
+                Self::run(&self.decoder, &z[start * l..(start + n) * l], n, buf);
+                // SAFETY: parts cover disjoint row ranges of the outputs, checked above.
+                let (joints, prob) = unsafe {
+                    (
+                        std::slice::from_raw_parts_mut(joints_p.get().add(start * j), n * j),
+                        std::slice::from_raw_parts_mut(prob_p.get().add(start), n),
+                    )
+                };
+                for r in 0..n {
+                    let y = &buf.a[r * w..(r + 1) * w];
+                    for k in 0..j {
+                        joints[r * j + k] = y[k] * self.normalizer.std[k] + self.normalizer.mean[k];
+                    }
+                    prob[r] = sigmoid(y[j]);
                 }
-                safe_prob[start + r] = sigmoid(y[j]);
             }
-        }
+        });
+    }
+}
+
+/// A raw pointer that may cross threads: each thread writes its own disjoint rows.
+#[derive(Clone, Copy)]
+struct SyncPtr(*mut f32);
+// SAFETY: used only for disjoint writes inside one `rayon::scope`.
+unsafe impl Send for SyncPtr {}
+// SAFETY: as above.
+unsafe impl Sync for SyncPtr {}
+impl SyncPtr {
+    fn get(self) -> *mut f32 {
+        self.0
     }
 }

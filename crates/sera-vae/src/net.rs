@@ -16,6 +16,15 @@ use rand::Rng;
 /// When a slice is shorter than its shape.
 #[allow(clippy::too_many_arguments)]
 pub fn matmul(c: &mut [f32], a: &[f32], b: &[f32], m: usize, k: usize, n: usize, ta: bool, tb: bool, accumulate: bool) {
+    matmul_on(c, a, b, m, k, n, ta, tb, accumulate, 1);
+}
+
+/// [`matmul`] splitting the product over up to `threads` rayon threads (1 = this thread).
+///
+/// # Panics
+/// When a slice is shorter than its shape.
+#[allow(clippy::too_many_arguments)]
+pub fn matmul_on(c: &mut [f32], a: &[f32], b: &[f32], m: usize, k: usize, n: usize, ta: bool, tb: bool, accumulate: bool, threads: usize) {
     assert!(c.len() >= m * n && a.len() >= m * k && b.len() >= k * n, "matmul shapes");
     if m == 0 || n == 0 {
         return;
@@ -28,7 +37,6 @@ pub fn matmul(c: &mut [f32], a: &[f32], b: &[f32], m: usize, k: usize, n: usize,
     }
     let (a_rs, a_cs) = if ta { (1, m as isize) } else { (k as isize, 1) };
     let (b_rs, b_cs) = if tb { (1, k as isize) } else { (n as isize, 1) };
-    let threads = rayon::current_num_threads();
     // Small products are faster on one thread than split.
     let par = if threads > 1 && m * n * k >= 1 << 16 {
         Parallelism::Rayon(threads)

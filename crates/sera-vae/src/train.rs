@@ -104,12 +104,145 @@ pub struct Trainer {
     pub moments: Vec<Moments>,
     /// Adam steps taken.
     pub steps: u64,
-    ws: Workspace,
+    /// One workspace per data-parallel part of a batch.
+    parts: Vec<Workspace>,
 }
 
 fn bce_with_logit(l: f32, f: f32) -> f32 {
     l.max(0.0) - l * f + (-l.abs()).exp().ln_1p()
 }
+
+fn prepare(v: &Vae, ws: &mut Workspace, rows: usize) {
+    if ws.rows == rows {
+        return;
+    }
+    let l = v.config.latent;
+    let widest = v.encoder.iter().chain(&v.decoder).map(|d| d.outputs.max(d.inputs)).max().unwrap_or(1);
+    *ws = Workspace {
+        rows,
+        enc: v.encoder.iter().map(|d| vec![0.0; rows * d.outputs]).collect(),
+        dec: v.decoder.iter().map(|d| vec![0.0; rows * d.outputs]).collect(),
+        z: vec![0.0; rows * l],
+        eps: vec![0.0; rows * l],
+        d1: vec![0.0; rows * widest],
+        d2: vec![0.0; rows * widest],
+        grads: v.encoder.iter().chain(&v.decoder).map(|d| (vec![0.0; d.w.len()], vec![0.0; d.b.len()])).collect(),
+    };
+}
+
+/// Forward pass on normalised rows `x` (`rows × width`); `eps` = `None` uses `z = μ`.
+fn forward(vae: &Vae, ws: &mut Workspace, x: &[f32], rows: usize, eps: Option<&[f32]>) {
+    prepare(vae, ws, rows);
+    let l = vae.config.latent;
+    let ne = vae.encoder.len();
+    for (i, layer) in vae.encoder.iter().enumerate() {
+        let (before, after) = ws.enc.split_at_mut(i);
+        let input: &[f32] = if i == 0 { x } else { &before[i - 1] };
+        layer.forward(input, rows, &mut after[0], i + 1 != ne);
+    }
+    let head = &mut ws.enc[ne - 1];
+    for r in 0..rows {
+        for k in 0..l {
+            let lv = &mut head[r * 2 * l + l + k];
+            *lv = lv.clamp(LOGVAR_RANGE.0, LOGVAR_RANGE.1);
+            let mu = head[r * 2 * l + k];
+            let e = eps.map_or(0.0, |e| e[r * l + k]);
+            ws.eps[r * l + k] = e;
+            ws.z[r * l + k] = mu + (0.5 * head[r * 2 * l + l + k]).exp() * e;
+        }
+    }
+    let nd = vae.decoder.len();
+    for (i, layer) in vae.decoder.iter().enumerate() {
+        let (before, after) = ws.dec.split_at_mut(i);
+        let input: &[f32] = if i == 0 { &ws.z } else { &before[i - 1] };
+        layer.forward(input, rows, &mut after[0], i + 1 != nd);
+    }
+}
+
+/// Loss (summed terms ÷ `total_rows`) of the last forward pass against `x`; when `grad` is set, leaves `dL/dy` in
+/// `ws.d1`.
+fn loss(vae: &Vae, ws: &mut Workspace, x: &[f32], rows: usize, total_rows: usize, grad: bool) -> Losses {
+    let (w, j, l) = (vae.config.width(), vae.config.joints, vae.config.latent);
+    let (beta, fw) = (vae.config.beta, vae.config.flag_weight as f32);
+    let y = ws.dec.last().map(Vec::as_slice).unwrap_or(&[]);
+    let head = ws.enc.last().map(Vec::as_slice).unwrap_or(&[]);
+    let inv = 1.0 / total_rows as f32;
+    let (mut rec, mut bce, mut kl) = (0f64, 0f64, 0f64);
+    for r in 0..rows {
+        for k in 0..j {
+            let d = y[r * w + k] - x[r * w + k];
+            rec += 0.5 * (d * d) as f64;
+            if grad {
+                ws.d1[r * w + k] = d * inv;
+            }
+        }
+        let (logit, f) = (y[r * w + j], x[r * w + j]);
+        bce += bce_with_logit(logit, f) as f64;
+        if grad {
+            ws.d1[r * w + j] = fw * (1.0 / (1.0 + (-logit).exp()) - f) * inv;
+        }
+        for k in 0..l {
+            let (mu, lv) = (head[r * 2 * l + k] as f64, head[r * 2 * l + l + k] as f64);
+            kl += 0.5 * (lv.exp() + mu * mu - 1.0 - lv);
+        }
+    }
+    let n = total_rows as f64;
+    let (rec, bce, kl) = (rec / n, bce / n, kl / n);
+    Losses {
+        total: rec + vae.config.flag_weight * bce + beta * kl,
+        reconstruction: rec,
+        flag: bce,
+        kl,
+    }
+}
+
+/// Gradients of the last forward/loss pass into `ws.grads`.
+fn backward(vae: &Vae, ws: &mut Workspace, x: &[f32], rows: usize, total_rows: usize) {
+    let l = vae.config.latent;
+    let beta = vae.config.beta as f32;
+    let (ne, nd) = (vae.encoder.len(), vae.decoder.len());
+    let inv = 1.0 / total_rows as f32;
+    // Decoder, from dL/dy in d1 down to dL/dz.
+    for i in (0..nd).rev() {
+        let layer = &vae.decoder[i];
+        let input: &[f32] = if i == 0 { &ws.z } else { &ws.dec[i - 1] };
+        let (gw, gb) = &mut ws.grads[ne + i];
+        let dy = &ws.d1[..rows * layer.outputs];
+        let dx = &mut ws.d2[..rows * layer.inputs];
+        layer.backward(input, dy, rows, gw, gb, Some(dx));
+        if i > 0 {
+            relu_backward(dx, &ws.dec[i - 1]);
+        }
+        std::mem::swap(&mut ws.d1, &mut ws.d2);
+    }
+    // Through the reparameterisation and the KL term into the encoder head (d2).
+    let head = &ws.enc[ne - 1];
+    for r in 0..rows {
+        for k in 0..l {
+            let dz = ws.d1[r * l + k];
+            let (mu, lv) = (head[r * 2 * l + k], head[r * 2 * l + l + k]);
+            let s = (0.5 * lv).exp();
+            ws.d2[r * 2 * l + k] = dz + beta * mu * inv;
+            ws.d2[r * 2 * l + l + k] = dz * ws.eps[r * l + k] * 0.5 * s + beta * 0.5 * (lv.exp() - 1.0) * inv;
+        }
+    }
+    std::mem::swap(&mut ws.d1, &mut ws.d2);
+    for i in (0..ne).rev() {
+        let layer = &vae.encoder[i];
+        let input: &[f32] = if i == 0 { x } else { &ws.enc[i - 1] };
+        let (gw, gb) = &mut ws.grads[i];
+        let dy = &ws.d1[..rows * layer.outputs];
+        if i > 0 {
+            let dx = &mut ws.d2[..rows * layer.inputs];
+            layer.backward(input, dy, rows, gw, gb, Some(dx));
+            relu_backward(dx, &ws.enc[i - 1]);
+            std::mem::swap(&mut ws.d1, &mut ws.d2);
+        } else {
+            layer.backward(input, dy, rows, gw, gb, None);
+        }
+    }
+}
+
 
 impl Trainer {
     /// A trainer for `vae`.
@@ -120,144 +253,7 @@ impl Trainer {
             config,
             moments,
             steps: 0,
-            ws: Workspace::default(),
-        }
-    }
-
-    fn prepare(&mut self, rows: usize) {
-        if self.ws.rows == rows {
-            return;
-        }
-        let v = &self.vae;
-        let l = v.config.latent;
-        let widest = v.encoder.iter().chain(&v.decoder).map(|d| d.outputs.max(d.inputs)).max().unwrap_or(1);
-        self.ws = Workspace {
-            rows,
-            enc: v.encoder.iter().map(|d| vec![0.0; rows * d.outputs]).collect(),
-            dec: v.decoder.iter().map(|d| vec![0.0; rows * d.outputs]).collect(),
-            z: vec![0.0; rows * l],
-            eps: vec![0.0; rows * l],
-            d1: vec![0.0; rows * widest],
-            d2: vec![0.0; rows * widest],
-            grads: v.encoder.iter().chain(&v.decoder).map(|d| (vec![0.0; d.w.len()], vec![0.0; d.b.len()])).collect(),
-        };
-    }
-
-    /// Forward pass on normalised rows `x` (`rows × width`); `eps` = `None` uses `z = μ`.
-    fn forward(&mut self, x: &[f32], rows: usize, eps: Option<&[f32]>) {
-        self.prepare(rows);
-        let (ws, vae) = (&mut self.ws, &self.vae);
-        let l = vae.config.latent;
-        let ne = vae.encoder.len();
-        for (i, layer) in vae.encoder.iter().enumerate() {
-            let (before, after) = ws.enc.split_at_mut(i);
-            let input: &[f32] = if i == 0 { x } else { &before[i - 1] };
-            layer.forward(input, rows, &mut after[0], i + 1 != ne);
-        }
-        let head = &mut ws.enc[ne - 1];
-        for r in 0..rows {
-            for k in 0..l {
-                let lv = &mut head[r * 2 * l + l + k];
-                *lv = lv.clamp(LOGVAR_RANGE.0, LOGVAR_RANGE.1);
-                let mu = head[r * 2 * l + k];
-                let e = eps.map_or(0.0, |e| e[r * l + k]);
-                ws.eps[r * l + k] = e;
-                ws.z[r * l + k] = mu + (0.5 * head[r * 2 * l + l + k]).exp() * e;
-            }
-        }
-        let nd = vae.decoder.len();
-        for (i, layer) in vae.decoder.iter().enumerate() {
-            let (before, after) = ws.dec.split_at_mut(i);
-            let input: &[f32] = if i == 0 { &ws.z } else { &before[i - 1] };
-            layer.forward(input, rows, &mut after[0], i + 1 != nd);
-        }
-    }
-
-    /// Loss of the last forward pass against `x`; when `grad` is set, leaves `dL/dy` in
-    /// `ws.d1`.
-    fn loss(&mut self, x: &[f32], rows: usize, grad: bool) -> Losses {
-        let vae = &self.vae;
-        let (w, j, l) = (vae.config.width(), vae.config.joints, vae.config.latent);
-        let (beta, fw) = (vae.config.beta, vae.config.flag_weight as f32);
-        let ws = &mut self.ws;
-        let y = ws.dec.last().map(Vec::as_slice).unwrap_or(&[]);
-        let head = ws.enc.last().map(Vec::as_slice).unwrap_or(&[]);
-        let inv = 1.0 / rows as f32;
-        let (mut rec, mut bce, mut kl) = (0f64, 0f64, 0f64);
-        for r in 0..rows {
-            for k in 0..j {
-                let d = y[r * w + k] - x[r * w + k];
-                rec += 0.5 * (d * d) as f64;
-                if grad {
-                    ws.d1[r * w + k] = d * inv;
-                }
-            }
-            let (logit, f) = (y[r * w + j], x[r * w + j]);
-            bce += bce_with_logit(logit, f) as f64;
-            if grad {
-                ws.d1[r * w + j] = fw * (1.0 / (1.0 + (-logit).exp()) - f) * inv;
-            }
-            for k in 0..l {
-                let (mu, lv) = (head[r * 2 * l + k] as f64, head[r * 2 * l + l + k] as f64);
-                kl += 0.5 * (lv.exp() + mu * mu - 1.0 - lv);
-            }
-        }
-        let n = rows as f64;
-        let (rec, bce, kl) = (rec / n, bce / n, kl / n);
-        Losses {
-            total: rec + vae.config.flag_weight * bce + beta * kl,
-            reconstruction: rec,
-            flag: bce,
-            kl,
-        }
-    }
-
-    /// Gradients of the last forward/loss pass into `ws.grads`.
-    fn backward(&mut self, x: &[f32], rows: usize) {
-        let vae = &self.vae;
-        let ws = &mut self.ws;
-        let l = vae.config.latent;
-        let beta = vae.config.beta as f32;
-        let (ne, nd) = (vae.encoder.len(), vae.decoder.len());
-        let inv = 1.0 / rows as f32;
-        // Decoder, from dL/dy in d1 down to dL/dz.
-        for i in (0..nd).rev() {
-            let layer = &vae.decoder[i];
-            let input: &[f32] = if i == 0 { &ws.z } else { &ws.dec[i - 1] };
-            let (gw, gb) = &mut ws.grads[ne + i];
-            let dy = &ws.d1[..rows * layer.outputs];
-            let dx = &mut ws.d2[..rows * layer.inputs];
-            layer.backward(input, dy, rows, gw, gb, Some(dx));
-            if i > 0 {
-                relu_backward(dx, &ws.dec[i - 1]);
-            }
-            std::mem::swap(&mut ws.d1, &mut ws.d2);
-        }
-        // Through the reparameterisation and the KL term into the encoder head (d2).
-        let head = &ws.enc[ne - 1];
-        for r in 0..rows {
-            for k in 0..l {
-                let dz = ws.d1[r * l + k];
-                let (mu, lv) = (head[r * 2 * l + k], head[r * 2 * l + l + k]);
-                let s = (0.5 * lv).exp();
-                ws.d2[r * 2 * l + k] = dz + beta * mu * inv;
-                ws.d2[r * 2 * l + l + k] = dz * ws.eps[r * l + k] * 0.5 * s + beta * 0.5 * (lv.exp() - 1.0) * inv;
-            }
-        }
-        std::mem::swap(&mut ws.d1, &mut ws.d2);
-        for i in (0..ne).rev() {
-            let layer = &vae.encoder[i];
-            let input: &[f32] = if i == 0 { x } else { &ws.enc[i - 1] };
-            let (gw, gb) = &mut ws.grads[i];
-            let dy = &ws.d1[..rows * layer.outputs];
-            if i > 0 {
-                let dx = &mut ws.d2[..rows * layer.inputs];
-                layer.backward(input, dy, rows, gw, gb, Some(dx));
-                relu_backward(dx, &ws.enc[i - 1]);
-                std::mem::swap(&mut ws.d1, &mut ws.d2);
-            } else {
-                layer.backward(input, dy, rows, gw, gb, None);
-            }
+            parts: Vec::new(),
         }
     }
 
@@ -268,7 +264,7 @@ impl Trainer {
         let lr = (self.config.learning_rate * (1.0 - b2.powi(t)).sqrt() / (1.0 - b1.powi(t))) as f32;
         let (b1, b2, eps) = (b1 as f32, b2 as f32, eps as f32);
         let layers = self.vae.encoder.iter_mut().chain(self.vae.decoder.iter_mut());
-        for ((layer, mo), (gw, gb)) in layers.zip(&mut self.moments).zip(&self.ws.grads) {
+        for ((layer, mo), (gw, gb)) in layers.zip(&mut self.moments).zip(&self.parts[0].grads) {
             for (p, (g, (m, v))) in layer.w.iter_mut().zip(gw.iter().zip(mo.m.0.iter_mut().zip(mo.v.0.iter_mut()))) {
                 *m = b1 * *m + (1.0 - b1) * g;
                 *v = b2 * *v + (1.0 - b2) * g * g;
@@ -282,13 +278,62 @@ impl Trainer {
         }
     }
 
+    /// Forward, loss and (when `grad`) backward of normalised rows `x` split into
+    /// data-parallel parts, gradients summed into part 0. Returns the batch's losses.
+    fn pass(&mut self, x: &[f32], eps: Option<&[f32]>, grad: bool) -> Losses {
+        let w = self.vae.config.width();
+        let l = self.vae.config.latent;
+        let rows = x.len() / w;
+        // Parts of at least 64 rows: each runs its products on one thread.
+        let n_parts = rayon::current_num_threads().clamp(1, (rows / 64).max(1));
+        if self.parts.len() < n_parts {
+            self.parts.resize(n_parts, Workspace::default());
+        }
+        let per = rows.div_ceil(n_parts);
+        let vae = &self.vae;
+        let mut results = vec![Losses::default(); n_parts];
+        rayon::scope(|s| {
+            for ((p, ws), out) in self.parts.iter_mut().take(n_parts).enumerate().zip(results.iter_mut()) {
+                let (start, end) = (p * per, ((p + 1) * per).min(rows));
+                if start >= end {
+                    ws.grads.iter_mut().for_each(|(a, b)| {
+                        a.fill(0.0);
+                        b.fill(0.0)
+                    });
+                    continue;
+                }
+                let xs = &x[start * w..end * w];
+                let es = eps.map(|e| &e[start * l..end * l]);
+                s.spawn(move |_| {
+                    forward(vae, ws, xs, end - start, es);
+                    *out = loss(vae, ws, xs, end - start, rows, grad);
+                    if grad {
+                        backward(vae, ws, xs, end - start, rows);
+                    }
+                });
+            }
+        });
+        if grad && n_parts > 1 {
+            let (first, rest) = self.parts.split_at_mut(1);
+            for other in rest.iter().take(n_parts - 1) {
+                for ((gw, gb), (ow, ob)) in first[0].grads.iter_mut().zip(&other.grads) {
+                    gw.iter_mut().zip(ow).for_each(|(a, b)| *a += b);
+                    gb.iter_mut().zip(ob).for_each(|(a, b)| *a += b);
+                }
+            }
+        }
+        results.iter().fold(Losses::default(), |a, b| Losses {
+            total: a.total + b.total,
+            reconstruction: a.reconstruction + b.reconstruction,
+            flag: a.flag + b.flag,
+            kl: a.kl + b.kl,
+        })
+    }
+
     /// One Adam step on normalised rows `x` with reparameterisation noise `eps`
     /// (`rows × latent`); returns the batch's losses before the step.
     pub fn step(&mut self, x: &[f32], eps: &[f32]) -> Losses {
-        let rows = x.len() / self.vae.config.width();
-        self.forward(x, rows, Some(eps));
-        let losses = self.loss(x, rows, true);
-        self.backward(x, rows);
+        let losses = self.pass(x, Some(eps), true);
         self.adam();
         losses
     }
@@ -296,19 +341,14 @@ impl Trainer {
     /// Gradients of the loss on `x` with noise `eps`, flattened in layer order (weights then
     /// bias per layer, encoder first) — for gradient checks.
     pub fn gradients(&mut self, x: &[f32], eps: &[f32]) -> (Losses, Vec<f32>) {
-        let rows = x.len() / self.vae.config.width();
-        self.forward(x, rows, Some(eps));
-        let losses = self.loss(x, rows, true);
-        self.backward(x, rows);
-        let g = self.ws.grads.iter().flat_map(|(w, b)| w.iter().chain(b.iter()).copied()).collect();
+        let losses = self.pass(x, Some(eps), true);
+        let g = self.parts[0].grads.iter().flat_map(|(w, b)| w.iter().chain(b.iter()).copied()).collect();
         (losses, g)
     }
 
     /// Loss on `x` with noise `eps` (no gradients).
     pub fn loss_with(&mut self, x: &[f32], eps: &[f32]) -> Losses {
-        let rows = x.len() / self.vae.config.width();
-        self.forward(x, rows, Some(eps));
-        self.loss(x, rows, false)
+        self.pass(x, Some(eps), false)
     }
 
     /// Deterministic loss (`z = μ`) of normalised rows, in blocks.
@@ -319,9 +359,7 @@ impl Trainer {
         let mut sum = Losses::default();
         for start in (0..rows).step_by(block) {
             let n = block.min(rows - start);
-            let xs = &x[start * w..(start + n) * w];
-            self.forward(xs, n, None);
-            let l = self.loss(xs, n, false);
+            let l = self.pass(&x[start * w..(start + n) * w], None, false);
             let f = n as f64 / rows as f64;
             sum.total += l.total * f;
             sum.reconstruction += l.reconstruction * f;

@@ -61,3 +61,24 @@ fn gradients_match_finite_differences() {
     assert!(worst < 1e-2, "worst relative error {worst}");
     assert!(big > 20, "the check must see real gradients, not only tiny ones");
 }
+
+#[test]
+fn data_parallel_gradients_equal_single_threaded_ones() {
+    let vae = Vae::new(VaeConfig::default(), Normalizer::identity(12), 5);
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let rows = 256;
+    let x: Vec<f32> = (0..rows * 13)
+        .map(|i| if i % 13 == 12 { (i % 3 == 0) as u8 as f32 } else { rng.random_range(-1.7..1.7) })
+        .collect();
+    let eps: Vec<f32> = (0..rows * 2).map(|_| rng.random_range(-1.0..1.0)).collect();
+    let grads = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        let mut t = Trainer::new(vae.clone(), TrainConfig::default());
+        pool.install(|| t.gradients(&x, &eps))
+    };
+    let ((l1, g1), (l2, g2)) = (grads(1), grads(2));
+    assert!((l1.total - l2.total).abs() < 1e-9 * l1.total.abs().max(1.0));
+    let scale = g1.iter().fold(0f32, |m, v| m.max(v.abs()));
+    let diff = g1.iter().zip(&g2).fold(0f32, |m, (a, b)| m.max((a - b).abs()));
+    assert!(diff <= 1e-5 * scale, "max difference {diff} (scale {scale})");
+}
