@@ -10,9 +10,14 @@
 //! of 37,500 and 400,000 (see the README for the figures of this implementation).
 //! Gradients are checked against finite differences in the tests.
 
+pub mod eval;
+pub mod fit;
+pub mod io;
 pub mod model;
 pub mod net;
 pub mod train;
 
+pub use fit::{fit, EpochRecord, FitEvent, FitOutcome, FitRequest};
+pub use io::{load, save, ModelCard, VaeError};
 pub use model::{Normalizer, Scratch, Vae, VaeConfig};
 pub use train::{Losses, TrainConfig, Trainer};

@@ -23,10 +23,14 @@ pub struct VaeConfig {
     pub hidden: Vec<usize>,
     /// Latent dimension: the paper's R².
     pub latent: usize,
-    /// Weight of the KL term (β). 1 = the plain evidence lower bound with a unit-variance
-    /// Gaussian likelihood on normalised joints and a Bernoulli likelihood on the flag.
+    /// Weight of the KL term (β), default 0.1. β = 1 with `flag_weight` = 1 is the plain
+    /// evidence lower bound (unit-variance Gaussian likelihood on normalised joints,
+    /// Bernoulli on the flag); on sera's data that bound lets the 12 joint terms drown the
+    /// flag and the decoder predicts "safe" everywhere (see the tests). A smaller β and a
+    /// heavier flag keep the safe/colliding distinction in the plane, which the roadmap
+    /// needs.
     pub beta: f64,
-    /// Weight of the flag's Bernoulli log-likelihood (1 = the plain ELBO).
+    /// Weight of the flag's Bernoulli log-likelihood, default 10.
     pub flag_weight: f64,
 }
 
@@ -36,8 +40,8 @@ impl Default for VaeConfig {
             joints: 12,
             hidden: vec![450, 250, 100],
             latent: 2,
-            beta: 1.0,
-            flag_weight: 1.0,
+            beta: 0.1,
+            flag_weight: 10.0,
         }
     }
 }
@@ -211,7 +215,9 @@ impl Vae {
     where
         F: Fn(&mut Buffers, usize, usize) + Sync,
     {
-        let threads = rayon::current_num_threads().max(1).min(rows.div_ceil(BLOCK_ROWS).max(1));
+        let threads = rayon::current_num_threads()
+            .max(1)
+            .min(rows.div_ceil(BLOCK_ROWS).max(1));
         if scratch.threads.len() < threads {
             scratch.threads.resize(threads, Buffers::default());
         }
@@ -233,10 +239,19 @@ impl Vae {
     ///
     /// # Panics
     /// When the slices do not match `rows`.
-    pub fn encode_batch(&self, raw: &[f32], mean: &mut [f32], logvar: &mut [f32], scratch: &mut Scratch) {
+    pub fn encode_batch(
+        &self,
+        raw: &[f32],
+        mean: &mut [f32],
+        logvar: &mut [f32],
+        scratch: &mut Scratch,
+    ) {
         let (w, l) = (self.config.width(), self.config.latent);
         let rows = raw.len() / w;
-        assert!(mean.len() >= rows * l && logvar.len() >= rows * l, "encode_batch: output length");
+        assert!(
+            mean.len() >= rows * l && logvar.len() >= rows * l,
+            "encode_batch: output length"
+        );
         let (mean_p, logvar_p) = (SyncPtr(mean.as_mut_ptr()), SyncPtr(logvar.as_mut_ptr()));
         Self::parallel_parts(rows, scratch, |buf, first, count| {
             for start in (first..first + count).step_by(BLOCK_ROWS) {
@@ -269,11 +284,23 @@ impl Vae {
     ///
     /// # Panics
     /// When the slices do not match `rows`.
-    pub fn decode_batch(&self, z: &[f32], joints: &mut [f32], safe_prob: &mut [f32], scratch: &mut Scratch) {
+    pub fn decode_batch(
+        &self,
+        z: &[f32],
+        joints: &mut [f32],
+        safe_prob: &mut [f32],
+        scratch: &mut Scratch,
+    ) {
         let (w, l, j) = (self.config.width(), self.config.latent, self.config.joints);
         let rows = z.len() / l;
-        assert!(joints.len() >= rows * j && safe_prob.len() >= rows, "decode_batch: output length");
-        let (joints_p, prob_p) = (SyncPtr(joints.as_mut_ptr()), SyncPtr(safe_prob.as_mut_ptr()));
+        assert!(
+            joints.len() >= rows * j && safe_prob.len() >= rows,
+            "decode_batch: output length"
+        );
+        let (joints_p, prob_p) = (
+            SyncPtr(joints.as_mut_ptr()),
+            SyncPtr(safe_prob.as_mut_ptr()),
+        );
         Self::parallel_parts(rows, scratch, |buf, first, count| {
             for start in (first..first + count).step_by(BLOCK_ROWS) {
                 let n = BLOCK_ROWS.min(first + count - start);

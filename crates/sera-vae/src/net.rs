@@ -15,7 +15,17 @@ use rand::Rng;
 /// # Panics
 /// When a slice is shorter than its shape.
 #[allow(clippy::too_many_arguments)]
-pub fn matmul(c: &mut [f32], a: &[f32], b: &[f32], m: usize, k: usize, n: usize, ta: bool, tb: bool, accumulate: bool) {
+pub fn matmul(
+    c: &mut [f32],
+    a: &[f32],
+    b: &[f32],
+    m: usize,
+    k: usize,
+    n: usize,
+    ta: bool,
+    tb: bool,
+    accumulate: bool,
+) {
     matmul_on(c, a, b, m, k, n, ta, tb, accumulate, 1);
 }
 
@@ -24,8 +34,22 @@ pub fn matmul(c: &mut [f32], a: &[f32], b: &[f32], m: usize, k: usize, n: usize,
 /// # Panics
 /// When a slice is shorter than its shape.
 #[allow(clippy::too_many_arguments)]
-pub fn matmul_on(c: &mut [f32], a: &[f32], b: &[f32], m: usize, k: usize, n: usize, ta: bool, tb: bool, accumulate: bool, threads: usize) {
-    assert!(c.len() >= m * n && a.len() >= m * k && b.len() >= k * n, "matmul shapes");
+pub fn matmul_on(
+    c: &mut [f32],
+    a: &[f32],
+    b: &[f32],
+    m: usize,
+    k: usize,
+    n: usize,
+    ta: bool,
+    tb: bool,
+    accumulate: bool,
+    threads: usize,
+) {
+    assert!(
+        c.len() >= m * n && a.len() >= m * k && b.len() >= k * n,
+        "matmul shapes"
+    );
     if m == 0 || n == 0 {
         return;
     }
@@ -90,8 +114,12 @@ impl Dense {
         Self {
             inputs,
             outputs,
-            w: (0..inputs * outputs).map(|_| rng.random_range(-bound..bound)).collect(),
-            b: (0..outputs).map(|_| rng.random_range(-bound..bound)).collect(),
+            w: (0..inputs * outputs)
+                .map(|_| rng.random_range(-bound..bound))
+                .collect(),
+            b: (0..outputs)
+                .map(|_| rng.random_range(-bound..bound))
+                .collect(),
         }
     }
 
@@ -111,7 +139,15 @@ impl Dense {
 
     /// Backward pass: from `dy` (rows × outputs) and the input `x`, accumulates the weight
     /// and bias gradients into `gw`, `gb` and, when `dx` is given, writes `dx = dy Wᵀ`.
-    pub fn backward(&self, x: &[f32], dy: &[f32], rows: usize, gw: &mut [f32], gb: &mut [f32], dx: Option<&mut [f32]>) {
+    pub fn backward(
+        &self,
+        x: &[f32],
+        dy: &[f32],
+        rows: usize,
+        gw: &mut [f32],
+        gb: &mut [f32],
+        dx: Option<&mut [f32]>,
+    ) {
         let n = self.outputs;
         matmul(gw, x, dy, self.inputs, rows, n, true, false, false);
         gb.fill(0.0);

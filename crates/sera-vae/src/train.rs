@@ -117,16 +117,35 @@ fn prepare(v: &Vae, ws: &mut Workspace, rows: usize) {
         return;
     }
     let l = v.config.latent;
-    let widest = v.encoder.iter().chain(&v.decoder).map(|d| d.outputs.max(d.inputs)).max().unwrap_or(1);
+    let widest = v
+        .encoder
+        .iter()
+        .chain(&v.decoder)
+        .map(|d| d.outputs.max(d.inputs))
+        .max()
+        .unwrap_or(1);
     *ws = Workspace {
         rows,
-        enc: v.encoder.iter().map(|d| vec![0.0; rows * d.outputs]).collect(),
-        dec: v.decoder.iter().map(|d| vec![0.0; rows * d.outputs]).collect(),
+        enc: v
+            .encoder
+            .iter()
+            .map(|d| vec![0.0; rows * d.outputs])
+            .collect(),
+        dec: v
+            .decoder
+            .iter()
+            .map(|d| vec![0.0; rows * d.outputs])
+            .collect(),
         z: vec![0.0; rows * l],
         eps: vec![0.0; rows * l],
         d1: vec![0.0; rows * widest],
         d2: vec![0.0; rows * widest],
-        grads: v.encoder.iter().chain(&v.decoder).map(|d| (vec![0.0; d.w.len()], vec![0.0; d.b.len()])).collect(),
+        grads: v
+            .encoder
+            .iter()
+            .chain(&v.decoder)
+            .map(|d| (vec![0.0; d.w.len()], vec![0.0; d.b.len()]))
+            .collect(),
     };
 }
 
@@ -161,7 +180,14 @@ fn forward(vae: &Vae, ws: &mut Workspace, x: &[f32], rows: usize, eps: Option<&[
 
 /// Loss (summed terms ÷ `total_rows`) of the last forward pass against `x`; when `grad` is set, leaves `dL/dy` in
 /// `ws.d1`.
-fn loss(vae: &Vae, ws: &mut Workspace, x: &[f32], rows: usize, total_rows: usize, grad: bool) -> Losses {
+fn loss(
+    vae: &Vae,
+    ws: &mut Workspace,
+    x: &[f32],
+    rows: usize,
+    total_rows: usize,
+    grad: bool,
+) -> Losses {
     let (w, j, l) = (vae.config.width(), vae.config.joints, vae.config.latent);
     let (beta, fw) = (vae.config.beta, vae.config.flag_weight as f32);
     let y = ws.dec.last().map(Vec::as_slice).unwrap_or(&[]);
@@ -223,7 +249,8 @@ fn backward(vae: &Vae, ws: &mut Workspace, x: &[f32], rows: usize, total_rows: u
             let (mu, lv) = (head[r * 2 * l + k], head[r * 2 * l + l + k]);
             let s = (0.5 * lv).exp();
             ws.d2[r * 2 * l + k] = dz + beta * mu * inv;
-            ws.d2[r * 2 * l + l + k] = dz * ws.eps[r * l + k] * 0.5 * s + beta * 0.5 * (lv.exp() - 1.0) * inv;
+            ws.d2[r * 2 * l + l + k] =
+                dz * ws.eps[r * l + k] * 0.5 * s + beta * 0.5 * (lv.exp() - 1.0) * inv;
         }
     }
     std::mem::swap(&mut ws.d1, &mut ws.d2);
@@ -243,11 +270,15 @@ fn backward(vae: &Vae, ws: &mut Workspace, x: &[f32], rows: usize, total_rows: u
     }
 }
 
-
 impl Trainer {
     /// A trainer for `vae`.
     pub fn new(vae: Vae, config: TrainConfig) -> Self {
-        let moments = vae.encoder.iter().chain(&vae.decoder).map(Moments::zeros).collect();
+        let moments = vae
+            .encoder
+            .iter()
+            .chain(&vae.decoder)
+            .map(Moments::zeros)
+            .collect();
         Self {
             vae,
             config,
@@ -261,16 +292,29 @@ impl Trainer {
         self.steps += 1;
         let [b1, b2, eps] = self.config.adam;
         let t = self.steps as i32;
-        let lr = (self.config.learning_rate * (1.0 - b2.powi(t)).sqrt() / (1.0 - b1.powi(t))) as f32;
+        let lr =
+            (self.config.learning_rate * (1.0 - b2.powi(t)).sqrt() / (1.0 - b1.powi(t))) as f32;
         let (b1, b2, eps) = (b1 as f32, b2 as f32, eps as f32);
-        let layers = self.vae.encoder.iter_mut().chain(self.vae.decoder.iter_mut());
+        let layers = self
+            .vae
+            .encoder
+            .iter_mut()
+            .chain(self.vae.decoder.iter_mut());
         for ((layer, mo), (gw, gb)) in layers.zip(&mut self.moments).zip(&self.parts[0].grads) {
-            for (p, (g, (m, v))) in layer.w.iter_mut().zip(gw.iter().zip(mo.m.0.iter_mut().zip(mo.v.0.iter_mut()))) {
+            for (p, (g, (m, v))) in layer
+                .w
+                .iter_mut()
+                .zip(gw.iter().zip(mo.m.0.iter_mut().zip(mo.v.0.iter_mut())))
+            {
                 *m = b1 * *m + (1.0 - b1) * g;
                 *v = b2 * *v + (1.0 - b2) * g * g;
                 *p -= lr * *m / (v.sqrt() + eps);
             }
-            for (p, (g, (m, v))) in layer.b.iter_mut().zip(gb.iter().zip(mo.m.1.iter_mut().zip(mo.v.1.iter_mut()))) {
+            for (p, (g, (m, v))) in layer
+                .b
+                .iter_mut()
+                .zip(gb.iter().zip(mo.m.1.iter_mut().zip(mo.v.1.iter_mut())))
+            {
                 *m = b1 * *m + (1.0 - b1) * g;
                 *v = b2 * *v + (1.0 - b2) * g * g;
                 *p -= lr * *m / (v.sqrt() + eps);
@@ -293,7 +337,13 @@ impl Trainer {
         let vae = &self.vae;
         let mut results = vec![Losses::default(); n_parts];
         rayon::scope(|s| {
-            for ((p, ws), out) in self.parts.iter_mut().take(n_parts).enumerate().zip(results.iter_mut()) {
+            for ((p, ws), out) in self
+                .parts
+                .iter_mut()
+                .take(n_parts)
+                .enumerate()
+                .zip(results.iter_mut())
+            {
                 let (start, end) = (p * per, ((p + 1) * per).min(rows));
                 if start >= end {
                     ws.grads.iter_mut().for_each(|(a, b)| {
@@ -342,7 +392,11 @@ impl Trainer {
     /// bias per layer, encoder first) — for gradient checks.
     pub fn gradients(&mut self, x: &[f32], eps: &[f32]) -> (Losses, Vec<f32>) {
         let losses = self.pass(x, Some(eps), true);
-        let g = self.parts[0].grads.iter().flat_map(|(w, b)| w.iter().chain(b.iter()).copied()).collect();
+        let g = self.parts[0]
+            .grads
+            .iter()
+            .flat_map(|(w, b)| w.iter().chain(b.iter()).copied())
+            .collect();
         (losses, g)
     }
 
@@ -372,7 +426,12 @@ impl Trainer {
     /// One epoch over normalised rows `x`: shuffled by `(seed, epoch)`, noise from the same
     /// stream; `batch_done(batches_done, batches)` after every batch. Returns the mean
     /// training losses.
-    pub fn epoch(&mut self, x: &[f32], epoch: u64, batch_done: &mut dyn FnMut(usize, usize)) -> Losses {
+    pub fn epoch(
+        &mut self,
+        x: &[f32],
+        epoch: u64,
+        batch_done: &mut dyn FnMut(usize, usize),
+    ) -> Losses {
         let w = self.vae.config.width();
         let l = self.vae.config.latent;
         let rows = x.len() / w;
