@@ -133,7 +133,7 @@ pub fn run(a: &DemoArgs) -> Result<()> {
         "  share of random configurations in collision: {:.1}%",
         100.0 * report.pool_collision_share
     );
-    println!("\nnext: `sera generate --out data/` (labelled dataset) and `sera place-sensors --data data/`");
-    println!("(later stages — VAE, latent graph, reactive planning, Table 1 — are not built yet)");
+    println!("\nnext: `sera generate --out data/`, `sera place-sensors --data data/`, `sera train --data data/ --out model/`");
+    println!("(later stages — latent graph, reactive planning, Table 1 — are not built yet)");
     Ok(())
 }

@@ -14,6 +14,7 @@ mod place_cmd;
 mod plots;
 mod robot_cmd;
 mod scene_cmd;
+mod vae_cmd;
 
 /// Reactive whole-body obstacle avoidance between collaborating robot arms (SERA).
 #[derive(Debug, Parser)]
@@ -43,6 +44,10 @@ enum Command {
     Dataset(dataset_cmd::DatasetCommand),
     /// Choose sensor sites from a dataset (paper method and greedy coverage), with plots.
     PlaceSensors(place_cmd::PlaceArgs),
+    /// Train the VAE on a dataset.
+    Train(vae_cmd::TrainArgs),
+    /// Evaluate a trained VAE on its held-out split (report and plots in the model dir).
+    EvaluateVae(vae_cmd::EvaluateArgs),
     /// Benchmarks that print one JSON object.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
@@ -59,6 +64,8 @@ fn main() -> ExitCode {
         Command::Generate(a) => dataset_cmd::generate(&a),
         Command::Dataset(c) => dataset_cmd::run(&c),
         Command::PlaceSensors(a) => place_cmd::run(&a),
+        Command::Train(a) => vae_cmd::train(&a),
+        Command::EvaluateVae(a) => vae_cmd::evaluate_vae(&a),
         Command::Bench(c) => bench::run(&c),
     };
     match result {

@@ -297,3 +297,143 @@ pub fn placement(
     }
     Ok(files)
 }
+
+fn hull_path(h: &[[f64; 2]]) -> Vec<(f64, f64)> {
+    h.iter().chain(h.first()).map(|p| (p[0], p[1])).collect()
+}
+
+/// `latent.png` (held-out latent means, safe green / colliding red, both convex hulls) and
+/// `latent_grid.png` (the decoder's label over a grid of the latent box).
+pub fn latent(
+    dir: &Path,
+    report: &sera_vae::eval::EvalReport,
+    data: &sera_vae::eval::EvalData,
+) -> Result<()> {
+    ensure_font()?;
+    let [x0, x1, y0, y1] = report.latent_box;
+    let (x0, x1, y0, y1) = (x0 as f32, x1 as f32, y0 as f32, y1 as f32);
+    let hs = hull_path(&report.hulls.safe);
+    let hc = hull_path(&report.hulls.colliding);
+    let to32 = |v: &[(f64, f64)]| {
+        v.iter()
+            .map(|&(a, b)| (a as f32, b as f32))
+            .collect::<Vec<_>>()
+    };
+    {
+        let path = dir.join("latent.png");
+        let root = BitMapBackend::new(&path, (900, 850)).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        let mut c = ChartBuilder::on(&root)
+            .margin(15)
+            .caption(
+                format!(
+                    "Latent means of held-out samples: hull overlap {:.1}% of safe, {:.1}% of colliding",
+                    100.0 * report.hulls.overlap_share_of_safe,
+                    100.0 * report.hulls.overlap_share_of_colliding
+                ),
+                ("sans-serif", 18),
+            )
+            .x_label_area_size(40)
+            .y_label_area_size(55)
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(err)?;
+        c.configure_mesh()
+            .x_desc("z1")
+            .y_desc("z2")
+            .draw()
+            .map_err(err)?;
+        let step = (data.latent.len() / 20_000).max(1);
+        for (want, colour) in [(true, GREEN), (false, RED)] {
+            c.draw_series(
+                data.latent
+                    .iter()
+                    .zip(&data.safe)
+                    .step_by(step)
+                    .filter(|(_, s)| **s == want)
+                    .map(|(p, _)| {
+                        Circle::new((p[0] as f32, p[1] as f32), 2, colour.mix(0.35).filled())
+                    }),
+            )
+            .map_err(err)?
+            .label(if want {
+                "safe (I_F = 1)"
+            } else {
+                "colliding (I_F = 0)"
+            })
+            .legend(move |(x, y)| Circle::new((x, y), 4, colour.filled()));
+        }
+        c.draw_series(std::iter::once(PathElement::new(
+            to32(&hs),
+            GREEN.stroke_width(3),
+        )))
+        .map_err(err)?
+        .label("safe hull")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], GREEN.stroke_width(3)));
+        c.draw_series(std::iter::once(PathElement::new(
+            to32(&hc),
+            RED.stroke_width(3),
+        )))
+        .map_err(err)?
+        .label("colliding hull")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(3)));
+        c.configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 14))
+            .draw()
+            .map_err(err)?;
+        root.present().map_err(err)?;
+    }
+    {
+        let path = dir.join("latent_grid.png");
+        let root = BitMapBackend::new(&path, (900, 850)).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        let mut c = ChartBuilder::on(&root)
+            .margin(15)
+            .caption(
+                format!(
+                    "Decoded latent grid: {:.1}% of points classified safe (green)",
+                    100.0 * report.grid_safe_share
+                ),
+                ("sans-serif", 18),
+            )
+            .x_label_area_size(40)
+            .y_label_area_size(55)
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(err)?;
+        c.configure_mesh()
+            .x_desc("z1")
+            .y_desc("z2")
+            .draw()
+            .map_err(err)?;
+        let g = report.grid;
+        let (dx, dy) = ((x1 - x0) / (g - 1) as f32, (y1 - y0) / (g - 1) as f32);
+        c.draw_series((0..g * g).map(|k| {
+            let (ix, iy) = (k % g, k / g);
+            let (x, y) = (x0 + dx * ix as f32, y0 + dy * iy as f32);
+            let p = data.grid_safe_prob[k];
+            let colour = if p > 0.5 {
+                RGBColor(120, 200, 120)
+            } else {
+                RGBColor(230, 120, 120)
+            };
+            Rectangle::new(
+                [(x - dx / 2.0, y - dy / 2.0), (x + dx / 2.0, y + dy / 2.0)],
+                colour.filled(),
+            )
+        }))
+        .map_err(err)?;
+        c.draw_series(std::iter::once(PathElement::new(
+            to32(&hs),
+            GREEN.stroke_width(2),
+        )))
+        .map_err(err)?;
+        c.draw_series(std::iter::once(PathElement::new(
+            to32(&hc),
+            RED.stroke_width(2),
+        )))
+        .map_err(err)?;
+        root.present().map_err(err)?;
+    }
+    Ok(())
+}

@@ -224,3 +224,76 @@ fn place_sensors_writes_sensors_report_and_plots() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("/nonexistent"));
 }
+
+#[test]
+fn train_then_evaluate_vae_from_the_cli() {
+    let data = tmp("vae-data");
+    let d = data.display().to_string();
+    assert!(
+        sera(&["generate", "--samples", "20000", "--seed", "9", "--out", &d])
+            .status
+            .success()
+    );
+    let model = tmp("vae-model");
+    let m = model.display().to_string();
+    let o = sera(&[
+        "train", "--data", &d, "--out", &m, "--epochs", "2", "--hidden", "64,32,16",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("epoch   2:") && err.contains("samples/s"),
+        "{err}"
+    );
+    let card: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(model.join("config.json")).unwrap()).unwrap();
+    assert_eq!(card["vae"]["hidden"], serde_json::json!([64, 32, 16]));
+    assert_eq!(card["joint_columns"][11], "arm_2_joint6");
+    assert_eq!(card["provenance"]["rows"], 20000);
+    let o = sera(&["evaluate-vae", "--model", &m, "--data", &d, "--grid", "60"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(model.join("evaluation.json")).unwrap())
+            .unwrap();
+    assert_eq!(r["rows"], 2000);
+    for k in ["accuracy", "colliding_precision", "colliding_recall"] {
+        let v = r[k].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&v), "{k} = {v}");
+    }
+    assert_eq!(r["rmse_rad_per_arm"].as_array().unwrap().len(), 2);
+    for f in ["latent.png", "latent_grid.png"] {
+        assert_eq!(&std::fs::read(model.join(f)).unwrap()[1..4], b"PNG");
+    }
+    // Another dataset than the training one: refused, since its split is not held out.
+    let other = tmp("vae-other");
+    let od = other.display().to_string();
+    assert!(sera(&["generate", "--samples", "5000", "--out", &od])
+        .status
+        .success());
+    let o = sera(&["evaluate-vae", "--model", &m, "--data", &od]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("trained on 20000 rows"));
+    // A model dir that is not one.
+    let o = sera(&["evaluate-vae", "--model", "/nonexistent", "--data", &d]);
+    assert_eq!(o.status.code(), Some(2));
+}
+
+#[test]
+fn bench_vae_reports_the_throughputs() {
+    let o = sera(&[
+        "bench",
+        "vae",
+        "--json",
+        "--decode-batch",
+        "20000",
+        "--train-rows",
+        "5000",
+        "--runs",
+        "1",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let b: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(b["decode_points_per_s"].as_f64().unwrap() > 0.0);
+    assert!(b["train_samples_per_s"].as_f64().unwrap() > 0.0);
+    assert_eq!(b["decoder_macs_per_point"], 143_550); // {2,100,250,450,13}: 287 kFLOP per point
+}

@@ -17,6 +17,22 @@ pub mod model;
 pub mod net;
 pub mod train;
 
+/// Sets flush-to-zero and denormals-are-zero for this thread's floating point (x86-64).
+///
+/// Why: as training converges, gradients and Adam moments drift into the subnormal range,
+/// where x86 arithmetic is up to 100× slower; training throughput halved after the first
+/// epoch without this. Call it in every thread that trains or infers (e.g. a rayon pool's
+/// `start_handler`). Values below ~1e-38 become 0, which changes nothing measurable here.
+pub fn flush_denormals() {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: only sets the FTZ (bit 15) and DAZ (bit 6) flags of this thread's MXCSR.
+    #[allow(deprecated)]
+    unsafe {
+        use std::arch::x86_64::{_mm_getcsr, _mm_setcsr};
+        _mm_setcsr(_mm_getcsr() | 0x8040);
+    }
+}
+
 pub use fit::{fit, EpochRecord, FitEvent, FitOutcome, FitRequest};
 pub use io::{load, save, ModelCard, VaeError};
 pub use model::{Normalizer, Scratch, Vae, VaeConfig};

@@ -1,0 +1,368 @@
+//! `sera train` and `sera evaluate-vae`.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use sera_dataset::io::read_table;
+use sera_dataset::run::{read_meta, DatasetMeta};
+use sera_scene::Scene;
+use sera_vae::eval::evaluate;
+use sera_vae::fit::{gather, split};
+use sera_vae::{fit, load, FitEvent, FitRequest, TrainConfig, VaeConfig};
+
+/// Reads a dataset as VAE rows (`joints…, flag`) and the joint column names and arm sizes.
+pub fn dataset_rows(
+    dir: &Path,
+    max_rows: usize,
+) -> Result<(Vec<f32>, Vec<String>, Vec<usize>, DatasetMeta)> {
+    let meta = read_meta(dir).with_context(|| format!("reading dataset {}", dir.display()))?;
+    if !meta.complete {
+        bail!("dataset {} is not complete", dir.display());
+    }
+    let scene =
+        Scene::load(&meta.scene).with_context(|| format!("loading scene {}", meta.scene))?;
+    let table = read_table(&dir.join(&meta.file), meta.file_format, &meta.columns)
+        .with_context(|| format!("reading {}", dir.join(&meta.file).display()))?;
+    let mut names = Vec::new();
+    let mut arms = Vec::new();
+    for a in &scene.arms {
+        let dof = a.robot.dof_names();
+        arms.push(dof.len());
+        names.extend(dof.iter().map(|j| format!("{}_{j}", a.name)));
+    }
+    let cols: Vec<&[f64]> = names
+        .iter()
+        .map(|n| {
+            table
+                .f64s(n)
+                .with_context(|| format!("dataset column '{n}' missing or not float64"))
+        })
+        .collect::<Result<_>>()?;
+    let flag = table.i32s("flag").context("dataset column 'flag'")?;
+    let rows = table.rows();
+    // Evenly spaced rows when capped, so every part of the dataset is represented.
+    let take: Vec<usize> = if max_rows > 0 && rows > max_rows {
+        (0..max_rows).map(|i| i * rows / max_rows).collect()
+    } else {
+        (0..rows).collect()
+    };
+    let mut out = Vec::with_capacity(take.len() * (names.len() + 1));
+    for r in take {
+        out.extend(cols.iter().map(|c| c[r] as f32));
+        out.push(flag[r] as f32);
+    }
+    Ok((out, names, arms, meta))
+}
+
+/// `sera train`.
+#[derive(Debug, Args)]
+pub struct TrainArgs {
+    /// Dataset directory (from `sera generate`).
+    #[arg(long)]
+    data: PathBuf,
+    /// Output model directory.
+    #[arg(long)]
+    out: PathBuf,
+    /// Most epochs.
+    #[arg(long, default_value_t = TrainConfig::default().epochs)]
+    epochs: usize,
+    /// Minibatch size.
+    #[arg(long, default_value_t = TrainConfig::default().batch_size)]
+    batch_size: usize,
+    /// Adam learning rate.
+    #[arg(long, default_value_t = TrainConfig::default().learning_rate)]
+    learning_rate: f64,
+    /// Early-stopping patience (epochs).
+    #[arg(long, default_value_t = TrainConfig::default().patience)]
+    patience: usize,
+    /// KL weight β.
+    #[arg(long, default_value_t = VaeConfig::default().beta)]
+    beta: f64,
+    /// Weight of the flag's likelihood.
+    #[arg(long, default_value_t = VaeConfig::default().flag_weight)]
+    flag_weight: f64,
+    /// Hidden sizes of the encoder (the decoder mirrors them).
+    #[arg(long, value_delimiter = ',', default_values_t = VaeConfig::default().hidden)]
+    hidden: Vec<usize>,
+    /// Seed of initialisation, split and shuffling.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Use at most this many rows (evenly spaced); 0 = all.
+    #[arg(long, default_value_t = 0)]
+    max_rows: usize,
+    /// Continue the interrupted run in --out from its last checkpoint.
+    #[arg(long)]
+    resume: bool,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+}
+
+/// `sera train`.
+pub fn train(a: &TrainArgs) -> Result<()> {
+    let (rows, names, _, meta) = dataset_rows(&a.data, a.max_rows)?;
+    let vae = VaeConfig {
+        joints: names.len(),
+        hidden: a.hidden.clone(),
+        beta: a.beta,
+        flag_weight: a.flag_weight,
+        ..VaeConfig::default()
+    };
+    let train = TrainConfig {
+        learning_rate: a.learning_rate,
+        batch_size: a.batch_size,
+        epochs: a.epochs,
+        patience: a.patience,
+        seed: a.seed,
+        ..TrainConfig::default()
+    };
+    let req = FitRequest {
+        rows: &rows,
+        vae,
+        train,
+        joint_columns: names,
+        provenance: serde_json::json!({
+            "data": a.data.display().to_string(),
+            "scene": meta.scene,
+            "dataset_seed": meta.spec.seed,
+            "dataset_rows": meta.counts.rows,
+            "collision_ratio": meta.collision_ratio,
+            "max_rows": a.max_rows,
+            "command": std::env::args().collect::<Vec<_>>(),
+        }),
+        out: &a.out,
+        resume: a.resume,
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(a.threads.unwrap_or(0))
+        .start_handler(|_| sera_vae::flush_denormals())
+        .build()?;
+    let bar = if std::io::IsTerminal::is_terminal(&std::io::stderr()) {
+        let b = ProgressBar::new(0);
+        b.set_style(
+            ProgressStyle::with_template(
+                "epoch {prefix} [{elapsed_precise}] {wide_bar} {pos}/{len} batches {msg}",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        Some(b)
+    } else {
+        None
+    };
+    let rows_n = rows.len() / (req.vae.joints + 1);
+    eprintln!(
+        "training on {rows_n} rows (10% held out) on {} threads",
+        pool.current_num_threads()
+    );
+    let outcome = pool
+        .install(|| {
+            sera_vae::flush_denormals();
+            fit(&req, &mut |e| match e {
+                FitEvent::Batch { epoch, done, total } => {
+                    if let Some(b) = &bar {
+                        b.set_prefix(epoch.to_string());
+                        b.set_length(total as u64);
+                        b.set_position(done as u64);
+                    }
+                }
+                FitEvent::Epoch(r) => {
+                    let line = format!(
+                        "epoch {:>3}: train {:.4} | validation {:.4} (joints {:.4}, flag {:.4}, KL {:.4}) | {:.0} samples/s",
+                        r.epoch,
+                        r.train.total,
+                        r.validation.total,
+                        r.validation.reconstruction,
+                        r.validation.flag,
+                        r.validation.kl,
+                        r.samples_per_s
+                    );
+                    match &bar {
+                        Some(b) => b.println(line),
+                        None => eprintln!("{line}"),
+                    }
+                }
+            })
+        })
+        .with_context(|| format!("training into {}", a.out.display()))?;
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    println!(
+        "best epoch {} of {}{}; model: {}",
+        outcome.best_epoch,
+        outcome.history.len(),
+        if outcome.stopped_early {
+            " (early stop)"
+        } else {
+            ""
+        },
+        a.out.join("model.safetensors").display()
+    );
+    Ok(())
+}
+
+/// `sera evaluate-vae`.
+#[derive(Debug, Args)]
+pub struct EvaluateArgs {
+    /// Model directory (from `sera train`).
+    #[arg(long)]
+    model: PathBuf,
+    /// The dataset it was trained on (its held-out split is evaluated).
+    #[arg(long)]
+    data: PathBuf,
+    /// Grid points per side of the decoded latent map.
+    #[arg(long, default_value_t = 200)]
+    grid: usize,
+    /// Skip the PNG plots.
+    #[arg(long)]
+    no_plots: bool,
+}
+
+/// `sera evaluate-vae`.
+pub fn evaluate_vae(a: &EvaluateArgs) -> Result<()> {
+    let (vae, card) =
+        load(&a.model).with_context(|| format!("loading model {}", a.model.display()))?;
+    let max_rows = card.provenance["dataset"]["max_rows"].as_u64().unwrap_or(0) as usize;
+    let (rows, names, arms, _) = dataset_rows(&a.data, max_rows)?;
+    if names != card.joint_columns {
+        bail!(
+            "the dataset's joint columns {names:?} differ from the model's {:?}",
+            card.joint_columns
+        );
+    }
+    let w = names.len() + 1;
+    let n = rows.len() / w;
+    let trained_rows = card.provenance["rows"].as_u64().unwrap_or(0) as usize;
+    if trained_rows != n {
+        bail!(
+            "the model was trained on {trained_rows} rows, this dataset gives {n}: evaluate on the training dataset so its held-out split is used"
+        );
+    }
+    let (_, val) = split(n, card.train.validation_share, card.train.seed);
+    let held_out = gather(&rows, w, &val);
+    let (report, data) = evaluate(&vae, &held_out, &arms, a.grid);
+    let geometry = decoded_geometry_check(&vae, &card, &report)?;
+    let mut json_value = serde_json::to_value(&report)?;
+    json_value["decoded_grid_geometry"] = serde_json::to_value(&geometry)?;
+    let json = serde_json::to_string_pretty(&json_value)?;
+    let path = a.model.join("evaluation.json");
+    std::fs::write(&path, json).with_context(|| format!("writing {}", path.display()))?;
+    println!(
+        "held-out rows: {} ({:.1}% colliding)",
+        report.rows,
+        100.0 * report.colliding_share
+    );
+    println!(
+        "decoder classification (encode → decode → flag > 0.5): accuracy {:.3} (majority class {:.3}), colliding precision {:.3}, recall {:.3}",
+        report.accuracy, report.majority_accuracy, report.colliding_precision, report.colliding_recall
+    );
+    let rmse: Vec<String> = report
+        .rmse_rad_per_arm
+        .iter()
+        .map(|v| format!("{v:.3}"))
+        .collect();
+    println!(
+        "joint reconstruction RMSE per arm (rad): {}",
+        rmse.join(", ")
+    );
+    println!(
+        "latent hulls: safe {:.3}, colliding {:.3}, overlap {:.3} = {:.1}% of safe, {:.1}% of colliding",
+        report.hulls.safe_area,
+        report.hulls.colliding_area,
+        report.hulls.overlap_area,
+        100.0 * report.hulls.overlap_share_of_safe,
+        100.0 * report.hulls.overlap_share_of_colliding
+    );
+    println!(
+        "decoded {}×{} latent grid: {:.1}% safe",
+        report.grid,
+        report.grid,
+        100.0 * report.grid_safe_share
+    );
+    println!(
+        "decoded grid configurations checked on the exact geometry: {:.1}% of those labelled safe are collision-free, {:.1}% of those labelled colliding collide",
+        100.0 * geometry.predicted_safe_truly_free,
+        100.0 * geometry.predicted_colliding_truly_colliding
+    );
+    println!("report: {}", path.display());
+    if !a.no_plots {
+        crate::plots::latent(&a.model, &report, &data)?;
+        println!(
+            "plots: {}, {}",
+            a.model.join("latent.png").display(),
+            a.model.join("latent_grid.png").display()
+        );
+    }
+    Ok(())
+}
+
+/// The decoder's label of grid points against the exact geometry of their decoded
+/// configurations: does "safe" in the latent plane mean safe arms?
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct GeometryCheck {
+    /// Grid points decoded.
+    pub points: usize,
+    /// Share of points labelled safe whose decoded (q1, q2) has no arm–arm contact.
+    pub predicted_safe_truly_free: f64,
+    /// Share of points labelled colliding whose decoded (q1, q2) has arm–arm contact.
+    pub predicted_colliding_truly_colliding: f64,
+    /// Share of decoded configurations inside the joint limits.
+    pub within_limits: f64,
+}
+
+fn decoded_geometry_check(
+    vae: &sera_vae::Vae,
+    card: &sera_vae::ModelCard,
+    report: &sera_vae::eval::EvalReport,
+) -> Result<GeometryCheck> {
+    let scene_spec = card.provenance["dataset"]["scene"]
+        .as_str()
+        .unwrap_or("builtin:dual_manipulator_h");
+    let scene = Scene::load(scene_spec).with_context(|| format!("loading scene {scene_spec}"))?;
+    let g = report.grid.min(100);
+    let [x0, x1, y0, y1] = report.latent_box;
+    let mut z = Vec::with_capacity(g * g * 2);
+    for iy in 0..g {
+        for ix in 0..g {
+            z.push((x0 + (x1 - x0) * ix as f64 / (g - 1) as f64) as f32);
+            z.push((y0 + (y1 - y0) * iy as f64 / (g - 1) as f64) as f32);
+        }
+    }
+    let j = vae.config.joints;
+    let (mut joints, mut prob) = (vec![0f32; g * g * j], vec![0f32; g * g]);
+    vae.decode_batch(
+        &z,
+        &mut joints,
+        &mut prob,
+        &mut sera_vae::Scratch::default(),
+    );
+    let mut ctx = sera_scene::QueryContext::new(&scene);
+    let (mut safe_n, mut safe_ok, mut coll_n, mut coll_ok, mut inside) =
+        (0usize, 0usize, 0usize, 0usize, 0usize);
+    let split = scene.arms[0].robot.dof();
+    for k in 0..g * g {
+        let q: Vec<f64> = joints[k * j..(k + 1) * j]
+            .iter()
+            .map(|&v| v as f64)
+            .collect();
+        let (q1, q2) = q.split_at(split);
+        inside += usize::from(scene.check_joints(&[q1, q2]).is_ok());
+        let hit = ctx.in_collision_with(&[q1, q2], sera_scene::PairMask::ARM_ARM);
+        if prob[k] > 0.5 {
+            safe_n += 1;
+            safe_ok += usize::from(!hit);
+        } else {
+            coll_n += 1;
+            coll_ok += usize::from(hit);
+        }
+    }
+    let ratio = |a: usize, b: usize| if b == 0 { 0.0 } else { a as f64 / b as f64 };
+    Ok(GeometryCheck {
+        points: g * g,
+        predicted_safe_truly_free: ratio(safe_ok, safe_n),
+        predicted_colliding_truly_colliding: ratio(coll_ok, coll_n),
+        within_limits: ratio(inside, g * g),
+    })
+}
