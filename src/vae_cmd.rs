@@ -53,7 +53,12 @@ pub fn dataset_rows(
         out.extend(cols.iter().map(|c| c[r] as f32));
         out.push(flag[r] as f32);
     }
-    Ok((out, names, arms, meta))
+    Ok(VaeRows {
+        rows: out,
+        names,
+        arms,
+        meta,
+    })
 }
 
 /// `sera train`.
@@ -102,7 +107,9 @@ pub struct TrainArgs {
 
 /// `sera train`.
 pub fn train(a: &TrainArgs) -> Result<()> {
-    let (rows, names, _, meta) = dataset_rows(&a.data, a.max_rows)?;
+    let VaeRows {
+        rows, names, meta, ..
+    } = dataset_rows(&a.data, a.max_rows)?;
     let vae = VaeConfig {
         joints: names.len(),
         hidden: a.hidden.clone(),
@@ -225,7 +232,9 @@ pub fn evaluate_vae(a: &EvaluateArgs) -> Result<()> {
     let (vae, card) =
         load(&a.model).with_context(|| format!("loading model {}", a.model.display()))?;
     let max_rows = card.provenance["dataset"]["max_rows"].as_u64().unwrap_or(0) as usize;
-    let (rows, names, arms, _) = dataset_rows(&a.data, max_rows)?;
+    let VaeRows {
+        rows, names, arms, ..
+    } = dataset_rows(&a.data, max_rows)?;
     if names != card.joint_columns {
         bail!(
             "the dataset's joint columns {names:?} differ from the model's {:?}",
