@@ -12,11 +12,20 @@ use sera_vae::eval::evaluate;
 use sera_vae::fit::{gather, split};
 use sera_vae::{fit, load, FitEvent, FitRequest, TrainConfig, VaeConfig};
 
-/// Reads a dataset as VAE rows (`joints…, flag`) and the joint column names and arm sizes.
-pub fn dataset_rows(
-    dir: &Path,
-    max_rows: usize,
-) -> Result<(Vec<f32>, Vec<String>, Vec<usize>, DatasetMeta)> {
+/// A dataset read as VAE rows.
+pub struct VaeRows {
+    /// Rows `joints…, flag`, row-major.
+    pub rows: Vec<f32>,
+    /// Joint column names.
+    pub names: Vec<String>,
+    /// Joint count of each arm.
+    pub arms: Vec<usize>,
+    /// The dataset's metadata.
+    pub meta: DatasetMeta,
+}
+
+/// Reads a dataset as VAE rows (`joints…, flag`) with the joint column names and arm sizes.
+pub fn dataset_rows(dir: &Path, max_rows: usize) -> Result<VaeRows> {
     let meta = read_meta(dir).with_context(|| format!("reading dataset {}", dir.display()))?;
     if !meta.complete {
         bail!("dataset {} is not complete", dir.display());
