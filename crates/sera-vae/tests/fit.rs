@@ -181,12 +181,17 @@ fn mismatched_files_and_bad_data_are_clear_errors() {
         "{err}"
     );
     // Restore the architecture but change the normaliser in config.json.
-    let text = std::fs::read_to_string(&cfg).unwrap().replacen("65", "64", 1);
+    let text = std::fs::read_to_string(&cfg)
+        .unwrap()
+        .replacen("65", "64", 1);
     let mut card: serde_json::Value = serde_json::from_str(&text).unwrap();
     card["normalizer"]["mean"][0] = serde_json::json!(0.123);
     std::fs::write(&cfg, serde_json::to_string(&card).unwrap()).unwrap();
     let err = load(&out).unwrap_err().to_string();
-    assert!(err.contains("normalizer") && err.contains("differs"), "{err}");
+    assert!(
+        err.contains("normalizer") && err.contains("differs"),
+        "{err}"
+    );
     // Bad data.
     let mut bad = rows.clone();
     bad[13 * 3 + 12] = 0.5;
