@@ -9,6 +9,7 @@ use clap::{Parser, Subcommand};
 mod bench;
 mod dataset_cmd;
 mod demo;
+mod graph_cmd;
 mod input;
 mod place_cmd;
 mod plots;
@@ -48,6 +49,10 @@ enum Command {
     Train(vae_cmd::TrainArgs),
     /// Evaluate a trained VAE on its held-out split (report and plots in the model dir).
     EvaluateVae(vae_cmd::EvaluateArgs),
+    /// Build the latent roadmap of arm_2 from a trained model.
+    BuildGraph(graph_cmd::BuildArgs),
+    /// Plan arm_2 from a start to a goal on a roadmap.
+    Plan(graph_cmd::PlanArgs),
     /// Benchmarks that print one JSON object.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
@@ -66,6 +71,8 @@ fn main() -> ExitCode {
         Command::PlaceSensors(a) => place_cmd::run(&a),
         Command::Train(a) => vae_cmd::train(&a),
         Command::EvaluateVae(a) => vae_cmd::evaluate_vae(&a),
+        Command::BuildGraph(a) => graph_cmd::build(&a),
+        Command::Plan(a) => graph_cmd::plan(&a),
         Command::Bench(c) => bench::run(&c),
     };
     match result {

@@ -437,3 +437,98 @@ pub fn latent(
     }
     Ok(())
 }
+
+/// `graph.png` (the roadmap's edges over the decoder's safe/colliding map) and `path.png`
+/// (a start → goal shortest path on it).
+pub fn roadmap(
+    dir: &Path,
+    vae: &sera_vae::Vae,
+    roadmap: &sera_graph::Roadmap,
+    latent_box: [f64; 4],
+    path: &[u32],
+) -> Result<()> {
+    ensure_font()?;
+    let [x0, x1, y0, y1] = latent_box;
+    let g = 120usize;
+    let mut z = Vec::with_capacity(g * g * 2);
+    for iy in 0..g {
+        for ix in 0..g {
+            z.push((x0 + (x1 - x0) * ix as f64 / (g - 1) as f64) as f32);
+            z.push((y0 + (y1 - y0) * iy as f64 / (g - 1) as f64) as f32);
+        }
+    }
+    let (mut j, mut p) = (vec![0f32; g * g * vae.config.joints], vec![0f32; g * g]);
+    vae.decode_batch(&z, &mut j, &mut p, &mut sera_vae::Scratch::default());
+    for (file, with_path) in [("graph.png", false), ("path.png", true)] {
+        let out = dir.join(file);
+        let root = BitMapBackend::new(&out, (900, 850)).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        let caption = if with_path {
+            format!(
+                "Shortest path (A*) across the roadmap: {} nodes",
+                path.len()
+            )
+        } else {
+            format!("Latent roadmap: {} nodes, {} edges over the decoded safe (green) / colliding (red) map", roadmap.nodes.len(), roadmap.edges.len())
+        };
+        let mut c = ChartBuilder::on(&root)
+            .margin(15)
+            .caption(caption, ("sans-serif", 16))
+            .x_label_area_size(40)
+            .y_label_area_size(55)
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(err)?;
+        c.configure_mesh()
+            .x_desc("z1")
+            .y_desc("z2")
+            .draw()
+            .map_err(err)?;
+        let (dx, dy) = ((x1 - x0) / (g - 1) as f64, (y1 - y0) / (g - 1) as f64);
+        c.draw_series((0..g * g).map(|k| {
+            let (x, y) = (x0 + dx * (k % g) as f64, y0 + dy * (k / g) as f64);
+            let colour = if p[k] > 0.5 {
+                RGBColor(200, 235, 200)
+            } else {
+                RGBColor(245, 200, 200)
+            };
+            Rectangle::new(
+                [(x - dx / 2.0, y - dy / 2.0), (x + dx / 2.0, y + dy / 2.0)],
+                colour.filled(),
+            )
+        }))
+        .map_err(err)?;
+        let at = |i: u32| {
+            let l = roadmap.nodes[i as usize].latent;
+            (l[0], l[1])
+        };
+        c.draw_series(
+            roadmap
+                .edges
+                .iter()
+                .map(|&(a, b, _)| PathElement::new(vec![at(a), at(b)], BLACK.mix(0.12))),
+        )
+        .map_err(err)?;
+        c.draw_series(
+            roadmap
+                .nodes
+                .iter()
+                .map(|n| Circle::new((n.latent[0], n.latent[1]), 1, BLUE.mix(0.5).filled())),
+        )
+        .map_err(err)?;
+        if with_path && !path.is_empty() {
+            c.draw_series(std::iter::once(PathElement::new(
+                path.iter().map(|&i| at(i)).collect::<Vec<_>>(),
+                RGBColor(230, 120, 0).stroke_width(4),
+            )))
+            .map_err(err)?;
+            for (i, label) in [(path[0], "start"), (path[path.len() - 1], "goal")] {
+                c.draw_series(std::iter::once(Circle::new(at(i), 7, BLACK.filled())))
+                    .map_err(err)?;
+                c.draw_series(std::iter::once(Text::new(label, at(i), ("sans-serif", 18))))
+                    .map_err(err)?;
+            }
+        }
+        root.present().map_err(err)?;
+    }
+    Ok(())
+}

@@ -297,3 +297,66 @@ fn bench_vae_reports_the_throughputs() {
     assert!(b["train_samples_per_s"].as_f64().unwrap() > 0.0);
     assert_eq!(b["decoder_macs_per_point"], 143_550); // {2,100,250,450,13}: 287 kFLOP per point
 }
+
+#[test]
+fn build_graph_and_plan_from_the_cli() {
+    let data = tmp("g-data");
+    let d = data.display().to_string();
+    assert!(
+        sera(&["generate", "--samples", "20000", "--seed", "4", "--out", &d])
+            .status
+            .success()
+    );
+    let model = tmp("g-model");
+    let m = model.display().to_string();
+    assert!(
+        sera(&["train", "--data", &d, "--out", &m, "--epochs", "3", "--hidden", "64,32,16"])
+            .status
+            .success()
+    );
+    let graph = tmp("g-graph");
+    let g = graph.display().to_string();
+    let o = sera(&[
+        "build-graph",
+        "--model",
+        &m,
+        "--out",
+        &g,
+        "--samples",
+        "2000",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(graph.join("graph.json")).unwrap()).unwrap();
+    assert!(summary["nodes"].as_u64().unwrap() > 100);
+    assert_eq!(summary["components"], 1);
+    for f in ["roadmap.safetensors", "graph.png", "path.png"] {
+        assert!(graph.join(f).exists(), "{f}");
+    }
+    let o = sera(&[
+        "plan",
+        "--graph",
+        &g,
+        "--model",
+        &m,
+        "--goal-xyz",
+        "0.35,0.1,0.2",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let p: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(p["plan"]["status"], "solved");
+    assert!(p["duration_s"].as_f64().unwrap() > 0.0);
+    // A goal out of reach is a clear error.
+    let o = sera(&[
+        "plan",
+        "--graph",
+        &g,
+        "--model",
+        &m,
+        "--goal-xyz",
+        "3,0,0.2",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("unreachable"));
+}

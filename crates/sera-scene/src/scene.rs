@@ -582,6 +582,47 @@ impl Scene {
             .collect()
     }
 
+    /// The same scene with only arm `arm` (and every static box): for checks of one arm
+    /// against the table and itself, e.g. the edges of arm_2's roadmap. The allowed pairs of
+    /// that arm carry over.
+    ///
+    /// # Errors
+    /// [`SceneError::Invalid`] for an arm index out of range.
+    pub fn only_arm(&self, arm: usize) -> Result<Self> {
+        let kept = self
+            .arms
+            .get(arm)
+            .cloned()
+            .ok_or_else(|| SceneError::Invalid {
+                scene: self.name.clone(),
+                field: "arm".into(),
+                message: format!("no arm {arm} (the scene has {})", self.arms.len()),
+            })?;
+        let name = kept.name.clone();
+        let allowed: Vec<[String; 2]> = self
+            .excluded
+            .iter()
+            .filter(|(a, b, why)| {
+                *why == "allowed"
+                    && [a, b]
+                        .iter()
+                        .all(|r| r.arm.as_deref().is_none_or(|n| n == name))
+            })
+            .map(|(a, b, _)| [a.to_string(), b.to_string()])
+            .collect();
+        // Rebuild without the link-length bounds of the removed arms.
+        let mut one = kept;
+        one.displacement_bounds = Vec::new();
+        Self::assemble(
+            format!("{}:{}", self.name, name),
+            vec![one],
+            self.statics.clone(),
+            &allowed,
+            MeshMode::ConvexHull,
+            &self.name,
+        )
+    }
+
     fn has_ref(&self, name: &str) -> bool {
         self.statics.iter().any(|s| s.name == name)
             || name.split_once('/').is_some_and(|(arm, link)| {

@@ -175,6 +175,7 @@ pub fn fit(req: &FitRequest, progress: &mut dyn FnMut(FitEvent)) -> Result<FitOu
             }),
             metrics: serde_json::Value::Null,
             tensors: Default::default(),
+            latent_box: None,
         };
         let state = CheckpointState {
             epochs_done: 0,
@@ -247,6 +248,7 @@ pub fn fit(req: &FitRequest, progress: &mut dyn FnMut(FitEvent)) -> Result<FitOu
         "best_validation": best_record.map(|r| r.validation),
         "history": history,
     });
+    card.latent_box = latent_box(&best, &raw_train);
     save(req.out, &best, &card)?;
     for f in [io::CHECKPOINT_FILES.0, io::CHECKPOINT_FILES.1] {
         let p = req.out.join(f);
@@ -260,4 +262,29 @@ pub fn fit(req: &FitRequest, progress: &mut dyn FnMut(FitEvent)) -> Result<FitOu
         best_epoch: state.best.1,
         stopped_early,
     })
+}
+
+/// The 0.5%–99.5% quantile box of the latent means of `raw` rows (2-D latents only).
+pub fn latent_box(vae: &Vae, raw: &[f32]) -> Option<[f64; 4]> {
+    let (w, l) = (vae.config.width(), vae.config.latent);
+    if l != 2 {
+        return None;
+    }
+    let rows = raw.len() / w;
+    let take = rows.min(50_000);
+    let idx: Vec<usize> = (0..take).map(|i| i * rows / take.max(1)).collect();
+    let sample = gather(raw, w, &idx);
+    let (mut mu, mut lv) = (vec![0f32; take * l], vec![0f32; take * l]);
+    vae.encode_batch(&sample, &mut mu, &mut lv, &mut crate::Scratch::default());
+    let quantiles = |axis: usize| -> (f64, f64) {
+        let mut v: Vec<f32> = (0..take).map(|r| mu[r * l + axis]).collect();
+        v.sort_by(f32::total_cmp);
+        let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize] as f64;
+        (at(0.005), at(0.995))
+    };
+    if take == 0 {
+        return None;
+    }
+    let ((x0, x1), (y0, y1)) = (quantiles(0), quantiles(1));
+    Some([x0, x1, y0, y1])
 }

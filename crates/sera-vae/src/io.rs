@@ -81,6 +81,10 @@ pub struct ModelCard {
     pub metrics: serde_json::Value,
     /// Tensor names and shapes in the weights file.
     pub tensors: BTreeMap<String, Vec<usize>>,
+    /// Where the training samples' latent means lie: `[x_min, x_max, y_min, y_max]` of the
+    /// 0.5%–99.5% quantiles per axis (the box the roadmap samples).
+    #[serde(default)]
+    pub latent_box: Option<[f64; 4]>,
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> VaeError + '_ {

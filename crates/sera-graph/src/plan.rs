@@ -1,0 +1,293 @@
+//! Planning on the roadmap and turning paths into trajectories.
+//!
+//! Start and goal configurations are attached to their nearest roadmap nodes (in joint
+//! space) by edges that pass the swept check; the search runs on a `NodeFiltered` view of
+//! the immutable graph, so blocking nodes costs nothing to undo. A* uses the joint-space
+//! distance to the goal node as heuristic — admissible, because every edge weighs the
+//! joint-space length of its straight segment (triangle inequality) — and finds the same
+//! cost as Dijkstra (tested).
+
+use std::time::Instant;
+
+use petgraph::algo::astar;
+use petgraph::graph::{NodeIndex, UnGraph};
+use petgraph::visit::NodeFiltered;
+use sera_scene::{PairMask, QueryContext, Scene, SweptSettings};
+use serde::{Deserialize, Serialize};
+
+use crate::roadmap::{distance, Roadmap};
+
+/// Why a plan failed, or that it did not.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PlanStatus {
+    /// A path was found.
+    Solved,
+    /// No unblocked node near the start could be reached by a free straight motion.
+    InvalidStart,
+    /// The same for the goal.
+    InvalidGoal,
+    /// Start and goal nodes are not connected through unblocked nodes.
+    NoPath,
+}
+
+/// A planning result with its own measurements.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlanOutcome {
+    /// Status.
+    pub status: PlanStatus,
+    /// Roadmap nodes of the path (start node … goal node).
+    pub nodes: Vec<u32>,
+    /// Joint waypoints: start, the nodes' configurations, goal.
+    pub waypoints: Vec<Vec<f64>>,
+    /// Joint-space length of the waypoints.
+    pub cost: f64,
+    /// Wall-clock planning time (ns).
+    pub elapsed_ns: u64,
+}
+
+/// Searches one roadmap; cheap to keep and reuse.
+#[derive(Debug)]
+pub struct Planner<'a> {
+    /// The roadmap.
+    pub roadmap: &'a Roadmap,
+    graph: UnGraph<(), f64>,
+    /// The planning arm alone with the statics.
+    arm_scene: Scene,
+    /// Nearest nodes tried when attaching start/goal.
+    pub attach_candidates: usize,
+}
+
+impl<'a> Planner<'a> {
+    /// A planner for `roadmap`; `scene` is the full scene (the roadmap's arm is taken out of it).
+    ///
+    /// # Errors
+    /// When the roadmap's arm is not in the scene.
+    pub fn new(roadmap: &'a Roadmap, scene: &Scene) -> Result<Self, crate::GraphError> {
+        let mut graph = UnGraph::with_capacity(roadmap.nodes.len(), roadmap.edges.len());
+        for _ in &roadmap.nodes {
+            graph.add_node(());
+        }
+        for &(a, b, w) in &roadmap.edges {
+            graph.add_edge(NodeIndex::new(a as usize), NodeIndex::new(b as usize), w);
+        }
+        let arm_scene = scene
+            .only_arm(roadmap.arm)
+            .map_err(|e| crate::GraphError::Invalid(e.to_string()))?;
+        Ok(Self {
+            roadmap,
+            graph,
+            arm_scene,
+            attach_candidates: 24,
+        })
+    }
+
+    /// The nearest unblocked node reachable from `q` by a free straight motion.
+    pub fn attach(&self, q: &[f64], blocked: &[bool], ctx: &mut QueryContext) -> Option<u32> {
+        let mut order: Vec<(f64, usize)> = self
+            .roadmap
+            .nodes
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| !blocked.get(*i).copied().unwrap_or(false))
+            .map(|(i, n)| (distance(q, &n.q), i))
+            .collect();
+        let k = self.attach_candidates.min(order.len());
+        if k == 0 {
+            return None;
+        }
+        order.select_nth_unstable_by(k - 1, |a, b| a.0.total_cmp(&b.0));
+        order.truncate(k);
+        order.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let settings = SweptSettings::default();
+        order
+            .into_iter()
+            .find(|&(_, i)| {
+                ctx.swept_check(&[q], &[&self.roadmap.nodes[i].q], PairMask::ALL, &settings)
+                    .is_free()
+            })
+            .map(|(_, i)| i as u32)
+    }
+
+    /// Plans from `start` to `goal`, skipping `blocked` nodes (indexed like the roadmap);
+    /// `heuristic = false` is plain Dijkstra.
+    pub fn plan(
+        &self,
+        start: &[f64],
+        goal: &[f64],
+        blocked: &[bool],
+        heuristic: bool,
+    ) -> PlanOutcome {
+        let t0 = Instant::now();
+        let mut ctx = QueryContext::new(&self.arm_scene);
+        let fail = |status, t0: Instant| PlanOutcome {
+            status,
+            nodes: Vec::new(),
+            waypoints: Vec::new(),
+            cost: f64::INFINITY,
+            elapsed_ns: t0.elapsed().as_nanos() as u64,
+        };
+        let Some(s) = self.attach(start, blocked, &mut ctx) else {
+            return fail(PlanStatus::InvalidStart, t0);
+        };
+        let Some(g) = self.attach(goal, blocked, &mut ctx) else {
+            return fail(PlanStatus::InvalidGoal, t0);
+        };
+        let Some((_, path)) = self.search(s, g, blocked, heuristic) else {
+            return fail(PlanStatus::NoPath, t0);
+        };
+        let mut waypoints = vec![start.to_vec()];
+        waypoints.extend(
+            path.iter()
+                .map(|&n| self.roadmap.nodes[n as usize].q.clone()),
+        );
+        waypoints.push(goal.to_vec());
+        let cost = waypoints.windows(2).map(|w| distance(&w[0], &w[1])).sum();
+        PlanOutcome {
+            status: PlanStatus::Solved,
+            nodes: path,
+            waypoints,
+            cost,
+            elapsed_ns: t0.elapsed().as_nanos() as u64,
+        }
+    }
+
+    /// Node-to-node search on the unblocked view: `(cost, nodes)`.
+    pub fn search(
+        &self,
+        from: u32,
+        to: u32,
+        blocked: &[bool],
+        heuristic: bool,
+    ) -> Option<(f64, Vec<u32>)> {
+        let view = NodeFiltered::from_fn(&self.graph, |n: NodeIndex| {
+            !blocked.get(n.index()).copied().unwrap_or(false)
+        });
+        let goal_q = &self.roadmap.nodes[to as usize].q;
+        let (cost, path) = astar(
+            &view,
+            NodeIndex::new(from as usize),
+            |n| n.index() == to as usize,
+            |e| *e.weight(),
+            |n| {
+                if heuristic {
+                    distance(&self.roadmap.nodes[n.index()].q, goal_q)
+                } else {
+                    0.0
+                }
+            },
+        )?;
+        Some((cost, path.into_iter().map(|n| n.index() as u32).collect()))
+    }
+}
+
+/// A time-parametrised joint trajectory through waypoints: every segment is a straight
+/// joint-space line travelled rest-to-rest with a trapezoidal speed profile, so no joint
+/// exceeds `max_speed` or `max_accel` (the joint that moves most sets the timing).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Trajectory {
+    /// Waypoints.
+    pub waypoints: Vec<Vec<f64>>,
+    /// Arrival time at each waypoint (s), `times[0] = 0`.
+    pub times: Vec<f64>,
+    /// Speed limit (rad/s).
+    pub max_speed: f64,
+    /// Acceleration limit (rad/s²).
+    pub max_accel: f64,
+}
+
+fn segment_time(d: f64, v: f64, a: f64) -> f64 {
+    if d <= 0.0 {
+        0.0
+    } else if d >= v * v / a {
+        v / a + d / v
+    } else {
+        2.0 * (d / a).sqrt()
+    }
+}
+
+/// Distance travelled along a rest-to-rest trapezoid of length `d` after `t`.
+fn segment_progress(d: f64, v: f64, a: f64, t: f64) -> f64 {
+    let total = segment_time(d, v, a);
+    if t <= 0.0 || d <= 0.0 {
+        return 0.0;
+    }
+    if t >= total {
+        return d;
+    }
+    let (ta, vpk) = if d >= v * v / a {
+        (v / a, v)
+    } else {
+        ((d / a).sqrt(), (d * a).sqrt())
+    };
+    if t < ta {
+        0.5 * a * t * t
+    } else if t <= total - ta {
+        0.5 * a * ta * ta + vpk * (t - ta)
+    } else {
+        let r = total - t;
+        d - 0.5 * a * r * r
+    }
+}
+
+impl Trajectory {
+    /// Times the waypoints with speed and acceleration limits.
+    pub fn new(waypoints: Vec<Vec<f64>>, max_speed: f64, max_accel: f64) -> Self {
+        let mut times = vec![0.0];
+        for w in waypoints.windows(2) {
+            let d = w[0]
+                .iter()
+                .zip(&w[1])
+                .map(|(a, b)| (b - a).abs())
+                .fold(0.0, f64::max);
+            let last = *times.last().unwrap_or(&0.0);
+            times.push(last + segment_time(d, max_speed, max_accel));
+        }
+        Self {
+            waypoints,
+            times,
+            max_speed,
+            max_accel,
+        }
+    }
+
+    /// Total duration (s).
+    pub fn duration(&self) -> f64 {
+        *self.times.last().unwrap_or(&0.0)
+    }
+
+    /// The configuration at time `t` (clamped to the ends), written into `out`.
+    pub fn sample_into(&self, t: f64, out: &mut Vec<f64>) {
+        out.clear();
+        let Some(first) = self.waypoints.first() else {
+            return;
+        };
+        if self.waypoints.len() == 1 || t <= 0.0 {
+            out.extend_from_slice(first);
+            return;
+        }
+        let k = self
+            .times
+            .partition_point(|&x| x <= t)
+            .clamp(1, self.waypoints.len() - 1);
+        let (a, b) = (&self.waypoints[k - 1], &self.waypoints[k]);
+        let d = a
+            .iter()
+            .zip(b)
+            .map(|(x, y)| (y - x).abs())
+            .fold(0.0, f64::max);
+        let s = if d > 0.0 {
+            segment_progress(d, self.max_speed, self.max_accel, t - self.times[k - 1]) / d
+        } else {
+            1.0
+        };
+        out.extend(a.iter().zip(b).map(|(x, y)| x + s * (y - x)));
+    }
+
+    /// The configuration at time `t`.
+    pub fn sample(&self, t: f64) -> Vec<f64> {
+        let mut v = Vec::new();
+        self.sample_into(t, &mut v);
+        v
+    }
+}

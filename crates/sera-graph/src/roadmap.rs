@@ -1,0 +1,572 @@
+//! The latent roadmap (Algorithm block 4): safe latent points connected by k-nearest
+//! neighbours, densified until connected.
+//!
+//! # Building
+//! 1. Sample `samples` points uniformly over the latent box and decode them in one batch.
+//! 2. Keep a point as a node when the decoder labels it safe, its decoded arm_2
+//!    configuration lies within the joint limits, and that configuration is free of the
+//!    table and of arm_2 itself (the label alone is not trusted: see `sera evaluate-vae`).
+//! 3. Connect every node to its `k` nearest neighbours in the latent plane; an edge's
+//!    weight is the arm_2 joint-space distance, and it is kept only when arm_2's straight
+//!    joint-space motion along it passes the swept check against the table and itself.
+//! 4. While there is more than one component: for each smaller component, sample new points
+//!    along and around the latent segment to its nearest node of the largest component,
+//!    decode, add the valid ones and connect them (a densification round). After
+//!    `max_rounds` the components still apart are dropped (reported), so the roadmap is one
+//!    connected graph.
+
+use std::path::Path;
+
+use kiddo::{KdTree, SquaredEuclidean};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use safetensors::tensor::{Dtype, SafeTensors, TensorView};
+use sera_scene::{PairMask, QueryContext, Scene, SweptSettings};
+use sera_vae::{Scratch, Vae};
+use serde::{Deserialize, Serialize};
+
+/// Errors of roadmaps.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum GraphError {
+    /// File-system error.
+    #[error("{path}")]
+    Io {
+        /// The file.
+        path: std::path::PathBuf,
+        /// The cause.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A malformed roadmap file.
+    #[error("{path}: {message}")]
+    Format {
+        /// The file.
+        path: std::path::PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+    /// Settings or inputs that cannot work.
+    #[error("{0}")]
+    Invalid(String),
+}
+
+/// `Result` with [`GraphError`].
+pub type Result<T> = std::result::Result<T, GraphError>;
+
+/// Build settings; `Default` = sera's values.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BuildSettings {
+    /// Uniform latent samples of the first round (the paper: 10k manifold points).
+    pub samples: usize,
+    /// Neighbours per node.
+    pub k: usize,
+    /// Densification rounds at most.
+    pub max_rounds: usize,
+    /// New samples per gap per round.
+    pub samples_per_gap: usize,
+    /// Seed of the samples.
+    pub seed: u64,
+    /// Latent box `[x_min, x_max, y_min, y_max]`; `None` = the model's training box.
+    pub latent_box: Option<[f64; 4]>,
+}
+
+impl Default for BuildSettings {
+    fn default() -> Self {
+        Self {
+            samples: 10_000,
+            k: 8,
+            max_rounds: 8,
+            samples_per_gap: 60,
+            seed: 0,
+            latent_box: None,
+        }
+    }
+}
+
+/// A roadmap node.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Node {
+    /// Latent point.
+    pub latent: [f64; 2],
+    /// Decoded configuration of the planning arm.
+    pub q: Vec<f64>,
+    /// Decoded configuration of the other arm (what the sample says it was doing).
+    pub q_other: Vec<f64>,
+    /// Decoder's probability that the sample is safe.
+    pub safe_prob: f64,
+}
+
+/// An undirected edge `(a, b, arm-joint-space length)`.
+pub type Edge = (u32, u32, f64);
+
+/// Build report (`graph.json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BuildReport {
+    /// Latent points decoded in all rounds.
+    pub decoded: usize,
+    /// Of those, labelled safe by the decoder.
+    pub labelled_safe: usize,
+    /// Of those, also within limits and free of table/self: candidate nodes.
+    pub valid: usize,
+    /// Candidate edges (k-NN pairs) tested.
+    pub edges_tested: usize,
+    /// Edges kept (swept check passed).
+    pub edges: usize,
+    /// Nodes in the final connected graph.
+    pub nodes: usize,
+    /// Components after the first round.
+    pub initial_components: usize,
+    /// Densification rounds run.
+    pub rounds: usize,
+    /// Components left apart and dropped (0 when densification joined them all).
+    pub dropped_components: usize,
+    /// Nodes dropped with them.
+    pub dropped_nodes: usize,
+    /// Latent box used.
+    pub latent_box: [f64; 4],
+    /// Wall-clock build time (s).
+    pub build_s: f64,
+    /// Settings.
+    pub settings: BuildSettings,
+}
+
+/// The roadmap of one arm.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Roadmap {
+    /// Which arm of the scene plans on it.
+    pub arm: usize,
+    /// Nodes.
+    pub nodes: Vec<Node>,
+    /// Edges.
+    pub edges: Vec<Edge>,
+}
+
+fn find(parent: &mut [usize], mut x: usize) -> usize {
+    while parent[x] != x {
+        parent[x] = parent[parent[x]];
+        x = parent[x];
+    }
+    x
+}
+
+/// Component label of every node (union–find), labels `0..count`, largest first.
+pub fn components(n: usize, edges: &[Edge]) -> (Vec<usize>, usize) {
+    let mut parent: Vec<usize> = (0..n).collect();
+    for &(a, b, _) in edges {
+        let (ra, rb) = (find(&mut parent, a as usize), find(&mut parent, b as usize));
+        if ra != rb {
+            parent[ra] = rb;
+        }
+    }
+    let roots: Vec<usize> = (0..n).map(|i| find(&mut parent, i)).collect();
+    let mut sizes = std::collections::HashMap::new();
+    for &r in &roots {
+        *sizes.entry(r).or_insert(0usize) += 1;
+    }
+    let mut order: Vec<(usize, usize)> = sizes.into_iter().collect();
+    order.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(&b.0)));
+    let label: std::collections::HashMap<usize, usize> = order
+        .iter()
+        .enumerate()
+        .map(|(i, (r, _))| (*r, i))
+        .collect();
+    (roots.iter().map(|r| label[r]).collect(), order.len())
+}
+
+/// Builds roadmaps from a VAE on a scene.
+#[derive(Debug)]
+pub struct Builder<'a> {
+    vae: &'a Vae,
+    scene: &'a Scene,
+    arm: usize,
+    /// The planning arm alone with the statics (table/self checks).
+    arm_scene: Scene,
+    /// Where the arm's joints sit in a decoded row.
+    offset: usize,
+}
+
+impl<'a> Builder<'a> {
+    /// A builder for `arm` of `scene` (the VAE's joint columns are the scene's arms in order).
+    ///
+    /// # Errors
+    /// [`GraphError::Invalid`] when the VAE's joint count does not match the scene.
+    pub fn new(vae: &'a Vae, scene: &'a Scene, arm: usize) -> Result<Self> {
+        let total: usize = scene.arms.iter().map(|a| a.robot.dof()).sum();
+        if total != vae.config.joints {
+            return Err(GraphError::Invalid(format!(
+                "the model has {} joint columns, the scene's arms have {total}",
+                vae.config.joints
+            )));
+        }
+        if vae.config.latent != 2 {
+            return Err(GraphError::Invalid(format!(
+                "the roadmap needs a 2-D latent, the model has {}",
+                vae.config.latent
+            )));
+        }
+        let arm_scene = scene
+            .only_arm(arm)
+            .map_err(|e| GraphError::Invalid(e.to_string()))?;
+        let offset = scene.arms[..arm].iter().map(|a| a.robot.dof()).sum();
+        Ok(Self {
+            vae,
+            scene,
+            arm,
+            arm_scene,
+            offset,
+        })
+    }
+
+    /// Decodes latent points and returns the valid nodes (and how many were labelled safe).
+    fn decode(&self, points: &[[f64; 2]]) -> (Vec<Node>, usize) {
+        let j = self.vae.config.joints;
+        let z: Vec<f32> = points
+            .iter()
+            .flat_map(|p| [p[0] as f32, p[1] as f32])
+            .collect();
+        let (mut joints, mut prob) = (vec![0f32; points.len() * j], vec![0f32; points.len()]);
+        self.vae
+            .decode_batch(&z, &mut joints, &mut prob, &mut Scratch::default());
+        let dof = self.scene.arms[self.arm].robot.dof();
+        let robot = &self.scene.arms[self.arm].robot;
+        let labelled = prob.iter().filter(|&&p| p > 0.5).count();
+        let nodes: Vec<Node> = (0..points.len())
+            .into_par_iter()
+            .map_init(
+                || QueryContext::new(&self.arm_scene),
+                |ctx, i| {
+                    if prob[i] <= 0.5 {
+                        return None;
+                    }
+                    let row = &joints[i * j..(i + 1) * j];
+                    let q: Vec<f64> = row[self.offset..self.offset + dof]
+                        .iter()
+                        .map(|&v| v as f64)
+                        .collect();
+                    if robot.check_joints(&q).is_err()
+                        || ctx.in_collision_with(&[&q], PairMask::ALL)
+                    {
+                        return None;
+                    }
+                    let q_other = row
+                        .iter()
+                        .enumerate()
+                        .filter(|(c, _)| *c < self.offset || *c >= self.offset + dof)
+                        .map(|(_, &v)| v as f64)
+                        .collect();
+                    Some(Node {
+                        latent: points[i],
+                        q,
+                        q_other,
+                        safe_prob: prob[i] as f64,
+                    })
+                },
+            )
+            .flatten()
+            .collect();
+        (nodes, labelled)
+    }
+
+    /// k-NN candidate edges of nodes `new` against all nodes, swept-checked in parallel.
+    fn connect(
+        &self,
+        nodes: &[Node],
+        new: std::ops::Range<usize>,
+        k: usize,
+        existing: &mut Vec<Edge>,
+    ) -> usize {
+        let mut tree: KdTree<f64, 2> = KdTree::new();
+        for (i, n) in nodes.iter().enumerate() {
+            tree.add(&n.latent, i as u64);
+        }
+        let mut seen: std::collections::HashSet<(u32, u32)> =
+            existing.iter().map(|&(a, b, _)| (a, b)).collect();
+        let mut candidates = Vec::new();
+        for i in new {
+            for nb in tree.nearest_n::<SquaredEuclidean>(&nodes[i].latent, k + 1) {
+                let jdx = nb.item as usize;
+                if jdx == i {
+                    continue;
+                }
+                let key = (i.min(jdx) as u32, i.max(jdx) as u32);
+                if seen.insert(key) {
+                    candidates.push(key);
+                }
+            }
+        }
+        let tested = candidates.len();
+        let settings = SweptSettings::default();
+        let kept: Vec<Edge> = candidates
+            .par_iter()
+            .map_init(
+                || QueryContext::new(&self.arm_scene),
+                |ctx, &(a, b)| {
+                    let (qa, qb) = (&nodes[a as usize].q, &nodes[b as usize].q);
+                    ctx.swept_check(&[qa], &[qb], PairMask::ALL, &settings)
+                        .is_free()
+                        .then(|| (a, b, distance(qa, qb)))
+                },
+            )
+            .flatten()
+            .collect();
+        existing.extend(kept);
+        tested
+    }
+
+    /// Builds the roadmap.
+    ///
+    /// # Errors
+    /// [`GraphError::Invalid`] when no valid node is found.
+    pub fn build(&self, s: &BuildSettings, latent_box: [f64; 4]) -> Result<(Roadmap, BuildReport)> {
+        let t0 = std::time::Instant::now();
+        let mut rng = ChaCha8Rng::seed_from_u64(s.seed);
+        let [x0, x1, y0, y1] = latent_box;
+        let points: Vec<[f64; 2]> = (0..s.samples)
+            .map(|_| [rng.random_range(x0..=x1), rng.random_range(y0..=y1)])
+            .collect();
+        let (mut nodes, mut labelled) = self.decode(&points);
+        let mut decoded = points.len();
+        if nodes.is_empty() {
+            return Err(GraphError::Invalid(format!(
+                "none of {decoded} latent samples decoded to a valid safe configuration (labelled safe: {labelled})"
+            )));
+        }
+        let mut edges = Vec::new();
+        let mut tested = self.connect(&nodes, 0..nodes.len(), s.k, &mut edges);
+        let (_, initial_components) = components(nodes.len(), &edges);
+        let mut rounds = 0;
+        loop {
+            let (label, count) = components(nodes.len(), &edges);
+            if count <= 1 || rounds >= s.max_rounds {
+                break;
+            }
+            rounds += 1;
+            // For every smaller component: its node nearest to the largest component.
+            let mut main_tree: KdTree<f64, 2> = KdTree::new();
+            for (i, n) in nodes.iter().enumerate().filter(|(i, _)| label[*i] == 0) {
+                main_tree.add(&n.latent, i as u64);
+            }
+            let mut gaps: Vec<([f64; 2], [f64; 2], f64)> = Vec::new();
+            for c in 1..count {
+                let best = nodes
+                    .iter()
+                    .enumerate()
+                    .filter(|(i, _)| label[*i] == c)
+                    .map(|(_, n)| {
+                        let nb = main_tree.nearest_one::<SquaredEuclidean>(&n.latent);
+                        (n.latent, nodes[nb.item as usize].latent, nb.distance)
+                    })
+                    .min_by(|a, b| a.2.total_cmp(&b.2));
+                if let Some(g) = best {
+                    gaps.push(g);
+                }
+            }
+            let mut extra = Vec::new();
+            for (a, b, d2) in &gaps {
+                let spread = 0.25 * d2.sqrt() + 1e-3;
+                for _ in 0..s.samples_per_gap {
+                    let t: f64 = rng.random_range(0.0..=1.0);
+                    extra.push([
+                        a[0] + t * (b[0] - a[0]) + rng.random_range(-spread..=spread),
+                        a[1] + t * (b[1] - a[1]) + rng.random_range(-spread..=spread),
+                    ]);
+                }
+            }
+            decoded += extra.len();
+            let (new_nodes, l) = self.decode(&extra);
+            labelled += l;
+            let start = nodes.len();
+            nodes.extend(new_nodes);
+            if nodes.len() > start {
+                tested += self.connect(&nodes, start..nodes.len(), s.k, &mut edges);
+            }
+        }
+        let valid = nodes.len();
+        // Keep the largest component.
+        let (label, count) = components(nodes.len(), &edges);
+        let keep: Vec<bool> = label.iter().map(|&l| l == 0).collect();
+        let mut new_index = vec![u32::MAX; nodes.len()];
+        let mut kept_nodes = Vec::new();
+        for (i, n) in nodes.into_iter().enumerate() {
+            if keep[i] {
+                new_index[i] = kept_nodes.len() as u32;
+                kept_nodes.push(n);
+            }
+        }
+        let kept_edges: Vec<Edge> = edges
+            .iter()
+            .filter(|(a, _, _)| keep[*a as usize])
+            .map(|&(a, b, w)| (new_index[a as usize], new_index[b as usize], w))
+            .collect();
+        let report = BuildReport {
+            decoded,
+            labelled_safe: labelled,
+            valid,
+            edges_tested: tested,
+            edges: kept_edges.len(),
+            nodes: kept_nodes.len(),
+            initial_components,
+            rounds,
+            dropped_components: count - 1,
+            dropped_nodes: valid - kept_nodes.len(),
+            latent_box,
+            build_s: t0.elapsed().as_secs_f64(),
+            settings: s.clone(),
+        };
+        Ok((
+            Roadmap {
+                arm: self.arm,
+                nodes: kept_nodes,
+                edges: kept_edges,
+            },
+            report,
+        ))
+    }
+}
+
+/// Euclidean joint-space distance.
+pub fn distance(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y) * (x - y))
+        .sum::<f64>()
+        .sqrt()
+}
+
+impl Roadmap {
+    /// Saves as safetensors (documented in the crate README): `latent [N, 2]`, `q [N, dof]`,
+    /// `q_other [N, other]`, `safe_prob [N]` (F64), `edges [E, 2]` (U32), `weights [E]` (F64),
+    /// metadata `arm`.
+    ///
+    /// # Errors
+    /// I/O errors.
+    pub fn save(&self, path: &Path) -> Result<()> {
+        let n = self.nodes.len();
+        let dof = self.nodes.first().map_or(0, |x| x.q.len());
+        let other = self.nodes.first().map_or(0, |x| x.q_other.len());
+        let f64s = |v: Vec<f64>| -> Vec<u8> { v.iter().flat_map(|x| x.to_le_bytes()).collect() };
+        let latent = f64s(self.nodes.iter().flat_map(|x| x.latent).collect());
+        let q = f64s(self.nodes.iter().flat_map(|x| x.q.clone()).collect());
+        let qo = f64s(self.nodes.iter().flat_map(|x| x.q_other.clone()).collect());
+        let sp = f64s(self.nodes.iter().map(|x| x.safe_prob).collect());
+        let e: Vec<u8> = self
+            .edges
+            .iter()
+            .flat_map(|&(a, b, _)| [a, b])
+            .flat_map(|x| x.to_le_bytes())
+            .collect();
+        let w = f64s(self.edges.iter().map(|e| e.2).collect());
+        let fmt = |m: String| GraphError::Format {
+            path: path.to_owned(),
+            message: m,
+        };
+        let views = vec![
+            ("latent", TensorView::new(Dtype::F64, vec![n, 2], &latent)),
+            ("q", TensorView::new(Dtype::F64, vec![n, dof], &q)),
+            ("q_other", TensorView::new(Dtype::F64, vec![n, other], &qo)),
+            ("safe_prob", TensorView::new(Dtype::F64, vec![n], &sp)),
+            (
+                "edges",
+                TensorView::new(Dtype::U32, vec![self.edges.len(), 2], &e),
+            ),
+            (
+                "weights",
+                TensorView::new(Dtype::F64, vec![self.edges.len()], &w),
+            ),
+        ];
+        let views: Vec<(&str, TensorView)> = views
+            .into_iter()
+            .map(|(k, v)| v.map(|v| (k, v)).map_err(|e| fmt(e.to_string())))
+            .collect::<Result<_>>()?;
+        let meta = std::collections::HashMap::from([("arm".to_owned(), self.arm.to_string())]);
+        let buf = safetensors::serialize(views, Some(meta)).map_err(|e| fmt(e.to_string()))?;
+        let tmp = path.with_extension("tmp");
+        std::fs::write(&tmp, buf).map_err(|source| GraphError::Io {
+            path: tmp.clone(),
+            source,
+        })?;
+        std::fs::rename(&tmp, path).map_err(|source| GraphError::Io {
+            path: path.to_owned(),
+            source,
+        })
+    }
+
+    /// Loads a roadmap saved by [`Roadmap::save`].
+    ///
+    /// # Errors
+    /// I/O errors and [`GraphError::Format`] naming the tensor that is missing or malformed.
+    pub fn load(path: &Path) -> Result<Self> {
+        let buf = std::fs::read(path).map_err(|source| GraphError::Io {
+            path: path.to_owned(),
+            source,
+        })?;
+        let fmt = |m: String| GraphError::Format {
+            path: path.to_owned(),
+            message: m,
+        };
+        let (_, header) = SafeTensors::read_metadata(&buf).map_err(|e| fmt(e.to_string()))?;
+        let arm: usize = header
+            .metadata()
+            .as_ref()
+            .and_then(|m| m.get("arm"))
+            .and_then(|a| a.parse().ok())
+            .ok_or_else(|| fmt("metadata 'arm' missing".into()))?;
+        let st = SafeTensors::deserialize(&buf).map_err(|e| fmt(e.to_string()))?;
+        let get =
+            |name: &str, dtype: Dtype, cols: Option<usize>| -> Result<(Vec<usize>, Vec<u8>)> {
+                let t = st
+                    .tensor(name)
+                    .map_err(|_| fmt(format!("tensor '{name}' missing")))?;
+                if t.dtype() != dtype || cols.is_some_and(|c| t.shape().get(1) != Some(&c)) {
+                    return Err(fmt(format!(
+                        "tensor '{name}': dtype {:?} shape {:?}",
+                        t.dtype(),
+                        t.shape()
+                    )));
+                }
+                Ok((t.shape().to_vec(), t.data().to_vec()))
+            };
+        let f64s = |b: &[u8]| -> Vec<f64> {
+            b.chunks_exact(8)
+                .map(|c| f64::from_le_bytes(c.try_into().unwrap_or([0; 8])))
+                .collect()
+        };
+        let (ls, latent) = get("latent", Dtype::F64, Some(2))?;
+        let n = ls[0];
+        let (qs, q) = get("q", Dtype::F64, None)?;
+        let (os, qo) = get("q_other", Dtype::F64, None)?;
+        let (_, sp) = get("safe_prob", Dtype::F64, None)?;
+        let (es, e) = get("edges", Dtype::U32, Some(2))?;
+        let (_, w) = get("weights", Dtype::F64, None)?;
+        let (latent, q, qo, sp, w) = (f64s(&latent), f64s(&q), f64s(&qo), f64s(&sp), f64s(&w));
+        let (dof, other) = (
+            qs.get(1).copied().unwrap_or(0),
+            os.get(1).copied().unwrap_or(0),
+        );
+        if qs[0] != n || os[0] != n || sp.len() != n || w.len() != es[0] {
+            return Err(fmt("tensor lengths disagree".into()));
+        }
+        let e: Vec<u32> = e
+            .chunks_exact(4)
+            .map(|c| u32::from_le_bytes(c.try_into().unwrap_or([0; 4])))
+            .collect();
+        if e.iter().any(|&i| i as usize >= n) {
+            return Err(fmt("an edge names a node that does not exist".into()));
+        }
+        Ok(Self {
+            arm,
+            nodes: (0..n)
+                .map(|i| Node {
+                    latent: [latent[2 * i], latent[2 * i + 1]],
+                    q: q[i * dof..(i + 1) * dof].to_vec(),
+                    q_other: qo[i * other..(i + 1) * other].to_vec(),
+                    safe_prob: sp[i],
+                })
+                .collect(),
+            edges: (0..es[0]).map(|k| (e[2 * k], e[2 * k + 1], w[k])).collect(),
+        })
+    }
+}

@@ -1,0 +1,248 @@
+//! Planning and trajectories on a hand-made roadmap with known answers, save/load, and a
+//! roadmap built end to end from a small trained VAE.
+
+use proptest::prelude::*;
+use sera_graph::plan::PlanStatus;
+use sera_graph::roadmap::{components, Node};
+use sera_graph::{BuildSettings, Builder, Planner, Roadmap, Trajectory};
+use sera_scene::{PairMask, QueryContext, Scene};
+
+/// A 9 × 5 grid over arm_2's joint1 × joint2 (other joints 0), 4-neighbour edges.
+fn grid() -> Roadmap {
+    let (nx, ny) = (9usize, 5usize);
+    let mut nodes = Vec::new();
+    for iy in 0..ny {
+        for ix in 0..nx {
+            let q = vec![
+                -1.2 + 0.3 * ix as f64,
+                -0.4 + 0.2 * iy as f64,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+            ];
+            nodes.push(Node {
+                latent: [ix as f64, iy as f64],
+                q,
+                q_other: vec![0.0; 6],
+                safe_prob: 1.0,
+            });
+        }
+    }
+    let mut edges = Vec::new();
+    let id = |x: usize, y: usize| (y * nx + x) as u32;
+    for y in 0..ny {
+        for x in 0..nx {
+            if x + 1 < nx {
+                edges.push((id(x, y), id(x + 1, y), 0.3));
+            }
+            if y + 1 < ny {
+                edges.push((id(x, y), id(x, y + 1), 0.2));
+            }
+        }
+    }
+    Roadmap {
+        arm: 1,
+        nodes,
+        edges,
+    }
+}
+
+#[test]
+fn the_shortest_path_and_blocking_behave_as_on_paper() {
+    let scene = Scene::builtin("dual_manipulator_h").unwrap();
+    let map = grid();
+    let p = Planner::new(&map, &scene).unwrap();
+    let n = map.nodes.len();
+    // Corner to corner: 8 steps of 0.3 and 4 of 0.2.
+    let (cost, path) = p.search(0, (n - 1) as u32, &vec![false; n], true).unwrap();
+    assert!((cost - (8.0 * 0.3 + 4.0 * 0.2)).abs() < 1e-12);
+    assert_eq!(path.len(), 13);
+    // Block the middle column except its top cell: the path must go over the top.
+    let mut blocked = vec![false; n];
+    for y in 0..4 {
+        blocked[y * 9 + 4] = true;
+    }
+    let (_, path) = p.search(9 * 2, 9 * 2 + 8, &blocked, true).unwrap();
+    assert!(path.iter().all(|&i| !blocked[i as usize]));
+    assert!(path.contains(&(4 * 9 + 4)));
+    // Block the whole column: no path.
+    blocked[4 * 9 + 4] = true;
+    assert!(p.search(0, 8, &blocked, true).is_none());
+    // Planning from configurations attaches them to their nearest nodes.
+    let out = p.plan(
+        &[-1.2, -0.4, 0.0, 0.0, 0.0, 0.0],
+        &[1.2, 0.4, 0.0, 0.0, 0.0, 0.0],
+        &vec![false; n],
+        true,
+    );
+    assert_eq!(out.status, PlanStatus::Solved);
+    assert_eq!(out.nodes.first(), Some(&0));
+    let out = p.plan(&[0.0; 6], &[0.0; 6], &vec![true; n], true);
+    assert_eq!(out.status, PlanStatus::InvalidStart);
+}
+
+proptest! {
+    #[test]
+    fn a_star_costs_what_dijkstra_costs(seed in 0u64..1000, from in 0u32..45, to in 0u32..45) {
+        let scene = Scene::builtin("dual_manipulator_h").unwrap();
+        let map = grid();
+        let p = Planner::new(&map, &scene).unwrap();
+        let blocked: Vec<bool> = (0..45u64).map(|i| (i.wrapping_mul(2654435761) ^ seed) % 4 == 0 && i as u32 != from && i as u32 != to).collect();
+        let a = p.search(from, to, &blocked, true);
+        let d = p.search(from, to, &blocked, false);
+        prop_assert_eq!(a.is_some(), d.is_some());
+        if let (Some((ca, pa)), Some((cd, _))) = (a, d) {
+            prop_assert!((ca - cd).abs() < 1e-9);
+            // Consecutive path nodes are edges.
+            for w in pa.windows(2) {
+                let (x, y) = (w[0].min(w[1]), w[0].max(w[1]));
+                prop_assert!(map.edges.iter().any(|&(a, b, _)| a.min(b) == x && a.max(b) == y));
+            }
+        }
+    }
+}
+
+#[test]
+fn trajectories_keep_the_speed_and_acceleration_limits() {
+    let wps = vec![
+        vec![0.0, 0.0],
+        vec![1.0, -0.5],
+        vec![1.05, -0.5],
+        vec![0.2, 0.7],
+    ];
+    let t = Trajectory::new(wps.clone(), 1.0, 2.0);
+    // Rest-to-rest per segment: 1.0 rad needs 1/2 + 1/1 = 1.5 s; 0.05 rad needs 2√(0.025) s.
+    assert!((t.times[1] - 1.5).abs() < 1e-12);
+    assert!((t.times[2] - t.times[1] - 2.0 * 0.025f64.sqrt()).abs() < 1e-12);
+    for (k, w) in wps.iter().enumerate() {
+        let q = t.sample(t.times[k]);
+        assert!(q.iter().zip(w).all(|(a, b)| (a - b).abs() < 1e-9));
+    }
+    let dt = 1e-3;
+    let mut prev = t.sample(0.0);
+    let mut prev_v = [0.0; 2];
+    let mut s = dt;
+    while s <= t.duration() + dt {
+        let q = t.sample(s);
+        for i in 0..2 {
+            let v = (q[i] - prev[i]) / dt;
+            assert!(v.abs() <= 1.0 + 1e-6, "speed {v} at {s}");
+            assert!(
+                ((v - prev_v[i]) / dt).abs() <= 2.0 + 1e-3,
+                "accel {} at {s}",
+                (v - prev_v[i]) / dt
+            );
+            prev_v[i] = v;
+        }
+        prev = q;
+        s += dt;
+    }
+}
+
+#[test]
+fn roadmaps_round_trip_through_their_file() {
+    let map = grid();
+    let dir = std::env::temp_dir().join(format!("sera-graph-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let f = dir.join("roadmap.safetensors");
+    map.save(&f).unwrap();
+    assert_eq!(Roadmap::load(&f).unwrap(), map);
+    std::fs::write(&f, b"not a roadmap").unwrap();
+    assert!(Roadmap::load(&f)
+        .unwrap_err()
+        .to_string()
+        .contains("roadmap.safetensors"));
+    let (label, count) = components(5, &[(0, 1, 1.0), (3, 4, 1.0), (1, 2, 1.0)]);
+    assert_eq!(count, 2);
+    assert_eq!(label[0], label[2]);
+    assert_ne!(label[0], label[3]);
+    assert_eq!(label[0], 0, "the largest component is 0");
+}
+
+#[test]
+fn a_roadmap_built_from_a_trained_vae_is_connected_valid_and_checked() {
+    use sera_dataset::{DatasetSpec, Generator};
+    let scene = Scene::builtin("dual_manipulator_h").unwrap();
+    let g = Generator::new(
+        &scene,
+        DatasetSpec {
+            samples: 6000,
+            chunk_rows: 3000,
+            ..DatasetSpec::default()
+        },
+    );
+    let mut t = g.chunk(0);
+    t.append(&g.chunk(1));
+    let names: Vec<String> = scene
+        .arms
+        .iter()
+        .flat_map(|a| {
+            a.robot
+                .dof_names()
+                .into_iter()
+                .map(move |j| format!("{}_{j}", a.name))
+        })
+        .collect();
+    let mut rows = Vec::new();
+    for r in 0..t.rows() {
+        rows.extend(names.iter().map(|n| t.f64s(n).unwrap()[r] as f32));
+        rows.push(t.i32s("flag").unwrap()[r] as f32);
+    }
+    let out = std::env::temp_dir().join(format!("sera-graph-vae-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let fit = sera_vae::fit(
+        &sera_vae::FitRequest {
+            rows: &rows,
+            vae: sera_vae::VaeConfig {
+                hidden: vec![64, 32, 16],
+                ..Default::default()
+            },
+            train: sera_vae::TrainConfig {
+                epochs: 3,
+                ..Default::default()
+            },
+            joint_columns: names,
+            provenance: serde_json::Value::Null,
+            out: &out,
+            resume: false,
+        },
+        &mut |_| {},
+    )
+    .unwrap();
+    let bx = fit.card.latent_box.unwrap();
+    // Sparse on purpose, so that the first round leaves several components.
+    let settings = BuildSettings {
+        samples: 150,
+        k: 3,
+        max_rounds: 10,
+        ..BuildSettings::default()
+    };
+    let (map, report) = Builder::new(&fit.vae, &scene, 1)
+        .unwrap()
+        .build(&settings, bx)
+        .unwrap();
+    println!("{report:?}");
+    assert!(
+        report.initial_components > 1 && report.rounds >= 1,
+        "{report:?}"
+    );
+    assert_eq!(components(map.nodes.len(), &map.edges).1, 1);
+    let solo = scene.only_arm(1).unwrap();
+    let mut ctx = QueryContext::new(&solo);
+    for n in &map.nodes {
+        scene.arms[1].robot.check_joints(&n.q).unwrap();
+        assert!(!ctx.in_collision_with(&[&n.q], PairMask::ALL));
+        assert!(n.safe_prob > 0.5);
+    }
+    // Every edge really is free: sample it densely.
+    for &(a, b, w) in map.edges.iter().step_by(7) {
+        let (qa, qb) = (&map.nodes[a as usize].q, &map.nodes[b as usize].q);
+        assert!((w - sera_graph::roadmap::distance(qa, qb)).abs() < 1e-12);
+        for k in 0..=50 {
+            let s = k as f64 / 50.0;
+            let q: Vec<f64> = qa.iter().zip(qb).map(|(x, y)| x + s * (y - x)).collect();
+            assert!(!ctx.in_collision_with(&[&q], PairMask::ALL));
+        }
+    }
+}
