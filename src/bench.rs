@@ -23,6 +23,148 @@ pub enum BenchCommand {
     Generate(GenerateBenchArgs),
     /// VAE batch decoding and training throughput (all threads).
     Vae(VaeBenchArgs),
+    /// Replanning latency on a roadmap after a sensed obstacle blocks the path (one core).
+    Replan(ReplanArgs),
+}
+
+/// `sera bench replan`.
+#[derive(Debug, Args)]
+pub struct ReplanArgs {
+    /// Graph directory (from `sera build-graph`).
+    #[arg(long)]
+    pub graph: std::path::PathBuf,
+    /// The model the graph was built from (for the scene).
+    #[arg(long)]
+    pub model: std::path::PathBuf,
+    /// Trials (random start/goal pairs).
+    #[arg(long, default_value_t = 500)]
+    pub trials: usize,
+    /// Safety distance around a sensed point (m).
+    #[arg(long, default_value_t = 0.10)]
+    pub safety: f64,
+    /// Seed of the trials.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Print JSON (the output is JSON either way).
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The figures of `sera bench replan`.
+#[derive(Debug, Clone, Serialize)]
+pub struct ReplanReport {
+    /// Roadmap nodes.
+    pub nodes: usize,
+    /// Roadmap edges.
+    pub edges: usize,
+    /// Trials whose path was blocked and replanned.
+    pub replans: usize,
+    /// Of those, a new valid path was found.
+    pub solved: usize,
+    /// Trials skipped because the sensed point threatened the start or goal node itself.
+    pub skipped_threat_at_start_or_goal: usize,
+    /// Median latency from the blocking reading to a new timed trajectory (µs).
+    pub latency_us_p50: f64,
+    /// 99th percentile (µs).
+    pub latency_us_p99: f64,
+    /// Median nodes tested for threats per replan (lazy checks).
+    pub threat_checks_p50: f64,
+    /// Median initial plan time (µs), attach included.
+    pub initial_plan_us_p50: f64,
+    /// Threads (1).
+    pub threads: usize,
+}
+
+/// Runs the replanning benchmark.
+pub fn replan(a: &ReplanArgs) -> Result<ReplanReport> {
+    use sera_graph::threat::{LazyBlocked, NodeSpheres};
+    use sera_graph::{Planner, Roadmap, Trajectory};
+    let (_, card) = sera_vae::load(&a.model)?;
+    let spec = card.provenance["dataset"]["scene"]
+        .as_str()
+        .unwrap_or("builtin:dual_manipulator_h");
+    let scene = Scene::load(spec)?;
+    let roadmap = Roadmap::load(&a.graph.join("roadmap.safetensors"))?;
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
+    pool.install(|| {
+        let planner = Planner::new(&roadmap, &scene)?;
+        let spheres = NodeSpheres::new(&scene, &roadmap);
+        let n = roadmap.nodes.len();
+        anyhow::ensure!(n >= 10, "the roadmap has only {n} nodes");
+        let mut rng = ChaCha8Rng::seed_from_u64(a.seed);
+        let free = vec![false; n];
+        let (mut lat, mut checks, mut initial) = (Vec::new(), Vec::new(), Vec::new());
+        let (mut solved, mut skipped) = (0, 0);
+        for _ in 0..a.trials {
+            let (s, g) = (rng.random_range(0..n), rng.random_range(0..n));
+            let (start, goal) = (roadmap.nodes[s].q.clone(), roadmap.nodes[g].q.clone());
+            let first = planner.plan(&start, &goal, &free, true);
+            initial.push(first.elapsed_ns as f64 / 1e3);
+            // Per target, once: the exact distance-to-goal field (the replan heuristic).
+            let field = first
+                .nodes
+                .last()
+                .map(|&gn| planner.distance_field(gn))
+                .unwrap_or_default();
+            if first.nodes.len() < 5 {
+                continue;
+            }
+            // A sensed point where the arm's last link would pass at the path's middle node.
+            let mid = first.nodes[first.nodes.len() / 2] as usize;
+            let per = spheres.per_node;
+            let point = spheres.spheres[mid * per + per - 1].0;
+            let points = [point];
+            // A threat at the arm's own start or goal is a protective stop, not a replan.
+            if spheres.threatened(s, &points, a.safety) || spheres.threatened(g, &points, a.safety)
+            {
+                skipped += 1;
+                continue;
+            }
+            let t0 = Instant::now();
+            let lazy = LazyBlocked::new(&spheres, &points, a.safety, n);
+            let blocked = |i: usize| lazy.blocked(i);
+            // The arm is at the path's first node and heading for its last: replan between them.
+            let (from, to) = (first.nodes[0], first.nodes[first.nodes.len() - 1]);
+            let result = planner.search_guided(from, to, &blocked, &|i| field[i]);
+            let ok = result.as_ref().map(|(_, path)| {
+                let mut wps = vec![start.clone()];
+                wps.extend(path.iter().map(|&i| roadmap.nodes[i as usize].q.clone()));
+                wps.push(goal.clone());
+                Trajectory::new(wps, 1.0, 2.0)
+            });
+            lat.push(t0.elapsed().as_nanos() as f64 / 1e3);
+            checks.push(lazy.tested.get() as f64);
+            if let (Some((_, path)), Some(_)) = (&result, ok) {
+                anyhow::ensure!(
+                    path.iter()
+                        .all(|&i| !spheres.threatened(i as usize, &points, a.safety)),
+                    "replanned path crosses the threat"
+                );
+                solved += 1;
+            }
+        }
+        let pct = |v: &[f64], q: f64| -> f64 {
+            let mut v = v.to_vec();
+            v.sort_by(f64::total_cmp);
+            if v.is_empty() {
+                0.0
+            } else {
+                v[((v.len() - 1) as f64 * q).round() as usize]
+            }
+        };
+        Ok(ReplanReport {
+            nodes: n,
+            edges: roadmap.edges.len(),
+            replans: lat.len(),
+            solved,
+            skipped_threat_at_start_or_goal: skipped,
+            latency_us_p50: pct(&lat, 0.5),
+            latency_us_p99: pct(&lat, 0.99),
+            threat_checks_p50: pct(&checks, 0.5),
+            initial_plan_us_p50: pct(&initial, 0.5),
+            threads: 1,
+        })
+    })
 }
 
 /// `sera bench vae`.
@@ -458,5 +600,6 @@ pub fn run(c: &BenchCommand) -> Result<()> {
         BenchCommand::Sensors(a) => print_json(&sensors(a)?),
         BenchCommand::Generate(a) => print_json(&generate(a)?),
         BenchCommand::Vae(a) => print_json(&vae(a)?),
+        BenchCommand::Replan(a) => print_json(&replan(a)?),
     }
 }

@@ -7,6 +7,7 @@
 
 pub mod plan;
 pub mod roadmap;
+pub mod threat;
 
 pub use plan::{PlanOutcome, Planner, Trajectory};
 pub use roadmap::{BuildReport, BuildSettings, Builder, GraphError, Roadmap};

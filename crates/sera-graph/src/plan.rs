@@ -56,6 +56,37 @@ pub struct Planner<'a> {
     arm_scene: Scene,
     /// Nearest nodes tried when attaching start/goal.
     pub attach_candidates: usize,
+    /// Adjacency in compressed rows (the search's hot data).
+    offsets: Vec<u32>,
+    targets: Vec<u32>,
+    weights: Vec<f64>,
+    buffers: std::cell::RefCell<SearchBuffers>,
+}
+
+/// Search state reused across searches: epoch stamps make a reset free.
+#[derive(Debug, Default)]
+struct SearchBuffers {
+    g: Vec<f64>,
+    parent: Vec<u32>,
+    seen: Vec<u32>,
+    closed: Vec<u32>,
+    epoch: u32,
+    heap: std::collections::BinaryHeap<std::cmp::Reverse<(Key, u32)>>,
+}
+
+/// A total order on finite f64 keys for the heap.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Key(f64);
+impl Eq for Key {}
+impl PartialOrd for Key {
+    fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(o))
+    }
+}
+impl Ord for Key {
+    fn cmp(&self, o: &Self) -> std::cmp::Ordering {
+        self.0.total_cmp(&o.0)
+    }
 }
 
 impl<'a> Planner<'a> {
@@ -74,11 +105,36 @@ impl<'a> Planner<'a> {
         let arm_scene = scene
             .only_arm(roadmap.arm)
             .map_err(|e| crate::GraphError::Invalid(e.to_string()))?;
+        let n = roadmap.nodes.len();
+        let mut degree = vec![0u32; n + 1];
+        for &(a, b, _) in &roadmap.edges {
+            degree[a as usize + 1] += 1;
+            degree[b as usize + 1] += 1;
+        }
+        for i in 0..n {
+            degree[i + 1] += degree[i];
+        }
+        let offsets = degree.clone();
+        let mut fill = degree;
+        let m = roadmap.edges.len() * 2;
+        let (mut targets, mut weights) = (vec![0u32; m], vec![0f64; m]);
+        for &(a, b, w) in &roadmap.edges {
+            for (x, y) in [(a, b), (b, a)] {
+                let k = fill[x as usize] as usize;
+                targets[k] = y;
+                weights[k] = w;
+                fill[x as usize] += 1;
+            }
+        }
         Ok(Self {
             roadmap,
             graph,
             arm_scene,
             attach_candidates: 24,
+            offsets,
+            targets,
+            weights,
+            buffers: std::cell::RefCell::new(SearchBuffers::default()),
         })
     }
 
@@ -107,6 +163,24 @@ impl<'a> Planner<'a> {
                     .is_free()
             })
             .map(|(_, i)| i as u32)
+    }
+
+    /// The nearest node by joint distance that is not blocked and is at the configuration
+    /// itself (distance < 1e-9), else [`Planner::attach`]'s swept-checked nearest node. The
+    /// fast path is what replanning from a node of the current path takes.
+    pub fn attach_with(&self, q: &[f64], blocked: &dyn Fn(usize) -> bool) -> Option<u32> {
+        let mut best = (f64::INFINITY, usize::MAX);
+        for (i, n) in self.roadmap.nodes.iter().enumerate() {
+            let d = distance(q, &n.q);
+            if d < best.0 {
+                best = (d, i);
+            }
+        }
+        if best.0 < 1e-9 && !blocked(best.1) {
+            return Some(best.1 as u32);
+        }
+        let mask: Vec<bool> = (0..self.roadmap.nodes.len()).map(blocked).collect();
+        self.attach(q, &mask, &mut QueryContext::new(&self.arm_scene))
     }
 
     /// Plans from `start` to `goal`, skipping `blocked` nodes (indexed like the roadmap);
@@ -160,22 +234,151 @@ impl<'a> Planner<'a> {
         blocked: &[bool],
         heuristic: bool,
     ) -> Option<(f64, Vec<u32>)> {
+        self.search_with(
+            from,
+            to,
+            &|i| blocked.get(i).copied().unwrap_or(false),
+            heuristic,
+        )
+    }
+
+    /// Exact unblocked distance from every node to `goal` (Dijkstra from the goal). Computed
+    /// once per target, it is the best possible A* heuristic for later replans: blocking
+    /// nodes only lengthens paths, so it stays admissible and consistent, and A* then
+    /// expands little more than the detour around the blocked nodes.
+    pub fn distance_field(&self, goal: u32) -> Vec<f64> {
+        use std::cmp::Reverse;
+        let n = self.roadmap.nodes.len();
+        let mut d = vec![f64::INFINITY; n];
+        let mut heap = std::collections::BinaryHeap::new();
+        d[goal as usize] = 0.0;
+        heap.push(Reverse((Key(0.0), goal)));
+        while let Some(Reverse((Key(du), u))) = heap.pop() {
+            let ui = u as usize;
+            if du > d[ui] {
+                continue;
+            }
+            for k in self.offsets[ui] as usize..self.offsets[ui + 1] as usize {
+                let v = self.targets[k] as usize;
+                let nd = du + self.weights[k];
+                if nd < d[v] {
+                    d[v] = nd;
+                    heap.push(Reverse((Key(nd), v as u32)));
+                }
+            }
+        }
+        d
+    }
+
+    /// [`Planner::search`] with a blocked-node predicate evaluated on demand (e.g. a
+    /// [`crate::threat::LazyBlocked`]): A* (or Dijkstra) on compressed adjacency rows with
+    /// epoch-stamped buffers, so a search allocates nothing and touches only the nodes it
+    /// reaches.
+    pub fn search_with(
+        &self,
+        from: u32,
+        to: u32,
+        blocked: &dyn Fn(usize) -> bool,
+        heuristic: bool,
+    ) -> Option<(f64, Vec<u32>)> {
+        let goal_q = self.roadmap.nodes[to as usize].q.clone();
+        let h = |i: usize| {
+            if heuristic {
+                distance(&self.roadmap.nodes[i].q, &goal_q)
+            } else {
+                0.0
+            }
+        };
+        self.search_guided(from, to, blocked, &h)
+    }
+
+    /// A* from `from` to `to` around `blocked` nodes with heuristic `h` (must not
+    /// overestimate the remaining cost; e.g. [`Planner::distance_field`] of `to`).
+    pub fn search_guided(
+        &self,
+        from: u32,
+        to: u32,
+        blocked: &dyn Fn(usize) -> bool,
+        h: &dyn Fn(usize) -> f64,
+    ) -> Option<(f64, Vec<u32>)> {
+        use std::cmp::Reverse;
+        if blocked(from as usize) || blocked(to as usize) {
+            return None;
+        }
+        let n = self.roadmap.nodes.len();
+        let mut guard = self.buffers.borrow_mut();
+        let b = &mut *guard;
+        if b.g.len() != n {
+            *b = SearchBuffers {
+                g: vec![0.0; n],
+                parent: vec![0; n],
+                seen: vec![0; n],
+                closed: vec![0; n],
+                epoch: 0,
+                heap: std::collections::BinaryHeap::new(),
+            };
+        }
+        b.epoch = b.epoch.wrapping_add(1);
+        if b.epoch == 0 {
+            b.seen.fill(0);
+            b.closed.fill(0);
+            b.epoch = 1;
+        }
+        let e = b.epoch;
+        b.heap.clear();
+        b.g[from as usize] = 0.0;
+        b.seen[from as usize] = e;
+        b.heap.push(Reverse((Key(h(from as usize)), from)));
+        while let Some(Reverse((_, u))) = b.heap.pop() {
+            let ui = u as usize;
+            if b.closed[ui] == e {
+                continue;
+            }
+            b.closed[ui] = e;
+            if u == to {
+                let mut path = vec![to];
+                let mut c = to;
+                while c != from {
+                    c = b.parent[c as usize];
+                    path.push(c);
+                }
+                path.reverse();
+                return Some((b.g[ui], path));
+            }
+            let gu = b.g[ui];
+            for k in self.offsets[ui] as usize..self.offsets[ui + 1] as usize {
+                let v = self.targets[k] as usize;
+                if b.closed[v] == e {
+                    continue;
+                }
+                let nd = gu + self.weights[k];
+                if b.seen[v] == e && nd >= b.g[v] {
+                    continue;
+                }
+                if blocked(v) {
+                    continue;
+                }
+                b.seen[v] = e;
+                b.g[v] = nd;
+                b.parent[v] = u;
+                b.heap.push(Reverse((Key(nd + h(v)), v as u32)));
+            }
+        }
+        None
+    }
+
+    /// The same search with petgraph's A* on a `NodeFiltered` view (a reference
+    /// implementation for the tests).
+    pub fn search_petgraph(&self, from: u32, to: u32, blocked: &[bool]) -> Option<(f64, Vec<u32>)> {
         let view = NodeFiltered::from_fn(&self.graph, |n: NodeIndex| {
             !blocked.get(n.index()).copied().unwrap_or(false)
         });
-        let goal_q = &self.roadmap.nodes[to as usize].q;
         let (cost, path) = astar(
             &view,
             NodeIndex::new(from as usize),
             |n| n.index() == to as usize,
             |e| *e.weight(),
-            |n| {
-                if heuristic {
-                    distance(&self.roadmap.nodes[n.index()].q, goal_q)
-                } else {
-                    0.0
-                }
-            },
+            |_| 0.0,
         )?;
         Some((cost, path.into_iter().map(|n| n.index() as u32).collect()))
     }

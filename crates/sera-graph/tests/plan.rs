@@ -91,9 +91,16 @@ proptest! {
         let blocked: Vec<bool> = (0..45u64).map(|i| (i.wrapping_mul(2654435761) ^ seed) % 4 == 0 && i as u32 != from && i as u32 != to).collect();
         let a = p.search(from, to, &blocked, true);
         let d = p.search(from, to, &blocked, false);
+        let reference = p.search_petgraph(from, to, &blocked);
+        let field = p.distance_field(to);
+        let guided = p.search_guided(from, to, &|i| blocked[i], &|i| field[i]);
         prop_assert_eq!(a.is_some(), d.is_some());
-        if let (Some((ca, pa)), Some((cd, _))) = (a, d) {
+        prop_assert_eq!(a.is_some(), reference.is_some());
+        prop_assert_eq!(a.is_some(), guided.is_some());
+        if let (Some((ca, pa)), Some((cd, _)), Some((cr, _)), Some((cg, _))) = (a, d, reference, guided) {
             prop_assert!((ca - cd).abs() < 1e-9);
+            prop_assert!((ca - cr).abs() < 1e-9, "ours {} vs petgraph {}", ca, cr);
+            prop_assert!((ca - cg).abs() < 1e-9);
             // Consecutive path nodes are edges.
             for w in pa.windows(2) {
                 let (x, y) = (w[0].min(w[1]), w[0].max(w[1]));

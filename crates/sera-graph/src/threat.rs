@@ -1,0 +1,133 @@
+//! Which roadmap nodes would bring the arm too close to sensed obstacle points.
+//!
+//! Every node's link bounding spheres are placed once (FK of the node's configuration);
+//! a node is *threatened* by an obstacle point when any sphere comes within the safety
+//! distance of it. Searches test nodes lazily — only the nodes A* actually reaches — and
+//! remember the answer for the rest of the search.
+
+use std::cell::Cell;
+
+use nalgebra::{Isometry3, Point3, Vector3};
+use sera_scene::{Owner, QueryContext, Scene};
+
+use crate::roadmap::Roadmap;
+
+/// Bounding spheres (and, for cuboids, the exact boxes) of every node's links, in the
+/// world frame.
+#[derive(Debug, Clone)]
+pub struct NodeSpheres {
+    /// Bodies per node.
+    pub per_node: usize,
+    /// `(centre, radius)`, `per_node` consecutive entries per node.
+    pub spheres: Vec<(Point3<f64>, f64)>,
+    /// `box_from_world` and half extents of cuboid bodies (`None` for other shapes, which
+    /// use their sphere), same layout.
+    pub boxes: Vec<Option<(Isometry3<f64>, Vector3<f64>)>>,
+}
+
+impl NodeSpheres {
+    /// Places the spheres of every node of `roadmap` (the planning arm's bodies in `scene`).
+    pub fn new(scene: &Scene, roadmap: &Roadmap) -> Self {
+        let arm = roadmap.arm;
+        let bodies: Vec<usize> = scene
+            .bodies
+            .iter()
+            .enumerate()
+            .filter(|(_, b)| matches!(b.owner, Owner::Arm { arm: a, .. } if a == arm))
+            .map(|(i, _)| i)
+            .collect();
+        let mut ctx = QueryContext::new(scene);
+        let mut qs: Vec<Vec<f64>> = scene
+            .arms
+            .iter()
+            .map(|a| vec![0.0; a.robot.dof()])
+            .collect();
+        let mut spheres = Vec::with_capacity(roadmap.nodes.len() * bodies.len());
+        let mut boxes = Vec::with_capacity(roadmap.nodes.len() * bodies.len());
+        for n in &roadmap.nodes {
+            qs[arm].copy_from_slice(&n.q);
+            let refs: Vec<&[f64]> = qs.iter().map(|q| q.as_slice()).collect();
+            ctx.set_configuration(&refs);
+            for &b in &bodies {
+                let body = &scene.bodies[b];
+                spheres.push((ctx.body_pose(b) * body.sphere_center, body.sphere_radius));
+                boxes.push(
+                    body.cuboid
+                        .map(|c| (ctx.body_pose(b).inverse(), c.half_extents)),
+                );
+            }
+        }
+        Self {
+            per_node: bodies.len(),
+            spheres,
+            boxes,
+        }
+    }
+
+    /// Does node `i` come within `safety_m` of any of `points`? Exact for cuboid links
+    /// (point-to-box distance after a sphere cull), conservative (bounding sphere) otherwise.
+    #[inline]
+    pub fn threatened(&self, i: usize, points: &[Point3<f64>], safety_m: f64) -> bool {
+        let range = i * self.per_node..(i + 1) * self.per_node;
+        let (s, b) = (&self.spheres[range.clone()], &self.boxes[range]);
+        points.iter().any(|p| {
+            s.iter().zip(b).any(|((c, r), bx)| {
+                if (c - p).norm_squared() >= (r + safety_m) * (r + safety_m) {
+                    return false;
+                }
+                match bx {
+                    Some((box_from_world, h)) => {
+                        let q = box_from_world * p;
+                        let outside = (q.coords.abs() - h).map(|x| x.max(0.0));
+                        outside.norm_squared() < safety_m * safety_m
+                    }
+                    None => true,
+                }
+            })
+        })
+    }
+}
+
+/// A lazily evaluated blocked set: 0 = unknown, 1 = free, 2 = blocked.
+#[derive(Debug)]
+pub struct LazyBlocked<'a> {
+    spheres: &'a NodeSpheres,
+    points: &'a [Point3<f64>],
+    safety_m: f64,
+    memo: Vec<Cell<u8>>,
+    /// Nodes tested so far.
+    pub tested: Cell<usize>,
+}
+
+impl<'a> LazyBlocked<'a> {
+    /// Blocks nodes threatened by `points` within `safety_m`, tested on demand.
+    pub fn new(
+        spheres: &'a NodeSpheres,
+        points: &'a [Point3<f64>],
+        safety_m: f64,
+        nodes: usize,
+    ) -> Self {
+        Self {
+            spheres,
+            points,
+            safety_m,
+            memo: (0..nodes).map(|_| Cell::new(0)).collect(),
+            tested: Cell::new(0),
+        }
+    }
+
+    /// Is node `i` blocked?
+    #[inline]
+    pub fn blocked(&self, i: usize) -> bool {
+        match self.memo[i].get() {
+            1 => false,
+            2 => true,
+            _ => {
+                self.tested.set(self.tested.get() + 1);
+                let b = self.spheres.threatened(i, self.points, self.safety_m);
+                self.memo[i].set(if b { 2 } else { 1 });
+                b
+            }
+        }
+    }
+}
