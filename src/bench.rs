@@ -63,6 +63,8 @@ pub struct ReplanReport {
     pub solved: usize,
     /// Trials skipped because the sensed point threatened the start or goal node itself.
     pub skipped_threat_at_start_or_goal: usize,
+    /// Replans solved by the local detour (the rest needed the full search).
+    pub local_repairs: usize,
     /// Median latency from the blocking reading to a new timed trajectory (µs).
     pub latency_us_p50: f64,
     /// 99th percentile (µs).
@@ -95,6 +97,7 @@ pub fn replan(a: &ReplanArgs) -> Result<ReplanReport> {
         let free = vec![false; n];
         let (mut lat, mut checks, mut initial) = (Vec::new(), Vec::new(), Vec::new());
         let (mut solved, mut skipped) = (0, 0);
+        let mut local_repairs = 0usize;
         for _ in 0..a.trials {
             let (s, g) = (rng.random_range(0..n), rng.random_range(0..n));
             let (start, goal) = (roadmap.nodes[s].q.clone(), roadmap.nodes[g].q.clone());
@@ -123,9 +126,13 @@ pub fn replan(a: &ReplanArgs) -> Result<ReplanReport> {
             let t0 = Instant::now();
             let lazy = LazyBlocked::new(&spheres, &points, a.safety, n);
             let blocked = |i: usize| lazy.blocked(i);
-            // The arm is at the path's first node and heading for its last: replan between them.
-            let (from, to) = (first.nodes[0], first.nodes[first.nodes.len() - 1]);
-            let result = planner.search_guided(from, to, &blocked, &|i| field[i]);
+            // The arm is at the path's first node: repair the path around the threat.
+            let result = planner
+                .repair(&first.nodes, &blocked, &field, 150)
+                .map(|(p, local)| {
+                    local_repairs += usize::from(local);
+                    (0.0, p)
+                });
             let ok = result.as_ref().map(|(_, path)| {
                 let mut wps = vec![start.clone()];
                 wps.extend(path.iter().map(|&i| roadmap.nodes[i as usize].q.clone()));
@@ -158,6 +165,7 @@ pub fn replan(a: &ReplanArgs) -> Result<ReplanReport> {
             replans: lat.len(),
             solved,
             skipped_threat_at_start_or_goal: skipped,
+            local_repairs,
             latency_us_p50: pct(&lat, 0.5),
             latency_us_p99: pct(&lat, 0.99),
             threat_checks_p50: pct(&checks, 0.5),

@@ -294,13 +294,33 @@ impl<'a> Planner<'a> {
 
     /// A* from `from` to `to` around `blocked` nodes with heuristic `h` (must not
     /// overestimate the remaining cost; e.g. [`Planner::distance_field`] of `to`).
-    pub fn search_guided(
+    pub fn search_guided<B, H>(
         &self,
         from: u32,
         to: u32,
-        blocked: &dyn Fn(usize) -> bool,
-        h: &dyn Fn(usize) -> f64,
-    ) -> Option<(f64, Vec<u32>)> {
+        blocked: &B,
+        h: &H,
+    ) -> Option<(f64, Vec<u32>)>
+    where
+        B: Fn(usize) -> bool + ?Sized,
+        H: Fn(usize) -> f64 + ?Sized,
+    {
+        self.search_bounded(from, to, blocked, h, usize::MAX)
+    }
+
+    /// [`Planner::search_guided`] giving up after `max_expansions` node expansions.
+    pub fn search_bounded<B, H>(
+        &self,
+        from: u32,
+        to: u32,
+        blocked: &B,
+        h: &H,
+        max_expansions: usize,
+    ) -> Option<(f64, Vec<u32>)>
+    where
+        B: Fn(usize) -> bool + ?Sized,
+        H: Fn(usize) -> f64 + ?Sized,
+    {
         use std::cmp::Reverse;
         if blocked(from as usize) || blocked(to as usize) {
             return None;
@@ -329,12 +349,17 @@ impl<'a> Planner<'a> {
         b.g[from as usize] = 0.0;
         b.seen[from as usize] = e;
         b.heap.push(Reverse((Key(h(from as usize)), from)));
+        let mut expansions = 0usize;
         while let Some(Reverse((_, u))) = b.heap.pop() {
             let ui = u as usize;
             if b.closed[ui] == e {
                 continue;
             }
             b.closed[ui] = e;
+            expansions += 1;
+            if expansions > max_expansions {
+                return None;
+            }
             if u == to {
                 let mut path = vec![to];
                 let mut c = to;
@@ -365,6 +390,49 @@ impl<'a> Planner<'a> {
             }
         }
         None
+    }
+
+    /// Repairs `path` (roadmap nodes, the arm at `path[0]`) around `blocked` nodes the way
+    /// the SERA paper describes: the threatened nodes are dropped and the gap between the
+    /// last free node before them and the first free node after them is bridged by a local
+    /// A* (joint-distance heuristic, at most `max_expansions` expansions). When that fails
+    /// — or the threat sits on the last node — a full search with the distance-to-goal
+    /// `field` runs. Returns the new path and whether the local repair sufficed, or `None`
+    /// when no path exists (or the arm's own node is threatened: a protective stop).
+    pub fn repair<B>(
+        &self,
+        path: &[u32],
+        blocked: &B,
+        field: &[f64],
+        max_expansions: usize,
+    ) -> Option<(Vec<u32>, bool)>
+    where
+        B: Fn(usize) -> bool + ?Sized,
+    {
+        let first = path.iter().position(|&n| blocked(n as usize));
+        let Some(i) = first else {
+            return Some((path.to_vec(), true));
+        };
+        if i == 0 {
+            return None;
+        }
+        let j = path.iter().rposition(|&n| blocked(n as usize)).unwrap_or(i);
+        let goal = *path.last()?;
+        if j + 1 < path.len() {
+            let (a, b) = (path[i - 1], path[j + 1]);
+            let bq = self.roadmap.nodes[b as usize].q.clone();
+            let h = |n: usize| distance(&self.roadmap.nodes[n].q, &bq);
+            if let Some((_, detour)) = self.search_bounded(a, b, blocked, &h, max_expansions) {
+                let mut out = path[..i - 1].to_vec();
+                out.extend(detour);
+                out.extend_from_slice(&path[j + 2..]);
+                return Some((out, true));
+            }
+        }
+        self.search_guided(path[0], goal, blocked, &|n: usize| {
+            field.get(n).copied().unwrap_or(0.0)
+        })
+        .map(|(_, p)| (p, false))
     }
 
     /// The same search with petgraph's A* on a `NodeFiltered` view (a reference

@@ -401,6 +401,7 @@ impl<'a> Builder<'a> {
             .filter(|(a, _, _)| keep[*a as usize])
             .map(|&(a, b, w)| (new_index[a as usize], new_index[b as usize], w))
             .collect();
+        let (kept_nodes, kept_edges) = locality_order(kept_nodes, kept_edges, latent_box);
         let report = BuildReport {
             decoded,
             labelled_safe: labelled,
@@ -425,6 +426,46 @@ impl<'a> Builder<'a> {
             report,
         ))
     }
+}
+
+/// Interleaves the bits of two 16-bit integers (a Z-order / Morton code).
+fn morton(x: u32, y: u32) -> u64 {
+    let spread = |mut v: u64| {
+        v &= 0xffff;
+        v = (v | (v << 8)) & 0x00ff_00ff;
+        v = (v | (v << 4)) & 0x0f0f_0f0f;
+        v = (v | (v << 2)) & 0x3333_3333;
+        (v | (v << 1)) & 0x5555_5555
+    };
+    spread(x as u64) | (spread(y as u64) << 1)
+}
+
+/// Renumbers nodes along a Z-order curve of the latent plane (edges sorted too), so that
+/// neighbours sit close together in memory: searches then hit the cache instead of
+/// memory (replanning touched ~1,000 scattered nodes in ~300 µs before this).
+fn locality_order(nodes: Vec<Node>, edges: Vec<Edge>, bx: [f64; 4]) -> (Vec<Node>, Vec<Edge>) {
+    let key = |n: &Node| {
+        let fx = ((n.latent[0] - bx[0]) / (bx[1] - bx[0]).max(1e-12)).clamp(0.0, 1.0);
+        let fy = ((n.latent[1] - bx[2]) / (bx[3] - bx[2]).max(1e-12)).clamp(0.0, 1.0);
+        morton((fx * 65535.0) as u32, (fy * 65535.0) as u32)
+    };
+    let mut order: Vec<usize> = (0..nodes.len()).collect();
+    order.sort_by_key(|&i| (key(&nodes[i]), i));
+    let mut new_index = vec![0u32; nodes.len()];
+    for (new, &old) in order.iter().enumerate() {
+        new_index[old] = new as u32;
+    }
+    let mut slots: Vec<Option<Node>> = nodes.into_iter().map(Some).collect();
+    let nodes: Vec<Node> = order.iter().filter_map(|&old| slots[old].take()).collect();
+    let mut edges: Vec<Edge> = edges
+        .into_iter()
+        .map(|(a, b, w)| {
+            let (x, y) = (new_index[a as usize], new_index[b as usize]);
+            (x.min(y), x.max(y), w)
+        })
+        .collect();
+    edges.sort_by_key(|e| (e.0, e.1));
+    (nodes, edges)
 }
 
 /// Euclidean joint-space distance.

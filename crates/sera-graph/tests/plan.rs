@@ -253,3 +253,43 @@ fn a_roadmap_built_from_a_trained_vae_is_connected_valid_and_checked() {
         }
     }
 }
+
+#[test]
+fn a_blocked_stretch_is_repaired_locally_and_the_arm_node_stops() {
+    let scene = Scene::builtin("dual_manipulator_h").unwrap();
+    let map = grid();
+    let p = Planner::new(&map, &scene).unwrap();
+    let n = map.nodes.len();
+    // Along the bottom row from (0,0) to (8,0); block (4,0): the repair detours via row 1.
+    let (_, path) = p.search(0, 8, &vec![false; n], true).unwrap();
+    assert_eq!(path, (0..9).collect::<Vec<u32>>());
+    let blocked = |i: usize| i == 4;
+    let field = p.distance_field(8);
+    let (repaired, local) = p.repair(&path, &blocked, &field, 100).unwrap();
+    assert!(local, "a one-node gap is a local detour");
+    assert_eq!(repaired.first(), Some(&0));
+    assert_eq!(repaired.last(), Some(&8));
+    assert!(!repaired.contains(&4));
+    for w in repaired.windows(2) {
+        let (x, y) = (w[0].min(w[1]), w[0].max(w[1]));
+        assert!(
+            map.edges.iter().any(|&(a, b, _)| a == x && b == y),
+            "{repaired:?}"
+        );
+    }
+    // Optimal around one node: two extra vertical steps.
+    let cost: f64 = repaired
+        .windows(2)
+        .map(|w| {
+            sera_graph::roadmap::distance(&map.nodes[w[0] as usize].q, &map.nodes[w[1] as usize].q)
+        })
+        .sum();
+    assert!((cost - (8.0 * 0.3 + 2.0 * 0.2)).abs() < 1e-9);
+    // A threat at the arm's own node is a protective stop, not a plan.
+    assert!(p.repair(&path, &|i: usize| i == 0, &field, 100).is_none());
+    // Nothing blocked: the path is kept.
+    assert_eq!(
+        p.repair(&path, &|_: usize| false, &field, 100).unwrap().0,
+        path
+    );
+}
