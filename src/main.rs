@@ -14,6 +14,7 @@ mod input;
 mod place_cmd;
 mod plots;
 mod robot_cmd;
+mod run_cmd;
 mod scene_cmd;
 mod vae_cmd;
 
@@ -53,6 +54,8 @@ enum Command {
     BuildGraph(graph_cmd::BuildArgs),
     /// Plan arm_2 from a start to a goal on a roadmap.
     Plan(graph_cmd::PlanArgs),
+    /// Run closed-loop episodes: SERA's controller on arm_2 against arm_1.
+    Run(run_cmd::RunArgs),
     /// Benchmarks that print one JSON object.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
@@ -73,6 +76,7 @@ fn main() -> ExitCode {
         Command::EvaluateVae(a) => vae_cmd::evaluate_vae(&a),
         Command::BuildGraph(a) => graph_cmd::build(&a),
         Command::Plan(a) => graph_cmd::plan(&a),
+        Command::Run(a) => run_cmd::run(&a),
         Command::Bench(c) => bench::run(&c),
     };
     match result {

@@ -1,0 +1,13 @@
+//! # sera-sim: the closed-loop dual-arm simulator
+//!
+//! arm_1 moves by its own behaviour, oblivious of arm_2; arm_2 is driven by a
+//! [`Controller`] that sees only its own state, the static scene, its sensor readings and
+//! its current target; the simulator checks the ground truth exactly between steps.
+
+pub mod controller;
+pub mod scenario;
+pub mod sim;
+
+pub use controller::{Controller, ControllerStats, Observation, SeraController, SeraSettings};
+pub use scenario::{generate, Behaviour, Mode, Scenario};
+pub use sim::{run_episode, EpisodeResult, Outcome, TraceRow};

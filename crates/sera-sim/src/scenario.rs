@@ -1,0 +1,151 @@
+//! Episodes: where the arms start, where they go, how arm_1 behaves (SPEC.md).
+
+use nalgebra::Point3;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use sera_robot::{IkSettings, IkSolver, IkTarget};
+use sera_scene::{PairMask, QueryContext, Scene};
+use serde::{Deserialize, Serialize};
+
+/// Mode A: one target per arm; mode B: a sequence of three.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Mode {
+    /// One target.
+    A,
+    /// Three targets in sequence.
+    B,
+}
+
+/// How arm_1 moves.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Behaviour {
+    /// Its own given targets.
+    Scripted,
+    /// Random targets in the overlap, one after another.
+    Random,
+    /// Keeps choosing targets at arm_2's current end effector.
+    Adversarial,
+    /// Does not move.
+    Still,
+}
+
+/// One episode's definition.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Scenario {
+    /// Seed (noise, behaviours).
+    pub seed: u64,
+    /// Mode.
+    pub mode: Mode,
+    /// arm_1 behaviour.
+    pub behaviour: Behaviour,
+    /// Start configurations.
+    pub q1_start: Vec<f64>,
+    /// Start of arm_2.
+    pub q2_start: Vec<f64>,
+    /// arm_1's joint targets (scripted and random behaviours).
+    pub arm1_targets: Vec<Vec<f64>>,
+    /// arm_2's targets: end-effector positions (world) and the joint goals IK found.
+    pub arm2_targets: Vec<([f64; 3], Vec<f64>)>,
+    /// Simulator step (s), default 0.005.
+    pub dt: f64,
+    /// Time limit per arm_2 target (s), default 20.
+    pub time_limit_per_target_s: f64,
+}
+
+/// A point of the touch frame (SPEC.md): 0.40 × 0.60 m between the bases, 0.05–0.30 m up.
+pub fn touch_point(scene: &Scene, rng: &mut impl Rng) -> Point3<f64> {
+    let a = scene.arms[0].world_from_base.translation.vector;
+    let b = scene.arms[1].world_from_base.translation.vector;
+    let c = (a + b) * 0.5;
+    Point3::new(
+        c.x + rng.random_range(-0.20..=0.20),
+        c.y + rng.random_range(-0.30..=0.30),
+        rng.random_range(0.05..=0.30),
+    )
+}
+
+/// IK for `arm` to a world point, from `start`, free of the table and itself.
+pub fn reach(
+    scene: &Scene,
+    arm: usize,
+    p: &Point3<f64>,
+    start: &[f64],
+    seed: u64,
+) -> Option<Vec<f64>> {
+    let a = &scene.arms[arm];
+    let local = a.world_from_base.inverse_transform_point(p);
+    let settings = IkSettings {
+        seed,
+        max_attempts: 12,
+        ..IkSettings::default()
+    };
+    let q = IkSolver::new(&a.robot, a.end_link)
+        .solve(
+            &IkTarget::position(local.x, local.y, local.z),
+            start,
+            &settings,
+        )
+        .ok()?
+        .q;
+    let solo = scene.only_arm(arm).ok()?;
+    let mut ctx = QueryContext::new(&solo);
+    (!ctx.in_collision_with(&[&q], PairMask::ALL)).then_some(q)
+}
+
+/// A seeded episode: both arms start turned away (joint1 = ∓1.2 rad), arm_2's targets are
+/// reachable touch-frame points; arm_1's scripted targets park its end effector across
+/// arm_2's way: near the midpoint between arm_2's previous end-effector position and its
+/// next target, so that the arms meet unless arm_2 goes around.
+pub fn generate(scene: &Scene, seed: u64, mode: Mode, behaviour: Behaviour) -> Scenario {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let n = match mode {
+        Mode::A => 1,
+        Mode::B => 3,
+    };
+    let q1_start = vec![-1.2, -0.3, 0.6, 0.0, 0.3, 0.0];
+    let q2_start = vec![1.2, -0.3, 0.6, 0.0, 0.3, 0.0];
+    let mut arm2_targets = Vec::new();
+    let mut arm1_targets = Vec::new();
+    let mut prev = q2_start.clone();
+    let ee = |q: &[f64]| -> Point3<f64> {
+        let poses = scene.arms[1].robot.fk(q).unwrap_or_default();
+        let local = poses
+            .get(scene.arms[1].end_link.0)
+            .map(|p| p.translation.vector)
+            .unwrap_or_default();
+        scene.arms[1].world_from_base * Point3::from(local)
+    };
+    let mut tries = 0;
+    while arm2_targets.len() < n && tries < 200 {
+        tries += 1;
+        let p = touch_point(scene, &mut rng);
+        let Some(q) = reach(scene, 1, &p, &prev, rng.random()) else {
+            continue;
+        };
+        // arm_1 parks across arm_2's way from its previous position to this target.
+        let from = ee(&prev);
+        let mid = Point3::from((from.coords + p.coords) * 0.5);
+        let near = Point3::new(
+            mid.x + rng.random_range(-0.04..0.04),
+            mid.y + rng.random_range(-0.04..0.04),
+            mid.z.max(0.08) + 0.03,
+        );
+        let q1 =
+            reach(scene, 0, &near, &q1_start, rng.random()).unwrap_or_else(|| q1_start.clone());
+        arm1_targets.push(q1);
+        arm2_targets.push(([p.x, p.y, p.z], q.clone()));
+        prev = q;
+    }
+    Scenario {
+        seed,
+        mode,
+        behaviour,
+        q1_start,
+        q2_start,
+        arm1_targets,
+        arm2_targets,
+        dt: 0.005,
+        time_limit_per_target_s: 20.0,
+    }
+}
