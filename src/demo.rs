@@ -133,7 +133,8 @@ pub fn run(a: &DemoArgs) -> Result<()> {
         "  share of random configurations in collision: {:.1}%",
         100.0 * report.pool_collision_share
     );
-    println!("\nnext: `sera generate --out data/`, `sera place-sensors --data data/`, `sera train --data data/ --out model/`");
-    println!("(later stages — latent graph, reactive planning, Table 1 — are not built yet)");
+    println!("\nnext: `sera generate --out data/`, `sera place-sensors --data data/`, `sera train --data data/ --out model/`,");
+    println!("      `sera build-graph --model model/ --out graph/`, `sera run --model model/ --graph graph/`");
+    println!("(not built yet: a reliable reactive controller, the baselines, Table 1, this demo's full pipeline)");
     Ok(())
 }
