@@ -407,18 +407,10 @@ pub struct SensorsReport {
 
 /// Runs the sensors benchmark.
 pub fn sensors(a: &SensorsArgs) -> Result<SensorsReport> {
-    use sera_sensors::{link_faces, SensorArray, SensorSite, Status, UltrasonicModel};
+    use sera_sensors::{face_centre_sites, SensorArray, SensorSite, Status, UltrasonicModel};
     let scene = Scene::load(&a.scene)?;
     anyhow::ensure!(scene.arms.len() == 2, "bench sensors needs a two-arm scene");
-    let sites: Vec<SensorSite> = link_faces(&scene, 1)
-        .iter()
-        .map(|f| SensorSite {
-            name: f.name(&scene),
-            arm: 1,
-            link: f.link,
-            link_from_sensor: f.site(0.0, 0.0, 0.0, 0.0),
-        })
-        .collect();
+    let sites: Vec<SensorSite> = face_centre_sites(&scene, 1);
     let n_sensors = sites.len();
     let mut array = SensorArray::new(sites, UltrasonicModel::default(), a.seed);
     let mut rng = ChaCha8Rng::seed_from_u64(a.seed);

@@ -450,13 +450,7 @@ pub fn roadmap(
     ensure_font()?;
     let [x0, x1, y0, y1] = latent_box;
     let g = 120usize;
-    let mut z = Vec::with_capacity(g * g * 2);
-    for iy in 0..g {
-        for ix in 0..g {
-            z.push((x0 + (x1 - x0) * ix as f64 / (g - 1) as f64) as f32);
-            z.push((y0 + (y1 - y0) * iy as f64 / (g - 1) as f64) as f32);
-        }
-    }
+    let z = sera_vae::eval::latent_grid(latent_box, g, vae.config.latent);
     let (mut j, mut p) = (vec![0f32; g * g * vae.config.joints], vec![0f32; g * g]);
     vae.decode_batch(&z, &mut j, &mut p, &mut sera_vae::Scratch::default());
     for (file, with_path) in [("graph.png", false), ("path.png", true)] {

@@ -6,7 +6,7 @@ use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use sera_graph::Roadmap;
 use sera_scene::Scene;
-use sera_sensors::{link_faces, SensorSite, SiteRecord, UltrasonicModel};
+use sera_sensors::{face_centre_sites, SensorSite, SiteRecord, UltrasonicModel};
 use sera_sim::{generate, run_episode, Behaviour, Mode, Outcome, SeraController, SeraSettings};
 
 /// Mode of operation (SPEC.md).
@@ -78,15 +78,7 @@ pub fn load_sites(scene: &Scene, path: Option<&PathBuf>) -> Result<Vec<SensorSit
                 .map(|r| SensorSite::from_record(scene, r).map_err(anyhow::Error::msg))
                 .collect()
         }
-        None => Ok(link_faces(scene, 1)
-            .iter()
-            .map(|f| SensorSite {
-                name: f.name(scene),
-                arm: 1,
-                link: f.link,
-                link_from_sensor: f.site(0.0, 0.0, 0.0, 0.0),
-            })
-            .collect()),
+        None => Ok(face_centre_sites(scene, 1)),
     }
 }
 

@@ -339,15 +339,8 @@ fn decoded_geometry_check(
         .as_str()
         .unwrap_or("builtin:dual_manipulator_h");
     let scene = Scene::load(scene_spec).with_context(|| format!("loading scene {scene_spec}"))?;
-    let g = report.grid.min(100);
-    let [x0, x1, y0, y1] = report.latent_box;
-    let mut z = Vec::with_capacity(g * g * 2);
-    for iy in 0..g {
-        for ix in 0..g {
-            z.push((x0 + (x1 - x0) * ix as f64 / (g - 1) as f64) as f32);
-            z.push((y0 + (y1 - y0) * iy as f64 / (g - 1) as f64) as f32);
-        }
-    }
+    let g = report.grid.clamp(2, 100);
+    let z = sera_vae::eval::latent_grid(report.latent_box, g, vae.config.latent);
     let j = vae.config.joints;
     let (mut joints, mut prob) = (vec![0f32; g * g * j], vec![0f32; g * g]);
     vae.decode_batch(

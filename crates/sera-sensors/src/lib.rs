@@ -12,5 +12,5 @@ pub mod ultrasonic;
 
 pub use array::{Faults, NoiseBurst, Reading, SensorArray, Status};
 pub use placement::{CollisionEvent, LinkContact, PlacementSettings};
-pub use site::{link_faces, Face, SensorSite, SiteRecord};
+pub use site::{face_centre_sites, link_faces, Face, SensorSite, SiteRecord};
 pub use ultrasonic::{Echo, TargetFilter, UltrasonicModel};

@@ -150,6 +150,20 @@ pub fn link_faces(scene: &Scene, arm: usize) -> Vec<Face> {
     out
 }
 
+/// One sensor at the centre of every face of `arm`'s link cuboids, looking along the face
+/// normal: the default full set (42 sensors on a Manipulator-H).
+pub fn face_centre_sites(scene: &Scene, arm: usize) -> Vec<SensorSite> {
+    link_faces(scene, arm)
+        .iter()
+        .map(|f| SensorSite {
+            name: f.name(scene),
+            arm,
+            link: f.link,
+            link_from_sensor: f.site(0.0, 0.0, 0.0, 0.0),
+        })
+        .collect()
+}
+
 /// A mounted sensor: a pose in a link frame; +x is the boresight.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SensorSite {

@@ -5,7 +5,7 @@
 use sera_graph::roadmap::Node;
 use sera_graph::Roadmap;
 use sera_scene::Scene;
-use sera_sensors::{link_faces, SensorSite, UltrasonicModel};
+use sera_sensors::{face_centre_sites, SensorSite, UltrasonicModel};
 use sera_sim::{generate, run_episode, Behaviour, Mode, Outcome, SeraController, SeraSettings};
 
 fn line_roadmap(a: &[f64], b: &[f64], n: usize) -> Roadmap {
@@ -37,15 +37,7 @@ fn line_roadmap(a: &[f64], b: &[f64], n: usize) -> Roadmap {
 }
 
 fn sites(scene: &Scene) -> Vec<SensorSite> {
-    link_faces(scene, 1)
-        .iter()
-        .map(|f| SensorSite {
-            name: f.name(scene),
-            arm: 1,
-            link: f.link,
-            link_from_sensor: f.site(0.0, 0.0, 0.0, 0.0),
-        })
-        .collect()
+    face_centre_sites(scene, 1)
 }
 
 #[test]

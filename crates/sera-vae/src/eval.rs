@@ -5,6 +5,25 @@ use serde::{Deserialize, Serialize};
 
 use crate::model::{Scratch, Vae};
 
+/// Latent points of a `g × g` grid over `latent_box` (`[x_min, x_max, y_min, y_max]`),
+/// row-major from `(x_min, y_min)`, as a flat `g·g × latent` array (extra latent dimensions
+/// at 0): what the decoded maps of evaluation, plots and graph building share.
+pub fn latent_grid(latent_box: [f64; 4], g: usize, latent: usize) -> Vec<f32> {
+    let g = g.max(2);
+    let [x0, x1, y0, y1] = latent_box;
+    let mut z = Vec::with_capacity(g * g * latent);
+    for iy in 0..g {
+        for ix in 0..g {
+            z.push((x0 + (x1 - x0) * ix as f64 / (g - 1) as f64) as f32);
+            if latent > 1 {
+                z.push((y0 + (y1 - y0) * iy as f64 / (g - 1) as f64) as f32);
+            }
+            z.extend(std::iter::repeat_n(0.0, latent.saturating_sub(2)));
+        }
+    }
+    z
+}
+
 /// Convex hull (counter-clockwise, no repeated point) of 2-D points, Andrew's monotone chain.
 pub fn convex_hull(points: &[[f64; 2]]) -> Vec<[f64; 2]> {
     let mut p: Vec<[f64; 2]> = points.to_vec();
@@ -228,16 +247,7 @@ pub fn evaluate(
     let (mx, my) = (0.1 * (x1 - x0).max(1e-6), 0.1 * (y1 - y0).max(1e-6));
     let bx = [x0 - mx, x1 + mx, y0 - my, y1 + my];
     let g = grid.max(2);
-    let mut z = Vec::with_capacity(g * g * l);
-    for iy in 0..g {
-        for ix in 0..g {
-            z.push((bx[0] + (bx[1] - bx[0]) * ix as f64 / (g - 1) as f64) as f32);
-            if l > 1 {
-                z.push((bx[2] + (bx[3] - bx[2]) * iy as f64 / (g - 1) as f64) as f32);
-            }
-            z.extend(std::iter::repeat_n(0.0, l.saturating_sub(2)));
-        }
-    }
+    let z = latent_grid(bx, g, l);
     let (mut gj, mut gp) = (vec![0f32; g * g * j], vec![0f32; g * g]);
     vae.decode_batch(&z, &mut gj, &mut gp, &mut scratch);
     let report = EvalReport {
