@@ -347,6 +347,38 @@ fn build_graph_and_plan_from_the_cli() {
     let p: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(p["plan"]["status"], "solved");
     assert!(p["duration_s"].as_f64().unwrap() > 0.0);
+    // Closed-loop episodes write their traces; the outcome line is printed per seed.
+    let runs = tmp("g-runs");
+    let r = runs.display().to_string();
+    let o = sera(&[
+        "run",
+        "--model",
+        &m,
+        "--graph",
+        &g,
+        "--episodes",
+        "2",
+        "--mode",
+        "b",
+        "--behaviour",
+        "random",
+        "--out",
+        &r,
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        out.contains("2 episodes:") && out.contains("seed 0:"),
+        "{out}"
+    );
+    let ep: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(runs.join("episode_0.json")).unwrap())
+            .unwrap();
+    assert_eq!(ep["scenario"]["arm2_targets"].as_array().unwrap().len(), 3);
+    assert!(
+        ["success", "collision", "timeout"].contains(&ep["result"]["outcome"].as_str().unwrap())
+    );
+    assert!(!ep["result"]["trace"].as_array().unwrap().is_empty());
     // A goal out of reach is a clear error.
     let o = sera(&[
         "plan",
