@@ -40,6 +40,13 @@ pub struct BuildArgs {
     /// Skip the PNG plots.
     #[arg(long)]
     no_plots: bool,
+    /// Also add arm_2 configurations of this dataset as joint-space nodes (beyond the
+    /// decoder's 2-D surface), joined by joint-space k-NN.
+    #[arg(long)]
+    enrich_data: Option<PathBuf>,
+    /// How many dataset configurations to add (evenly spaced safe rows).
+    #[arg(long, default_value_t = 3000)]
+    enrich_nodes: usize,
 }
 
 fn scene_of(card: &sera_vae::ModelCard) -> Result<Scene> {
@@ -80,15 +87,63 @@ pub fn build(a: &BuildArgs) -> Result<()> {
         "decoding {} latent samples and checking edges for {} …",
         a.samples, scene.arms[arm].name
     );
-    let (roadmap, report) = builder.build(&settings, latent_box)?;
+    let (mut roadmap, report) = builder.build(&settings, latent_box)?;
+    let mut enriched = serde_json::Value::Null;
+    if let Some(dir) = &a.enrich_data {
+        let rows = crate::vae_cmd::dataset_rows(dir, 0)?;
+        let w = rows.names.len() + 1;
+        let n = rows.rows.len() / w;
+        let offset: usize = scene.arms[..arm].iter().map(|x| x.robot.dof()).sum();
+        let dof = scene.arms[arm].robot.dof();
+        let safe: Vec<usize> = (0..n)
+            .filter(|&r| rows.rows[r * w + w - 1] == 1.0)
+            .collect();
+        let pick: Vec<usize> = (0..a.enrich_nodes.min(safe.len()))
+            .map(|i| safe[i * safe.len() / a.enrich_nodes.min(safe.len()).max(1)])
+            .collect();
+        let raw: Vec<f32> = pick
+            .iter()
+            .flat_map(|&r| rows.rows[r * w..(r + 1) * w].to_vec())
+            .collect();
+        let (mut mu, mut lv) = (vec![0f32; pick.len() * 2], vec![0f32; pick.len() * 2]);
+        vae.encode_batch(&raw, &mut mu, &mut lv, &mut sera_vae::Scratch::default());
+        let extra: Vec<sera_graph::roadmap::Node> = pick
+            .iter()
+            .enumerate()
+            .map(|(k, &r)| {
+                let row = &rows.rows[r * w..(r + 1) * w - 1];
+                sera_graph::roadmap::Node {
+                    latent: [mu[2 * k] as f64, mu[2 * k + 1] as f64],
+                    q: row[offset..offset + dof]
+                        .iter()
+                        .map(|&v| v as f64)
+                        .collect(),
+                    q_other: row
+                        .iter()
+                        .enumerate()
+                        .filter(|(c, _)| *c < offset || *c >= offset + dof)
+                        .map(|(_, &v)| v as f64)
+                        .collect(),
+                    safe_prob: 1.0,
+                }
+            })
+            .collect();
+        let (nodes_added, edges_added) = builder.enrich(&mut roadmap, &extra, a.k);
+        println!(
+            "enriched with {nodes_added} joint-space nodes and {edges_added} edges from {}",
+            dir.display()
+        );
+        enriched = serde_json::json!({"data": dir.display().to_string(), "nodes_added": nodes_added, "edges_added": edges_added});
+    }
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     roadmap.save(&a.out.join("roadmap.safetensors"))?;
     let summary = serde_json::json!({
         "model": a.model.display().to_string(),
         "scene": scene.name,
         "arm": scene.arms[arm].name,
-        "nodes": report.nodes,
-        "edges": report.edges,
+        "nodes": roadmap.nodes.len(),
+        "edges": roadmap.edges.len(),
+        "enriched": enriched,
         "components": 1,
         "build_s": report.build_s,
         "report": report,

@@ -468,6 +468,84 @@ fn locality_order(nodes: Vec<Node>, edges: Vec<Edge>, bx: [f64; 4]) -> (Vec<Node
     (nodes, edges)
 }
 
+impl Builder<'_> {
+    /// Adds `extra` configurations of the planning arm (e.g. states of the dataset) as nodes
+    /// beyond the decoder's surface: each valid one (inside the limits, free of the table and
+    /// itself) is joined to its `k` nearest nodes **in joint space** by swept-checked edges.
+    /// Why: the decoded configurations form a 2-D surface in the arm's joint space, which a
+    /// band of blocked nodes can cut; joint-space nodes give the search ways around it.
+    /// Returns how many nodes and edges were added; the largest component is kept.
+    pub fn enrich(&self, map: &mut Roadmap, extra: &[Node], k: usize) -> (usize, usize) {
+        let robot = &self.scene.arms[self.arm].robot;
+        let valid: Vec<Node> = extra
+            .par_iter()
+            .map_init(
+                || QueryContext::new(&self.arm_scene),
+                |ctx, n| {
+                    (robot.check_joints(&n.q).is_ok()
+                        && !ctx.in_collision_with(&[&n.q], PairMask::ALL))
+                    .then(|| n.clone())
+                },
+            )
+            .flatten()
+            .collect();
+        let start = map.nodes.len();
+        map.nodes.extend(valid);
+        let nodes = &map.nodes;
+        let mut candidates: Vec<(u32, u32)> = (start..nodes.len())
+            .into_par_iter()
+            .flat_map_iter(|i| {
+                let mut d: Vec<(f64, usize)> = (0..nodes.len())
+                    .filter(|&j| j != i)
+                    .map(|j| (distance(&nodes[i].q, &nodes[j].q), j))
+                    .collect();
+                let kk = k.min(d.len());
+                if kk > 0 {
+                    d.select_nth_unstable_by(kk - 1, |a, b| a.0.total_cmp(&b.0));
+                }
+                d.truncate(kk);
+                d.into_iter()
+                    .map(move |(_, j)| (i.min(j) as u32, i.max(j) as u32))
+            })
+            .collect();
+        candidates.sort_unstable();
+        candidates.dedup();
+        let settings = SweptSettings::default();
+        let added: Vec<Edge> = candidates
+            .par_iter()
+            .map_init(
+                || QueryContext::new(&self.arm_scene),
+                |ctx, &(a, b)| {
+                    let (qa, qb) = (&nodes[a as usize].q, &nodes[b as usize].q);
+                    ctx.swept_check(&[qa], &[qb], PairMask::ALL, &settings)
+                        .is_free()
+                        .then(|| (a, b, distance(qa, qb)))
+                },
+            )
+            .flatten()
+            .collect();
+        let n_added = (map.nodes.len() - start, added.len());
+        map.edges.extend(added);
+        let (label, _) = components(map.nodes.len(), &map.edges);
+        let mut new_index = vec![u32::MAX; map.nodes.len()];
+        let mut kept = Vec::new();
+        for (i, n) in std::mem::take(&mut map.nodes).into_iter().enumerate() {
+            if label[i] == 0 {
+                new_index[i] = kept.len() as u32;
+                kept.push(n);
+            }
+        }
+        map.edges = map
+            .edges
+            .iter()
+            .filter(|(a, _, _)| label[*a as usize] == 0)
+            .map(|&(a, b, w)| (new_index[a as usize], new_index[b as usize], w))
+            .collect();
+        map.nodes = kept;
+        n_added
+    }
+}
+
 /// Euclidean joint-space distance.
 pub fn distance(a: &[f64], b: &[f64]) -> f64 {
     a.iter()
