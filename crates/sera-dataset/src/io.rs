@@ -243,18 +243,7 @@ pub fn read_tables(
             let names: Vec<String> = (0..descr.num_columns())
                 .map(|i| descr.column(i).name().to_owned())
                 .collect();
-            let index: Vec<usize> = schema
-                .iter()
-                .map(|(n, _)| {
-                    names
-                        .iter()
-                        .position(|m| m == n)
-                        .ok_or_else(|| DatasetError::Format {
-                            path: path.to_owned(),
-                            message: format!("column '{n}' is missing"),
-                        })
-                })
-                .collect::<Result<_>>()?;
+            let index = column_positions(path, schema, &names, "")?;
             for g in 0..reader.num_row_groups() {
                 let rg = reader.get_row_group(g).map_err(pq_err(path))?;
                 let rows = rg.metadata().num_rows() as usize;
@@ -328,18 +317,7 @@ pub fn read_tables(
                 }
             };
             let names: Vec<&str> = header.split(',').collect();
-            let index: Vec<usize> = schema
-                .iter()
-                .map(|(n, _)| {
-                    names
-                        .iter()
-                        .position(|m| m == n)
-                        .ok_or_else(|| DatasetError::Format {
-                            path: path.to_owned(),
-                            message: format!("column '{n}' is missing from the header"),
-                        })
-                })
-                .collect::<Result<_>>()?;
+            let index = column_positions(path, schema, &names, " from the header")?;
             let new_block = || Table {
                 columns: schema
                     .iter()
@@ -380,6 +358,28 @@ pub fn read_tables(
             Ok(())
         }
     }
+}
+
+/// Where each schema column stands among a file's column `names`; a missing one is an error
+/// naming it (`where_` completes the message, e.g. " from the header").
+fn column_positions<S: AsRef<str>>(
+    path: &Path,
+    schema: &[(String, ColumnType)],
+    names: &[S],
+    where_: &str,
+) -> Result<Vec<usize>> {
+    schema
+        .iter()
+        .map(|(n, _)| {
+            names
+                .iter()
+                .position(|m| m.as_ref() == n)
+                .ok_or_else(|| DatasetError::Format {
+                    path: path.to_owned(),
+                    message: format!("column '{n}' is missing{where_}"),
+                })
+        })
+        .collect()
 }
 
 fn split_csv(line: &str) -> Vec<String> {

@@ -176,6 +176,25 @@ pub fn components(n: usize, edges: &[Edge]) -> (Vec<usize>, usize) {
     (roots.iter().map(|r| label[r]).collect(), order.len())
 }
 
+/// The largest component's nodes and edges (renumbered), and how many components there were.
+fn largest_component(nodes: Vec<Node>, edges: &[Edge]) -> (Vec<Node>, Vec<Edge>, usize) {
+    let (label, count) = components(nodes.len(), edges);
+    let mut new_index = vec![u32::MAX; nodes.len()];
+    let mut kept = Vec::new();
+    for (i, n) in nodes.into_iter().enumerate() {
+        if label[i] == 0 {
+            new_index[i] = kept.len() as u32;
+            kept.push(n);
+        }
+    }
+    let kept_edges = edges
+        .iter()
+        .filter(|(a, _, _)| label[*a as usize] == 0)
+        .map(|&(a, b, w)| (new_index[a as usize], new_index[b as usize], w))
+        .collect();
+    (kept, kept_edges, count)
+}
+
 /// Builds roadmaps from a VAE on a scene.
 #[derive(Debug)]
 pub struct Builder<'a> {
@@ -298,8 +317,15 @@ impl<'a> Builder<'a> {
             }
         }
         let tested = candidates.len();
+        existing.extend(self.checked_edges(nodes, &candidates));
+        tested
+    }
+
+    /// The candidate pairs whose straight joint-space motion passes the swept check against
+    /// the table and the arm itself, weighted by joint-space length (checked in parallel).
+    fn checked_edges(&self, nodes: &[Node], candidates: &[(u32, u32)]) -> Vec<Edge> {
         let settings = SweptSettings::default();
-        let kept: Vec<Edge> = candidates
+        candidates
             .par_iter()
             .map_init(
                 || QueryContext::new(&self.arm_scene),
@@ -311,9 +337,7 @@ impl<'a> Builder<'a> {
                 },
             )
             .flatten()
-            .collect();
-        existing.extend(kept);
-        tested
+            .collect()
     }
 
     /// Builds the roadmap.
@@ -385,22 +409,7 @@ impl<'a> Builder<'a> {
             }
         }
         let valid = nodes.len();
-        // Keep the largest component.
-        let (label, count) = components(nodes.len(), &edges);
-        let keep: Vec<bool> = label.iter().map(|&l| l == 0).collect();
-        let mut new_index = vec![u32::MAX; nodes.len()];
-        let mut kept_nodes = Vec::new();
-        for (i, n) in nodes.into_iter().enumerate() {
-            if keep[i] {
-                new_index[i] = kept_nodes.len() as u32;
-                kept_nodes.push(n);
-            }
-        }
-        let kept_edges: Vec<Edge> = edges
-            .iter()
-            .filter(|(a, _, _)| keep[*a as usize])
-            .map(|&(a, b, w)| (new_index[a as usize], new_index[b as usize], w))
-            .collect();
+        let (kept_nodes, kept_edges, count) = largest_component(nodes, &edges);
         let (kept_nodes, kept_edges) = locality_order(kept_nodes, kept_edges, latent_box);
         let report = BuildReport {
             decoded,
@@ -510,38 +519,11 @@ impl Builder<'_> {
             .collect();
         candidates.sort_unstable();
         candidates.dedup();
-        let settings = SweptSettings::default();
-        let added: Vec<Edge> = candidates
-            .par_iter()
-            .map_init(
-                || QueryContext::new(&self.arm_scene),
-                |ctx, &(a, b)| {
-                    let (qa, qb) = (&nodes[a as usize].q, &nodes[b as usize].q);
-                    ctx.swept_check(&[qa], &[qb], PairMask::ALL, &settings)
-                        .is_free()
-                        .then(|| (a, b, distance(qa, qb)))
-                },
-            )
-            .flatten()
-            .collect();
+        let added = self.checked_edges(nodes, &candidates);
         let n_added = (map.nodes.len() - start, added.len());
         map.edges.extend(added);
-        let (label, _) = components(map.nodes.len(), &map.edges);
-        let mut new_index = vec![u32::MAX; map.nodes.len()];
-        let mut kept = Vec::new();
-        for (i, n) in std::mem::take(&mut map.nodes).into_iter().enumerate() {
-            if label[i] == 0 {
-                new_index[i] = kept.len() as u32;
-                kept.push(n);
-            }
-        }
-        map.edges = map
-            .edges
-            .iter()
-            .filter(|(a, _, _)| label[*a as usize] == 0)
-            .map(|&(a, b, w)| (new_index[a as usize], new_index[b as usize], w))
-            .collect();
-        map.nodes = kept;
+        let (nodes, edges, _) = largest_component(std::mem::take(&mut map.nodes), &map.edges);
+        (map.nodes, map.edges) = (nodes, edges);
         n_added
     }
 }
