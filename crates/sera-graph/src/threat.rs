@@ -68,23 +68,55 @@ impl NodeSpheres {
     /// (point-to-box distance after a sphere cull), conservative (bounding sphere) otherwise.
     #[inline]
     pub fn threatened(&self, i: usize, points: &[Point3<f64>], safety_m: f64) -> bool {
+        points.iter().any(|p| self.within(i, p, safety_m))
+    }
+
+    /// Does node `i` come within `radii[k]` of `points[k]` for some `k`? (Each sensed point
+    /// carries its own safety distance.)
+    #[inline]
+    pub fn threatened_each(&self, i: usize, points: &[Point3<f64>], radii: &[f64]) -> bool {
+        points.iter().zip(radii).any(|(p, &r)| self.within(i, p, r))
+    }
+
+    /// Is some link of node `i` within `safety_m` of `p`?
+    #[inline]
+    pub fn within(&self, i: usize, p: &Point3<f64>, safety_m: f64) -> bool {
         let range = i * self.per_node..(i + 1) * self.per_node;
         let (s, b) = (&self.spheres[range.clone()], &self.boxes[range]);
-        points.iter().any(|p| {
-            s.iter().zip(b).any(|((c, r), bx)| {
-                if (c - p).norm_squared() >= (r + safety_m) * (r + safety_m) {
-                    return false;
+        s.iter().zip(b).any(|((c, r), bx)| {
+            if (c - p).norm_squared() >= (r + safety_m) * (r + safety_m) {
+                return false;
+            }
+            match bx {
+                Some((box_from_world, h)) => {
+                    let q = box_from_world * p;
+                    let outside = (q.coords.abs() - h).map(|x| x.max(0.0));
+                    outside.norm_squared() < safety_m * safety_m
                 }
-                match bx {
+                None => true,
+            }
+        })
+    }
+
+    /// The smallest distance from node `i`'s links to any of `points` (exact for cuboids,
+    /// the bounding sphere's otherwise); infinity without points.
+    pub fn clearance(&self, i: usize, points: &[Point3<f64>]) -> f64 {
+        let range = i * self.per_node..(i + 1) * self.per_node;
+        let (s, b) = (&self.spheres[range.clone()], &self.boxes[range]);
+        let mut best = f64::INFINITY;
+        for p in points {
+            for ((c, r), bx) in s.iter().zip(b) {
+                let d = match bx {
                     Some((box_from_world, h)) => {
                         let q = box_from_world * p;
-                        let outside = (q.coords.abs() - h).map(|x| x.max(0.0));
-                        outside.norm_squared() < safety_m * safety_m
+                        (q.coords.abs() - h).map(|x| x.max(0.0)).norm()
                     }
-                    None => true,
-                }
-            })
-        })
+                    None => ((c - p).norm() - r).max(0.0),
+                };
+                best = best.min(d);
+            }
+        }
+        best
     }
 }
 
@@ -93,7 +125,7 @@ impl NodeSpheres {
 pub struct LazyBlocked<'a> {
     spheres: &'a NodeSpheres,
     points: &'a [Point3<f64>],
-    safety_m: f64,
+    radii: Vec<f64>,
     memo: Vec<Cell<u8>>,
     /// Nodes tested so far.
     pub tested: Cell<usize>,
@@ -107,10 +139,20 @@ impl<'a> LazyBlocked<'a> {
         safety_m: f64,
         nodes: usize,
     ) -> Self {
+        Self::with_radii(spheres, points, vec![safety_m; points.len()], nodes)
+    }
+
+    /// Blocks nodes within `radii[k]` of `points[k]` (one safety distance per point).
+    pub fn with_radii(
+        spheres: &'a NodeSpheres,
+        points: &'a [Point3<f64>],
+        radii: Vec<f64>,
+        nodes: usize,
+    ) -> Self {
         Self {
             spheres,
             points,
-            safety_m,
+            radii,
             memo: (0..nodes).map(|_| Cell::new(0)).collect(),
             tested: Cell::new(0),
         }
@@ -124,7 +166,7 @@ impl<'a> LazyBlocked<'a> {
             2 => true,
             _ => {
                 self.tested.set(self.tested.get() + 1);
-                let b = self.spheres.threatened(i, self.points, self.safety_m);
+                let b = self.spheres.threatened_each(i, self.points, &self.radii);
                 self.memo[i].set(if b { 2 } else { 1 });
                 b
             }

@@ -5,25 +5,43 @@
 //! It follows a roadmap path node by node. Every echo of a proximity sensor becomes an
 //! obstacle point `p = sensor origin + range · axis` (arm_2 knows its own pose), unless the
 //! known geometry explains it (the same sensor, run on a model of arm_2 alone and the table,
-//! expects that range within 3σ + 1 cm). Points are remembered for `memory_s`.
+//! expects that range within 3σ + 1 cm). Points are remembered for `memory_s`, each with the
+//! approach speed `v_h` of what it belongs to: the least-squares rate at which the last
+//! echoes of that sensor came nearer, less the speed at which the sensor itself moved along
+//! its axis (at least three echoes within 0.25 s; `other_speed_m_s` before that).
 //!
-//! **Safety distance** (after the speed-and-separation idea of ISO/TS 15066):
-//! `S = v_h (T_r + T_s) + v_r T_r + B + Z_d`, with `v_h` the other arm's approach speed
-//! (the range rate of the sensor that saw the point, or `other_speed_m_s` without history), `T_r` the reaction time (sensor period + control step), `T_s` arm_2's stopping
-//! time (`v_joint / a_joint`), `v_r` arm_2's own largest point speed, `B = v_r T_s / 2` its
-//! stopping distance, and `Z_d = 3σ + r tan(half cone angle)` the measurement uncertainty of
-//! a point seen at range `r` (the lateral uncertainty of the cone).
-//! A remembered point within `S` of a node ahead on the path blocks that node and the path
-//! is repaired (local detour, else a full search) from the node the arm is heading to. A
-//! point within `Z_d + v_r T_r + margin_m` of the arm's current links is imminent: the arm
-//! stops (protective stop) and resumes when the point is gone from memory.
+//! **Safety distance** (speed and separation monitoring after ISO/TS 15066):
+//!
+//! `S = v_h (T_r + T_s) + v_r T_r + v_r T_s / 2 + Z_d + C`
+//!
+//! with `T_r` the reaction time (sensor period + control step), `T_s` arm_2's stopping time
+//! (`joint_speed / joint_accel`), `v_r` arm_2's largest point speed (lever-arm bound of its
+//! links × joint rates), `v_r T_s / 2` its stopping distance under constant deceleration,
+//! `Z_d = 3σ + r tan(half cone angle)` the uncertainty of a point seen at range `r` (range
+//! noise and the cone's lateral spread) and `C = margin_m`.
+//!
+//! It is enforced in two places:
+//! - **speed**: each step the controller picks the largest `v_r` for which every
+//!   remembered point keeps `S` from arm_2's current links, and scales the step toward the
+//!   next node to it (motions that increase the distance to the constraining points are not
+//!   slowed). When no `v_r > 0` satisfies it the arm stops (a protective stop);
+//! - **path**: a node ahead is *threatened* when it would come within `S(v_r = 0)` of a
+//!   point (where the arm could still be standing when the other arrives). Threatened
+//!   nodes are skipped: the path is repaired locally, else searched again from where the
+//!   arm is, first with `prefer_m` of extra room, then without. Never closer than now: a
+//!   point already nearer than its `S` only blocks nodes nearer still, so the arm can
+//!   always move away.
+//! - **evasion**: stopped while something approaches, the arm moves to the nearby roadmap
+//!   node (joint distance ≤ `evade_radius_rad`, straight motion free of table and itself)
+//!   that is farthest from the sensed points, then replans from there.
 
 use std::time::Instant;
 
 use nalgebra::{Point3, Vector3};
+use sera_graph::roadmap::distance;
 use sera_graph::threat::{LazyBlocked, NodeSpheres};
 use sera_graph::{Planner, Roadmap};
-use sera_scene::{Owner, QueryContext, Scene};
+use sera_scene::{Owner, PairMask, QueryContext, Scene, SweptSettings};
 use sera_sensors::{Echo, Reading, SensorSite, Status, TargetFilter, UltrasonicModel};
 use serde::{Deserialize, Serialize};
 
@@ -49,14 +67,31 @@ pub struct ControllerStats {
     pub replans: usize,
     /// Protective stops started.
     pub stops: usize,
-    /// Initial plans (one per target).
+    /// Evasive motions started.
+    pub evasions: usize,
+    /// Initial plans (one per target, plus retries after a failed one).
     pub plans: usize,
     /// Compute time of plans and replans (ns).
     pub plan_ns: u64,
     /// Replanning latencies (ns).
     pub replan_ns: Vec<u64>,
-    /// Nodes blocked at the last replan.
+    /// Nodes tested for threats at the last replan.
     pub blocked_nodes: usize,
+}
+
+/// What the controller is doing at this instant (for traces and plots).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Telemetry {
+    /// Smallest distance from arm_2's links to a remembered point (m; infinite if none).
+    pub sensed_distance_m: f64,
+    /// The safety distance `S` of the constraining point at the speed chosen (m).
+    pub safety_m: f64,
+    /// Speed scale applied to the step (0 = stopped, 1 = full speed).
+    pub speed_scale: f64,
+    /// In a protective stop.
+    pub stopped: bool,
+    /// Moving to an evasive node.
+    pub evading: bool,
 }
 
 /// A controller of arm_2.
@@ -75,28 +110,42 @@ pub trait Controller {
     fn obstacles(&self) -> Vec<[f64; 3]> {
         Vec::new()
     }
+    /// The controller's state now.
+    fn telemetry(&self) -> Telemetry {
+        Telemetry {
+            sensed_distance_m: f64::INFINITY,
+            speed_scale: 1.0,
+            ..Telemetry::default()
+        }
+    }
 }
 
 /// Parameters of SERA's controller; `Default` = sera's values.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SeraSettings {
-    /// Assumed speed of the other arm's surface `v_h` (m/s), default 0.25.
+    /// Approach speed `v_h` assumed for a point before its sensor has a rate (m/s).
     pub other_speed_m_s: f64,
-    /// arm_2's joint speed and acceleration limits (rad/s, rad/s²).
+    /// arm_2's joint speed limit (rad/s).
     pub joint_speed: f64,
-    /// Joint acceleration limit (rad/s²).
+    /// Joint acceleration limit (rad/s²), for the stopping time.
     pub joint_accel: f64,
     /// Control step (s).
     pub control_dt_s: f64,
     /// How long an obstacle point is remembered (s).
     pub memory_s: f64,
-    /// Extra margin of the imminent-threat test (m).
+    /// `C`: extra separation (m).
     pub margin_m: f64,
+    /// Extra room asked of a replanned path before settling for `S` (m).
+    pub prefer_m: f64,
     /// Ignore all sensors (the blind ablation).
     pub blind: bool,
     /// Expansions of the local repair before a full search.
     pub repair_expansions: usize,
+    /// Move away when stopped and approached.
+    pub evade: bool,
+    /// Joint-space radius searched for an evasive node (rad).
+    pub evade_radius_rad: f64,
 }
 
 impl Default for SeraSettings {
@@ -108,21 +157,56 @@ impl Default for SeraSettings {
             control_dt_s: 0.005,
             memory_s: 0.3,
             margin_m: 0.02,
+            prefer_m: 0.08,
             blind: false,
             repair_expansions: 150,
+            evade: true,
+            evade_radius_rad: 0.8,
         }
     }
 }
 
 impl SeraSettings {
+    /// Reaction time `T_r` (s).
+    pub fn reaction_s(&self, model: &UltrasonicModel) -> f64 {
+        model.period_s + self.control_dt_s
+    }
+
+    /// Stopping time `T_s` (s).
+    pub fn stopping_s(&self) -> f64 {
+        self.joint_speed / self.joint_accel
+    }
+
+    /// `Z_d` of a point seen at range `r` (m).
+    pub fn uncertainty(&self, model: &UltrasonicModel, r: f64) -> f64 {
+        3.0 * model.noise_sigma_m + r * model.half_angle_rad().tan()
+    }
+
     /// The safety distance `S` for a point seen at range `r` approaching at `v_h`, with
     /// arm_2's largest point speed `v_r` (see the module docs).
     pub fn safety_distance(&self, model: &UltrasonicModel, v_r: f64, r: f64, v_h: f64) -> f64 {
-        let t_r = model.period_s + self.control_dt_s;
-        let t_s = self.joint_speed / self.joint_accel;
-        let z_d = 3.0 * model.noise_sigma_m + r * model.half_angle_rad().tan();
-        v_h * (t_r + t_s) + v_r * t_r + v_r * t_s / 2.0 + z_d
+        let (t_r, t_s) = (self.reaction_s(model), self.stopping_s());
+        v_h * (t_r + t_s) + v_r * t_r + v_r * t_s / 2.0 + self.uncertainty(model, r) + self.margin_m
     }
+
+    /// The largest `v_r` that keeps separation `d` from a point (range `r`, approach `v_h`);
+    /// negative when even a standing arm is too close.
+    pub fn allowed_speed(&self, model: &UltrasonicModel, d: f64, r: f64, v_h: f64) -> f64 {
+        let s0 = self.safety_distance(model, 0.0, r, v_h);
+        (d - s0) / (self.reaction_s(model) + self.stopping_s() / 2.0)
+    }
+}
+
+/// One echo of a sensor: time, range, sensor origin, sensor axis.
+type EchoRecord = (f64, f64, Point3<f64>, Vector3<f64>);
+
+/// A remembered obstacle point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Obstacle {
+    p: Point3<f64>,
+    seen: f64,
+    range: f64,
+    v_h: f64,
 }
 
 /// SERA's reactive roadmap controller.
@@ -135,28 +219,29 @@ pub struct SeraController<'a> {
     model: UltrasonicModel,
     settings: SeraSettings,
     /// arm_2 alone with the table: the known geometry.
-    known: Scene,
+    known: std::sync::Arc<Scene>,
+    /// The known geometry's arm bodies (index, half extents) for point distances.
+    arm_boxes: Vec<(usize, Vector3<f64>)>,
     bundle: Vec<Vector3<f64>>,
-    /// Remembered points: position, time seen, range, approach speed estimate (m/s).
-    memory: Vec<(Point3<f64>, f64, f64, f64)>,
-    /// Last echo per sensor: (time, range).
-    last_echo: Vec<Option<(f64, f64)>>,
+    memory: Vec<Obstacle>,
+    /// Recent echoes per sensor: (time, range, sensor origin, axis) — for the approach rate.
+    history: Vec<Vec<EchoRecord>>,
     path: Vec<u32>,
     next: usize,
     field: Vec<f64>,
     goal: Vec<f64>,
+    goal_node: Option<u32>,
     target_index: usize,
     stats: ControllerStats,
-    /// Largest point speed of arm_2 estimated from its last motion (m/s, ≥ `v_floor`).
-    v_r: f64,
+    telemetry: Telemetry,
     /// Lever bounds of arm_2's links (per link, per joint).
     levers: Vec<Vec<f64>>,
-    last_q: Option<(f64, Vec<f64>)>,
-    stopped: bool,
+    /// No usable path: retry at this time.
+    retry_at: Option<f64>,
+    evading: bool,
+    /// The memory changed since the path was last checked.
+    dirty: bool,
 }
-
-/// The smallest speed assumed for arm_2 itself (m/s): it may start moving any time.
-const V_FLOOR: f64 = 0.1;
 
 impl<'a> SeraController<'a> {
     /// A controller for arm_2 on `roadmap` with `sites`.
@@ -172,11 +257,23 @@ impl<'a> SeraController<'a> {
     ) -> Result<Self, sera_graph::GraphError> {
         let planner = Planner::new(roadmap, scene)?;
         let spheres = NodeSpheres::new(scene, roadmap);
-        let known = scene
-            .only_arm(roadmap.arm)
-            .map_err(|e| sera_graph::GraphError::Invalid(e.to_string()))?;
+        let known = std::sync::Arc::new(
+            scene
+                .only_arm(roadmap.arm)
+                .map_err(|e| sera_graph::GraphError::Invalid(e.to_string()))?,
+        );
+        let arm_boxes = known
+            .bodies
+            .iter()
+            .enumerate()
+            .filter_map(|(i, b)| match (b.owner, b.cuboid) {
+                (Owner::Arm { .. }, Some(c)) => Some((i, c.half_extents)),
+                _ => None,
+            })
+            .collect();
         let levers = scene.arms[roadmap.arm].displacement_bounds.clone();
         let bundle = model.bundle();
+        let n_sites = sites.len();
         Ok(Self {
             planner,
             roadmap,
@@ -185,46 +282,87 @@ impl<'a> SeraController<'a> {
             model,
             settings,
             known,
+            arm_boxes,
             bundle,
             memory: Vec::new(),
-            last_echo: Vec::new(),
+            history: vec![Vec::new(); n_sites],
             path: Vec::new(),
             next: 0,
             field: Vec::new(),
             goal: Vec::new(),
+            goal_node: None,
             target_index: usize::MAX,
             stats: ControllerStats::default(),
-            v_r: V_FLOOR,
+            telemetry: Telemetry::default(),
             levers,
-            last_q: None,
-            stopped: false,
+            retry_at: None,
+            evading: false,
+            dirty: false,
         })
     }
 
-    fn plan_to(&mut self, q: &[f64], goal: &[f64]) {
+    /// Per-point node radii `S(v_r = 0)` (+ `extra`), never beyond the arm's current
+    /// distance to that point.
+    fn radii(&self, current: &[f64], extra: f64) -> Vec<f64> {
+        self.memory
+            .iter()
+            .zip(current)
+            .map(|(o, &d)| {
+                let s = self
+                    .settings
+                    .safety_distance(&self.model, 0.0, o.range, o.v_h)
+                    + extra;
+                s.min(d - 1e-3).max(0.0)
+            })
+            .collect()
+    }
+
+    /// Plans from `q` to the current goal around the remembered points.
+    fn plan_from(&mut self, q: &[f64], current: &[f64]) -> bool {
         let t0 = Instant::now();
-        let free = vec![false; self.roadmap.nodes.len()];
-        let out = self.planner.plan(q, goal, &free, true);
-        self.path = out.nodes;
-        self.next = 0;
-        self.field = self
-            .path
-            .last()
-            .map(|&g| self.planner.distance_field(g))
-            .unwrap_or_default();
-        self.goal = goal.to_vec();
+        let points: Vec<Point3<f64>> = self.memory.iter().map(|o| o.p).collect();
+        let n = self.roadmap.nodes.len();
+        let mut ok = false;
+        for extra in [self.settings.prefer_m, 0.0] {
+            let lazy =
+                LazyBlocked::with_radii(&self.spheres, &points, self.radii(current, extra), n);
+            let blocked = |i: usize| !points.is_empty() && lazy.blocked(i);
+            let mask: Vec<bool> = if points.is_empty() {
+                vec![false; n]
+            } else {
+                (0..n).map(blocked).collect()
+            };
+            let out = self.planner.plan(q, &self.goal, &mask, true);
+            if out.status == sera_graph::plan::PlanStatus::Solved {
+                self.path = out.nodes;
+                ok = true;
+                break;
+            }
+            if points.is_empty() {
+                break;
+            }
+        }
+        if ok {
+            self.next = 0;
+            let goal_node = self.path.last().copied();
+            if goal_node != self.goal_node || self.field.is_empty() {
+                self.field = goal_node
+                    .map(|g| self.planner.distance_field(g))
+                    .unwrap_or_default();
+                self.goal_node = goal_node;
+            }
+        }
         self.stats.plans += 1;
         self.stats.plan_ns += t0.elapsed().as_nanos() as u64;
+        ok
     }
 
     /// Turns new readings into remembered obstacle points.
     fn sense(&mut self, obs: &Observation) {
         let t = obs.t;
-        self.memory
-            .retain(|&(_, seen, _, _)| t - seen <= self.settings.memory_s);
-        if self.last_echo.len() < self.sites.len() {
-            self.last_echo.resize(self.sites.len(), None);
-        }
+        let before = self.memory.len();
+        self.memory.retain(|o| t - o.seen <= self.settings.memory_s);
+        self.dirty |= self.memory.len() != before;
         if self.settings.blind || obs.readings.is_empty() {
             return;
         }
@@ -255,58 +393,160 @@ impl<'a> SeraController<'a> {
             }
             let pose = ctx.link_poses(0)[site.link.0] * site.link_from_sensor;
             let origin = Point3::from(pose.translation.vector);
-            let p = origin + (pose.rotation * Vector3::x()) * range;
-            // Approach speed from the range rate of this sensor (conservative: it includes
-            // arm_2's own approach); the assumed speed when there is no history.
-            let approach = match self.last_echo[r.sensor] {
-                Some((t0, r0)) if t > t0 && t - t0 < 0.2 => {
-                    ((r0 - range) / (t - t0)).clamp(0.0, 1.5)
+            let axis = pose.rotation * Vector3::x();
+            let p = origin + axis * range;
+            let h = &mut self.history[r.sensor];
+            h.retain(|e| t - e.0 <= 0.25);
+            h.push((t, range, origin, axis));
+            let v_h = if h.len() >= 3 {
+                // The closing rate of the echoes (least squares) less arm_2's own motion
+                // toward what the sensor sees: what remains is the other's approach.
+                let m = h.len() as f64;
+                let tm = h.iter().map(|e| e.0).sum::<f64>() / m;
+                let rm = h.iter().map(|e| e.1).sum::<f64>() / m;
+                let (mut num, mut den) = (0.0, 0.0);
+                for e in h.iter() {
+                    num += (e.0 - tm) * (e.1 - rm);
+                    den += (e.0 - tm) * (e.0 - tm);
                 }
-                _ => self.settings.other_speed_m_s,
+                let closing = -num / den.max(1e-12);
+                let (first, last) = (h[0], h[h.len() - 1]);
+                let own = (last.2 - first.2).dot(&axis) / (last.0 - first.0).max(1e-9);
+                (closing - own).clamp(0.0, 2.0)
+            } else {
+                self.settings.other_speed_m_s
             };
-            self.last_echo[r.sensor] = Some((t, range));
-            self.memory.push((p, t, range, approach));
+            self.memory.push(Obstacle {
+                p,
+                seen: t,
+                range,
+                v_h,
+            });
+            self.dirty = true;
         }
     }
 
-    /// The smallest distance from arm_2's current link boxes to a remembered point.
-    fn current_distance(&self, q: &[f64]) -> f64 {
-        let mut ctx = QueryContext::new(&self.known);
+    /// Distances from arm_2's links at `q` to each remembered point.
+    fn distances(&self, ctx: &mut QueryContext, q: &[f64]) -> Vec<f64> {
         ctx.set_configuration(&[q]);
-        let mut best = f64::INFINITY;
-        for (p, _, _, _) in &self.memory {
-            for (i, b) in self.known.bodies.iter().enumerate() {
-                if let (Owner::Arm { .. }, Some(c)) = (b.owner, b.cuboid) {
-                    let local = ctx.body_pose(i).inverse_transform_point(p);
-                    best = best.min(
-                        (local.coords.abs() - c.half_extents)
-                            .map(|x| x.max(0.0))
-                            .norm(),
-                    );
-                }
+        self.memory
+            .iter()
+            .map(|o| {
+                self.arm_boxes
+                    .iter()
+                    .map(|(i, h)| {
+                        let local = ctx.body_pose(*i).inverse_transform_point(&o.p);
+                        (local.coords.abs() - h).map(|x| x.max(0.0)).norm()
+                    })
+                    .fold(f64::INFINITY, f64::min)
+            })
+            .collect()
+    }
+
+    /// Largest point speed of arm_2 per unit joint speed along `dir` (m/s per rad/s of the
+    /// fastest joint).
+    fn point_speed_per_rad(&self, dir: &[f64]) -> f64 {
+        let m = dir.iter().map(|x| x.abs()).fold(0.0, f64::max);
+        if m <= 0.0 {
+            return 0.0;
+        }
+        self.levers
+            .iter()
+            .map(|row| {
+                row.iter()
+                    .zip(dir)
+                    .map(|(r, d)| r * d.abs() / m)
+                    .sum::<f64>()
+            })
+            .fold(0.0, f64::max)
+    }
+
+    /// Checks the path ahead against the memory and repairs or replans it. `false` when
+    /// no path avoids the threats now.
+    fn check_path(&mut self, q: &[f64], current: &[f64]) -> bool {
+        if self.next >= self.path.len() || self.memory.is_empty() {
+            return true;
+        }
+        let points: Vec<Point3<f64>> = self.memory.iter().map(|o| o.p).collect();
+        let n = self.roadmap.nodes.len();
+        let t0 = Instant::now();
+        let must = LazyBlocked::with_radii(&self.spheres, &points, self.radii(current, 0.0), n);
+        let ahead = self.path[self.next..].to_vec();
+        if !ahead.iter().any(|&i| must.blocked(i as usize)) {
+            return true;
+        }
+        let goal_node = *ahead.last().unwrap_or(&0);
+        let mut found = None;
+        for extra in [self.settings.prefer_m, 0.0] {
+            let lazy =
+                LazyBlocked::with_radii(&self.spheres, &points, self.radii(current, extra), n);
+            let blocked = |i: usize| lazy.blocked(i);
+            let new = if !blocked(ahead[0] as usize) {
+                self.planner
+                    .repair(
+                        &ahead,
+                        &blocked,
+                        &self.field,
+                        self.settings.repair_expansions,
+                    )
+                    .map(|(p, _)| p)
+            } else {
+                // The node the arm heads for is threatened: re-attach where it is.
+                self.planner.attach_with(q, &blocked).and_then(|from| {
+                    self.planner
+                        .search_guided(from, goal_node, &blocked, &|i| {
+                            self.field.get(i).copied().unwrap_or(0.0)
+                        })
+                        .map(|(_, p)| p)
+                })
+            };
+            self.stats.blocked_nodes = lazy.tested.get();
+            if new.is_some() {
+                found = new;
+                break;
             }
         }
-        best
+        let dt = t0.elapsed().as_nanos() as u64;
+        self.stats.plan_ns += dt;
+        match found {
+            Some(p) => {
+                self.path = p;
+                self.next = 0;
+                self.stats.replans += 1;
+                self.stats.replan_ns.push(dt);
+                true
+            }
+            None => false,
+        }
     }
 
-    fn current_threat(&self, q: &[f64]) -> bool {
-        // The arm's current links against remembered points (sphere then box).
-        let mut ctx = QueryContext::new(&self.known);
-        ctx.set_configuration(&[q]);
-        let reach =
-            self.v_r * (self.model.period_s + self.settings.control_dt_s) + self.settings.margin_m;
-        self.memory.iter().any(|(p, _, r, _)| {
-            let z = 3.0 * self.model.noise_sigma_m + r * self.model.half_angle_rad().tan() + reach;
-            self.known.bodies.iter().enumerate().any(|(i, b)| {
-                if !matches!(b.owner, Owner::Arm { .. }) {
-                    return false;
-                }
-                let Some(c) = b.cuboid else { return false };
-                let local = ctx.body_pose(i).inverse_transform_point(p);
-                let out = (local.coords.abs() - c.half_extents).map(|x| x.max(0.0));
-                out.norm() < z
+    /// A nearby node farther from the sensed points, reachable by a free straight motion.
+    fn evasive_node(&self, q: &[f64], now: f64) -> Option<u32> {
+        let points: Vec<Point3<f64>> = self.memory.iter().map(|o| o.p).collect();
+        let mut cands: Vec<(f64, usize)> = self
+            .roadmap
+            .nodes
+            .iter()
+            .enumerate()
+            .filter(|(_, nd)| distance(&nd.q, q) <= self.settings.evade_radius_rad)
+            .map(|(i, _)| (self.spheres.clearance(i, &points), i))
+            .filter(|&(c, _)| c > now + 0.05)
+            .collect();
+        cands.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let mut ctx = QueryContext::new(self.planner_scene());
+        let settings = SweptSettings::default();
+        cands
+            .into_iter()
+            .take(8)
+            .find(|&(_, i)| {
+                ctx.swept_check(&[q], &[&self.roadmap.nodes[i].q], PairMask::ALL, &settings)
+                    .is_free()
             })
-        })
+            .map(|(_, i)| i as u32)
+    }
+
+    fn planner_scene(&self) -> &Scene {
+        &self.known
     }
 }
 
@@ -320,107 +560,133 @@ impl Controller for SeraController<'_> {
     }
 
     fn step(&mut self, obs: &Observation) -> Vec<f64> {
+        self.sense(obs);
+        let known = self.known.clone();
+        let mut ctx = QueryContext::new(&known);
+        let current = self.distances(&mut ctx, obs.q);
         if obs.target_index != self.target_index {
             self.target_index = obs.target_index;
-            self.plan_to(obs.q, obs.target);
+            self.goal = obs.target.to_vec();
+            self.goal_node = None;
+            self.field.clear();
+            self.path.clear();
+            self.evading = false;
+            self.retry_at = if self.plan_from(obs.q, &current) {
+                None
+            } else {
+                Some(obs.t + self.model.period_s)
+            };
+            self.dirty = false;
         }
-        // arm_2's own largest point speed over the last step (lever bounds × joint rates).
-        if let Some((t0, q0)) = &self.last_q {
-            let dt = (obs.t - t0).max(1e-6);
-            let v = self
-                .levers
-                .iter()
-                .map(|row| {
-                    row.iter()
-                        .zip(obs.q.iter().zip(q0))
-                        .map(|(r, (a, b))| r * (a - b).abs())
-                        .sum::<f64>()
-                        / dt
-                })
-                .fold(0.0, f64::max);
-            self.v_r = v.max(V_FLOOR);
-        }
-        self.last_q = Some((obs.t, obs.q.to_vec()));
-        self.sense(obs);
-        // Imminent threat: protective stop.
-        if !self.memory.is_empty() && self.current_threat(obs.q) {
-            if !self.stopped {
-                self.stats.stops += 1;
-                self.stopped = true;
-            }
-            return obs.q.to_vec();
-        }
-        self.stopped = false;
-        // Threats ahead on the path: repair it.
-        if !self.memory.is_empty() && self.next < self.path.len() {
-            let t0 = Instant::now();
-            let points: Vec<Point3<f64>> = self.memory.iter().map(|m| m.0).collect();
-            // The largest safety distance over the remembered points, each with its own
-            // range and approach speed.
-            let s_max = self
-                .memory
-                .iter()
-                .map(|m| {
-                    self.settings
-                        .safety_distance(&self.model, self.v_r, m.2, m.3)
-                })
-                .fold(0.0, f64::max);
-            // Never plan closer than the arm already is: inside the safety distance, only
-            // nodes that would bring it nearer still are blocked, so it can move away.
-            let s = s_max.min(self.current_distance(obs.q) - 1e-3).max(0.0);
-            let lazy = LazyBlocked::new(&self.spheres, &points, s, self.roadmap.nodes.len());
-            let ahead = &self.path[self.next..];
-            if ahead.iter().any(|&n| lazy.blocked(n as usize)) {
-                let goal_node = *ahead.last().unwrap_or(&0);
-                let repaired = if !lazy.blocked(ahead[0] as usize) {
-                    self.planner
-                        .repair(
-                            ahead,
-                            &|i| lazy.blocked(i),
-                            &self.field,
-                            self.settings.repair_expansions,
-                        )
-                        .map(|(p, _)| p)
+        if let Some(t) = self.retry_at {
+            if obs.t + 1e-9 >= t {
+                self.retry_at = if self.plan_from(obs.q, &current) {
+                    None
                 } else {
-                    // The node the arm heads for is threatened: re-attach where it is.
-                    self.planner
-                        .attach_with(obs.q, &|i| lazy.blocked(i))
-                        .and_then(|from| {
-                            self.planner
-                                .search_guided(from, goal_node, &|i| lazy.blocked(i), &|i| {
-                                    self.field.get(i).copied().unwrap_or(0.0)
-                                })
-                                .map(|(_, p)| p)
-                        })
+                    Some(obs.t + self.model.period_s)
                 };
-                match repaired {
-                    Some(new) => {
-                        self.path = new;
-                        self.next = 0;
-                    }
-                    None => {
-                        // No way around now: hold and try again next step.
-                        self.stats.blocked_nodes = lazy.tested.get();
-                        return obs.q.to_vec();
-                    }
-                }
-                self.stats.replans += 1;
-                let dt = t0.elapsed().as_nanos() as u64;
-                self.stats.plan_ns += dt;
-                self.stats.replan_ns.push(dt);
-                self.stats.blocked_nodes = lazy.tested.get();
+                self.dirty = false;
             }
         }
-        // Follow the path: the next node, then the goal itself.
+        // Threats ahead on the path: repair it (only when the memory changed).
+        if self.retry_at.is_none() && self.dirty && !self.evading {
+            self.dirty = false;
+            if !self.check_path(obs.q, &current) {
+                self.retry_at = Some(obs.t + self.model.period_s);
+            }
+        }
+        // Where to head: the evasive node, the next node, or the goal.
+        let mut target = None;
         while self.next < self.path.len() {
             let nq = &self.roadmap.nodes[self.path[self.next] as usize].q;
-            if sera_graph::roadmap::distance(nq, obs.q) < 1e-3 {
+            if distance(nq, obs.q) < 1e-3 {
                 self.next += 1;
+                if self.evading {
+                    // Arrived where it evaded to: plan on from here.
+                    self.evading = false;
+                    self.retry_at = Some(obs.t);
+                }
             } else {
-                return nq.clone();
+                target = Some(nq.clone());
+                break;
             }
         }
-        self.goal.clone()
+        let target = match (target, self.retry_at) {
+            (Some(t), _) => t,
+            (None, None) => self.goal.clone(),
+            (None, Some(_)) => obs.q.to_vec(),
+        };
+        // Speed and separation: the largest point speed every remembered point allows.
+        let dir: Vec<f64> = target.iter().zip(obs.q).map(|(a, b)| a - b).collect();
+        let full = self.settings.joint_speed * self.point_speed_per_rad(&dir);
+        let mut scale: f64 = 1.0;
+        let mut safety = 0.0;
+        let mut constraining = Vec::new();
+        for (k, (o, &d)) in self.memory.iter().zip(&current).enumerate() {
+            let v = self.settings.allowed_speed(&self.model, d, o.range, o.v_h);
+            if v < full {
+                constraining.push(k);
+                let sc = if full > 0.0 { (v / full).max(0.0) } else { 1.0 };
+                if sc < scale {
+                    scale = sc;
+                    safety = self
+                        .settings
+                        .safety_distance(&self.model, v.max(0.0), o.range, o.v_h);
+                }
+            }
+        }
+        let min_d = current.iter().copied().fold(f64::INFINITY, f64::min);
+        if scale < 1.0 && !constraining.is_empty() {
+            // Moving away from every constraining point is never slowed.
+            let m = dir.iter().map(|x| x.abs()).fold(0.0, f64::max);
+            if m > 0.0 {
+                let h = (self.settings.joint_speed * self.settings.control_dt_s).min(m);
+                let probe: Vec<f64> = obs.q.iter().zip(&dir).map(|(q, d)| q + d * h / m).collect();
+                let after = self.distances(&mut ctx, &probe);
+                if constraining.iter().all(|&k| after[k] > current[k]) {
+                    scale = 1.0;
+                }
+            }
+        }
+        let stopped = scale <= 1e-3 && dir.iter().any(|x| x.abs() > 1e-9);
+        if stopped && !self.telemetry.stopped {
+            self.stats.stops += 1;
+        }
+        let approached = self.memory.iter().zip(&current).any(|(o, &d)| {
+            o.v_h > 0.05
+                && d < self
+                    .settings
+                    .safety_distance(&self.model, 0.0, o.range, o.v_h)
+        });
+        let mut setpoint = if stopped {
+            obs.q.to_vec()
+        } else {
+            let m = dir.iter().map(|x| x.abs()).fold(0.0, f64::max);
+            let h = (scale * self.settings.joint_speed * self.settings.control_dt_s).min(m);
+            if m > 0.0 {
+                obs.q.iter().zip(&dir).map(|(q, d)| q + d * h / m).collect()
+            } else {
+                target
+            }
+        };
+        if stopped && approached && self.settings.evade && !self.evading {
+            if let Some(e) = self.evasive_node(obs.q, min_d) {
+                self.stats.evasions += 1;
+                self.path = vec![e];
+                self.next = 0;
+                self.evading = true;
+                self.retry_at = None;
+                setpoint = self.roadmap.nodes[e as usize].q.clone();
+            }
+        }
+        self.telemetry = Telemetry {
+            sensed_distance_m: min_d,
+            safety_m: safety,
+            speed_scale: if stopped { 0.0 } else { scale },
+            stopped,
+            evading: self.evading,
+        };
+        setpoint
     }
 
     fn stats(&self) -> ControllerStats {
@@ -432,9 +698,10 @@ impl Controller for SeraController<'_> {
     }
 
     fn obstacles(&self) -> Vec<[f64; 3]> {
-        self.memory
-            .iter()
-            .map(|(p, _, _, _)| [p.x, p.y, p.z])
-            .collect()
+        self.memory.iter().map(|o| [o.p.x, o.p.y, o.p.z]).collect()
+    }
+
+    fn telemetry(&self) -> Telemetry {
+        self.telemetry.clone()
     }
 }

@@ -8,6 +8,8 @@ pub mod controller;
 pub mod scenario;
 pub mod sim;
 
-pub use controller::{Controller, ControllerStats, Observation, SeraController, SeraSettings};
+pub use controller::{
+    Controller, ControllerStats, Observation, SeraController, SeraSettings, Telemetry,
+};
 pub use scenario::{generate, Behaviour, Mode, Scenario};
 pub use sim::{run_episode, EpisodeResult, Outcome, TraceRow};

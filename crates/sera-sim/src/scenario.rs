@@ -93,10 +93,40 @@ pub fn reach(
     (!ctx.in_collision_with(&[&q], PairMask::ALL)).then_some(q)
 }
 
+/// Smallest arm–arm clearance along arm_2's straight joint-space motion `a → b` with
+/// arm_1 standing at `q1` (`samples` + 1 evenly spaced states).
+fn line_clearance(
+    ctx: &mut QueryContext,
+    q1: &[f64],
+    a: &[f64],
+    b: &[f64],
+    samples: usize,
+    arm: usize,
+) -> f64 {
+    let mut q = a.to_vec();
+    (0..=samples)
+        .map(|k| {
+            let s = k as f64 / samples as f64;
+            for (x, (u, v)) in q.iter_mut().zip(a.iter().zip(b)) {
+                *x = u + s * (v - u);
+            }
+            let qs: [&[f64]; 2] = if arm == 1 { [q1, &q] } else { [&q, q1] };
+            ctx.clearance_with(&qs, PairMask::ARM_ARM).distance_m
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// Clearance a scripted park must leave at arm_2's start and goal of the leg (m).
+pub const PARK_CLEARANCE_M: f64 = 0.10;
+
 /// A seeded episode: both arms start turned away (joint1 = ∓1.2 rad), arm_2's targets are
-/// reachable touch-frame points; arm_1's scripted targets park its end effector across
-/// arm_2's way: near the midpoint between arm_2's previous end-effector position and its
-/// next target, so that the arms meet unless arm_2 goes around.
+/// reachable touch-frame points; arm_1's scripted targets park its end effector *across
+/// arm_2's way* — where arm_2's end effector passes on its straight joint-space motion from
+/// its previous target (a random point between 30% and 70% of the way, ±3 cm) — so that
+/// the arms meet unless arm_2 goes around. A park is accepted only when the leg stays
+/// solvable and the conflict real: it leaves [`PARK_CLEARANCE_M`] at both ends of arm_2's
+/// leg, arm_1's own straight motion to it keeps 5 cm from arm_2 standing at the leg's
+/// start, and arm_2's straight motion of the leg touches the parked arm_1.
 pub fn generate(scene: &Scene, seed: u64, mode: Mode, behaviour: Behaviour) -> Scenario {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let n = match mode {
@@ -108,6 +138,8 @@ pub fn generate(scene: &Scene, seed: u64, mode: Mode, behaviour: Behaviour) -> S
     let mut arm2_targets = Vec::new();
     let mut arm1_targets = Vec::new();
     let mut prev = q2_start.clone();
+    let mut prev1 = q1_start.clone();
+    let mut ctx = QueryContext::new(scene);
     let ee = |q: &[f64]| -> Point3<f64> {
         let poses = scene.arms[1].robot.fk(q).unwrap_or_default();
         let local = poses
@@ -117,22 +149,43 @@ pub fn generate(scene: &Scene, seed: u64, mode: Mode, behaviour: Behaviour) -> S
         scene.arms[1].world_from_base * Point3::from(local)
     };
     let mut tries = 0;
-    while arm2_targets.len() < n && tries < 200 {
+    while arm2_targets.len() < n && tries < 400 {
         tries += 1;
         let p = touch_point(scene, &mut rng);
         let Some(q) = reach(scene, 1, &p, &prev, rng.random()) else {
             continue;
         };
-        // arm_1 parks across arm_2's way from its previous position to this target.
-        let from = ee(&prev);
-        let mid = Point3::from((from.coords + p.coords) * 0.5);
-        let near = Point3::new(
-            mid.x + rng.random_range(-0.04..0.04),
-            mid.y + rng.random_range(-0.04..0.04),
-            mid.z.max(0.08) + 0.03,
-        );
-        let q1 =
-            reach(scene, 0, &near, &q1_start, rng.random()).unwrap_or_else(|| q1_start.clone());
+        let mut park = None;
+        for _ in 0..8 {
+            let s = rng.random_range(0.3..0.7);
+            let mid_q: Vec<f64> = prev.iter().zip(&q).map(|(a, b)| a + s * (b - a)).collect();
+            let m = ee(&mid_q);
+            let near = Point3::new(
+                m.x + rng.random_range(-0.03..0.03),
+                m.y + rng.random_range(-0.03..0.03),
+                m.z.max(0.06) + rng.random_range(-0.03..0.03),
+            );
+            let Some(q1) = reach(scene, 0, &near, &prev1, rng.random()) else {
+                continue;
+            };
+            let at_goal = ctx.clearance_with(&[&q1, &q], PairMask::ARM_ARM).distance_m;
+            let at_start = ctx
+                .clearance_with(&[&q1, &prev], PairMask::ARM_ARM)
+                .distance_m;
+            if at_goal < PARK_CLEARANCE_M || at_start < PARK_CLEARANCE_M {
+                continue;
+            }
+            if line_clearance(&mut ctx, &prev, &prev1, &q1, 24, 0) < 0.05 {
+                continue;
+            }
+            if line_clearance(&mut ctx, &q1, &prev, &q, 48, 1) > 0.0 {
+                continue;
+            }
+            park = Some(q1);
+            break;
+        }
+        let Some(q1) = park else { continue };
+        prev1 = q1.clone();
         arm1_targets.push(q1);
         arm2_targets.push(([p.x, p.y, p.z], q.clone()));
         prev = q;

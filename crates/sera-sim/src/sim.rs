@@ -13,7 +13,7 @@ use sera_scene::{PairMask, QueryContext, Scene, SweptSettings};
 use sera_sensors::{Reading, SensorArray, SensorSite, UltrasonicModel};
 use serde::{Deserialize, Serialize};
 
-use crate::controller::{Controller, ControllerStats, Observation};
+use crate::controller::{Controller, ControllerStats, Observation, Telemetry};
 use crate::scenario::{reach, Behaviour, Scenario};
 
 /// How an episode ended.
@@ -47,6 +47,8 @@ pub struct TraceRow {
     pub replans: usize,
     /// Target index.
     pub target: usize,
+    /// What the controller reported of its state.
+    pub telemetry: Telemetry,
 }
 
 /// An episode's result.
@@ -211,6 +213,7 @@ pub fn run_episode(
                 obstacles: controller.obstacles().len(),
                 replans: controller.stats().replans,
                 target,
+                telemetry: controller.telemetry(),
             });
         }
         if let Some(what) = contact {
