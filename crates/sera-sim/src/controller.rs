@@ -15,8 +15,9 @@
 //! `S = v_h (T_r + T_s) + v_r T_r + v_r T_s / 2 + Z_d + C`
 //!
 //! with `T_r` the reaction time (sensor period + control step), `T_s` arm_2's stopping time
-//! (`joint_speed / joint_accel`), `v_r` arm_2's largest point speed (lever-arm bound of its
-//! links × joint rates), `v_r T_s / 2` its stopping distance under constant deceleration,
+//! from the speed it moves at (its fastest joint's rate / `joint_accel`, so a slow arm
+//! stops sooner), `v_r` arm_2's largest point speed (lever-arm bound of its links × joint
+//! rates), `v_r T_s / 2` its stopping distance under constant deceleration,
 //! `Z_d = 3σ + r tan(half cone angle)` the uncertainty of a point seen at range `r` (range
 //! noise and the cone's lateral spread) and `C = margin_m`.
 //!
@@ -172,9 +173,14 @@ impl SeraSettings {
         model.period_s + self.control_dt_s
     }
 
-    /// Stopping time `T_s` (s).
-    pub fn stopping_s(&self) -> f64 {
-        self.joint_speed / self.joint_accel
+    /// Stopping time `T_s` (s) from point speed `v_r` when the arm's fastest point moves
+    /// `k` m/s per rad/s of its fastest joint: `(v_r / k) / joint_accel`.
+    pub fn stopping_s(&self, v_r: f64, k: f64) -> f64 {
+        if k <= 0.0 {
+            0.0
+        } else {
+            v_r / k / self.joint_accel
+        }
     }
 
     /// `Z_d` of a point seen at range `r` (m).
@@ -183,17 +189,41 @@ impl SeraSettings {
     }
 
     /// The safety distance `S` for a point seen at range `r` approaching at `v_h`, with
-    /// arm_2's largest point speed `v_r` (see the module docs).
-    pub fn safety_distance(&self, model: &UltrasonicModel, v_r: f64, r: f64, v_h: f64) -> f64 {
-        let (t_r, t_s) = (self.reaction_s(model), self.stopping_s());
+    /// arm_2's largest point speed `v_r` (`k` m/s per rad/s, see [`Self::stopping_s`]).
+    pub fn safety_distance(
+        &self,
+        model: &UltrasonicModel,
+        v_r: f64,
+        k: f64,
+        r: f64,
+        v_h: f64,
+    ) -> f64 {
+        let (t_r, t_s) = (self.reaction_s(model), self.stopping_s(v_r, k));
         v_h * (t_r + t_s) + v_r * t_r + v_r * t_s / 2.0 + self.uncertainty(model, r) + self.margin_m
     }
 
-    /// The largest `v_r` that keeps separation `d` from a point (range `r`, approach `v_h`);
-    /// negative when even a standing arm is too close.
-    pub fn allowed_speed(&self, model: &UltrasonicModel, d: f64, r: f64, v_h: f64) -> f64 {
-        let s0 = self.safety_distance(model, 0.0, r, v_h);
-        (d - s0) / (self.reaction_s(model) + self.stopping_s() / 2.0)
+    /// The largest `v_r` with `S(v_r) ≤ d` for a point (range `r`, approach `v_h`): the
+    /// positive root of the quadratic `S(v_r) = d` (`T_s` grows with `v_r`); negative when
+    /// even a standing arm is too close.
+    pub fn allowed_speed(
+        &self,
+        model: &UltrasonicModel,
+        d: f64,
+        k: f64,
+        r: f64,
+        v_h: f64,
+    ) -> f64 {
+        let c = self.safety_distance(model, 0.0, k, r, v_h) - d;
+        if c > 0.0 {
+            return -c;
+        }
+        let t_r = self.reaction_s(model);
+        if k <= 0.0 {
+            return f64::INFINITY;
+        }
+        let a = 1.0 / (2.0 * k * self.joint_accel);
+        let b = v_h / (k * self.joint_accel) + t_r;
+        (-b + (b * b - 4.0 * a * c).sqrt()) / (2.0 * a)
     }
 }
 
@@ -310,7 +340,7 @@ impl<'a> SeraController<'a> {
             .map(|(o, &d)| {
                 let s = self
                     .settings
-                    .safety_distance(&self.model, 0.0, o.range, o.v_h)
+                    .safety_distance(&self.model, 0.0, 1.0, o.range, o.v_h)
                     + extra;
                 s.min(d - 1e-3).max(0.0)
             })
@@ -618,12 +648,13 @@ impl Controller for SeraController<'_> {
         };
         // Speed and separation: the largest point speed every remembered point allows.
         let dir: Vec<f64> = target.iter().zip(obs.q).map(|(a, b)| a - b).collect();
-        let full = self.settings.joint_speed * self.point_speed_per_rad(&dir);
+        let lever = self.point_speed_per_rad(&dir);
+        let full = self.settings.joint_speed * lever;
         let mut scale: f64 = 1.0;
         let mut safety = 0.0;
         let mut constraining = Vec::new();
         for (k, (o, &d)) in self.memory.iter().zip(&current).enumerate() {
-            let v = self.settings.allowed_speed(&self.model, d, o.range, o.v_h);
+            let v = self.settings.allowed_speed(&self.model, d, lever, o.range, o.v_h);
             if v < full {
                 constraining.push(k);
                 let sc = if full > 0.0 { (v / full).max(0.0) } else { 1.0 };
@@ -631,7 +662,7 @@ impl Controller for SeraController<'_> {
                     scale = sc;
                     safety = self
                         .settings
-                        .safety_distance(&self.model, v.max(0.0), o.range, o.v_h);
+                        .safety_distance(&self.model, v.max(0.0), lever, o.range, o.v_h);
                 }
             }
         }
@@ -656,7 +687,7 @@ impl Controller for SeraController<'_> {
             o.v_h > 0.05
                 && d < self
                     .settings
-                    .safety_distance(&self.model, 0.0, o.range, o.v_h)
+                    .safety_distance(&self.model, 0.0, 1.0, o.range, o.v_h)
         });
         let mut setpoint = if stopped {
             obs.q.to_vec()
