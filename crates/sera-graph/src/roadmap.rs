@@ -324,20 +324,7 @@ impl<'a> Builder<'a> {
     /// The candidate pairs whose straight joint-space motion passes the swept check against
     /// the table and the arm itself, weighted by joint-space length (checked in parallel).
     fn checked_edges(&self, nodes: &[Node], candidates: &[(u32, u32)]) -> Vec<Edge> {
-        let settings = SweptSettings::default();
-        candidates
-            .par_iter()
-            .map_init(
-                || QueryContext::new(&self.arm_scene),
-                |ctx, &(a, b)| {
-                    let (qa, qb) = (&nodes[a as usize].q, &nodes[b as usize].q);
-                    ctx.swept_check(&[qa], &[qb], PairMask::ALL, &settings)
-                        .is_free()
-                        .then(|| (a, b, distance(qa, qb)))
-                },
-            )
-            .flatten()
-            .collect()
+        checked_edges(&self.arm_scene, nodes, candidates)
     }
 
     /// Builds the roadmap.
@@ -486,25 +473,78 @@ impl Builder<'_> {
     /// Returns how many nodes and edges were added; the largest component is kept.
     pub fn enrich(&self, map: &mut Roadmap, extra: &[Node], k: usize) -> (usize, usize) {
         let robot = &self.scene.arms[self.arm].robot;
-        let valid: Vec<Node> = extra
-            .par_iter()
-            .map_init(
-                || QueryContext::new(&self.arm_scene),
-                |ctx, n| {
-                    (robot.check_joints(&n.q).is_ok()
-                        && !ctx.in_collision_with(&[&n.q], PairMask::ALL))
+        join_with(&self.arm_scene, robot, map, extra, k)
+    }
+}
+
+/// The candidate edges whose straight joint-space motion passes the swept check against the
+/// table and the arm itself (`arm_scene` = the arm alone with the statics), weighted by
+/// joint distance.
+fn checked_edges(arm_scene: &Scene, nodes: &[Node], candidates: &[(u32, u32)]) -> Vec<Edge> {
+    let settings = SweptSettings::default();
+    candidates
+        .par_iter()
+        .map_init(
+            || QueryContext::new(arm_scene),
+            |ctx, &(a, b)| {
+                let (qa, qb) = (&nodes[a as usize].q, &nodes[b as usize].q);
+                ctx.swept_check(&[qa], &[qb], PairMask::ALL, &settings)
+                    .is_free()
+                    .then(|| (a, b, distance(qa, qb)))
+            },
+        )
+        .flatten()
+        .collect()
+}
+
+/// Adds `extra` configurations to `map` as joint-space nodes: the valid ones (inside the
+/// limits, free of the table and the arm itself) are joined to their `k` nearest nodes in
+/// joint space by swept-checked edges, and the largest component is kept. Returns the nodes
+/// and edges added.
+///
+/// # Errors
+/// [`GraphError::Invalid`] when the map's arm is not in the scene.
+pub fn join_in_joint_space(
+    scene: &Scene,
+    map: &mut Roadmap,
+    extra: &[Node],
+    k: usize,
+) -> Result<(usize, usize)> {
+    let arm_scene = scene
+        .only_arm(map.arm)
+        .map_err(|e| GraphError::Invalid(e.to_string()))?;
+    let robot = &scene.arms[map.arm].robot;
+    Ok(join_with(&arm_scene, robot, map, extra, k))
+}
+
+fn join_with(
+    arm_scene: &Scene,
+    robot: &sera_robot::RobotModel,
+    map: &mut Roadmap,
+    extra: &[Node],
+    k: usize,
+) -> (usize, usize) {
+    let valid: Vec<Node> = extra
+        .par_iter()
+        .map_init(
+            || QueryContext::new(arm_scene),
+            |ctx, n| {
+                (robot.check_joints(&n.q).is_ok() && !ctx.in_collision_with(&[&n.q], PairMask::ALL))
                     .then(|| n.clone())
-                },
-            )
-            .flatten()
-            .collect();
-        let start = map.nodes.len();
-        map.nodes.extend(valid);
-        let nodes = &map.nodes;
-        let mut candidates: Vec<(u32, u32)> = (start..nodes.len())
-            .into_par_iter()
-            .flat_map_iter(|i| {
-                let mut d: Vec<(f64, usize)> = (0..nodes.len())
+            },
+        )
+        .flatten()
+        .collect();
+    let start = map.nodes.len();
+    map.nodes.extend(valid);
+    let nodes = &map.nodes;
+    let mut candidates: Vec<(u32, u32)> = (start..nodes.len())
+        .into_par_iter()
+        .flat_map_iter(|i| {
+            // Its k nearest among all nodes, and among the map's earlier nodes: new nodes
+            // that lie close together (a trajectory, a line) still join the map.
+            let nearest = |range: std::ops::Range<usize>| {
+                let mut d: Vec<(f64, usize)> = range
                     .filter(|&j| j != i)
                     .map(|j| (distance(&nodes[i].q, &nodes[j].q), j))
                     .collect();
@@ -513,19 +553,66 @@ impl Builder<'_> {
                     d.select_nth_unstable_by(kk - 1, |a, b| a.0.total_cmp(&b.0));
                 }
                 d.truncate(kk);
-                d.into_iter()
-                    .map(move |(_, j)| (i.min(j) as u32, i.max(j) as u32))
-            })
-            .collect();
-        candidates.sort_unstable();
-        candidates.dedup();
-        let added = self.checked_edges(nodes, &candidates);
-        let n_added = (map.nodes.len() - start, added.len());
-        map.edges.extend(added);
-        let (nodes, edges, _) = largest_component(std::mem::take(&mut map.nodes), &map.edges);
-        (map.nodes, map.edges) = (nodes, edges);
-        n_added
+                d
+            };
+            let mut d = nearest(0..nodes.len());
+            if start > 0 {
+                d.extend(nearest(0..start));
+            }
+            d.into_iter()
+                .map(move |(_, j)| (i.min(j) as u32, i.max(j) as u32))
+        })
+        .collect();
+    candidates.sort_unstable();
+    candidates.dedup();
+    let added = checked_edges(arm_scene, nodes, &candidates);
+    let n_added = (map.nodes.len() - start, added.len());
+    map.edges.extend(added);
+    let (nodes, edges, _) = largest_component(std::mem::take(&mut map.nodes), &map.edges);
+    (map.nodes, map.edges) = (nodes, edges);
+    n_added
+}
+
+/// A roadmap without the VAE: `samples` uniformly random configurations of `arm` (seeded),
+/// the valid ones joined to their `k` nearest neighbours in joint space by swept-checked
+/// edges, largest component kept. The ablation baseline of the latent roadmap (same node
+/// count, same checks), and a quick roadmap for tests. Node latents are NaN.
+///
+/// # Errors
+/// [`GraphError::Invalid`] when `arm` is not in the scene or no node is valid.
+pub fn joint_space_roadmap(
+    scene: &Scene,
+    arm: usize,
+    samples: usize,
+    k: usize,
+    seed: u64,
+) -> Result<Roadmap> {
+    let a = scene
+        .arms
+        .get(arm)
+        .ok_or_else(|| GraphError::Invalid(format!("the scene has no arm {arm}")))?;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let other = scene.arms.get(1 - arm.min(1)).map_or(0, |o| o.robot.dof());
+    let extra: Vec<Node> = (0..samples)
+        .map(|_| Node {
+            latent: [f64::NAN, f64::NAN],
+            q: a.robot.random_configuration(&mut rng),
+            q_other: vec![0.0; other],
+            safe_prob: 1.0,
+        })
+        .collect();
+    let mut map = Roadmap {
+        arm,
+        nodes: Vec::new(),
+        edges: Vec::new(),
+    };
+    join_in_joint_space(scene, &mut map, &extra, k)?;
+    if map.nodes.is_empty() {
+        return Err(GraphError::Invalid(format!(
+            "none of {samples} random configurations of arm {arm} is valid"
+        )));
     }
+    Ok(map)
 }
 
 /// Euclidean joint-space distance.

@@ -205,14 +205,7 @@ impl SeraSettings {
     /// The largest `v_r` with `S(v_r) ≤ d` for a point (range `r`, approach `v_h`): the
     /// positive root of the quadratic `S(v_r) = d` (`T_s` grows with `v_r`); negative when
     /// even a standing arm is too close.
-    pub fn allowed_speed(
-        &self,
-        model: &UltrasonicModel,
-        d: f64,
-        k: f64,
-        r: f64,
-        v_h: f64,
-    ) -> f64 {
+    pub fn allowed_speed(&self, model: &UltrasonicModel, d: f64, k: f64, r: f64, v_h: f64) -> f64 {
         let c = self.safety_distance(model, 0.0, k, r, v_h) - d;
         if c > 0.0 {
             return -c;
@@ -271,6 +264,8 @@ pub struct SeraController<'a> {
     evading: bool,
     /// The memory changed since the path was last checked.
     dirty: bool,
+    /// Time of the current step.
+    now: f64,
 }
 
 impl<'a> SeraController<'a> {
@@ -328,6 +323,7 @@ impl<'a> SeraController<'a> {
             retry_at: None,
             evading: false,
             dirty: false,
+            now: 0.0,
         })
     }
 
@@ -341,6 +337,7 @@ impl<'a> SeraController<'a> {
                 let s = self
                     .settings
                     .safety_distance(&self.model, 0.0, 1.0, o.range, o.v_h)
+                    + o.v_h * (self.now - o.seen)
                     + extra;
                 s.min(d - 1e-3).max(0.0)
             })
@@ -399,8 +396,11 @@ impl<'a> SeraController<'a> {
         let mut ctx = QueryContext::new(&self.known);
         ctx.set_configuration(&[obs.q]);
         for r in obs.readings {
-            let (Status::Echo, Some(range)) = (r.status, r.range_m) else {
-                continue;
+            // Something in the blind zone is an obstacle at the minimum range.
+            let range = match (r.status, r.range_m) {
+                (Status::Echo, Some(range)) => range,
+                (Status::BelowMinRange, _) => self.model.min_range_m,
+                _ => continue,
             };
             let Some(site) = self.sites.get(r.sensor) else {
                 continue;
@@ -416,7 +416,8 @@ impl<'a> SeraController<'a> {
                     .echo(&ctx, &known_site, TargetFilter::ALL, &self.bundle)
                 {
                     Echo::Range(e) => (e - range).abs() <= 3.0 * self.model.noise_sigma_m + 0.01,
-                    _ => false,
+                    Echo::BelowMinRange => r.status == Status::BelowMinRange,
+                    Echo::NoEcho => false,
                 };
             if explained {
                 continue;
@@ -590,6 +591,7 @@ impl Controller for SeraController<'_> {
     }
 
     fn step(&mut self, obs: &Observation) -> Vec<f64> {
+        self.now = obs.t;
         self.sense(obs);
         let known = self.known.clone();
         let mut ctx = QueryContext::new(&known);
@@ -654,15 +656,23 @@ impl Controller for SeraController<'_> {
         let mut safety = 0.0;
         let mut constraining = Vec::new();
         for (k, (o, &d)) in self.memory.iter().zip(&current).enumerate() {
-            let v = self.settings.allowed_speed(&self.model, d, lever, o.range, o.v_h);
+            // A point seen `age` ago may have come `v_h · age` nearer since.
+            let d = d - o.v_h * (obs.t - o.seen);
+            let v = self
+                .settings
+                .allowed_speed(&self.model, d, lever, o.range, o.v_h);
             if v < full {
                 constraining.push(k);
                 let sc = if full > 0.0 { (v / full).max(0.0) } else { 1.0 };
                 if sc < scale {
                     scale = sc;
-                    safety = self
-                        .settings
-                        .safety_distance(&self.model, v.max(0.0), lever, o.range, o.v_h);
+                    safety = self.settings.safety_distance(
+                        &self.model,
+                        v.max(0.0),
+                        lever,
+                        o.range,
+                        o.v_h,
+                    );
                 }
             }
         }
@@ -685,9 +695,10 @@ impl Controller for SeraController<'_> {
         }
         let approached = self.memory.iter().zip(&current).any(|(o, &d)| {
             o.v_h > 0.05
-                && d < self
-                    .settings
-                    .safety_distance(&self.model, 0.0, 1.0, o.range, o.v_h)
+                && d - o.v_h * (obs.t - o.seen)
+                    < self
+                        .settings
+                        .safety_distance(&self.model, 0.0, 1.0, o.range, o.v_h)
         });
         let mut setpoint = if stopped {
             obs.q.to_vec()

@@ -4,7 +4,7 @@ use nalgebra::Point3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use sera_robot::{IkSettings, IkSolver, IkTarget};
-use sera_scene::{PairMask, QueryContext, Scene};
+use sera_scene::{PairMask, QueryContext, Scene, SweptSettings};
 use serde::{Deserialize, Serialize};
 
 /// Mode A: one target per arm; mode B: a sequence of three.
@@ -116,17 +116,45 @@ fn line_clearance(
         .fold(f64::INFINITY, f64::min)
 }
 
+/// Where along arm_2's straight motion `a → b` (fraction 0–1) it first touches arm_1
+/// standing at `q1`, if it does.
+fn first_contact(
+    ctx: &mut QueryContext,
+    q1: &[f64],
+    a: &[f64],
+    b: &[f64],
+    samples: usize,
+) -> Option<f64> {
+    let mut q = a.to_vec();
+    (0..=samples).map(|k| k as f64 / samples as f64).find(|&s| {
+        for (x, (u, v)) in q.iter_mut().zip(a.iter().zip(b)) {
+            *x = u + s * (v - u);
+        }
+        ctx.in_collision_with(&[q1, &q], PairMask::ARM_ARM)
+    })
+}
+
+/// The largest joint difference (rad): the duration of a straight motion at 1 rad/s.
+fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
+}
+
 /// Clearance a scripted park must leave at arm_2's start and goal of the leg (m).
 pub const PARK_CLEARANCE_M: f64 = 0.10;
 
 /// A seeded episode: both arms start turned away (joint1 = ∓1.2 rad), arm_2's targets are
-/// reachable touch-frame points; arm_1's scripted targets park its end effector *across
+/// reachable touch-frame points, each reached from the previous one by a straight
+/// joint-space motion free of the table and of arm_2 itself; arm_1's scripted targets park its end effector *across
 /// arm_2's way* — where arm_2's end effector passes on its straight joint-space motion from
 /// its previous target (a random point between 30% and 70% of the way, ±3 cm) — so that
 /// the arms meet unless arm_2 goes around. A park is accepted only when the leg stays
 /// solvable and the conflict real: it leaves [`PARK_CLEARANCE_M`] at both ends of arm_2's
 /// leg, arm_1's own straight motion to it keeps 5 cm from arm_2 standing at the leg's
-/// start, and arm_2's straight motion of the leg touches the parked arm_1.
+/// start, arm_2's straight motion of the leg touches the parked arm_1, and arm_1 (leaving
+/// when the leg starts, at 1 rad/s) is parked 0.1 s before arm_2 would get there.
 pub fn generate(scene: &Scene, seed: u64, mode: Mode, behaviour: Behaviour) -> Scenario {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let n = match mode {
@@ -140,6 +168,8 @@ pub fn generate(scene: &Scene, seed: u64, mode: Mode, behaviour: Behaviour) -> S
     let mut prev = q2_start.clone();
     let mut prev1 = q1_start.clone();
     let mut ctx = QueryContext::new(scene);
+    let solo2_scene = scene.only_arm(1).ok();
+    let mut solo2 = QueryContext::new(solo2_scene.as_ref().unwrap_or(scene));
     let ee = |q: &[f64]| -> Point3<f64> {
         let poses = scene.arms[1].robot.fk(q).unwrap_or_default();
         let local = poses
@@ -155,9 +185,17 @@ pub fn generate(scene: &Scene, seed: u64, mode: Mode, behaviour: Behaviour) -> S
         let Some(q) = reach(scene, 1, &p, &prev, rng.random()) else {
             continue;
         };
+        // arm_2's straight leg itself is free of the table and of itself: only arm_1 is
+        // in its way.
+        if !solo2
+            .swept_check(&[&prev], &[&q], PairMask::ALL, &SweptSettings::default())
+            .is_free()
+        {
+            continue;
+        }
         let mut park = None;
-        for _ in 0..8 {
-            let s = rng.random_range(0.3..0.7);
+        for _ in 0..24 {
+            let s = rng.random_range(0.3..0.8);
             let mid_q: Vec<f64> = prev.iter().zip(&q).map(|(a, b)| a + s * (b - a)).collect();
             let m = ee(&mid_q);
             let near = Point3::new(
@@ -178,7 +216,13 @@ pub fn generate(scene: &Scene, seed: u64, mode: Mode, behaviour: Behaviour) -> S
             if line_clearance(&mut ctx, &prev, &prev1, &q1, 24, 0) < 0.05 {
                 continue;
             }
-            if line_clearance(&mut ctx, &q1, &prev, &q, 48, 1) > 0.0 {
+            // arm_2's straight leg must touch the parked arm_1, and arm_1 must be parked
+            // (at 1 rad/s) at least 0.1 s before arm_2 would get there.
+            let Some(touch) = first_contact(&mut ctx, &q1, &prev, &q, 48) else {
+                continue;
+            };
+            let leg_s = max_abs_diff(&prev, &q);
+            if max_abs_diff(&prev1, &q1) + 0.1 > touch * leg_s {
                 continue;
             }
             park = Some(q1);

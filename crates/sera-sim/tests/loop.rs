@@ -1,86 +1,136 @@
-//! The closed loop on a hand-made roadmap (the straight joint-space line from arm_2's start
-//! to its target, cut into nodes): the ground-truth monitor catches a blind arm_2 driving
-//! into arm_1 parked across its way, and the same seed gives the same trace.
+//! The closed loop, on a roadmap built here without a VAE (random joint-space nodes plus
+//! the straight line from arm_2's start to its target, so the shortest unblocked path is
+//! that line): scripted scenarios park arm_1 across it.
+//! - with its sensors, SERA's controller replans around the parked arm and succeeds
+//!   without contact;
+//! - blind, the same controller on the same roadmap drives into arm_1 and the ground-truth
+//!   monitor reports the contact;
+//! - with arm_1 standing still out of the way, no replan happens;
+//! - the same seed gives the same trace.
 
-use sera_graph::roadmap::Node;
+use sera_graph::roadmap::{distance, join_in_joint_space, joint_space_roadmap, Node};
 use sera_graph::Roadmap;
 use sera_scene::Scene;
-use sera_sensors::{face_centre_sites, SensorSite, UltrasonicModel};
-use sera_sim::{generate, run_episode, Behaviour, Mode, Outcome, SeraController, SeraSettings};
+use sera_sensors::{face_centre_sites, UltrasonicModel};
+use sera_sim::{
+    generate, run_episode, Behaviour, EpisodeResult, Mode, Outcome, Scenario, SeraController,
+    SeraSettings,
+};
 
-fn line_roadmap(a: &[f64], b: &[f64], n: usize) -> Roadmap {
-    let nodes = (0..n)
-        .map(|k| {
-            let s = k as f64 / (n - 1) as f64;
-            Node {
-                latent: [s, 0.0],
-                q: a.iter().zip(b).map(|(x, y)| x + s * (y - x)).collect(),
+/// Random joint-space nodes plus arm_2's straight line of every leg of `sc`.
+fn roadmap_for(scene: &Scene, base: &Roadmap, sc: &Scenario) -> Roadmap {
+    let mut map = base.clone();
+    let mut from = sc.q2_start.clone();
+    let mut line = Vec::new();
+    for (_, q) in &sc.arm2_targets {
+        let n = (distance(&from, q) / 0.05).ceil().max(2.0) as usize;
+        for k in 0..=n {
+            let s = k as f64 / n as f64;
+            line.push(Node {
+                latent: [f64::NAN, f64::NAN],
+                q: from.iter().zip(q).map(|(a, b)| a + s * (b - a)).collect(),
                 q_other: vec![0.0; 6],
                 safe_prob: 1.0,
-            }
-        })
-        .collect::<Vec<Node>>();
-    let edges = (0..n - 1)
-        .map(|k| {
-            (
-                k as u32,
-                k as u32 + 1,
-                sera_graph::roadmap::distance(&nodes[k].q, &nodes[k + 1].q),
-            )
-        })
-        .collect();
-    Roadmap {
-        arm: 1,
-        nodes,
-        edges,
+            });
+        }
+        from = q.clone();
     }
+    join_in_joint_space(scene, &mut map, &line, 8).unwrap();
+    map
 }
 
-fn sites(scene: &Scene) -> Vec<SensorSite> {
-    face_centre_sites(scene, 1)
+fn run(scene: &Scene, map: &Roadmap, sc: &Scenario, blind: bool) -> EpisodeResult {
+    let model = UltrasonicModel::default();
+    let sites = face_centre_sites(scene, 1);
+    let settings = SeraSettings {
+        blind,
+        ..SeraSettings::default()
+    };
+    let mut c = SeraController::new(scene, map, sites.clone(), model.clone(), settings).unwrap();
+    run_episode(scene, sc, &sites, &model, &mut c, 10)
+}
+
+fn base(scene: &Scene) -> Roadmap {
+    joint_space_roadmap(scene, 1, 6000, 10, 7).unwrap()
 }
 
 #[test]
-fn a_blind_arm_drives_into_arm_1_and_the_monitor_sees_it_and_runs_repeat() {
+fn sera_replans_around_arm_1_parked_across_its_path_and_blind_it_collides() {
     let scene = Scene::builtin("dual_manipulator_h").unwrap();
-    let model = UltrasonicModel::default();
-    let sites = sites(&scene);
-    let mut collisions = 0;
-    for seed in 0..4 {
+    let base = base(&scene);
+    let (mut seeing_ok, mut blind_hits, mut replans) = (0, 0, 0);
+    let seeds = 0..6u64;
+    for seed in seeds.clone() {
         let sc = generate(&scene, seed, Mode::A, Behaviour::Scripted);
-        let map = line_roadmap(&sc.q2_start, &sc.arm2_targets[0].1, 25);
-        let run = |blind: bool| {
-            let settings = SeraSettings {
-                blind,
-                ..SeraSettings::default()
-            };
-            let mut c =
-                SeraController::new(&scene, &map, sites.clone(), model.clone(), settings).unwrap();
-            run_episode(&scene, &sc, &sites, &model, &mut c, 20)
-        };
-        let blind = run(true);
-        if blind.outcome == Outcome::Collision {
-            collisions += 1;
-            assert!(
-                blind.contact.as_deref().unwrap_or("").contains("arm_1"),
-                "{:?}",
-                blind.contact
-            );
-            assert!(blind.min_clearance_m <= 0.0);
-        }
-        // Same seed, same trace.
-        let again = run(true);
-        assert_eq!(blind.trace, again.trace);
-        assert_eq!(blind.outcome, again.outcome);
-        // With its sensors (not asserted yet: the controller is work in progress).
-        let seeing = run(false);
+        assert_eq!(sc.arm2_targets.len(), 1);
+        let map = roadmap_for(&scene, &base, &sc);
+        let seeing = run(&scene, &map, &sc, false);
+        let blind = run(&scene, &map, &sc, true);
         println!(
-            "seed {seed}: blind {:?}, with sensors {:?} (replans {}, stops {})",
-            blind.outcome, seeing.outcome, seeing.stats.replans, seeing.stats.stops
+            "seed {seed}: sensors {:?} (replans {}, stops {}, min clearance {:.3} m), blind {:?} {:?}",
+            seeing.outcome,
+            seeing.stats.replans,
+            seeing.stats.stops,
+            seeing.min_clearance_m,
+            blind.outcome,
+            blind.contact
         );
+        if seeing.outcome == Outcome::Success {
+            assert!(seeing.min_clearance_m > 0.0);
+            seeing_ok += 1;
+            replans += seeing.stats.replans;
+        }
+        if blind.outcome == Outcome::Collision {
+            assert!(blind.contact.as_deref().unwrap_or("").contains("arm_1"));
+            assert!(blind.min_clearance_m <= 0.0);
+            assert_eq!(blind.stats.replans, 0);
+            blind_hits += 1;
+        }
     }
+    let n = seeds.count();
     assert!(
-        collisions >= 3,
-        "arm_1 parks across arm_2's way: the blind arm must hit it ({collisions}/4)"
+        seeing_ok >= n - 1,
+        "with sensors: {seeing_ok}/{n} successes"
     );
+    assert!(blind_hits >= n - 1, "blind: {blind_hits}/{n} collisions");
+    assert!(
+        replans >= n,
+        "the way around is found by replanning ({replans} replans)"
+    );
+}
+
+#[test]
+fn with_arm_1_standing_still_the_arm_reaches_its_target_without_replanning() {
+    let scene = Scene::builtin("dual_manipulator_h").unwrap();
+    let base = base(&scene);
+    // arm_1 turned away, arm_2's target on its own side of the table (x ≥ 0.45 m).
+    let sc = (0..)
+        .map(|seed| Scenario {
+            q1_start: vec![-1.5, -0.3, 0.6, 0.0, 0.3, 0.0],
+            ..generate(&scene, seed, Mode::A, Behaviour::Still)
+        })
+        .find(|sc| sc.arm2_targets[0].0[0] >= 0.45)
+        .unwrap();
+    let map = roadmap_for(&scene, &base, &sc);
+    let r = run(&scene, &map, &sc, false);
+    assert_eq!(r.outcome, Outcome::Success, "{:?}", r.stats);
+    assert_eq!(r.stats.replans, 0);
+    assert_eq!(r.stats.stops, 0);
+    assert!(r.min_clearance_m > 0.0);
+}
+
+#[test]
+fn mode_b_runs_three_targets_without_contact_and_a_seed_repeats_its_trace() {
+    let scene = Scene::builtin("dual_manipulator_h").unwrap();
+    let base = base(&scene);
+    let sc = generate(&scene, 1, Mode::B, Behaviour::Scripted);
+    assert_eq!(sc.arm2_targets.len(), 3);
+    let map = roadmap_for(&scene, &base, &sc);
+    let a = run(&scene, &map, &sc, false);
+    println!("{:?} {:?}", a.outcome, a.stats);
+    assert_ne!(a.outcome, Outcome::Collision);
+    assert!(a.targets_reached >= 1);
+    let b = run(&scene, &map, &sc, false);
+    assert_eq!(a.trace, b.trace);
+    assert_eq!(a.stats.replans, b.stats.replans);
 }
