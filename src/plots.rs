@@ -526,3 +526,191 @@ pub fn roadmap(
     }
     Ok(())
 }
+
+/// `latent_path.png` of an episode: the roadmap over the decoder's safe/colliding map, the
+/// initial plan (blue), the later replanned paths (grey) and the way arm_2 actually went
+/// (orange: the latent position of the roadmap node nearest to its configuration over
+/// time) — the paper's adaptive-path figure. Joint-space nodes (no latent) are left out.
+pub fn episode_latent(
+    out: &Path,
+    vae: &sera_vae::Vae,
+    roadmap: &sera_graph::Roadmap,
+    latent_box: [f64; 4],
+    result: &sera_sim::EpisodeResult,
+) -> Result<()> {
+    ensure_font()?;
+    let [x0, x1, y0, y1] = latent_box;
+    let g = 100usize;
+    let z = sera_vae::eval::latent_grid(latent_box, g, vae.config.latent);
+    let (mut j, mut p) = (vec![0f32; g * g * vae.config.joints], vec![0f32; g * g]);
+    vae.decode_batch(&z, &mut j, &mut p, &mut sera_vae::Scratch::default());
+    let root = BitMapBackend::new(out, (900, 850)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let mut c = ChartBuilder::on(&root)
+        .margin(15)
+        .caption(
+            format!(
+                "{:?}: initial plan (blue), replans (grey, {}), followed (orange)",
+                result.outcome, result.stats.replans
+            ),
+            ("sans-serif", 16),
+        )
+        .x_label_area_size(40)
+        .y_label_area_size(55)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(err)?;
+    c.configure_mesh()
+        .x_desc("z1")
+        .y_desc("z2")
+        .draw()
+        .map_err(err)?;
+    let (dx, dy) = ((x1 - x0) / (g - 1) as f64, (y1 - y0) / (g - 1) as f64);
+    c.draw_series((0..g * g).map(|k| {
+        let (x, y) = (x0 + dx * (k % g) as f64, y0 + dy * (k / g) as f64);
+        let colour = if p[k] > 0.5 {
+            RGBColor(215, 240, 215)
+        } else {
+            RGBColor(245, 210, 210)
+        };
+        Rectangle::new(
+            [(x - dx / 2.0, y - dy / 2.0), (x + dx / 2.0, y + dy / 2.0)],
+            colour.filled(),
+        )
+    }))
+    .map_err(err)?;
+    let at = |i: u32| {
+        let l = roadmap.nodes[i as usize].latent;
+        (l[0], l[1])
+    };
+    let finite = |i: &u32| roadmap.nodes[*i as usize].latent[0].is_finite();
+    c.draw_series(
+        roadmap
+            .edges
+            .iter()
+            .filter(|(a, b, _)| finite(a) && finite(b))
+            .map(|&(a, b, _)| PathElement::new(vec![at(a), at(b)], BLACK.mix(0.06))),
+    )
+    .map_err(err)?;
+    let line = |nodes: &[u32]| -> Vec<(f64, f64)> {
+        nodes.iter().filter(|i| finite(i)).map(|&i| at(i)).collect()
+    };
+    for (k, (_, path)) in result.paths.iter().enumerate().skip(1) {
+        let _ = k;
+        c.draw_series(std::iter::once(PathElement::new(
+            line(path),
+            RGBColor(120, 120, 120).stroke_width(1),
+        )))
+        .map_err(err)?;
+    }
+    if let Some((_, first)) = result.paths.first() {
+        c.draw_series(std::iter::once(PathElement::new(
+            line(first),
+            RGBColor(40, 90, 220).stroke_width(3),
+        )))
+        .map_err(err)?;
+    }
+    let followed: Vec<(f64, f64)> = result
+        .trace
+        .iter()
+        .filter_map(|r| {
+            let (i, _) = roadmap
+                .nodes
+                .iter()
+                .enumerate()
+                .filter(|(_, n)| n.latent[0].is_finite())
+                .map(|(i, n)| (i, sera_graph::roadmap::distance(&n.q, &r.q2)))
+                .min_by(|a, b| a.1.total_cmp(&b.1))?;
+            Some(at(i as u32))
+        })
+        .collect();
+    c.draw_series(std::iter::once(PathElement::new(
+        followed.clone(),
+        RGBColor(240, 130, 0).stroke_width(3),
+    )))
+    .map_err(err)?;
+    for (pt, label) in [(followed.first(), "start"), (followed.last(), "end")] {
+        if let Some(&pt) = pt {
+            c.draw_series(std::iter::once(Circle::new(pt, 6, BLACK.filled())))
+                .map_err(err)?;
+            c.draw_series(std::iter::once(Text::new(label, pt, ("sans-serif", 18))))
+                .map_err(err)?;
+        }
+    }
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+/// `clearance.png` of an episode: the true arm–arm clearance, the distance arm_2 sensed to
+/// its remembered obstacle points and the safety distance S in force, over time; replans
+/// as vertical ticks at the bottom.
+pub fn episode_clearance(out: &Path, result: &sera_sim::EpisodeResult) -> Result<()> {
+    ensure_font()?;
+    let t_end = result.trace.last().map_or(1.0, |r| r.t).max(0.1);
+    let y_max = result
+        .trace
+        .iter()
+        .map(|r| r.clearance_m)
+        .fold(0.1, f64::max)
+        .min(1.0)
+        * 1.1;
+    let root = BitMapBackend::new(out, (1000, 500)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let mut c = ChartBuilder::on(&root)
+        .margin(15)
+        .caption(
+            format!(
+                "{:?} — true clearance (black), sensed distance (blue), safety distance S (red)",
+                result.outcome
+            ),
+            ("sans-serif", 16),
+        )
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..t_end, 0.0..y_max)
+        .map_err(err)?;
+    c.configure_mesh()
+        .x_desc("time (s)")
+        .y_desc("distance (m)")
+        .draw()
+        .map_err(err)?;
+    c.draw_series(LineSeries::new(
+        result.trace.iter().map(|r| (r.t, r.clearance_m.max(0.0))),
+        BLACK.stroke_width(2),
+    ))
+    .map_err(err)?;
+    c.draw_series(
+        result
+            .trace
+            .iter()
+            .filter(|r| r.telemetry.sensed_distance_m.is_finite())
+            .map(|r| {
+                Circle::new(
+                    (r.t, r.telemetry.sensed_distance_m.min(y_max)),
+                    2,
+                    BLUE.filled(),
+                )
+            }),
+    )
+    .map_err(err)?;
+    c.draw_series(
+        result
+            .trace
+            .iter()
+            .filter(|r| r.telemetry.safety_m > 0.0)
+            .map(|r| Circle::new((r.t, r.telemetry.safety_m.min(y_max)), 2, RED.filled())),
+    )
+    .map_err(err)?;
+    let mut last = 0;
+    for r in &result.trace {
+        if r.replans > last {
+            last = r.replans;
+            c.draw_series(std::iter::once(PathElement::new(
+                vec![(r.t, 0.0), (r.t, y_max * 0.06)],
+                RGBColor(230, 120, 0).stroke_width(2),
+            )))
+            .map_err(err)?;
+        }
+    }
+    root.present().map_err(err)?;
+    Ok(())
+}

@@ -59,9 +59,21 @@ pub struct RunArgs {
     /// Ignore the sensors (blind ablation).
     #[arg(long)]
     blind: bool,
-    /// Write each episode's trace and summary here.
+    /// Controller settings (JSON object with any of `SeraSettings`' fields).
+    #[arg(long)]
+    settings: Option<PathBuf>,
+    /// Write each episode's trace (JSON + CSV), plots and `summary.json` here.
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Plots for the first this many episodes (with `--out`).
+    #[arg(long, default_value_t = 4)]
+    plots: u64,
+    /// Worker threads (episodes run in parallel; default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    json: bool,
 }
 
 /// Loads sensor sites: a `sensors.json` or the face-centre default.
@@ -82,9 +94,100 @@ pub fn load_sites(scene: &Scene, path: Option<&PathBuf>) -> Result<Vec<SensorSit
     }
 }
 
+/// Wilson score interval (95%) of `k` successes in `n`.
+pub fn wilson(k: usize, n: usize) -> (f64, f64) {
+    if n == 0 {
+        return (0.0, 1.0);
+    }
+    let (z, n, p) = (1.96f64, n as f64, k as f64 / n as f64);
+    let d = 1.0 + z * z / n;
+    let c = (p + z * z / (2.0 * n)) / d;
+    let h = z * ((p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt()) / d;
+    ((c - h).max(0.0), (c + h).min(1.0))
+}
+
+/// The `p`-quantile (nearest rank) of `v`; 0 when empty.
+pub fn quantile(v: &[f64], p: f64) -> f64 {
+    let mut v = v.to_vec();
+    v.sort_by(f64::total_cmp);
+    if v.is_empty() {
+        0.0
+    } else {
+        v[((v.len() - 1) as f64 * p).round() as usize]
+    }
+}
+
+/// One episode's line of the summary.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct EpisodeRow {
+    /// Seed.
+    pub seed: u64,
+    /// Outcome.
+    pub outcome: Outcome,
+    /// Targets reached / of.
+    pub targets_reached: usize,
+    /// Targets.
+    pub targets: usize,
+    /// T (s).
+    pub total_s: f64,
+    /// Compute part (s).
+    pub compute_s: f64,
+    /// Execution part (s).
+    pub execution_s: f64,
+    /// Replans.
+    pub replans: usize,
+    /// Protective stops.
+    pub stops: usize,
+    /// Evasions.
+    pub evasions: usize,
+    /// Smallest true clearance (m).
+    pub min_clearance_m: f64,
+    /// Contact, for collisions.
+    pub contact: Option<String>,
+}
+
+/// Writes an episode's trace as CSV (one row per logged instant).
+fn write_trace_csv(path: &std::path::Path, r: &sera_sim::EpisodeResult) -> Result<()> {
+    use std::fmt::Write as _;
+    let mut s = String::from("t_s");
+    for arm in ["arm_1", "arm_2"] {
+        for j in 1..=6 {
+            let _ = write!(s, ",{arm}_joint{j}");
+        }
+    }
+    s.push_str(",clearance_m,sensed_distance_m,safety_m,speed_scale,stopped,evading,echoes,obstacles,replans,target\n");
+    for row in &r.trace {
+        let _ = write!(s, "{}", row.t);
+        for v in row.q1.iter().chain(&row.q2) {
+            let _ = write!(s, ",{v}");
+        }
+        let tl = &row.telemetry;
+        let sensed = if tl.sensed_distance_m.is_finite() {
+            tl.sensed_distance_m.to_string()
+        } else {
+            String::new()
+        };
+        let _ = writeln!(
+            s,
+            ",{},{sensed},{},{},{},{},{},{},{},{}",
+            row.clearance_m,
+            tl.safety_m,
+            tl.speed_scale,
+            u8::from(tl.stopped),
+            u8::from(tl.evading),
+            row.echoes,
+            row.obstacles,
+            row.replans,
+            row.target
+        );
+    }
+    std::fs::write(path, s).with_context(|| format!("writing {}", path.display()))
+}
+
 /// `sera run`.
 pub fn run(a: &RunArgs) -> Result<()> {
-    let (_, card) =
+    use rayon::prelude::*;
+    let (vae, card) =
         sera_vae::load(&a.model).with_context(|| format!("loading model {}", a.model.display()))?;
     let spec = card.provenance["dataset"]["scene"]
         .as_str()
@@ -103,46 +206,172 @@ pub fn run(a: &RunArgs) -> Result<()> {
         BehaviourArg::Adversarial => Behaviour::Adversarial,
         BehaviourArg::Still => Behaviour::Still,
     };
-    let (mut ok, mut coll, mut timeout) = (0, 0, 0);
-    for seed in a.seed..a.seed + a.episodes {
-        let scenario = generate(&scene, seed, mode, behaviour);
-        let settings = SeraSettings {
-            blind: a.blind,
-            ..SeraSettings::default()
-        };
-        let mut c = SeraController::new(&scene, &roadmap, sites.clone(), model.clone(), settings)?;
-        let r = run_episode(&scene, &scenario, &sites, &model, &mut c, 10);
-        match r.outcome {
-            Outcome::Success => ok += 1,
-            Outcome::Collision => coll += 1,
-            Outcome::Timeout => timeout += 1,
+    let mut settings: SeraSettings = match &a.settings {
+        Some(p) => serde_json::from_str(
+            &std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
+        )
+        .with_context(|| format!("{}: not a valid controller settings object", p.display()))?,
+        None => SeraSettings::default(),
+    };
+    settings.blind |= a.blind;
+    if let Some(dir) = &a.out {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(a.threads.unwrap_or(0))
+        .build()?;
+    let progress = crate::dataset_cmd::Progress::new("episodes");
+    let done = std::sync::atomic::AtomicU64::new(0);
+    let seeds: Vec<u64> = (a.seed..a.seed + a.episodes).collect();
+    let results: Vec<Result<(EpisodeRow, Vec<u64>)>> = pool.install(|| {
+        seeds
+            .par_iter()
+            .map(|&seed| -> Result<(EpisodeRow, Vec<u64>)> {
+                let scenario = generate(&scene, seed, mode, behaviour);
+                anyhow::ensure!(
+                    !scenario.arm2_targets.is_empty(),
+                    "seed {seed}: no reachable target for arm_2 was found"
+                );
+                let mut c = SeraController::new(
+                    &scene,
+                    &roadmap,
+                    sites.clone(),
+                    model.clone(),
+                    settings.clone(),
+                )?;
+                let r = run_episode(&scene, &scenario, &sites, &model, &mut c, 10);
+                if let Some(dir) = &a.out {
+                    let f = dir.join(format!("episode_{seed}.json"));
+                    std::fs::write(
+                        &f,
+                        serde_json::to_string(
+                            &serde_json::json!({"scenario": scenario, "result": r}),
+                        )?,
+                    )
+                    .with_context(|| format!("writing {}", f.display()))?;
+                    write_trace_csv(&dir.join(format!("episode_{seed}.csv")), &r)?;
+                    if seed < a.seed + a.plots {
+                        if let Some(bx) = card.latent_box {
+                            crate::plots::episode_latent(
+                                &dir.join(format!("episode_{seed}_latent.png")),
+                                &vae,
+                                &roadmap,
+                                bx,
+                                &r,
+                            )?;
+                        }
+                        crate::plots::episode_clearance(
+                            &dir.join(format!("episode_{seed}_clearance.png")),
+                            &r,
+                        )?;
+                    }
+                }
+                let row = EpisodeRow {
+                    seed,
+                    outcome: r.outcome,
+                    targets_reached: r.targets_reached,
+                    targets: scenario.arm2_targets.len(),
+                    total_s: r.total_s,
+                    compute_s: r.compute_s,
+                    execution_s: r.execution_s,
+                    replans: r.stats.replans,
+                    stops: r.stats.stops,
+                    evasions: r.stats.evasions,
+                    min_clearance_m: r.min_clearance_m,
+                    contact: r.contact.clone(),
+                };
+                let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+                progress.update(n, seeds.len() as u64);
+                Ok((row, r.stats.replan_ns.clone()))
+            })
+            .collect()
+    });
+    progress.finish();
+    let mut rows = Vec::new();
+    let mut latencies = Vec::new();
+    for r in results {
+        let (row, lat) = r?;
+        rows.push(row);
+        latencies.extend(lat.into_iter().map(|ns| ns as f64 / 1e3));
+    }
+    let count = |o: Outcome| rows.iter().filter(|r| r.outcome == o).count();
+    let (ok, coll, timeout) = (
+        count(Outcome::Success),
+        count(Outcome::Collision),
+        count(Outcome::Timeout),
+    );
+    let n = rows.len();
+    let (lo, hi) = wilson(ok, n);
+    let succ: Vec<&EpisodeRow> = rows
+        .iter()
+        .filter(|r| r.outcome == Outcome::Success)
+        .collect();
+    let mean = |v: Vec<f64>| {
+        if v.is_empty() {
+            0.0
+        } else {
+            v.iter().sum::<f64>() / v.len() as f64
         }
+    };
+    let summary = serde_json::json!({
+        "controller": if settings.blind { "sera (blind ablation)" } else { "sera" },
+        "mode": format!("{mode:?}"),
+        "behaviour": format!("{behaviour:?}").to_lowercase(),
+        "episodes": n,
+        "first_seed": a.seed,
+        "success": ok,
+        "collision": coll,
+        "timeout": timeout,
+        "success_ratio": ok as f64 / n.max(1) as f64,
+        "success_ratio_ci95": [lo, hi],
+        "total_s_mean_success": mean(succ.iter().map(|r| r.total_s).collect()),
+        "compute_s_mean_success": mean(succ.iter().map(|r| r.compute_s).collect()),
+        "execution_s_mean_success": mean(succ.iter().map(|r| r.execution_s).collect()),
+        "replans_per_episode": mean(rows.iter().map(|r| r.replans as f64).collect()),
+        "stops_per_episode": mean(rows.iter().map(|r| r.stops as f64).collect()),
+        "replan_latency_us_p50": quantile(&latencies, 0.5),
+        "replan_latency_us_p99": quantile(&latencies, 0.99),
+        "replans_timed": latencies.len(),
+        "roadmap": {"nodes": roadmap.nodes.len(), "edges": roadmap.edges.len()},
+        "sensors": sites.len(),
+        "settings": settings,
+        "episodes_detail": rows,
+    });
+    if let Some(dir) = &a.out {
+        let f = dir.join("summary.json");
+        std::fs::write(&f, serde_json::to_string_pretty(&summary)?)
+            .with_context(|| format!("writing {}", f.display()))?;
+    }
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+        return Ok(());
+    }
+    for r in &rows {
         println!(
-            "seed {seed}: {:?} ({} of {} targets) T = {:.2} s (compute {:.4} s + execution {:.2} s), replans {}, stops {}, min clearance {:.3} m{}",
+            "seed {}: {:?} ({} of {} targets) T = {:.2} s (compute {:.4} s + execution {:.2} s), replans {}, stops {}, evasions {}, min clearance {:.3} m{}",
+            r.seed,
             r.outcome,
             r.targets_reached,
-            scenario.arm2_targets.len(),
+            r.targets,
             r.total_s,
             r.compute_s,
             r.execution_s,
-            r.stats.replans,
-            r.stats.stops,
+            r.replans,
+            r.stops,
+            r.evasions,
             r.min_clearance_m,
             r.contact.as_ref().map(|c| format!(", contact {c}")).unwrap_or_default()
         );
-        if let Some(dir) = &a.out {
-            std::fs::create_dir_all(dir)?;
-            let f = dir.join(format!("episode_{seed}.json"));
-            std::fs::write(
-                &f,
-                serde_json::to_string(&serde_json::json!({"scenario": scenario, "result": r}))?,
-            )
-            .with_context(|| format!("writing {}", f.display()))?;
-        }
     }
     println!(
-        "{} episodes: {ok} success, {coll} collision, {timeout} timeout",
-        a.episodes
+        "{n} episodes: {ok} success ({:.1}%, 95% CI {:.1}–{:.1}%), {coll} collision, {timeout} timeout; T {:.2} s mean over successes; replans {:.2}/episode, latency p50 {:.0} µs, p99 {:.0} µs",
+        100.0 * ok as f64 / n.max(1) as f64,
+        100.0 * lo,
+        100.0 * hi,
+        summary["total_s_mean_success"].as_f64().unwrap_or(0.0),
+        summary["replans_per_episode"].as_f64().unwrap_or(0.0),
+        summary["replan_latency_us_p50"].as_f64().unwrap_or(0.0),
+        summary["replan_latency_us_p99"].as_f64().unwrap_or(0.0),
     );
     Ok(())
 }

@@ -74,6 +74,9 @@ pub struct EpisodeResult {
     pub trace: Vec<TraceRow>,
     /// What touched what, for collisions.
     pub contact: Option<String>,
+    /// Every path the controller took up, with the time it did (roadmap nodes; the first
+    /// is the initial plan).
+    pub paths: Vec<(f64, Vec<u32>)>,
 }
 
 /// Runs one episode.
@@ -114,7 +117,15 @@ pub fn run_episode(
         tolerance_m: 1e-5,
         ..SweptSettings::default()
     };
-    let result = |outcome, reached, t: f64, c: &dyn Controller, trace, min_clear, contact| {
+    let mut paths: Vec<(f64, Vec<u32>)> = Vec::new();
+    let result = |outcome,
+                  reached,
+                  t: f64,
+                  c: &dyn Controller,
+                  trace,
+                  min_clear,
+                  contact,
+                  paths: Vec<(f64, Vec<u32>)>| {
         let stats = c.stats();
         let compute = stats.plan_ns as f64 / 1e9;
         EpisodeResult {
@@ -128,6 +139,7 @@ pub fn run_episode(
             stats,
             trace,
             contact,
+            paths,
         }
     };
     loop {
@@ -171,6 +183,10 @@ pub fn run_episode(
             readings: &readings,
         };
         let setpoint = controller.step(&obs);
+        let path = controller.path();
+        if paths.last().is_none_or(|(_, p)| *p != path) {
+            paths.push((t, path));
+        }
         let prev = (q1.clone(), q2.clone());
         move_toward(&mut q2, &setpoint, v * dt);
         for (k, x) in q2.iter_mut().enumerate() {
@@ -225,6 +241,7 @@ pub fn run_episode(
                 trace,
                 min_clear.min(0.0),
                 Some(what),
+                paths,
             );
         }
         // Target reached?
@@ -242,6 +259,7 @@ pub fn run_episode(
                     trace,
                     min_clear,
                     None,
+                    paths,
                 );
             }
         } else if t - target_t0 > scenario.time_limit_per_target_s {
@@ -253,6 +271,7 @@ pub fn run_episode(
                 trace,
                 min_clear,
                 None,
+                paths,
             );
         }
     }
