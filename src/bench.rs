@@ -45,9 +45,40 @@ pub struct ReplanArgs {
     /// Seed of the trials.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Closed-loop episodes (mode A, scripted and random arm_1) whose every control cycle
+    /// is timed.
+    #[arg(long, default_value_t = 6)]
+    pub cycle_episodes: u64,
     /// Print JSON (the output is JSON either way).
     #[arg(long)]
     pub json: bool,
+}
+
+/// A controller wrapper that times every control cycle.
+struct Timed<'a> {
+    inner: sera_sim::SeraController<'a>,
+    cycles_ns: Vec<u64>,
+}
+
+impl sera_sim::Controller for Timed<'_> {
+    fn name(&self) -> String {
+        self.inner.name()
+    }
+    fn step(&mut self, obs: &sera_sim::Observation) -> Vec<f64> {
+        let t0 = Instant::now();
+        let out = self.inner.step(obs);
+        self.cycles_ns.push(t0.elapsed().as_nanos() as u64);
+        out
+    }
+    fn stats(&self) -> sera_sim::ControllerStats {
+        self.inner.stats()
+    }
+    fn path(&self) -> Vec<u32> {
+        self.inner.path()
+    }
+    fn telemetry(&self) -> sera_sim::Telemetry {
+        self.inner.telemetry()
+    }
 }
 
 /// The figures of `sera bench replan`.
@@ -73,6 +104,23 @@ pub struct ReplanReport {
     pub threat_checks_p50: f64,
     /// Median initial plan time (µs), attach included.
     pub initial_plan_us_p50: f64,
+    /// Closed loop: timed control cycles (sensor readings → obstacle memory → decision →
+    /// setpoint) over `cycle_episodes` episodes.
+    pub control_cycles: usize,
+    /// Median control cycle (µs).
+    pub control_cycle_us_p50: f64,
+    /// 99th percentile control cycle (µs).
+    pub control_cycle_us_p99: f64,
+    /// Slowest control cycle (µs).
+    pub control_cycle_us_max: f64,
+    /// Median of the cycles in which readings arrived (µs).
+    pub control_cycle_with_readings_us_p50: f64,
+    /// Replans inside those episodes (path repairs / searches after a sensed threat).
+    pub closed_loop_replans: usize,
+    /// Their median latency (µs).
+    pub closed_loop_replan_us_p50: f64,
+    /// Their 99th percentile (µs).
+    pub closed_loop_replan_us_p99: f64,
     /// Threads (1).
     pub threads: usize,
 }
@@ -159,7 +207,49 @@ pub fn replan(a: &ReplanArgs) -> Result<ReplanReport> {
                 v[((v.len() - 1) as f64 * q).round() as usize]
             }
         };
+        // The closed loop, every control cycle timed.
+        let sites = sera_sensors::face_centre_sites(&scene, 1);
+        let model = sera_sensors::UltrasonicModel::default();
+        let (mut cycles, mut with_readings, mut loop_replans) = (Vec::new(), Vec::new(), Vec::new());
+        for k in 0..a.cycle_episodes {
+            let behaviour = if k % 2 == 0 {
+                sera_sim::Behaviour::Scripted
+            } else {
+                sera_sim::Behaviour::Random
+            };
+            let sc = sera_sim::generate(&scene, a.seed + k, sera_sim::Mode::A, behaviour);
+            if sc.arm2_targets.is_empty() {
+                continue;
+            }
+            let mut c = Timed {
+                inner: sera_sim::SeraController::new(
+                    &scene,
+                    &roadmap,
+                    sites.clone(),
+                    model.clone(),
+                    sera_sim::SeraSettings::default(),
+                )?,
+                cycles_ns: Vec::new(),
+            };
+            let r = sera_sim::run_episode(&scene, &sc, &sites, &model, &mut c, 1);
+            // Readings arrive every sensor period (every 10th 5 ms step).
+            for (i, &ns) in c.cycles_ns.iter().enumerate() {
+                cycles.push(ns as f64 / 1e3);
+                if i % 10 == 0 {
+                    with_readings.push(ns as f64 / 1e3);
+                }
+            }
+            loop_replans.extend(r.stats.replan_ns.iter().map(|&ns| ns as f64 / 1e3));
+        }
         Ok(ReplanReport {
+            control_cycles: cycles.len(),
+            control_cycle_us_p50: pct(&cycles, 0.5),
+            control_cycle_us_p99: pct(&cycles, 0.99),
+            control_cycle_us_max: cycles.iter().copied().fold(0.0, f64::max),
+            control_cycle_with_readings_us_p50: pct(&with_readings, 0.5),
+            closed_loop_replans: loop_replans.len(),
+            closed_loop_replan_us_p50: pct(&loop_replans, 0.5),
+            closed_loop_replan_us_p99: pct(&loop_replans, 0.99),
             nodes: n,
             edges: roadmap.edges.len(),
             replans: lat.len(),
