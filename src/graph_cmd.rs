@@ -28,6 +28,9 @@ pub struct BuildArgs {
     /// Neighbours per node.
     #[arg(long, default_value_t = BuildSettings::default().k)]
     k: usize,
+    /// Extra neighbours per node in arm_2's joint space (0 = latent k-NN only, the paper).
+    #[arg(long, default_value_t = BuildSettings::default().joint_k)]
+    joint_k: usize,
     /// Most densification rounds.
     #[arg(long, default_value_t = BuildSettings::default().max_rounds)]
     max_rounds: usize,
@@ -76,6 +79,7 @@ pub fn build(a: &BuildArgs) -> Result<()> {
     let settings = BuildSettings {
         samples: a.samples,
         k: a.k,
+        joint_k: a.joint_k,
         max_rounds: a.max_rounds,
         seed: a.seed,
         latent_box: Some(latent_box),

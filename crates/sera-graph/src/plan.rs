@@ -169,18 +169,48 @@ impl<'a> Planner<'a> {
     /// itself (distance < 1e-9), else [`Planner::attach`]'s swept-checked nearest node. The
     /// fast path is what replanning from a node of the current path takes.
     pub fn attach_with(&self, q: &[f64], blocked: &dyn Fn(usize) -> bool) -> Option<u32> {
-        let mut best = (f64::INFINITY, usize::MAX);
-        for (i, n) in self.roadmap.nodes.iter().enumerate() {
-            let d = distance(q, &n.q);
-            if d < best.0 {
-                best = (d, i);
-            }
+        let mut order: Vec<(f64, usize)> = self
+            .roadmap
+            .nodes
+            .iter()
+            .enumerate()
+            .map(|(i, n)| (distance(q, &n.q), i))
+            .collect();
+        // The nearest few first (blocked tested only for those), the rest if they all fail.
+        let near = 64.min(order.len());
+        if near == 0 {
+            return None;
         }
-        if best.0 < 1e-9 && !blocked(best.1) {
-            return Some(best.1 as u32);
+        order.select_nth_unstable_by(near - 1, |a, b| a.0.total_cmp(&b.0));
+        let (head, tail) = order.split_at_mut(near);
+        head.sort_by(|a, b| a.0.total_cmp(&b.0));
+        if head[0].0 < 1e-9 && !blocked(head[0].1) {
+            return Some(head[0].1 as u32);
         }
-        let mask: Vec<bool> = (0..self.roadmap.nodes.len()).map(blocked).collect();
-        self.attach(q, &mask, &mut QueryContext::new(&self.arm_scene))
+        let mut ctx = QueryContext::new(&self.arm_scene);
+        let settings = SweptSettings::default();
+        let mut tried = 0;
+        let mut try_list = |list: &[(f64, usize)], tried: &mut usize| {
+            list.iter()
+                .filter(|(_, i)| !blocked(*i))
+                .take_while(|_| {
+                    *tried += 1;
+                    *tried <= self.attach_candidates
+                })
+                .find(|&&(_, i)| {
+                    ctx.swept_check(&[q], &[&self.roadmap.nodes[i].q], PairMask::ALL, &settings)
+                        .is_free()
+                })
+                .map(|&(_, i)| i as u32)
+        };
+        if let Some(i) = try_list(head, &mut tried) {
+            return Some(i);
+        }
+        if tried >= self.attach_candidates {
+            return None;
+        }
+        tail.sort_by(|a, b| a.0.total_cmp(&b.0));
+        try_list(tail, &mut tried)
     }
 
     /// Plans from `start` to `goal`, skipping `blocked` nodes (indexed like the roadmap);

@@ -61,8 +61,12 @@ pub type Result<T> = std::result::Result<T, GraphError>;
 pub struct BuildSettings {
     /// Uniform latent samples of the first round (the paper: 10k manifold points).
     pub samples: usize,
-    /// Neighbours per node.
+    /// Neighbours per node (in the latent plane).
     pub k: usize,
+    /// Extra neighbours per node in arm joint space (0 = the paper's latent k-NN only).
+    /// Nodes far apart on the latent plane can be near in joint space; these edges are
+    /// the short ways around a blocked band that the 2-D surface alone lacks.
+    pub joint_k: usize,
     /// Densification rounds at most.
     pub max_rounds: usize,
     /// New samples per gap per round.
@@ -78,6 +82,7 @@ impl Default for BuildSettings {
         Self {
             samples: 10_000,
             k: 8,
+            joint_k: 0,
             max_rounds: 8,
             samples_per_gap: 60,
             seed: 0,
@@ -395,6 +400,23 @@ impl<'a> Builder<'a> {
                 tested += self.connect(&nodes, start..nodes.len(), s.k, &mut edges);
             }
         }
+        if s.joint_k > 0 {
+            let mut candidates: Vec<(u32, u32)> = (0..nodes.len())
+                .into_par_iter()
+                .flat_map_iter(|i| {
+                    nearest_in_joint_space(&nodes, i, 0..nodes.len(), s.joint_k)
+                        .into_iter()
+                        .map(move |j| (i.min(j) as u32, i.max(j) as u32))
+                })
+                .collect();
+            candidates.sort_unstable();
+            candidates.dedup();
+            let mut have: Vec<(u32, u32)> = edges.iter().map(|&(a, b, _)| (a.min(b), a.max(b))).collect();
+            have.sort_unstable();
+            candidates.retain(|c| have.binary_search(c).is_err());
+            tested += candidates.len();
+            edges.extend(self.checked_edges(&nodes, &candidates));
+        }
         let valid = nodes.len();
         let (kept_nodes, kept_edges, count) = largest_component(nodes, &edges);
         let (kept_nodes, kept_edges) = locality_order(kept_nodes, kept_edges, latent_box);
@@ -544,16 +566,10 @@ fn join_with(
             // Its k nearest among all nodes, and among the map's earlier nodes: new nodes
             // that lie close together (a trajectory, a line) still join the map.
             let nearest = |range: std::ops::Range<usize>| {
-                let mut d: Vec<(f64, usize)> = range
-                    .filter(|&j| j != i)
-                    .map(|j| (distance(&nodes[i].q, &nodes[j].q), j))
-                    .collect();
-                let kk = k.min(d.len());
-                if kk > 0 {
-                    d.select_nth_unstable_by(kk - 1, |a, b| a.0.total_cmp(&b.0));
-                }
-                d.truncate(kk);
-                d
+                nearest_in_joint_space(nodes, i, range, k)
+                    .into_iter()
+                    .map(|j| (0.0, j))
+                    .collect::<Vec<(f64, usize)>>()
             };
             let mut d = nearest(0..nodes.len());
             if start > 0 {
@@ -613,6 +629,25 @@ pub fn joint_space_roadmap(
         )));
     }
     Ok(map)
+}
+
+/// The `k` nodes of `range` (other than `i`) nearest to node `i` in joint space.
+fn nearest_in_joint_space(
+    nodes: &[Node],
+    i: usize,
+    range: std::ops::Range<usize>,
+    k: usize,
+) -> Vec<usize> {
+    let mut d: Vec<(f64, usize)> = range
+        .filter(|&j| j != i)
+        .map(|j| (distance(&nodes[i].q, &nodes[j].q), j))
+        .collect();
+    let kk = k.min(d.len());
+    if kk > 0 {
+        d.select_nth_unstable_by(kk - 1, |a, b| a.0.total_cmp(&b.0));
+    }
+    d.truncate(kk);
+    d.into_iter().map(|(_, j)| j).collect()
 }
 
 /// Euclidean joint-space distance.

@@ -344,43 +344,63 @@ impl<'a> SeraController<'a> {
             .collect()
     }
 
-    /// Plans from `q` to the current goal around the remembered points.
+    /// Plans from `q` to the current goal around the remembered points: the goal's node
+    /// (kept while it is free; re-attached otherwise, with a new distance-to-goal field),
+    /// the node nearest to `q` reachable by a free straight motion, and A* between them
+    /// guided by the field, every node tested lazily — first with `prefer_m` of extra room.
     fn plan_from(&mut self, q: &[f64], current: &[f64]) -> bool {
         let t0 = Instant::now();
         let points: Vec<Point3<f64>> = self.memory.iter().map(|o| o.p).collect();
         let n = self.roadmap.nodes.len();
-        let mut ok = false;
+        let mut found = None;
         for extra in [self.settings.prefer_m, 0.0] {
             let lazy =
                 LazyBlocked::with_radii(&self.spheres, &points, self.radii(current, extra), n);
             let blocked = |i: usize| !points.is_empty() && lazy.blocked(i);
-            let mask: Vec<bool> = if points.is_empty() {
-                vec![false; n]
-            } else {
-                (0..n).map(blocked).collect()
+            let goal_node = match self.goal_node {
+                Some(g) if !blocked(g as usize) => Some(g),
+                _ => self.planner.attach_with(&self.goal, &blocked),
             };
-            let out = self.planner.plan(q, &self.goal, &mask, true);
-            if out.status == sera_graph::plan::PlanStatus::Solved {
-                self.path = out.nodes;
-                ok = true;
+            let Some(g) = goal_node else {
+                if points.is_empty() {
+                    break;
+                }
+                continue;
+            };
+            if Some(g) != self.goal_node || self.field.is_empty() {
+                self.field = self.planner.distance_field(g);
+                self.goal_node = Some(g);
+            }
+            let Some(from) = self.planner.attach_with(q, &blocked) else {
+                if points.is_empty() {
+                    break;
+                }
+                continue;
+            };
+            let field = &self.field;
+            if let Some((_, p)) = self.planner.search_guided(from, g, &blocked, &|i| {
+                field.get(i).copied().unwrap_or(0.0)
+            }) {
+                found = Some(p);
                 break;
             }
             if points.is_empty() {
                 break;
             }
         }
-        if ok {
+        let ok = found.is_some();
+        if let Some(p) = found {
+            self.path = p;
             self.next = 0;
-            let goal_node = self.path.last().copied();
-            if goal_node != self.goal_node || self.field.is_empty() {
-                self.field = goal_node
-                    .map(|g| self.planner.distance_field(g))
-                    .unwrap_or_default();
-                self.goal_node = goal_node;
-            }
         }
         self.stats.plans += 1;
-        self.stats.plan_ns += t0.elapsed().as_nanos() as u64;
+        let dt = t0.elapsed().as_nanos() as u64;
+        self.stats.plan_ns += dt;
+        if ok && self.stats.plans > self.target_index + 1 {
+            // Not the first plan of this target: a replan from where the arm is.
+            self.stats.replans += 1;
+            self.stats.replan_ns.push(dt);
+        }
         ok
     }
 
