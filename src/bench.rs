@@ -210,7 +210,8 @@ pub fn replan(a: &ReplanArgs) -> Result<ReplanReport> {
         // The closed loop, every control cycle timed.
         let sites = sera_sensors::face_centre_sites(&scene, 1);
         let model = sera_sensors::UltrasonicModel::default();
-        let (mut cycles, mut with_readings, mut loop_replans) = (Vec::new(), Vec::new(), Vec::new());
+        let (mut cycles, mut with_readings, mut loop_replans) =
+            (Vec::new(), Vec::new(), Vec::new());
         for k in 0..a.cycle_episodes {
             let behaviour = if k % 2 == 0 {
                 sera_sim::Behaviour::Scripted

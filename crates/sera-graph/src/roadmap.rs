@@ -411,7 +411,10 @@ impl<'a> Builder<'a> {
                 .collect();
             candidates.sort_unstable();
             candidates.dedup();
-            let mut have: Vec<(u32, u32)> = edges.iter().map(|&(a, b, _)| (a.min(b), a.max(b))).collect();
+            let mut have: Vec<(u32, u32)> = edges
+                .iter()
+                .map(|&(a, b, _)| (a.min(b), a.max(b)))
+                .collect();
             have.sort_unstable();
             candidates.retain(|c| have.binary_search(c).is_err());
             tested += candidates.len();

@@ -147,6 +147,9 @@ pub struct SeraSettings {
     pub evade: bool,
     /// Joint-space radius searched for an evasive node (rad).
     pub evade_radius_rad: f64,
+    /// Smallest approach speed that makes the arm evade (m/s); the range-rate estimate of
+    /// a standing obstacle stays below it.
+    pub evade_min_speed_m_s: f64,
 }
 
 impl Default for SeraSettings {
@@ -163,6 +166,7 @@ impl Default for SeraSettings {
             repair_expansions: 150,
             evade: true,
             evade_radius_rad: 0.8,
+            evade_min_speed_m_s: 0.15,
         }
     }
 }
@@ -378,9 +382,10 @@ impl<'a> SeraController<'a> {
                 continue;
             };
             let field = &self.field;
-            if let Some((_, p)) = self.planner.search_guided(from, g, &blocked, &|i| {
-                field.get(i).copied().unwrap_or(0.0)
-            }) {
+            if let Some((_, p)) = self
+                .planner
+                .search_guided(from, g, &blocked, &|i| field.get(i).copied().unwrap_or(0.0))
+            {
                 found = Some(p);
                 break;
             }
@@ -713,8 +718,10 @@ impl Controller for SeraController<'_> {
         if stopped && !self.telemetry.stopped {
             self.stats.stops += 1;
         }
+        // Approached: a fresh echo closing in faster than the rate estimate's noise.
         let approached = self.memory.iter().zip(&current).any(|(o, &d)| {
-            o.v_h > 0.05
+            o.v_h > self.settings.evade_min_speed_m_s
+                && obs.t - o.seen <= self.model.period_s
                 && d - o.v_h * (obs.t - o.seen)
                     < self
                         .settings

@@ -43,8 +43,11 @@ pub struct Scenario {
     pub q1_start: Vec<f64>,
     /// Start of arm_2.
     pub q2_start: Vec<f64>,
-    /// arm_1's joint targets (scripted and random behaviours).
+    /// arm_1's joint targets of the scripted behaviour (parks across arm_2's legs).
     pub arm1_targets: Vec<Vec<f64>>,
+    /// arm_1's joint targets of the random behaviour: as many as arm_2 has, random
+    /// touch-frame points, the `i`-th leaving [`PARK_CLEARANCE_M`] at arm_2's `i`-th target.
+    pub arm1_random: Vec<Vec<f64>>,
     /// arm_2's targets: end-effector positions (world) and the joint goals IK found.
     pub arm2_targets: Vec<([f64; 3], Vec<f64>)>,
     /// Simulator step (s), default 0.005.
@@ -234,6 +237,29 @@ pub fn generate(scene: &Scene, seed: u64, mode: Mode, behaviour: Behaviour) -> S
         arm2_targets.push(([p.x, p.y, p.z], q.clone()));
         prev = q;
     }
+    // The random behaviour's targets, from their own stream (the rest does not depend on
+    // them).
+    let mut rng1 = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed_a11);
+    let mut arm1_random = Vec::new();
+    let mut from1 = q1_start.clone();
+    let mut tries = 0;
+    while arm1_random.len() < arm2_targets.len() && tries < 400 {
+        tries += 1;
+        let p = touch_point(scene, &mut rng1);
+        let Some(q1) = reach(scene, 0, &p, &from1, rng1.random()) else {
+            continue;
+        };
+        let goal2 = &arm2_targets[arm1_random.len()].1;
+        if ctx
+            .clearance_with(&[&q1, goal2], PairMask::ARM_ARM)
+            .distance_m
+            < PARK_CLEARANCE_M
+        {
+            continue;
+        }
+        from1 = q1.clone();
+        arm1_random.push(q1);
+    }
     Scenario {
         seed,
         mode,
@@ -241,6 +267,7 @@ pub fn generate(scene: &Scene, seed: u64, mode: Mode, behaviour: Behaviour) -> S
         q1_start,
         q2_start,
         arm1_targets,
+        arm1_random,
         arm2_targets,
         dt: 0.005,
         time_limit_per_target_s: 20.0,

@@ -102,9 +102,14 @@ pub fn run_episode(
     let mut target_t0 = 0.0;
     let mut arm1_goal_i = 0usize;
     let mut arm1_goal = match scenario.behaviour {
-        Behaviour::Still => q1.clone(),
-        _ => scenario
+        Behaviour::Still | Behaviour::Adversarial => q1.clone(),
+        Behaviour::Scripted => scenario
             .arm1_targets
+            .first()
+            .cloned()
+            .unwrap_or_else(|| q1.clone()),
+        Behaviour::Random => scenario
+            .arm1_random
             .first()
             .cloned()
             .unwrap_or_else(|| q1.clone()),
@@ -154,9 +159,10 @@ pub fn run_episode(
                     }
                 }
                 Behaviour::Random => {
-                    let p = crate::scenario::touch_point(scene, &mut rng);
-                    if let Some(q) = reach(scene, 0, &p, &q1, rng.random()) {
-                        arm1_goal = q;
+                    // Its own targets one after another, on its own schedule; then it stays.
+                    if arm1_goal_i + 1 < scenario.arm1_random.len() {
+                        arm1_goal_i += 1;
+                        arm1_goal = scenario.arm1_random[arm1_goal_i].clone();
                     }
                 }
                 Behaviour::Adversarial | Behaviour::Still => {}
