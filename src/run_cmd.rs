@@ -44,6 +44,10 @@ pub struct RunArgs {
     /// face of arm_2's links.
     #[arg(long)]
     sensors: Option<PathBuf>,
+    /// Sensor layout when no `--sensors` file is given: `faces` (one per face of arm_2's
+    /// link boxes, 42), `grid3` (a 3 × 3 grid on every face, 378), `grid2` (2 × 2, 168).
+    #[arg(long, default_value = "faces")]
+    layout: String,
     /// Mode A or B.
     #[arg(long, value_enum, default_value = "a")]
     mode: ModeArg,
@@ -194,7 +198,21 @@ pub fn run(a: &RunArgs) -> Result<()> {
         .unwrap_or("builtin:dual_manipulator_h");
     let scene = Scene::load(spec)?;
     let roadmap = Roadmap::load(&a.graph.join("roadmap.safetensors"))?;
-    let sites = load_sites(&scene, a.sensors.as_ref())?;
+    let sites = match (&a.sensors, a.layout.as_str()) {
+        (Some(_), _) | (None, "faces") => load_sites(&scene, a.sensors.as_ref())?,
+        (None, "grid2" | "grid3") => sera_sensors::placement::candidates(
+            &scene,
+            1,
+            &sera_sensors::PlacementSettings {
+                grid: if a.layout == "grid2" { 2 } else { 3 },
+                tilt_deg: 0.0,
+                ..Default::default()
+            },
+        ),
+        (None, other) => {
+            anyhow::bail!("--layout {other}: unknown sensor layout (faces, grid2, grid3)")
+        }
+    };
     let model = UltrasonicModel::default();
     let mode = match a.mode {
         ModeArg::A => Mode::A,

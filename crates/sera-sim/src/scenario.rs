@@ -54,6 +54,9 @@ pub struct Scenario {
     pub dt: f64,
     /// Time limit per arm_2 target (s), default 20.
     pub time_limit_per_target_s: f64,
+    /// The adversarial arm_1 re-aims at arm_2's end effector when it arrives and at least
+    /// this often (s).
+    pub adversary_reaim_s: f64,
 }
 
 /// A point of the touch frame (SPEC.md): 0.40 × 0.60 m between the bases, 0.05–0.30 m up.
@@ -239,7 +242,7 @@ pub fn generate(scene: &Scene, seed: u64, mode: Mode, behaviour: Behaviour) -> S
     }
     // The random behaviour's targets, from their own stream (the rest does not depend on
     // them).
-    let mut rng1 = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed_a11);
+    let mut rng1 = ChaCha8Rng::seed_from_u64(seed ^ 0x05ee_da11);
     let mut arm1_random = Vec::new();
     let mut from1 = q1_start.clone();
     let mut tries = 0;
@@ -271,5 +274,6 @@ pub fn generate(scene: &Scene, seed: u64, mode: Mode, behaviour: Behaviour) -> S
         arm2_targets,
         dt: 0.005,
         time_limit_per_target_s: 20.0,
+        adversary_reaim_s: 1.0,
     }
 }

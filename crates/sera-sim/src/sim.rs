@@ -168,8 +168,9 @@ pub fn run_episode(
                 Behaviour::Adversarial | Behaviour::Still => {}
             }
         }
-        if scenario.behaviour == Behaviour::Adversarial && step % 100 == 0 {
-            // Aim at arm_2's end effector, re-aimed every 0.5 s.
+        let reaim = (scenario.adversary_reaim_s / dt).round().max(1.0) as usize;
+        if scenario.behaviour == Behaviour::Adversarial && (step % reaim == 0 || !moved) {
+            // Aim at arm_2's end effector: on arrival, and every `adversary_reaim_s`.
             ctx.set_configuration(&[&q1, &q2]);
             let ee = ctx.link_poses(1)[arm2.end_link.0].translation.vector;
             if let Some(q) = reach(scene, 0, &nalgebra::Point3::from(ee), &q1, rng.random()) {
