@@ -351,6 +351,27 @@ impl<'a> Planner<'a> {
         B: Fn(usize) -> bool + ?Sized,
         H: Fn(usize) -> f64 + ?Sized,
     {
+        self.search_penalised(from, to, blocked, &|_| 0.0, h, max_expansions)
+    }
+
+    /// A* where entering node `v` costs `penalty(v) ≥ 0` on top of the edge's length (a soft
+    /// preference, e.g. for nodes with room to spare); blocked nodes stay hard. The returned
+    /// cost includes the penalties. Penalties only raise costs, so a heuristic admissible
+    /// for the plain lengths stays admissible.
+    pub fn search_penalised<B, P, H>(
+        &self,
+        from: u32,
+        to: u32,
+        blocked: &B,
+        penalty: &P,
+        h: &H,
+        max_expansions: usize,
+    ) -> Option<(f64, Vec<u32>)>
+    where
+        B: Fn(usize) -> bool + ?Sized,
+        P: Fn(usize) -> f64 + ?Sized,
+        H: Fn(usize) -> f64 + ?Sized,
+    {
         use std::cmp::Reverse;
         if blocked(from as usize) || blocked(to as usize) {
             return None;
@@ -406,11 +427,14 @@ impl<'a> Planner<'a> {
                 if b.closed[v] == e {
                     continue;
                 }
-                let nd = gu + self.weights[k];
-                if b.seen[v] == e && nd >= b.g[v] {
+                if b.seen[v] == e && gu + self.weights[k] >= b.g[v] {
                     continue;
                 }
                 if blocked(v) {
+                    continue;
+                }
+                let nd = gu + self.weights[k] + penalty(v);
+                if b.seen[v] == e && nd >= b.g[v] {
                     continue;
                 }
                 b.seen[v] = e;

@@ -23,6 +23,10 @@ pub struct NodeSpheres {
     /// `box_from_world` and half extents of cuboid bodies (`None` for other shapes, which
     /// use their sphere), same layout.
     pub boxes: Vec<Option<(Isometry3<f64>, Vector3<f64>)>>,
+    /// One ball per node around all its link spheres: a point farther than its radius
+    /// plus the safety distance threatens none of the links (one test instead of one per
+    /// link).
+    pub balls: Vec<(Point3<f64>, f64)>,
 }
 
 impl NodeSpheres {
@@ -57,10 +61,25 @@ impl NodeSpheres {
                 );
             }
         }
+        let per = bodies.len().max(1);
+        let balls = spheres
+            .chunks(per)
+            .map(|ch| {
+                let c =
+                    ch.iter().fold(Vector3::zeros(), |a, (p, _)| a + p.coords) / ch.len() as f64;
+                let c = Point3::from(c);
+                let r = ch
+                    .iter()
+                    .map(|(p, r)| (p - c).norm() + r)
+                    .fold(0.0, f64::max);
+                (c, r)
+            })
+            .collect();
         Self {
             per_node: bodies.len(),
             spheres,
             boxes,
+            balls,
         }
     }
 
@@ -81,6 +100,12 @@ impl NodeSpheres {
     /// Is some link of node `i` within `safety_m` of `p`?
     #[inline]
     pub fn within(&self, i: usize, p: &Point3<f64>, safety_m: f64) -> bool {
+        if let Some((c, r)) = self.balls.get(i) {
+            let reach = r + safety_m;
+            if (c - p).norm_squared() >= reach * reach {
+                return false;
+            }
+        }
         let range = i * self.per_node..(i + 1) * self.per_node;
         let (s, b) = (&self.spheres[range.clone()], &self.boxes[range]);
         s.iter().zip(b).any(|((c, r), bx)| {

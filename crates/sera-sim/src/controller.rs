@@ -137,8 +137,11 @@ pub struct SeraSettings {
     pub memory_s: f64,
     /// `C`: extra separation (m).
     pub margin_m: f64,
-    /// Extra room asked of a replanned path before settling for `S` (m).
+    /// Extra room a path should keep beyond `S` (m): nodes inside it cost
+    /// `prefer_penalty_rad` more.
     pub prefer_m: f64,
+    /// The cost of a node with less than `prefer_m` of room to spare (rad of joint travel).
+    pub prefer_penalty_rad: f64,
     /// Ignore all sensors (the blind ablation).
     pub blind: bool,
     /// Expansions of the local repair before a full search.
@@ -162,6 +165,7 @@ impl Default for SeraSettings {
             memory_s: 0.3,
             margin_m: 0.02,
             prefer_m: 0.08,
+            prefer_penalty_rad: 0.5,
             blind: false,
             repair_expansions: 150,
             evade: true,
@@ -224,6 +228,32 @@ impl SeraSettings {
     }
 }
 
+/// Makes `g` the goal node, with its distance-to-goal field (cached: the goal is
+/// re-attached among a few nodes as threats come and go).
+fn set_goal_node(
+    planner: &Planner,
+    field: &mut Vec<f64>,
+    fields: &mut Vec<(u32, Vec<f64>)>,
+    goal_node: &mut Option<u32>,
+    g: u32,
+) {
+    if let Some(old) = goal_node.take() {
+        let f = std::mem::take(field);
+        if !f.is_empty() {
+            fields.retain(|(n, _)| *n != old);
+            fields.push((old, f));
+            if fields.len() > 8 {
+                fields.remove(0);
+            }
+        }
+    }
+    *field = match fields.iter().position(|(n, _)| *n == g) {
+        Some(k) => fields.swap_remove(k).1,
+        None => planner.distance_field(g),
+    };
+    *goal_node = Some(g);
+}
+
 /// One echo of a sensor: time, range, sensor origin, sensor axis.
 type EchoRecord = (f64, f64, Point3<f64>, Vector3<f64>);
 
@@ -256,6 +286,8 @@ pub struct SeraController<'a> {
     path: Vec<u32>,
     next: usize,
     field: Vec<f64>,
+    /// Fields of earlier goal nodes of this target.
+    fields: Vec<(u32, Vec<f64>)>,
     goal: Vec<f64>,
     goal_node: Option<u32>,
     target_index: usize,
@@ -318,6 +350,7 @@ impl<'a> SeraController<'a> {
             path: Vec::new(),
             next: 0,
             field: Vec::new(),
+            fields: Vec::new(),
             goal: Vec::new(),
             goal_node: None,
             target_index: usize::MAX,
@@ -357,40 +390,48 @@ impl<'a> SeraController<'a> {
         let points: Vec<Point3<f64>> = self.memory.iter().map(|o| o.p).collect();
         let n = self.roadmap.nodes.len();
         let mut found = None;
-        for extra in [self.settings.prefer_m, 0.0] {
-            let lazy =
-                LazyBlocked::with_radii(&self.spheres, &points, self.radii(current, extra), n);
-            let blocked = |i: usize| !points.is_empty() && lazy.blocked(i);
-            let goal_node = match self.goal_node {
-                Some(g) if !blocked(g as usize) => Some(g),
-                _ => self.planner.attach_with(&self.goal, &blocked),
-            };
-            let Some(g) = goal_node else {
-                if points.is_empty() {
-                    break;
-                }
-                continue;
-            };
+        // Hard: within S. Soft: within S + prefer_m, a penalty per node.
+        let hard = LazyBlocked::with_radii(&self.spheres, &points, self.radii(current, 0.0), n);
+        let soft = LazyBlocked::with_radii(
+            &self.spheres,
+            &points,
+            self.radii(current, self.settings.prefer_m),
+            n,
+        );
+        let blocked = |i: usize| !points.is_empty() && hard.blocked(i);
+        let cramped = |i: usize| !points.is_empty() && soft.blocked(i);
+        let goal_node = match self.goal_node {
+            Some(g) if !blocked(g as usize) => Some(g),
+            _ => self.planner.attach_with(&self.goal, &blocked),
+        };
+        if let Some(g) = goal_node {
             if Some(g) != self.goal_node || self.field.is_empty() {
-                self.field = self.planner.distance_field(g);
-                self.goal_node = Some(g);
+                set_goal_node(
+                    &self.planner,
+                    &mut self.field,
+                    &mut self.fields,
+                    &mut self.goal_node,
+                    g,
+                );
             }
-            let Some(from) = self.planner.attach_with(q, &blocked) else {
-                if points.is_empty() {
-                    break;
-                }
-                continue;
+            let from = match self.anchor() {
+                Some(a) if !blocked(a as usize) => Some(a),
+                _ => self.planner.attach_with(q, &blocked),
             };
-            let field = &self.field;
-            if let Some((_, p)) = self
-                .planner
-                .search_guided(from, g, &blocked, &|i| field.get(i).copied().unwrap_or(0.0))
-            {
-                found = Some(p);
-                break;
-            }
-            if points.is_empty() {
-                break;
+            if let Some(from) = from {
+                let field = &self.field;
+                let penalty = self.settings.prefer_penalty_rad;
+                found = self
+                    .planner
+                    .search_penalised(
+                        from,
+                        g,
+                        &blocked,
+                        &|i| if cramped(i) { penalty } else { 0.0 },
+                        &|i| field.get(i).copied().unwrap_or(0.0),
+                        usize::MAX,
+                    )
+                    .map(|(_, p)| p);
             }
         }
         let ok = found.is_some();
@@ -407,6 +448,14 @@ impl<'a> SeraController<'a> {
             self.stats.replan_ns.push(dt);
         }
         ok
+    }
+
+    /// The node the arm last passed on its path, while it is on the (checked) edge from it
+    /// to the next: moving back to it needs no new check.
+    fn anchor(&self) -> Option<u32> {
+        (self.next > 0 && !self.evading)
+            .then(|| self.path.get(self.next - 1).copied())
+            .flatten()
     }
 
     /// Turns new readings into remembered obstacle points.
@@ -532,36 +581,65 @@ impl<'a> SeraController<'a> {
             return true;
         }
         let goal_node = *ahead.last().unwrap_or(&0);
+        let soft = LazyBlocked::with_radii(
+            &self.spheres,
+            &points,
+            self.radii(current, self.settings.prefer_m),
+            n,
+        );
+        let blocked = |i: usize| must.blocked(i);
+        let penalty = self.settings.prefer_penalty_rad;
+        let cost = |i: usize| if soft.blocked(i) { penalty } else { 0.0 };
         let mut found = None;
-        for extra in [self.settings.prefer_m, 0.0] {
-            let lazy =
-                LazyBlocked::with_radii(&self.spheres, &points, self.radii(current, extra), n);
-            let blocked = |i: usize| lazy.blocked(i);
-            let new = if !blocked(ahead[0] as usize) {
-                self.planner
-                    .repair(
-                        &ahead,
-                        &blocked,
-                        &self.field,
-                        self.settings.repair_expansions,
-                    )
-                    .map(|(p, _)| p)
-            } else {
-                // The node the arm heads for is threatened: re-attach where it is.
-                self.planner.attach_with(q, &blocked).and_then(|from| {
-                    self.planner
-                        .search_guided(from, goal_node, &blocked, &|i| {
-                            self.field.get(i).copied().unwrap_or(0.0)
-                        })
-                        .map(|(_, p)| p)
-                })
-            };
-            self.stats.blocked_nodes = lazy.tested.get();
-            if new.is_some() {
-                found = new;
-                break;
+        // The paper's repair: drop the threatened nodes and bridge the gap locally.
+        let first = ahead.iter().position(|&i| blocked(i as usize));
+        let last = ahead.iter().rposition(|&i| blocked(i as usize));
+        if let (Some(i), Some(j)) = (first, last) {
+            if i > 0 && j + 1 < ahead.len() {
+                let (a, b) = (ahead[i - 1], ahead[j + 1]);
+                let bq = &self.roadmap.nodes[b as usize].q;
+                let h = |k: usize| distance(&self.roadmap.nodes[k].q, bq);
+                if let Some((_, detour)) = self.planner.search_penalised(
+                    a,
+                    b,
+                    &blocked,
+                    &cost,
+                    &h,
+                    self.settings.repair_expansions,
+                ) {
+                    let mut p = ahead[..i - 1].to_vec();
+                    p.extend(detour);
+                    p.extend_from_slice(&ahead[j + 2..]);
+                    found = Some(p);
+                }
             }
         }
+        if found.is_none() {
+            // A full search to the goal node: from the node the arm heads for, else from
+            // where it is.
+            let from = if !blocked(ahead[0] as usize) {
+                Some(ahead[0])
+            } else {
+                match self.anchor() {
+                    Some(a) if !blocked(a as usize) => Some(a),
+                    _ => self.planner.attach_with(q, &blocked),
+                }
+            };
+            let field = &self.field;
+            found = from.and_then(|from| {
+                self.planner
+                    .search_penalised(
+                        from,
+                        goal_node,
+                        &blocked,
+                        &cost,
+                        &|i| field.get(i).copied().unwrap_or(0.0),
+                        usize::MAX,
+                    )
+                    .map(|(_, p)| p)
+            });
+        }
+        self.stats.blocked_nodes = must.tested.get();
         let dt = t0.elapsed().as_nanos() as u64;
         self.stats.plan_ns += dt;
         match found {
@@ -626,6 +704,7 @@ impl Controller for SeraController<'_> {
             self.goal = obs.target.to_vec();
             self.goal_node = None;
             self.field.clear();
+            self.fields.clear();
             self.path.clear();
             self.evading = false;
             self.retry_at = if self.plan_from(obs.q, &current) {
