@@ -379,6 +379,31 @@ fn build_graph_and_plan_from_the_cli() {
         ["success", "collision", "timeout"].contains(&ep["result"]["outcome"].as_str().unwrap())
     );
     assert!(!ep["result"]["trace"].as_array().unwrap().is_empty());
+    // The summary agrees with the episodes; the traces open as CSV; the plots exist.
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(runs.join("summary.json")).unwrap()).unwrap();
+    let outcomes: Vec<String> = (0..2)
+        .map(|s| {
+            let e: serde_json::Value = serde_json::from_str(
+                &std::fs::read_to_string(runs.join(format!("episode_{s}.json"))).unwrap(),
+            )
+            .unwrap();
+            e["result"]["outcome"].as_str().unwrap().to_string()
+        })
+        .collect();
+    let successes = outcomes.iter().filter(|o| *o == "success").count();
+    assert_eq!(summary["episodes"], 2);
+    assert_eq!(summary["success"].as_u64().unwrap() as usize, successes);
+    let csv = std::fs::read_to_string(runs.join("episode_0.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    assert!(header.contains(&"arm_2_joint6") && header.contains(&"clearance_m"));
+    assert_eq!(
+        csv.lines().count() - 1,
+        ep["result"]["trace"].as_array().unwrap().len()
+    );
+    for f in ["episode_0_latent.png", "episode_0_clearance.png"] {
+        assert!(std::fs::metadata(runs.join(f)).unwrap().len() > 1000, "{f}");
+    }
     // A goal out of reach is a clear error.
     let o = sera(&[
         "plan",

@@ -293,3 +293,64 @@ fn a_blocked_stretch_is_repaired_locally_and_the_arm_node_stops() {
         path
     );
 }
+
+#[test]
+fn penalised_nodes_are_avoided_when_the_detour_is_worth_less_than_the_penalty() {
+    let scene = Scene::builtin("dual_manipulator_h").unwrap();
+    let map = grid();
+    let p = Planner::new(&map, &scene).unwrap();
+    let n = map.nodes.len();
+    let none = |_: usize| false;
+    let zero = |_: usize| 0.0;
+    // Along the middle row (y = 2) from x = 0 to x = 8; its cell x = 4 is "cramped".
+    let (from, to, cramped) = (9 * 2, 9 * 2 + 8, 9 * 2 + 4);
+    let (plain, path) = p
+        .search_penalised(from, to, &none, &zero, &zero, usize::MAX)
+        .unwrap();
+    assert!((plain - 8.0 * 0.3).abs() < 1e-12);
+    assert!(path.contains(&cramped));
+    // A detour around one cell costs 2 × 0.2 more: a penalty of 0.5 makes it worth it…
+    let pen = |i: usize| if i == cramped as usize { 0.5 } else { 0.0 };
+    let (cost, path) = p
+        .search_penalised(from, to, &none, &pen, &zero, usize::MAX)
+        .unwrap();
+    assert!(!path.contains(&cramped), "{path:?}");
+    assert!((cost - (8.0 * 0.3 + 2.0 * 0.2)).abs() < 1e-12);
+    // …a penalty of 0.3 does not, and the cost then includes it.
+    let pen = |i: usize| if i == cramped as usize { 0.3 } else { 0.0 };
+    let (cost, path) = p
+        .search_penalised(from, to, &none, &pen, &zero, usize::MAX)
+        .unwrap();
+    assert!(path.contains(&cramped));
+    assert!((cost - (8.0 * 0.3 + 0.3)).abs() < 1e-12);
+    // Zero penalties: the same cost as the plain A*.
+    let (c, _) = p.search(from, to, &vec![false; n], true).unwrap();
+    assert!((c - plain).abs() < 1e-12);
+}
+
+#[test]
+fn a_joint_space_roadmap_is_connected_valid_and_checked() {
+    let scene = Scene::builtin("dual_manipulator_h").unwrap();
+    let map = sera_graph::roadmap::joint_space_roadmap(&scene, 1, 600, 8, 3).unwrap();
+    assert!(map.nodes.len() > 200, "{} nodes", map.nodes.len());
+    assert_eq!(components(map.nodes.len(), &map.edges).1, 1);
+    let solo = scene.only_arm(1).unwrap();
+    let mut ctx = QueryContext::new(&solo);
+    for n in &map.nodes {
+        scene.arms[1].robot.check_joints(&n.q).unwrap();
+        assert!(!ctx.in_collision_with(&[&n.q], PairMask::ALL));
+        assert!(n.latent[0].is_nan());
+    }
+    for &(a, b, w) in map.edges.iter().step_by(11) {
+        let (qa, qb) = (&map.nodes[a as usize].q, &map.nodes[b as usize].q);
+        assert!((w - sera_graph::roadmap::distance(qa, qb)).abs() < 1e-12);
+        for k in 0..=40 {
+            let s = k as f64 / 40.0;
+            let q: Vec<f64> = qa.iter().zip(qb).map(|(x, y)| x + s * (y - x)).collect();
+            assert!(!ctx.in_collision_with(&[&q], PairMask::ALL));
+        }
+    }
+    // Same seed, same roadmap.
+    let again = sera_graph::roadmap::joint_space_roadmap(&scene, 1, 600, 8, 3).unwrap();
+    assert_eq!(again.edges, map.edges);
+}
