@@ -38,12 +38,14 @@
 
 use std::time::Instant;
 
-use nalgebra::{Point3, Vector3};
+use nalgebra::Point3;
 use sera_graph::roadmap::distance;
 use sera_graph::threat::{LazyBlocked, NodeSpheres};
 use sera_graph::{Planner, Roadmap};
-use sera_scene::{Owner, PairMask, QueryContext, Scene, SweptSettings};
-use sera_sensors::{Echo, Reading, SensorSite, Status, TargetFilter, UltrasonicModel};
+use sera_scene::{PairMask, QueryContext, Scene, SweptSettings};
+
+use crate::perception::Perception;
+use sera_sensors::{Reading, SensorSite, UltrasonicModel};
 use serde::{Deserialize, Serialize};
 
 /// What a controller sees each step.
@@ -254,35 +256,14 @@ fn set_goal_node(
     *goal_node = Some(g);
 }
 
-/// One echo of a sensor: time, range, sensor origin, sensor axis.
-type EchoRecord = (f64, f64, Point3<f64>, Vector3<f64>);
-
-/// A remembered obstacle point.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Obstacle {
-    p: Point3<f64>,
-    seen: f64,
-    range: f64,
-    v_h: f64,
-}
-
 /// SERA's reactive roadmap controller.
 #[derive(Debug)]
 pub struct SeraController<'a> {
     planner: Planner<'a>,
     roadmap: &'a Roadmap,
     spheres: NodeSpheres,
-    sites: Vec<SensorSite>,
-    model: UltrasonicModel,
+    perception: Perception,
     settings: SeraSettings,
-    /// arm_2 alone with the table: the known geometry.
-    known: std::sync::Arc<Scene>,
-    /// The known geometry's arm bodies (index, half extents) for point distances.
-    arm_boxes: Vec<(usize, Vector3<f64>)>,
-    bundle: Vec<Vector3<f64>>,
-    memory: Vec<Obstacle>,
-    /// Recent echoes per sensor: (time, range, sensor origin, axis) — for the approach rate.
-    history: Vec<Vec<EchoRecord>>,
     path: Vec<u32>,
     next: usize,
     field: Vec<f64>,
@@ -293,13 +274,9 @@ pub struct SeraController<'a> {
     target_index: usize,
     stats: ControllerStats,
     telemetry: Telemetry,
-    /// Lever bounds of arm_2's links (per link, per joint).
-    levers: Vec<Vec<f64>>,
     /// No usable path: retry at this time.
     retry_at: Option<f64>,
     evading: bool,
-    /// The memory changed since the path was last checked.
-    dirty: bool,
     /// Time of the current step.
     now: f64,
 }
@@ -318,35 +295,14 @@ impl<'a> SeraController<'a> {
     ) -> Result<Self, sera_graph::GraphError> {
         let planner = Planner::new(roadmap, scene)?;
         let spheres = NodeSpheres::new(scene, roadmap);
-        let known = std::sync::Arc::new(
-            scene
-                .only_arm(roadmap.arm)
-                .map_err(|e| sera_graph::GraphError::Invalid(e.to_string()))?,
-        );
-        let arm_boxes = known
-            .bodies
-            .iter()
-            .enumerate()
-            .filter_map(|(i, b)| match (b.owner, b.cuboid) {
-                (Owner::Arm { .. }, Some(c)) => Some((i, c.half_extents)),
-                _ => None,
-            })
-            .collect();
-        let levers = scene.arms[roadmap.arm].displacement_bounds.clone();
-        let bundle = model.bundle();
-        let n_sites = sites.len();
+        let perception = Perception::new(scene, roadmap.arm, sites, model)
+            .map_err(sera_graph::GraphError::Invalid)?;
         Ok(Self {
             planner,
             roadmap,
             spheres,
-            sites,
-            model,
+            perception,
             settings,
-            known,
-            arm_boxes,
-            bundle,
-            memory: Vec::new(),
-            history: vec![Vec::new(); n_sites],
             path: Vec::new(),
             next: 0,
             field: Vec::new(),
@@ -356,29 +312,16 @@ impl<'a> SeraController<'a> {
             target_index: usize::MAX,
             stats: ControllerStats::default(),
             telemetry: Telemetry::default(),
-            levers,
             retry_at: None,
             evading: false,
-            dirty: false,
             now: 0.0,
         })
     }
 
-    /// Per-point node radii `S(v_r = 0)` (+ `extra`), never beyond the arm's current
-    /// distance to that point.
+    /// Per-point node radii (see [`Perception::radii`]).
     fn radii(&self, current: &[f64], extra: f64) -> Vec<f64> {
-        self.memory
-            .iter()
-            .zip(current)
-            .map(|(o, &d)| {
-                let s = self
-                    .settings
-                    .safety_distance(&self.model, 0.0, 1.0, o.range, o.v_h)
-                    + o.v_h * (self.now - o.seen)
-                    + extra;
-                s.min(d - 1e-3).max(0.0)
-            })
-            .collect()
+        self.perception
+            .radii(&self.settings, current, extra, self.now)
     }
 
     /// Plans from `q` to the current goal around the remembered points: the goal's node
@@ -387,7 +330,7 @@ impl<'a> SeraController<'a> {
     /// guided by the field, every node tested lazily — first with `prefer_m` of extra room.
     fn plan_from(&mut self, q: &[f64], current: &[f64]) -> bool {
         let t0 = Instant::now();
-        let points: Vec<Point3<f64>> = self.memory.iter().map(|o| o.p).collect();
+        let points: Vec<Point3<f64>> = self.perception.points();
         let n = self.roadmap.nodes.len();
         let mut found = None;
         // Hard: within S. Soft: within S + prefer_m, a penalty per node.
@@ -458,121 +401,13 @@ impl<'a> SeraController<'a> {
             .flatten()
     }
 
-    /// Turns new readings into remembered obstacle points.
-    fn sense(&mut self, obs: &Observation) {
-        let t = obs.t;
-        let before = self.memory.len();
-        self.memory.retain(|o| t - o.seen <= self.settings.memory_s);
-        self.dirty |= self.memory.len() != before;
-        if self.settings.blind || obs.readings.is_empty() {
-            return;
-        }
-        let mut ctx = QueryContext::new(&self.known);
-        ctx.set_configuration(&[obs.q]);
-        for r in obs.readings {
-            // Something in the blind zone is an obstacle at the minimum range.
-            let range = match (r.status, r.range_m) {
-                (Status::Echo, Some(range)) => range,
-                (Status::BelowMinRange, _) => self.model.min_range_m,
-                _ => continue,
-            };
-            let Some(site) = self.sites.get(r.sensor) else {
-                continue;
-            };
-            // Does the known geometry (arm_2 itself, the table) explain this echo?
-            let known_site = SensorSite {
-                arm: 0,
-                ..site.clone()
-            };
-            let explained =
-                match self
-                    .model
-                    .echo(&ctx, &known_site, TargetFilter::ALL, &self.bundle)
-                {
-                    Echo::Range(e) => (e - range).abs() <= 3.0 * self.model.noise_sigma_m + 0.01,
-                    Echo::BelowMinRange => r.status == Status::BelowMinRange,
-                    Echo::NoEcho => false,
-                };
-            if explained {
-                continue;
-            }
-            let pose = ctx.link_poses(0)[site.link.0] * site.link_from_sensor;
-            let origin = Point3::from(pose.translation.vector);
-            let axis = pose.rotation * Vector3::x();
-            let p = origin + axis * range;
-            let h = &mut self.history[r.sensor];
-            h.retain(|e| t - e.0 <= 0.25);
-            h.push((t, range, origin, axis));
-            let v_h = if h.len() >= 3 {
-                // The closing rate of the echoes (least squares) less arm_2's own motion
-                // toward what the sensor sees: what remains is the other's approach.
-                let m = h.len() as f64;
-                let tm = h.iter().map(|e| e.0).sum::<f64>() / m;
-                let rm = h.iter().map(|e| e.1).sum::<f64>() / m;
-                let (mut num, mut den) = (0.0, 0.0);
-                for e in h.iter() {
-                    num += (e.0 - tm) * (e.1 - rm);
-                    den += (e.0 - tm) * (e.0 - tm);
-                }
-                let closing = -num / den.max(1e-12);
-                let (first, last) = (h[0], h[h.len() - 1]);
-                let own = (last.2 - first.2).dot(&axis) / (last.0 - first.0).max(1e-9);
-                (closing - own).clamp(0.0, 2.0)
-            } else {
-                self.settings.other_speed_m_s
-            };
-            self.memory.push(Obstacle {
-                p,
-                seen: t,
-                range,
-                v_h,
-            });
-            self.dirty = true;
-        }
-    }
-
-    /// Distances from arm_2's links at `q` to each remembered point.
-    fn distances(&self, ctx: &mut QueryContext, q: &[f64]) -> Vec<f64> {
-        ctx.set_configuration(&[q]);
-        self.memory
-            .iter()
-            .map(|o| {
-                self.arm_boxes
-                    .iter()
-                    .map(|(i, h)| {
-                        let local = ctx.body_pose(*i).inverse_transform_point(&o.p);
-                        (local.coords.abs() - h).map(|x| x.max(0.0)).norm()
-                    })
-                    .fold(f64::INFINITY, f64::min)
-            })
-            .collect()
-    }
-
-    /// Largest point speed of arm_2 per unit joint speed along `dir` (m/s per rad/s of the
-    /// fastest joint).
-    fn point_speed_per_rad(&self, dir: &[f64]) -> f64 {
-        let m = dir.iter().map(|x| x.abs()).fold(0.0, f64::max);
-        if m <= 0.0 {
-            return 0.0;
-        }
-        self.levers
-            .iter()
-            .map(|row| {
-                row.iter()
-                    .zip(dir)
-                    .map(|(r, d)| r * d.abs() / m)
-                    .sum::<f64>()
-            })
-            .fold(0.0, f64::max)
-    }
-
     /// Checks the path ahead against the memory and repairs or replans it. `false` when
     /// no path avoids the threats now.
     fn check_path(&mut self, q: &[f64], current: &[f64]) -> bool {
-        if self.next >= self.path.len() || self.memory.is_empty() {
+        if self.next >= self.path.len() || self.perception.memory().is_empty() {
             return true;
         }
-        let points: Vec<Point3<f64>> = self.memory.iter().map(|o| o.p).collect();
+        let points: Vec<Point3<f64>> = self.perception.points();
         let n = self.roadmap.nodes.len();
         let t0 = Instant::now();
         let must = LazyBlocked::with_radii(&self.spheres, &points, self.radii(current, 0.0), n);
@@ -656,7 +491,7 @@ impl<'a> SeraController<'a> {
 
     /// A nearby node farther from the sensed points, reachable by a free straight motion.
     fn evasive_node(&self, q: &[f64], now: f64) -> Option<u32> {
-        let points: Vec<Point3<f64>> = self.memory.iter().map(|o| o.p).collect();
+        let points: Vec<Point3<f64>> = self.perception.points();
         let mut cands: Vec<(f64, usize)> = self
             .roadmap
             .nodes
@@ -667,7 +502,8 @@ impl<'a> SeraController<'a> {
             .filter(|&(c, _)| c > now + 0.05)
             .collect();
         cands.sort_by(|a, b| b.0.total_cmp(&a.0));
-        let mut ctx = QueryContext::new(self.planner_scene());
+        let known = self.perception.known();
+        let mut ctx = QueryContext::new(&known);
         let settings = SweptSettings::default();
         cands
             .into_iter()
@@ -677,10 +513,6 @@ impl<'a> SeraController<'a> {
                     .is_free()
             })
             .map(|(_, i)| i as u32)
-    }
-
-    fn planner_scene(&self) -> &Scene {
-        &self.known
     }
 }
 
@@ -695,10 +527,10 @@ impl Controller for SeraController<'_> {
 
     fn step(&mut self, obs: &Observation) -> Vec<f64> {
         self.now = obs.t;
-        self.sense(obs);
-        let known = self.known.clone();
+        self.perception.sense(obs, &self.settings);
+        let known = self.perception.known();
         let mut ctx = QueryContext::new(&known);
-        let current = self.distances(&mut ctx, obs.q);
+        let current = self.perception.distances(&mut ctx, obs.q);
         if obs.target_index != self.target_index {
             self.target_index = obs.target_index;
             self.goal = obs.target.to_vec();
@@ -710,25 +542,25 @@ impl Controller for SeraController<'_> {
             self.retry_at = if self.plan_from(obs.q, &current) {
                 None
             } else {
-                Some(obs.t + self.model.period_s)
+                Some(obs.t + self.perception.model().period_s)
             };
-            self.dirty = false;
+            self.perception.dirty = false;
         }
         if let Some(t) = self.retry_at {
             if obs.t + 1e-9 >= t {
                 self.retry_at = if self.plan_from(obs.q, &current) {
                     None
                 } else {
-                    Some(obs.t + self.model.period_s)
+                    Some(obs.t + self.perception.model().period_s)
                 };
-                self.dirty = false;
+                self.perception.dirty = false;
             }
         }
         // Threats ahead on the path: repair it (only when the memory changed).
-        if self.retry_at.is_none() && self.dirty && !self.evading {
-            self.dirty = false;
+        if self.retry_at.is_none() && self.perception.dirty && !self.evading {
+            self.perception.dirty = false;
             if !self.check_path(obs.q, &current) {
-                self.retry_at = Some(obs.t + self.model.period_s);
+                self.retry_at = Some(obs.t + self.perception.model().period_s);
             }
         }
         // Where to head: the evasive node, the next node, or the goal.
@@ -753,70 +585,14 @@ impl Controller for SeraController<'_> {
             (None, Some(_)) => obs.q.to_vec(),
         };
         // Speed and separation: the largest point speed every remembered point allows.
-        let dir: Vec<f64> = target.iter().zip(obs.q).map(|(a, b)| a - b).collect();
-        let lever = self.point_speed_per_rad(&dir);
-        let full = self.settings.joint_speed * lever;
-        let mut scale: f64 = 1.0;
-        let mut safety = 0.0;
-        let mut constraining = Vec::new();
-        for (k, (o, &d)) in self.memory.iter().zip(&current).enumerate() {
-            // A point seen `age` ago may have come `v_h · age` nearer since.
-            let d = d - o.v_h * (obs.t - o.seen);
-            let v = self
-                .settings
-                .allowed_speed(&self.model, d, lever, o.range, o.v_h);
-            if v < full {
-                constraining.push(k);
-                let sc = if full > 0.0 { (v / full).max(0.0) } else { 1.0 };
-                if sc < scale {
-                    scale = sc;
-                    safety = self.settings.safety_distance(
-                        &self.model,
-                        v.max(0.0),
-                        lever,
-                        o.range,
-                        o.v_h,
-                    );
-                }
-            }
-        }
-        let min_d = current.iter().copied().fold(f64::INFINITY, f64::min);
-        if scale < 1.0 && !constraining.is_empty() {
-            // Moving away from every constraining point is never slowed.
-            let m = dir.iter().map(|x| x.abs()).fold(0.0, f64::max);
-            if m > 0.0 {
-                let h = (self.settings.joint_speed * self.settings.control_dt_s).min(m);
-                let probe: Vec<f64> = obs.q.iter().zip(&dir).map(|(q, d)| q + d * h / m).collect();
-                let after = self.distances(&mut ctx, &probe);
-                if constraining.iter().all(|&k| after[k] > current[k]) {
-                    scale = 1.0;
-                }
-            }
-        }
-        let stopped = scale <= 1e-3 && dir.iter().any(|x| x.abs() > 1e-9);
+        let g = self
+            .perception
+            .govern(&self.settings, &mut ctx, obs.q, &target, &current, obs.t);
+        let (stopped, approached, min_d) = (g.stopped, g.approached, g.min_distance_m);
         if stopped && !self.telemetry.stopped {
             self.stats.stops += 1;
         }
-        // Approached: a fresh echo closing in faster than the rate estimate's noise.
-        let approached = self.memory.iter().zip(&current).any(|(o, &d)| {
-            o.v_h > self.settings.evade_min_speed_m_s
-                && obs.t - o.seen <= self.model.period_s
-                && d - o.v_h * (obs.t - o.seen)
-                    < self
-                        .settings
-                        .safety_distance(&self.model, 0.0, 1.0, o.range, o.v_h)
-        });
-        let mut setpoint = if stopped {
-            obs.q.to_vec()
-        } else {
-            let m = dir.iter().map(|x| x.abs()).fold(0.0, f64::max);
-            let h = (scale * self.settings.joint_speed * self.settings.control_dt_s).min(m);
-            if m > 0.0 {
-                obs.q.iter().zip(&dir).map(|(q, d)| q + d * h / m).collect()
-            } else {
-                target
-            }
-        };
+        let mut setpoint = g.setpoint;
         if stopped && approached && self.settings.evade && !self.evading {
             if let Some(e) = self.evasive_node(obs.q, min_d) {
                 self.stats.evasions += 1;
@@ -829,8 +605,8 @@ impl Controller for SeraController<'_> {
         }
         self.telemetry = Telemetry {
             sensed_distance_m: min_d,
-            safety_m: safety,
-            speed_scale: if stopped { 0.0 } else { scale },
+            safety_m: g.safety_m,
+            speed_scale: g.scale,
             stopped,
             evading: self.evading,
         };
@@ -846,7 +622,11 @@ impl Controller for SeraController<'_> {
     }
 
     fn obstacles(&self) -> Vec<[f64; 3]> {
-        self.memory.iter().map(|o| [o.p.x, o.p.y, o.p.z]).collect()
+        self.perception
+            .memory()
+            .iter()
+            .map(|o| [o.p.x, o.p.y, o.p.z])
+            .collect()
     }
 
     fn telemetry(&self) -> Telemetry {

@@ -5,6 +5,7 @@
 //! its current target; the simulator checks the ground truth exactly between steps.
 
 pub mod controller;
+pub mod perception;
 pub mod scenario;
 pub mod sim;
 

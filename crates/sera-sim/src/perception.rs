@@ -1,0 +1,330 @@
+//! What arm_2 knows of arm_1, and how fast it may move because of it — shared by every
+//! controller so that all planners see the same sensors and keep the same separation.
+//!
+//! [`Perception`] turns sensor echoes into remembered obstacle points (the known geometry —
+//! arm_2 itself and the table — explains some echoes; the rest is the other arm), each with
+//! the approach speed `v_h` of what it belongs to: the least-squares rate at which the last
+//! echoes of that sensor came nearer, less the speed at which the sensor itself moved along
+//! its axis (three echoes within 0.25 s; `other_speed_m_s` before that). Blind-zone readings
+//! count as obstacles at the minimum range.
+//!
+//! [`Perception::govern`] enforces the separation distance `S` of
+//! [`SeraSettings::safety_distance`] by scaling the step toward the next waypoint to the
+//! largest speed every remembered point allows (motions that increase the distance to every
+//! constraining point are not slowed), or by a protective stop.
+
+use std::sync::Arc;
+
+use nalgebra::{Point3, Vector3};
+use sera_scene::{Owner, QueryContext, Scene};
+use sera_sensors::{Echo, SensorSite, Status, TargetFilter, UltrasonicModel};
+
+use crate::controller::{Observation, SeraSettings};
+
+/// A remembered obstacle point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Obstacle {
+    /// Where (world).
+    pub p: Point3<f64>,
+    /// When it was seen (s).
+    pub seen: f64,
+    /// The range it was seen at (m), for its uncertainty.
+    pub range: f64,
+    /// Approach speed of what it belongs to (m/s).
+    pub v_h: f64,
+}
+
+/// One echo of a sensor: time, range, sensor origin, sensor axis.
+type EchoRecord = (f64, f64, Point3<f64>, Vector3<f64>);
+
+/// The obstacle memory of one arm and its geometry.
+#[derive(Debug)]
+pub struct Perception {
+    sites: Vec<SensorSite>,
+    model: UltrasonicModel,
+    /// The arm alone with the table: the known geometry.
+    known: Arc<Scene>,
+    /// The known geometry's arm bodies (index, half extents) for point distances.
+    arm_boxes: Vec<(usize, Vector3<f64>)>,
+    bundle: Vec<Vector3<f64>>,
+    /// Lever bounds of the arm's links (per link, per joint).
+    levers: Vec<Vec<f64>>,
+    memory: Vec<Obstacle>,
+    history: Vec<Vec<EchoRecord>>,
+    /// The memory changed since this was last cleared.
+    pub dirty: bool,
+}
+
+/// What [`Perception::govern`] decided for one control step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Governed {
+    /// The setpoint: a step toward the waypoint at the allowed speed (or the arm's own
+    /// configuration when stopped).
+    pub setpoint: Vec<f64>,
+    /// Speed scale applied (0–1).
+    pub scale: f64,
+    /// The constraining point's `S` at that speed (m; 0 if none constrains).
+    pub safety_m: f64,
+    /// Protective stop.
+    pub stopped: bool,
+    /// A fresh echo closes in faster than `evade_min_speed_m_s` within `S` of the arm.
+    pub approached: bool,
+    /// Smallest distance from the arm's links to a remembered point (m).
+    pub min_distance_m: f64,
+}
+
+impl Perception {
+    /// The perception of `arm` of `scene` through `sites`.
+    ///
+    /// # Errors
+    /// When the arm is not in the scene.
+    pub fn new(
+        scene: &Scene,
+        arm: usize,
+        sites: Vec<SensorSite>,
+        model: UltrasonicModel,
+    ) -> Result<Self, String> {
+        let known = Arc::new(scene.only_arm(arm).map_err(|e| e.to_string())?);
+        let arm_boxes = known
+            .bodies
+            .iter()
+            .enumerate()
+            .filter_map(|(i, b)| match (b.owner, b.cuboid) {
+                (Owner::Arm { .. }, Some(c)) => Some((i, c.half_extents)),
+                _ => None,
+            })
+            .collect();
+        let levers = scene.arms[arm].displacement_bounds.clone();
+        let bundle = model.bundle();
+        let n = sites.len();
+        Ok(Self {
+            sites,
+            model,
+            known,
+            arm_boxes,
+            bundle,
+            levers,
+            memory: Vec::new(),
+            history: vec![Vec::new(); n],
+            dirty: false,
+        })
+    }
+
+    /// The sensor model.
+    pub fn model(&self) -> &UltrasonicModel {
+        &self.model
+    }
+
+    /// The known geometry (the arm alone with the statics).
+    pub fn known(&self) -> Arc<Scene> {
+        self.known.clone()
+    }
+
+    /// The remembered points.
+    pub fn memory(&self) -> &[Obstacle] {
+        &self.memory
+    }
+
+    /// Their positions.
+    pub fn points(&self) -> Vec<Point3<f64>> {
+        self.memory.iter().map(|o| o.p).collect()
+    }
+
+    /// Adds points known by other means (the oracle ablation), seen now with no range
+    /// uncertainty.
+    pub fn remember(&mut self, points: impl IntoIterator<Item = Obstacle>) {
+        self.memory.extend(points);
+        self.dirty = true;
+    }
+
+    /// Forgets old points and turns this step's readings into remembered points.
+    pub fn sense(&mut self, obs: &Observation, s: &SeraSettings) {
+        let t = obs.t;
+        let before = self.memory.len();
+        self.memory.retain(|o| t - o.seen <= s.memory_s);
+        self.dirty |= self.memory.len() != before;
+        if s.blind || obs.readings.is_empty() {
+            return;
+        }
+        let known = self.known.clone();
+        let mut ctx = QueryContext::new(&known);
+        ctx.set_configuration(&[obs.q]);
+        for r in obs.readings {
+            // Something in the blind zone is an obstacle at the minimum range.
+            let range = match (r.status, r.range_m) {
+                (Status::Echo, Some(range)) => range,
+                (Status::BelowMinRange, _) => self.model.min_range_m,
+                _ => continue,
+            };
+            let Some(site) = self.sites.get(r.sensor) else {
+                continue;
+            };
+            // Does the known geometry (the arm itself, the table) explain this echo?
+            let known_site = SensorSite {
+                arm: 0,
+                ..site.clone()
+            };
+            let explained =
+                match self
+                    .model
+                    .echo(&ctx, &known_site, TargetFilter::ALL, &self.bundle)
+                {
+                    Echo::Range(e) => (e - range).abs() <= 3.0 * self.model.noise_sigma_m + 0.01,
+                    Echo::BelowMinRange => r.status == Status::BelowMinRange,
+                    Echo::NoEcho => false,
+                };
+            if explained {
+                continue;
+            }
+            let pose = ctx.link_poses(0)[site.link.0] * site.link_from_sensor;
+            let origin = Point3::from(pose.translation.vector);
+            let axis = pose.rotation * Vector3::x();
+            let p = origin + axis * range;
+            let h = &mut self.history[r.sensor];
+            h.retain(|e| t - e.0 <= 0.25);
+            h.push((t, range, origin, axis));
+            let v_h = if h.len() >= 3 {
+                // The closing rate of the echoes (least squares) less the arm's own motion
+                // toward what the sensor sees: what remains is the other's approach.
+                let m = h.len() as f64;
+                let tm = h.iter().map(|e| e.0).sum::<f64>() / m;
+                let rm = h.iter().map(|e| e.1).sum::<f64>() / m;
+                let (mut num, mut den) = (0.0, 0.0);
+                for e in h.iter() {
+                    num += (e.0 - tm) * (e.1 - rm);
+                    den += (e.0 - tm) * (e.0 - tm);
+                }
+                let closing = -num / den.max(1e-12);
+                let (first, last) = (h[0], h[h.len() - 1]);
+                let own = (last.2 - first.2).dot(&axis) / (last.0 - first.0).max(1e-9);
+                (closing - own).clamp(0.0, 2.0)
+            } else {
+                s.other_speed_m_s
+            };
+            self.memory.push(Obstacle {
+                p,
+                seen: t,
+                range,
+                v_h,
+            });
+            self.dirty = true;
+        }
+    }
+
+    /// Distances from the arm's links at `q` to each remembered point.
+    pub fn distances(&self, ctx: &mut QueryContext, q: &[f64]) -> Vec<f64> {
+        ctx.set_configuration(&[q]);
+        self.memory
+            .iter()
+            .map(|o| {
+                self.arm_boxes
+                    .iter()
+                    .map(|(i, h)| {
+                        let local = ctx.body_pose(*i).inverse_transform_point(&o.p);
+                        (local.coords.abs() - h).map(|x| x.max(0.0)).norm()
+                    })
+                    .fold(f64::INFINITY, f64::min)
+            })
+            .collect()
+    }
+
+    /// Per-point radii a waypoint must keep at time `now`: `S(v_r = 0)` (+ `extra`) plus
+    /// how far the point may have come since it was seen, never beyond the arm's current
+    /// distance `current` to it (so the arm can always move away).
+    pub fn radii(&self, s: &SeraSettings, current: &[f64], extra: f64, now: f64) -> Vec<f64> {
+        self.memory
+            .iter()
+            .zip(current)
+            .map(|(o, &d)| {
+                let r = s.safety_distance(&self.model, 0.0, 1.0, o.range, o.v_h)
+                    + o.v_h * (now - o.seen)
+                    + extra;
+                r.min(d - 1e-3).max(0.0)
+            })
+            .collect()
+    }
+
+    /// Largest point speed of the arm per unit joint speed along `dir` (m/s per rad/s of
+    /// the fastest joint).
+    pub fn point_speed_per_rad(&self, dir: &[f64]) -> f64 {
+        let m = dir.iter().map(|x| x.abs()).fold(0.0, f64::max);
+        if m <= 0.0 {
+            return 0.0;
+        }
+        self.levers
+            .iter()
+            .map(|row| {
+                row.iter()
+                    .zip(dir)
+                    .map(|(r, d)| r * d.abs() / m)
+                    .sum::<f64>()
+            })
+            .fold(0.0, f64::max)
+    }
+
+    /// One step from `q` toward `target` at the largest speed the separation distance
+    /// allows (`current` = [`Self::distances`] at `q`).
+    pub fn govern(
+        &self,
+        s: &SeraSettings,
+        ctx: &mut QueryContext,
+        q: &[f64],
+        target: &[f64],
+        current: &[f64],
+        t: f64,
+    ) -> Governed {
+        let dir: Vec<f64> = target.iter().zip(q).map(|(a, b)| a - b).collect();
+        let lever = self.point_speed_per_rad(&dir);
+        let full = s.joint_speed * lever;
+        let mut scale: f64 = 1.0;
+        let mut safety = 0.0;
+        let mut constraining = Vec::new();
+        for (k, (o, &d)) in self.memory.iter().zip(current).enumerate() {
+            // A point seen `age` ago may have come `v_h · age` nearer since.
+            let d = d - o.v_h * (t - o.seen);
+            let v = s.allowed_speed(&self.model, d, lever, o.range, o.v_h);
+            if v < full {
+                constraining.push(k);
+                let sc = if full > 0.0 { (v / full).max(0.0) } else { 1.0 };
+                if sc < scale {
+                    scale = sc;
+                    safety = s.safety_distance(&self.model, v.max(0.0), lever, o.range, o.v_h);
+                }
+            }
+        }
+        let m = dir.iter().map(|x| x.abs()).fold(0.0, f64::max);
+        if scale < 1.0 && !constraining.is_empty() && m > 0.0 {
+            // Moving away from every constraining point is never slowed.
+            let h = (s.joint_speed * s.control_dt_s).min(m);
+            let probe: Vec<f64> = q.iter().zip(&dir).map(|(q, d)| q + d * h / m).collect();
+            let after = self.distances(ctx, &probe);
+            if constraining.iter().all(|&k| after[k] > current[k]) {
+                scale = 1.0;
+            }
+        }
+        let stopped = scale <= 1e-3 && m > 1e-9;
+        // Approached: a fresh echo closing in faster than the rate estimate's noise.
+        let approached = self.memory.iter().zip(current).any(|(o, &d)| {
+            o.v_h > s.evade_min_speed_m_s
+                && t - o.seen <= self.model.period_s
+                && d - o.v_h * (t - o.seen)
+                    < s.safety_distance(&self.model, 0.0, 1.0, o.range, o.v_h)
+        });
+        let setpoint = if stopped {
+            q.to_vec()
+        } else if m > 0.0 {
+            let h = (scale * s.joint_speed * s.control_dt_s).min(m);
+            q.iter().zip(&dir).map(|(q, d)| q + d * h / m).collect()
+        } else {
+            target.to_vec()
+        };
+        Governed {
+            setpoint,
+            scale: if stopped { 0.0 } else { scale },
+            safety_m: safety,
+            stopped,
+            approached,
+            min_distance_m: current.iter().copied().fold(f64::INFINITY, f64::min),
+        }
+    }
+}
