@@ -60,6 +60,10 @@ pub struct RunArgs {
     /// Episodes (seeds seed, seed+1, …).
     #[arg(long, default_value_t = 1)]
     episodes: u64,
+    /// Planner of arm_2: `sera` (the latent roadmap) or `drrt` (the Dynamic RRT* baseline,
+    /// same sensors and governor; `--graph` then only gives the scene's model).
+    #[arg(long, default_value = "sera")]
+    method: String,
     /// Ignore the sensors (blind ablation).
     #[arg(long)]
     blind: bool,
@@ -250,14 +254,31 @@ pub fn run(a: &RunArgs) -> Result<()> {
                     !scenario.arm2_targets.is_empty(),
                     "seed {seed}: no reachable target for arm_2 was found"
                 );
-                let mut c = SeraController::new(
-                    &scene,
-                    &roadmap,
-                    sites.clone(),
-                    model.clone(),
-                    settings.clone(),
-                )?;
-                let r = run_episode(&scene, &scenario, &sites, &model, &mut c, 10);
+                let mut c: Box<dyn sera_sim::Controller> = match a.method.as_str() {
+                    "sera" => Box::new(SeraController::new(
+                        &scene,
+                        &roadmap,
+                        sites.clone(),
+                        model.clone(),
+                        settings.clone(),
+                    )?),
+                    "drrt" => Box::new(
+                        sera_sim::DynamicRrtStar::new(
+                            &scene,
+                            1,
+                            sites.clone(),
+                            model.clone(),
+                            settings.clone(),
+                            sera_sim::DrrtSettings {
+                                seed,
+                                ..Default::default()
+                            },
+                        )
+                        .map_err(anyhow::Error::msg)?,
+                    ),
+                    other => anyhow::bail!("--method {other}: unknown planner (sera, drrt)"),
+                };
+                let r = run_episode(&scene, &scenario, &sites, &model, c.as_mut(), 10);
                 if let Some(dir) = &a.out {
                     let f = dir.join(format!("episode_{seed}.json"));
                     std::fs::write(
@@ -332,7 +353,7 @@ pub fn run(a: &RunArgs) -> Result<()> {
         }
     };
     let summary = serde_json::json!({
-        "controller": if settings.blind { "sera (blind ablation)" } else { "sera" },
+        "controller": if settings.blind { format!("{} (blind ablation)", a.method) } else { a.method.clone() },
         "mode": format!("{mode:?}"),
         "behaviour": format!("{behaviour:?}").to_lowercase(),
         "episodes": n,

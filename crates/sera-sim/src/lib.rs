@@ -5,6 +5,7 @@
 //! its current target; the simulator checks the ground truth exactly between steps.
 
 pub mod controller;
+pub mod drrt;
 pub mod perception;
 pub mod scenario;
 pub mod sim;
@@ -12,5 +13,6 @@ pub mod sim;
 pub use controller::{
     Controller, ControllerStats, Observation, SeraController, SeraSettings, Telemetry,
 };
+pub use drrt::{DrrtSettings, DynamicRrtStar};
 pub use scenario::{generate, Behaviour, Mode, Scenario};
 pub use sim::{run_episode, EpisodeResult, Outcome, TraceRow};

@@ -134,3 +134,53 @@ fn mode_b_runs_three_targets_without_contact_and_a_seed_repeats_its_trace() {
     assert_eq!(a.trace, b.trace);
     assert_eq!(a.stats.replans, b.stats.replans);
 }
+
+fn run_drrt(scene: &Scene, sc: &Scenario) -> EpisodeResult {
+    let model = UltrasonicModel::default();
+    let sites = face_centre_sites(scene, 1);
+    let mut c = sera_sim::DynamicRrtStar::new(
+        scene,
+        1,
+        sites.clone(),
+        model.clone(),
+        SeraSettings::default(),
+        sera_sim::DrrtSettings {
+            seed: sc.seed,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    run_episode(scene, sc, &sites, &model, &mut c, 10)
+}
+
+#[test]
+fn dynamic_rrt_star_reaches_a_static_target_and_gets_around_a_parked_arm_1() {
+    let scene = Scene::builtin("dual_manipulator_h").unwrap();
+    // arm_1 out of the way.
+    let sc = (0..)
+        .map(|seed| Scenario {
+            q1_start: vec![-1.5, -0.3, 0.6, 0.0, 0.3, 0.0],
+            ..generate(&scene, seed, Mode::A, Behaviour::Still)
+        })
+        .find(|sc| sc.arm2_targets[0].0[0] >= 0.45)
+        .unwrap();
+    let r = run_drrt(&scene, &sc);
+    assert_eq!(r.outcome, Outcome::Success, "{:?}", r.stats);
+    assert!(r.compute_s > 0.0);
+    // Parked across the straight path: most seeds succeed without contact, none collide.
+    let mut ok = 0;
+    for seed in 0..4 {
+        let sc = generate(&scene, seed, Mode::A, Behaviour::Scripted);
+        let r = run_drrt(&scene, &sc);
+        println!("seed {seed}: {:?} {:?}", r.outcome, r.stats.replans);
+        assert_ne!(r.outcome, Outcome::Collision, "seed {seed}");
+        if r.outcome == Outcome::Success {
+            assert!(r.min_clearance_m > 0.0);
+            ok += 1;
+        }
+    }
+    assert!(ok >= 3, "{ok}/4 scripted successes");
+    // Same seed, same trace.
+    let sc = generate(&scene, 0, Mode::A, Behaviour::Scripted);
+    assert_eq!(run_drrt(&scene, &sc).trace, run_drrt(&scene, &sc).trace);
+}
