@@ -25,6 +25,8 @@ pub enum BenchCommand {
     Vae(VaeBenchArgs),
     /// Replanning latency on a roadmap after a sensed obstacle blocks the path (one core).
     Replan(ReplanArgs),
+    /// The paper's Table 1: every method on the same seeded episodes, modes A and B.
+    Table1(crate::table1::Table1Args),
 }
 
 /// `sera bench replan`.
@@ -692,5 +694,6 @@ pub fn run(c: &BenchCommand) -> Result<()> {
         BenchCommand::Generate(a) => print_json(&generate(a)?),
         BenchCommand::Vae(a) => print_json(&vae(a)?),
         BenchCommand::Replan(a) => print_json(&replan(a)?),
+        BenchCommand::Table1(a) => crate::table1::run(a),
     }
 }

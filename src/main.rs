@@ -16,6 +16,7 @@ mod plots;
 mod robot_cmd;
 mod run_cmd;
 mod scene_cmd;
+mod table1;
 mod vae_cmd;
 
 /// Reactive whole-body obstacle avoidance between collaborating robot arms (SERA).
