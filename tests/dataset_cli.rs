@@ -404,6 +404,48 @@ fn build_graph_and_plan_from_the_cli() {
     for f in ["episode_0_latent.png", "episode_0_clearance.png"] {
         assert!(std::fs::metadata(runs.join(f)).unwrap().len() > 1000, "{f}");
     }
+    // Table 1 end to end on a tiny configuration: its JSON and its markdown agree.
+    let t1 = tmp("g-table1");
+    let o = sera(&[
+        "bench",
+        "table1",
+        "--model",
+        &m,
+        "--graph",
+        &g,
+        "--trials",
+        "1",
+        "--methods",
+        "sera,drrt",
+        "--out",
+        &t1.display().to_string(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let md = std::fs::read_to_string(t1.join("table1.md")).unwrap();
+    let tj: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(t1.join("table1.json")).unwrap()).unwrap();
+    let episodes = tj["episodes"].as_array().unwrap();
+    assert_eq!(episodes.len(), 2 * 2 * 3, "methods × modes × behaviours");
+    for cell in tj["cells"].as_array().unwrap() {
+        let (method, mode) = (cell["method"].as_str().unwrap(), cell["mode"].as_str().unwrap());
+        let eps: Vec<&serde_json::Value> = episodes
+            .iter()
+            .filter(|e| e["method"] == method && e["mode"] == mode)
+            .collect();
+        let ok = eps.iter().filter(|e| e["outcome"] == "success").count();
+        let sr = 100.0 * ok as f64 / eps.len() as f64;
+        assert!((cell["success_ratio"].as_f64().unwrap() * 100.0 - sr).abs() < 1e-9);
+        let label = if method == "sera" { "SERA (sera)" } else { "Dynamic RRT* (sera)" };
+        let line = md
+            .lines()
+            .find(|l| l.starts_with(&format!("| {label} | {mode} |")))
+            .unwrap_or_else(|| panic!("no detail row for {label} {mode}\n{md}"));
+        assert!(line.contains(&format!("| {sr:.1} |")), "{line} vs {sr}");
+    }
+    assert!(md.contains("*paper:* SERA | 5.3 | 9.1 | 99.6 | 95.3"));
+    for f in ["sr.png", "t.png"] {
+        assert!(std::fs::metadata(t1.join(f)).unwrap().len() > 1000, "{f}");
+    }
     // A goal out of reach is a clear error.
     let o = sera(&[
         "plan",
