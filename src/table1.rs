@@ -37,8 +37,9 @@ pub struct Table1Args {
     #[arg(long, default_value = "table1")]
     pub out: PathBuf,
     /// Methods, comma-separated: sera, drrt, sera-joint (the ablation: SERA's replanning on
-    /// a joint-space roadmap of the same size, no VAE).
-    #[arg(long, default_value = "sera,drrt,sera-joint")]
+    /// a joint-space roadmap of the same size, no VAE), oracle (the upper bound: SERA told
+    /// arm_1's true link boxes instead of its sensors).
+    #[arg(long, default_value = "sera,drrt,sera-joint,oracle")]
     pub methods: String,
     /// Worker threads (episodes run in parallel; default: all cores).
     #[arg(long)]
@@ -117,6 +118,7 @@ fn label(method: &str) -> &'static str {
         "sera" => "SERA (sera)",
         "drrt" => "Dynamic RRT* (sera)",
         "sera-joint" => "ablation: SERA on a joint-space roadmap, no VAE",
+        "oracle" => "upper bound: SERA told arm_1's true geometry (oracle)",
         _ => "?",
     }
 }
@@ -242,8 +244,8 @@ pub fn run(a: &Table1Args) -> Result<()> {
     let methods: Vec<String> = a.methods.split(',').map(|m| m.trim().to_string()).collect();
     for m in &methods {
         anyhow::ensure!(
-            ["sera", "drrt", "sera-joint"].contains(&m.as_str()),
-            "--methods: unknown method '{m}' (sera, drrt, sera-joint)"
+            ["sera", "drrt", "sera-joint", "oracle"].contains(&m.as_str()),
+            "--methods: unknown method '{m}' (sera, drrt, sera-joint, oracle)"
         );
     }
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
@@ -307,6 +309,16 @@ pub fn run(a: &Table1Args) -> Result<()> {
                         sites.clone(),
                         model.clone(),
                         settings.clone(),
+                    )?),
+                    "oracle" => Box::new(SeraController::new(
+                        &scene,
+                        &roadmap,
+                        sites.clone(),
+                        model.clone(),
+                        SeraSettings {
+                            oracle: true,
+                            ..settings.clone()
+                        },
                     )?),
                     "sera-joint" => Box::new(SeraController::new(
                         &scene,

@@ -427,7 +427,10 @@ fn build_graph_and_plan_from_the_cli() {
     let episodes = tj["episodes"].as_array().unwrap();
     assert_eq!(episodes.len(), 2 * 2 * 3, "methods × modes × behaviours");
     for cell in tj["cells"].as_array().unwrap() {
-        let (method, mode) = (cell["method"].as_str().unwrap(), cell["mode"].as_str().unwrap());
+        let (method, mode) = (
+            cell["method"].as_str().unwrap(),
+            cell["mode"].as_str().unwrap(),
+        );
         let eps: Vec<&serde_json::Value> = episodes
             .iter()
             .filter(|e| e["method"] == method && e["mode"] == mode)
@@ -435,7 +438,11 @@ fn build_graph_and_plan_from_the_cli() {
         let ok = eps.iter().filter(|e| e["outcome"] == "success").count();
         let sr = 100.0 * ok as f64 / eps.len() as f64;
         assert!((cell["success_ratio"].as_f64().unwrap() * 100.0 - sr).abs() < 1e-9);
-        let label = if method == "sera" { "SERA (sera)" } else { "Dynamic RRT* (sera)" };
+        let label = if method == "sera" {
+            "SERA (sera)"
+        } else {
+            "Dynamic RRT* (sera)"
+        };
         let line = md
             .lines()
             .find(|l| l.starts_with(&format!("| {label} | {mode} |")))

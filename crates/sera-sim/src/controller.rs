@@ -61,6 +61,9 @@ pub struct Observation<'a> {
     pub target_index: usize,
     /// Readings that arrived this step.
     pub readings: &'a [Reading],
+    /// arm_1's true configuration — given only to controllers whose
+    /// [`Controller::oracle`] is true (the labelled oracle ablation), `None` otherwise.
+    pub other_q: Option<&'a [f64]>,
 }
 
 /// Self-measured counters of a controller.
@@ -113,6 +116,11 @@ pub trait Controller {
     fn obstacles(&self) -> Vec<[f64; 3]> {
         Vec::new()
     }
+    /// Does this controller read arm_1's true geometry (an upper bound for ablations, never
+    /// a method)? The simulator then fills [`Observation::other_q`].
+    fn oracle(&self) -> bool {
+        false
+    }
     /// The controller's state now.
     fn telemetry(&self) -> Telemetry {
         Telemetry {
@@ -146,6 +154,8 @@ pub struct SeraSettings {
     pub prefer_penalty_rad: f64,
     /// Ignore all sensors (the blind ablation).
     pub blind: bool,
+    /// Read arm_1's true link boxes instead of the sensors (the oracle upper bound).
+    pub oracle: bool,
     /// Expansions of the local repair before a full search.
     pub repair_expansions: usize,
     /// Move away when stopped and approached.
@@ -169,6 +179,7 @@ impl Default for SeraSettings {
             prefer_m: 0.08,
             prefer_penalty_rad: 0.5,
             blind: false,
+            oracle: false,
             repair_expansions: 150,
             evade: true,
             evade_radius_rad: 0.8,
@@ -518,16 +529,25 @@ impl<'a> SeraController<'a> {
 
 impl Controller for SeraController<'_> {
     fn name(&self) -> String {
-        if self.settings.blind {
+        if self.settings.oracle {
+            "sera (oracle: true arm_1 geometry)".into()
+        } else if self.settings.blind {
             "sera (blind ablation)".into()
         } else {
             "sera".into()
         }
     }
 
+    fn oracle(&self) -> bool {
+        self.settings.oracle
+    }
+
     fn step(&mut self, obs: &Observation) -> Vec<f64> {
         self.now = obs.t;
-        self.perception.sense(obs, &self.settings);
+        match (self.settings.oracle, obs.other_q) {
+            (true, Some(q1)) => self.perception.see_truth(q1, obs.t),
+            _ => self.perception.sense(obs, &self.settings),
+        }
         let known = self.perception.known();
         let mut ctx = QueryContext::new(&known);
         let current = self.perception.distances(&mut ctx, obs.q);

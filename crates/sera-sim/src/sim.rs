@@ -188,6 +188,7 @@ pub fn run_episode(
             target: goal_q,
             target_index: target,
             readings: &readings,
+            other_q: controller.oracle().then_some(q1.as_slice()),
         };
         let setpoint = controller.step(&obs);
         let path = controller.path();
