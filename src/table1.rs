@@ -14,7 +14,7 @@ use sera_sim::{
     generate, run_episode, Behaviour, Controller, DrrtSettings, DynamicRrtStar, Mode, Outcome,
     SeraController, SeraSettings,
 };
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::run_cmd::{quantile, wilson};
 
@@ -44,10 +44,14 @@ pub struct Table1Args {
     /// Worker threads (episodes run in parallel; default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Do not run anything: re-render `table1.md` and the plots of `--out` from its
+    /// `table1.json`.
+    #[arg(long)]
+    pub render: bool,
 }
 
 /// One episode of the table.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Row {
     /// Method.
     pub method: String,
@@ -67,12 +71,18 @@ pub struct Row {
     pub compute_s: f64,
     /// Execution part (s).
     pub execution_s: f64,
-    /// Smallest true clearance (m).
+    /// Smallest true clearance (m, at 50 ms samples and at a contact).
+    #[serde(deserialize_with = "nan_if_null")]
     pub min_clearance_m: f64,
     /// Replans.
     pub replans: usize,
     /// Replanning latencies (µs).
     pub replan_us: Vec<f64>,
+}
+
+/// JSON has no NaN/infinity (serde_json writes null): read null back as NaN.
+fn nan_if_null<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
 }
 
 /// One (method, mode) cell of the table.
@@ -166,7 +176,7 @@ pub fn cells(rows: &[Row], methods: &[String]) -> Vec<Cell> {
 }
 
 /// The markdown of the table: the paper's layout, then the details.
-pub fn markdown(cells: &[Cell], methods: &[String], trials: u64) -> String {
+pub fn markdown(cells: &[Cell], rows: &[Row], methods: &[String], trials: u64) -> String {
     use std::fmt::Write as _;
     let get = |m: &str, mode: &str| cells.iter().find(|c| c.method == m && c.mode == mode);
     let t = |c: Option<&Cell>| match c {
@@ -229,11 +239,63 @@ pub fn markdown(cells: &[Cell], methods: &[String], trials: u64) -> String {
             c.replan_us_p99
         );
     }
+    let _ = writeln!(s, "\n## Success ratio by arm_1 behaviour\n");
+    let _ = writeln!(s, "| Method | mode | scripted | random | adversarial |");
+    let _ = writeln!(s, "|---|---|---|---|---|");
+    for m in methods {
+        for mode in ["A", "B"] {
+            let by = |b: &str| {
+                let r: Vec<&Row> = rows
+                    .iter()
+                    .filter(|r| &r.method == m && r.mode == mode && r.behaviour == b)
+                    .collect();
+                let ok = r.iter().filter(|x| x.outcome == Outcome::Success).count();
+                let col = r.iter().filter(|x| x.outcome == Outcome::Collision).count();
+                format!(
+                    "{:.0}% ({ok}/{}; {col} collisions)",
+                    100.0 * ok as f64 / r.len().max(1) as f64,
+                    r.len()
+                )
+            };
+            let _ = writeln!(
+                s,
+                "| {} | {mode} | {} | {} | {} |",
+                label(m),
+                by("scripted"),
+                by("random"),
+                by("adversarial")
+            );
+        }
+    }
     s
+}
+
+/// Re-renders `table1.md` and the plots from `table1.json`.
+fn render(a: &Table1Args) -> Result<()> {
+    let f = a.out.join("table1.json");
+    let v: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(&f).with_context(|| format!("reading {}", f.display()))?,
+    )
+    .with_context(|| format!("parsing {}", f.display()))?;
+    let rows: Vec<Row> = serde_json::from_value(v["episodes"].clone())
+        .with_context(|| format!("{}: field 'episodes'", f.display()))?;
+    let methods: Vec<String> = serde_json::from_value(v["methods"].clone())
+        .with_context(|| format!("{}: field 'methods'", f.display()))?;
+    let trials = v["trials_per_cell"].as_u64().unwrap_or(0);
+    let cells = cells(&rows, &methods);
+    let md = markdown(&cells, &rows, &methods, trials);
+    std::fs::write(a.out.join("table1.md"), &md)
+        .with_context(|| format!("writing {}", a.out.join("table1.md").display()))?;
+    crate::plots::table1(&a.out, &cells, &rows, &methods)?;
+    print!("{md}");
+    Ok(())
 }
 
 /// Runs the table.
 pub fn run(a: &Table1Args) -> Result<()> {
+    if a.render {
+        return render(a);
+    }
     let (_, card) =
         sera_vae::load(&a.model).with_context(|| format!("loading model {}", a.model.display()))?;
     let spec = card.provenance["dataset"]["scene"]
@@ -256,14 +318,19 @@ pub fn run(a: &Table1Args) -> Result<()> {
     let joint_map = if methods.iter().any(|m| m == "sera-joint") {
         let target = roadmap.nodes.len();
         let mut samples = target + target / 2;
+        let mut tries = 0;
         let map = loop {
             let m = pool.install(|| {
                 sera_graph::roadmap::joint_space_roadmap(&scene, 1, samples, 8, a.seed)
             })?;
-            if m.nodes.len() >= target || samples > 8 * target {
+            tries += 1;
+            let n = m.nodes.len().max(1);
+            // Within 3% of the latent roadmap's size (the valid share of random samples is
+            // what it is: scale the sample count by it).
+            if n.abs_diff(target) * 100 <= 3 * target || tries >= 4 {
                 break m;
             }
-            samples = samples * target / m.nodes.len().max(1) + target / 20;
+            samples = (samples as f64 * target as f64 / n as f64).round() as usize;
         };
         eprintln!(
             "ablation roadmap: {} joint-space nodes, {} edges (latent roadmap: {} nodes, {} edges)",
@@ -342,7 +409,7 @@ pub fn run(a: &Table1Args) -> Result<()> {
                         .map_err(anyhow::Error::msg)?,
                     ),
                 };
-                let r = run_episode(&scene, &sc, &sites, &model, c.as_mut(), 1000);
+                let r = run_episode(&scene, &sc, &sites, &model, c.as_mut(), 10);
                 let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
                 progress.update(n, total);
                 Ok(Row {
@@ -370,7 +437,7 @@ pub fn run(a: &Table1Args) -> Result<()> {
     progress.finish();
     let rows: Vec<Row> = rows.into_iter().collect::<Result<_>>()?;
     let cells = cells(&rows, &methods);
-    let md = markdown(&cells, &methods, a.trials);
+    let md = markdown(&cells, &rows, &methods, a.trials);
     std::fs::write(a.out.join("table1.md"), &md)
         .with_context(|| format!("writing {}", a.out.join("table1.md").display()))?;
     let cpu = std::fs::read_to_string("/proc/cpuinfo")
