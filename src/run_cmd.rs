@@ -60,8 +60,9 @@ pub struct RunArgs {
     /// Episodes (seeds seed, seed+1, …).
     #[arg(long, default_value_t = 1)]
     episodes: u64,
-    /// Planner of arm_2: `sera` (the latent roadmap) or `drrt` (the Dynamic RRT* baseline,
-    /// same sensors and governor; `--graph` then only gives the scene's model).
+    /// Planner of arm_2: `sera` (the latent roadmap), `drrt` (the Dynamic RRT* baseline,
+    /// same sensors and governor; `--graph` is then unused) or `oracle` (SERA told arm_1's
+    /// true link boxes instead of its sensors: an upper bound, labelled as such).
     #[arg(long, default_value = "sera")]
     method: String,
     /// Ignore the sensors (blind ablation).
@@ -255,12 +256,15 @@ pub fn run(a: &RunArgs) -> Result<()> {
                     "seed {seed}: no reachable target for arm_2 was found"
                 );
                 let mut c: Box<dyn sera_sim::Controller> = match a.method.as_str() {
-                    "sera" => Box::new(SeraController::new(
+                    "sera" | "oracle" => Box::new(SeraController::new(
                         &scene,
                         &roadmap,
                         sites.clone(),
                         model.clone(),
-                        settings.clone(),
+                        SeraSettings {
+                            oracle: a.method == "oracle",
+                            ..settings.clone()
+                        },
                     )?),
                     "drrt" => Box::new(
                         sera_sim::DynamicRrtStar::new(
@@ -276,7 +280,7 @@ pub fn run(a: &RunArgs) -> Result<()> {
                         )
                         .map_err(anyhow::Error::msg)?,
                     ),
-                    other => anyhow::bail!("--method {other}: unknown planner (sera, drrt)"),
+                    other => anyhow::bail!("--method {other}: unknown planner (sera, drrt, oracle)"),
                 };
                 let r = run_episode(&scene, &scenario, &sites, &model, c.as_mut(), 10);
                 if let Some(dir) = &a.out {
