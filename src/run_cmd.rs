@@ -280,7 +280,9 @@ pub fn run(a: &RunArgs) -> Result<()> {
                         )
                         .map_err(anyhow::Error::msg)?,
                     ),
-                    other => anyhow::bail!("--method {other}: unknown planner (sera, drrt, oracle)"),
+                    other => {
+                        anyhow::bail!("--method {other}: unknown planner (sera, drrt, oracle)")
+                    }
                 };
                 let r = run_episode(&scene, &scenario, &sites, &model, c.as_mut(), 10);
                 if let Some(dir) = &a.out {

@@ -128,7 +128,7 @@ fn label(method: &str) -> &'static str {
         "sera" => "SERA (sera)",
         "drrt" => "Dynamic RRT* (sera)",
         "sera-joint" => "ablation: SERA on a joint-space roadmap, no VAE",
-        "oracle" => "upper bound: SERA told arm_1's true geometry (oracle)",
+        "oracle" => "oracle: SERA told arm_1's true geometry (meant as an upper bound)",
         _ => "?",
     }
 }
