@@ -50,6 +50,14 @@ pub struct BuildArgs {
     /// How many dataset configurations to add (evenly spaced safe rows).
     #[arg(long, default_value_t = 3000)]
     enrich_nodes: usize,
+    /// Also add this many random valid arm_2 configurations as joint-space nodes (seeded by
+    /// `--seed`), joined by joint-space k-NN.
+    #[arg(long, default_value_t = 0)]
+    joint_nodes: usize,
+    /// Replace the latent roadmap by random joint-space nodes, as many as it has (within
+    /// 3%), no VAE: the ablation of `sera bench table1` as a graph of its own.
+    #[arg(long)]
+    joint_space: bool,
 }
 
 fn scene_of(card: &sera_vae::ModelCard) -> Result<Scene> {
@@ -138,6 +146,42 @@ pub fn build(a: &BuildArgs) -> Result<()> {
             dir.display()
         );
         enriched = serde_json::json!({"data": dir.display().to_string(), "nodes_added": nodes_added, "edges_added": edges_added});
+    }
+    if a.joint_space {
+        let target = roadmap.nodes.len();
+        let mut samples = target + target / 2;
+        for _ in 0..4 {
+            let m = sera_graph::roadmap::joint_space_roadmap(&scene, arm, samples, a.k, a.seed)?;
+            let n = m.nodes.len().max(1);
+            roadmap = m;
+            if n.abs_diff(target) * 100 <= 3 * target {
+                break;
+            }
+            samples = (samples as f64 * target as f64 / n as f64).round() as usize;
+        }
+        println!(
+            "joint-space roadmap (no VAE): {} nodes, {} edges",
+            roadmap.nodes.len(),
+            roadmap.edges.len()
+        );
+        enriched = serde_json::json!({"joint_space_only": true});
+    }
+    if a.joint_nodes > 0 {
+        let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(a.seed ^ 0x101);
+        let other: usize =
+            scene.arms.iter().map(|x| x.robot.dof()).sum::<usize>() - scene.arms[arm].robot.dof();
+        let extra: Vec<sera_graph::roadmap::Node> = (0..a.joint_nodes)
+            .map(|_| sera_graph::roadmap::Node {
+                latent: [f64::NAN, f64::NAN],
+                q: scene.arms[arm].robot.random_configuration(&mut rng),
+                q_other: vec![0.0; other],
+                safe_prob: 1.0,
+            })
+            .collect();
+        let (nodes_added, edges_added) =
+            sera_graph::roadmap::join_in_joint_space(&scene, &mut roadmap, &extra, a.k)?;
+        println!("added {nodes_added} random joint-space nodes and {edges_added} edges");
+        enriched = serde_json::json!({"previous": enriched, "joint_nodes_added": nodes_added, "joint_edges_added": edges_added});
     }
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     roadmap.save(&a.out.join("roadmap.safetensors"))?;
