@@ -333,6 +333,36 @@ fn build_graph_and_plan_from_the_cli() {
     for f in ["roadmap.safetensors", "graph.png", "path.png"] {
         assert!(graph.join(f).exists(), "{f}");
     }
+    // The VAE-free ablation roadmap has as many nodes (within 3%) and is connected.
+    let js = tmp("g-graph-js");
+    let o = sera(&[
+        "build-graph",
+        "--model",
+        &m,
+        "--out",
+        &js.display().to_string(),
+        "--samples",
+        "2000",
+        "--joint-space",
+        "--no-plots",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let jsum: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(js.join("graph.json")).unwrap()).unwrap();
+    let (n_latent, n_joint) = (
+        summary["nodes"].as_u64().unwrap() as f64,
+        jsum["nodes"].as_u64().unwrap() as f64,
+    );
+    assert!(
+        (n_joint - n_latent).abs() <= 0.03 * n_latent,
+        "{n_joint} vs {n_latent}"
+    );
+    let map = sera_graph::Roadmap::load(&js.join("roadmap.safetensors")).unwrap();
+    assert_eq!(
+        sera_graph::roadmap::components(map.nodes.len(), &map.edges).1,
+        1
+    );
+    assert!(map.nodes.iter().all(|n| n.latent[0].is_nan()));
     let o = sera(&[
         "plan",
         "--graph",
