@@ -134,7 +134,8 @@ pub fn run(a: &DemoArgs) -> Result<()> {
         100.0 * report.pool_collision_share
     );
     println!("\nnext: `sera generate --out data/`, `sera place-sensors --data data/`, `sera train --data data/ --out model/`,");
-    println!("      `sera build-graph --model model/ --out graph/`, `sera run --model model/ --graph graph/`");
-    println!("(not built yet: a reliable reactive controller, the baselines, Table 1, this demo's full pipeline)");
+    println!("      `sera build-graph --model model/ --out graph/`, `sera run --model model/ --graph graph/`,");
+    println!("      `sera bench table1 --model model/ --graph graph/`");
+    println!("(not built yet: the MPNet baseline, this demo's full pipeline and report)");
     Ok(())
 }
