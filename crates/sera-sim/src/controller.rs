@@ -241,30 +241,24 @@ impl SeraSettings {
     }
 }
 
-/// Makes `g` the goal node, with its distance-to-goal field (cached: the goal is
-/// re-attached among a few nodes as threats come and go).
-fn set_goal_node(
-    planner: &Planner,
-    field: &mut Vec<f64>,
-    fields: &mut Vec<(u32, Vec<f64>)>,
-    goal_node: &mut Option<u32>,
+/// An admissible, consistent A* heuristic toward node `g` from the exact distance field of
+/// a landmark node (the target's first goal node): by the triangle inequality the distance
+/// from `i` to `g` is at least `|field[i] − field[g]|`, and at least their joint-space
+/// distance (edges weigh joint-space lengths). Blocking nodes only lengthens paths, so
+/// both bounds stay valid while threats come and go — and a re-attached goal node needs no
+/// new field.
+fn landmark_heuristic<'f>(
+    field: &'f [f64],
+    roadmap: &'f Roadmap,
     g: u32,
-) {
-    if let Some(old) = goal_node.take() {
-        let f = std::mem::take(field);
-        if !f.is_empty() {
-            fields.retain(|(n, _)| *n != old);
-            fields.push((old, f));
-            if fields.len() > 8 {
-                fields.remove(0);
-            }
-        }
+) -> impl Fn(usize) -> f64 + 'f {
+    let fg = field.get(g as usize).copied().unwrap_or(0.0);
+    let qg = &roadmap.nodes[g as usize].q;
+    move |i: usize| {
+        let lm = field.get(i).map_or(0.0, |f| (f - fg).abs());
+        let lm = if lm.is_finite() { lm } else { 0.0 };
+        lm.max(distance(&roadmap.nodes[i].q, qg))
     }
-    *field = match fields.iter().position(|(n, _)| *n == g) {
-        Some(k) => fields.swap_remove(k).1,
-        None => planner.distance_field(g),
-    };
-    *goal_node = Some(g);
 }
 
 /// SERA's reactive roadmap controller.
@@ -277,9 +271,9 @@ pub struct SeraController<'a> {
     settings: SeraSettings,
     path: Vec<u32>,
     next: usize,
+    /// The exact distance field of the target's first goal node (the landmark of
+    /// [`landmark_heuristic`]).
     field: Vec<f64>,
-    /// Fields of earlier goal nodes of this target.
-    fields: Vec<(u32, Vec<f64>)>,
     goal: Vec<f64>,
     goal_node: Option<u32>,
     target_index: usize,
@@ -317,7 +311,6 @@ impl<'a> SeraController<'a> {
             path: Vec::new(),
             next: 0,
             field: Vec::new(),
-            fields: Vec::new(),
             goal: Vec::new(),
             goal_node: None,
             target_index: usize::MAX,
@@ -359,21 +352,16 @@ impl<'a> SeraController<'a> {
             _ => self.planner.attach_with(&self.goal, &blocked),
         };
         if let Some(g) = goal_node {
-            if Some(g) != self.goal_node || self.field.is_empty() {
-                set_goal_node(
-                    &self.planner,
-                    &mut self.field,
-                    &mut self.fields,
-                    &mut self.goal_node,
-                    g,
-                );
+            if self.field.is_empty() {
+                self.field = self.planner.distance_field(g);
             }
+            self.goal_node = Some(g);
             let from = match self.anchor() {
                 Some(a) if !blocked(a as usize) => Some(a),
                 _ => self.planner.attach_with(q, &blocked),
             };
             if let Some(from) = from {
-                let field = &self.field;
+                let h = landmark_heuristic(&self.field, self.roadmap, g);
                 let penalty = self.settings.prefer_penalty_rad;
                 found = self
                     .planner
@@ -382,7 +370,7 @@ impl<'a> SeraController<'a> {
                         g,
                         &blocked,
                         &|i| if cramped(i) { penalty } else { 0.0 },
-                        &|i| field.get(i).copied().unwrap_or(0.0),
+                        &h,
                         usize::MAX,
                     )
                     .map(|(_, p)| p);
@@ -471,17 +459,10 @@ impl<'a> SeraController<'a> {
                     _ => self.planner.attach_with(q, &blocked),
                 }
             };
-            let field = &self.field;
+            let h = landmark_heuristic(&self.field, self.roadmap, goal_node);
             found = from.and_then(|from| {
                 self.planner
-                    .search_penalised(
-                        from,
-                        goal_node,
-                        &blocked,
-                        &cost,
-                        &|i| field.get(i).copied().unwrap_or(0.0),
-                        usize::MAX,
-                    )
+                    .search_penalised(from, goal_node, &blocked, &cost, &h, usize::MAX)
                     .map(|(_, p)| p)
             });
         }
@@ -556,7 +537,6 @@ impl Controller for SeraController<'_> {
             self.goal = obs.target.to_vec();
             self.goal_node = None;
             self.field.clear();
-            self.fields.clear();
             self.path.clear();
             self.evading = false;
             self.retry_at = if self.plan_from(obs.q, &current) {
