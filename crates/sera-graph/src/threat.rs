@@ -123,6 +123,43 @@ impl NodeSpheres {
         })
     }
 
+    /// Classifies node `i` against per-point radii `hard[k] ≤ soft[k]`: 2 when some link
+    /// comes within `hard[k]` of `points[k]`, 1 when only within `soft[k]`, 0 otherwise — one
+    /// pass for both (exact for cuboids, bounding sphere otherwise).
+    pub fn classify(&self, i: usize, points: &[Point3<f64>], hard: &[f64], soft: &[f64]) -> u8 {
+        let range = i * self.per_node..(i + 1) * self.per_node;
+        let (s, b) = (&self.spheres[range.clone()], &self.boxes[range]);
+        let ball = self.balls.get(i);
+        let mut class = 0u8;
+        for ((p, &h), &so) in points.iter().zip(hard).zip(soft) {
+            if let Some((c, r)) = ball {
+                let reach = r + so;
+                if (c - p).norm_squared() >= reach * reach {
+                    continue;
+                }
+            }
+            for ((c, r), bx) in s.iter().zip(b) {
+                if (c - p).norm_squared() >= (r + so) * (r + so) {
+                    continue;
+                }
+                let d2 = match bx {
+                    Some((box_from_world, he)) => {
+                        let q = box_from_world * p;
+                        (q.coords.abs() - he).map(|x| x.max(0.0)).norm_squared()
+                    }
+                    None => 0.0,
+                };
+                if d2 < h * h {
+                    return 2;
+                }
+                if d2 < so * so {
+                    class = 1;
+                }
+            }
+        }
+        class
+    }
+
     /// The smallest distance from node `i`'s links to any of `points` (exact for cuboids,
     /// the bounding sphere's otherwise); infinity without points.
     pub fn clearance(&self, i: usize, points: &[Point3<f64>]) -> f64 {
@@ -196,5 +233,70 @@ impl<'a> LazyBlocked<'a> {
                 b
             }
         }
+    }
+}
+
+/// A lazily evaluated two-level classification of nodes (see [`NodeSpheres::classify`]):
+/// blocked within the hard radii, "cramped" within the soft ones.
+#[derive(Debug)]
+pub struct LazyClass<'a> {
+    spheres: &'a NodeSpheres,
+    points: &'a [Point3<f64>],
+    hard: Vec<f64>,
+    soft: Vec<f64>,
+    /// 0 = unknown, else class + 1.
+    memo: Vec<Cell<u8>>,
+    /// Nodes tested so far.
+    pub tested: Cell<usize>,
+}
+
+impl<'a> LazyClass<'a> {
+    /// Classifies nodes against `points` with radii `hard[k] ≤ soft[k]`, on demand.
+    pub fn new(
+        spheres: &'a NodeSpheres,
+        points: &'a [Point3<f64>],
+        hard: Vec<f64>,
+        soft: Vec<f64>,
+        nodes: usize,
+    ) -> Self {
+        Self {
+            spheres,
+            points,
+            hard,
+            soft,
+            memo: (0..nodes).map(|_| Cell::new(0)).collect(),
+            tested: Cell::new(0),
+        }
+    }
+
+    /// Node `i`'s class: 0 free, 1 cramped, 2 blocked.
+    #[inline]
+    pub fn class(&self, i: usize) -> u8 {
+        match self.memo[i].get() {
+            0 => {
+                self.tested.set(self.tested.get() + 1);
+                let c = if self.points.is_empty() {
+                    0
+                } else {
+                    self.spheres
+                        .classify(i, self.points, &self.hard, &self.soft)
+                };
+                self.memo[i].set(c + 1);
+                c
+            }
+            m => m - 1,
+        }
+    }
+
+    /// Is node `i` blocked?
+    #[inline]
+    pub fn blocked(&self, i: usize) -> bool {
+        self.class(i) == 2
+    }
+
+    /// Is node `i` cramped (within the soft radii only)?
+    #[inline]
+    pub fn cramped(&self, i: usize) -> bool {
+        self.class(i) == 1
     }
 }

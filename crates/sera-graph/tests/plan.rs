@@ -354,3 +354,50 @@ fn a_joint_space_roadmap_is_connected_valid_and_checked() {
     let again = sera_graph::roadmap::joint_space_roadmap(&scene, 1, 600, 8, 3).unwrap();
     assert_eq!(again.edges, map.edges);
 }
+
+#[test]
+fn the_two_level_classification_agrees_with_the_single_threat_tests() {
+    use rand::{Rng, SeedableRng};
+    use sera_graph::threat::{LazyClass, NodeSpheres};
+    let scene = Scene::builtin("dual_manipulator_h").unwrap();
+    let map = sera_graph::roadmap::joint_space_roadmap(&scene, 1, 300, 6, 5).unwrap();
+    let spheres = NodeSpheres::new(&scene, &map);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+    let (mut n_blocked, mut n_cramped) = (0, 0);
+    for _ in 0..20 {
+        let points: Vec<nalgebra::Point3<f64>> = (0..5)
+            .map(|_| {
+                nalgebra::Point3::new(
+                    rng.random_range(0.1..0.6),
+                    rng.random_range(-0.3..0.3),
+                    rng.random_range(0.0..0.4),
+                )
+            })
+            .collect();
+        let hard: Vec<f64> = (0..5).map(|_| rng.random_range(0.0..0.1)).collect();
+        let soft: Vec<f64> = hard
+            .iter()
+            .map(|h| h + rng.random_range(0.0..0.1))
+            .collect();
+        let class = LazyClass::new(
+            &spheres,
+            &points,
+            hard.clone(),
+            soft.clone(),
+            map.nodes.len(),
+        );
+        for i in 0..map.nodes.len() {
+            let expect = if spheres.threatened_each(i, &points, &hard) {
+                2
+            } else if spheres.threatened_each(i, &points, &soft) {
+                1
+            } else {
+                0
+            };
+            assert_eq!(class.class(i), expect, "node {i}");
+            n_blocked += usize::from(expect == 2);
+            n_cramped += usize::from(expect == 1);
+        }
+    }
+    assert!(n_blocked > 0 && n_cramped > 0, "{n_blocked} {n_cramped}");
+}

@@ -40,7 +40,7 @@ use std::time::Instant;
 
 use nalgebra::Point3;
 use sera_graph::roadmap::distance;
-use sera_graph::threat::{LazyBlocked, NodeSpheres};
+use sera_graph::threat::{LazyClass, NodeSpheres};
 use sera_graph::{Planner, Roadmap};
 use sera_scene::{PairMask, QueryContext, Scene, SweptSettings};
 
@@ -338,15 +338,15 @@ impl<'a> SeraController<'a> {
         let n = self.roadmap.nodes.len();
         let mut found = None;
         // Hard: within S. Soft: within S + prefer_m, a penalty per node.
-        let hard = LazyBlocked::with_radii(&self.spheres, &points, self.radii(current, 0.0), n);
-        let soft = LazyBlocked::with_radii(
+        let class = LazyClass::new(
             &self.spheres,
             &points,
+            self.radii(current, 0.0),
             self.radii(current, self.settings.prefer_m),
             n,
         );
-        let blocked = |i: usize| !points.is_empty() && hard.blocked(i);
-        let cramped = |i: usize| !points.is_empty() && soft.blocked(i);
+        let blocked = |i: usize| class.blocked(i);
+        let cramped = |i: usize| class.cramped(i);
         let goal_node = match self.goal_node {
             Some(g) if !blocked(g as usize) => Some(g),
             _ => self.planner.attach_with(&self.goal, &blocked),
@@ -409,21 +409,21 @@ impl<'a> SeraController<'a> {
         let points: Vec<Point3<f64>> = self.perception.points();
         let n = self.roadmap.nodes.len();
         let t0 = Instant::now();
-        let must = LazyBlocked::with_radii(&self.spheres, &points, self.radii(current, 0.0), n);
+        let must = LazyClass::new(
+            &self.spheres,
+            &points,
+            self.radii(current, 0.0),
+            self.radii(current, self.settings.prefer_m),
+            n,
+        );
         let ahead = self.path[self.next..].to_vec();
         if !ahead.iter().any(|&i| must.blocked(i as usize)) {
             return true;
         }
         let goal_node = *ahead.last().unwrap_or(&0);
-        let soft = LazyBlocked::with_radii(
-            &self.spheres,
-            &points,
-            self.radii(current, self.settings.prefer_m),
-            n,
-        );
         let blocked = |i: usize| must.blocked(i);
         let penalty = self.settings.prefer_penalty_rad;
-        let cost = |i: usize| if soft.blocked(i) { penalty } else { 0.0 };
+        let cost = |i: usize| if must.cramped(i) { penalty } else { 0.0 };
         let mut found = None;
         // The paper's repair: drop the threatened nodes and bridge the gap locally.
         let first = ahead.iter().position(|&i| blocked(i as usize));
