@@ -71,7 +71,7 @@ struct SearchBuffers {
     seen: Vec<u32>,
     closed: Vec<u32>,
     epoch: u32,
-    heap: std::collections::BinaryHeap<std::cmp::Reverse<(Key, u32)>>,
+    heap: std::collections::BinaryHeap<std::cmp::Reverse<u64>>,
 }
 
 /// A total order on finite f64 keys for the heap.
@@ -87,6 +87,14 @@ impl Ord for Key {
     fn cmp(&self, o: &Self) -> std::cmp::Ordering {
         self.0.total_cmp(&o.0)
     }
+}
+
+/// A heap entry: the key's f32 bits (order-preserving for keys ≥ 0) above the node index,
+/// so the search queue compares one integer. Keys are only the queue's order; path costs
+/// stay f64. (f32 rounding can reorder keys closer than ~1e-7 relative: ties in effect.)
+#[inline]
+fn pack(key: f64, node: u32) -> u64 {
+    (u64::from((key.max(0.0) as f32).to_bits()) << 32) | u64::from(node)
 }
 
 impl<'a> Planner<'a> {
@@ -399,9 +407,10 @@ impl<'a> Planner<'a> {
         b.heap.clear();
         b.g[from as usize] = 0.0;
         b.seen[from as usize] = e;
-        b.heap.push(Reverse((Key(h(from as usize)), from)));
+        b.heap.push(Reverse(pack(h(from as usize), from)));
         let mut expansions = 0usize;
-        while let Some(Reverse((_, u))) = b.heap.pop() {
+        while let Some(Reverse(entry)) = b.heap.pop() {
+            let u = entry as u32;
             let ui = u as usize;
             if b.closed[ui] == e {
                 continue;
@@ -440,7 +449,7 @@ impl<'a> Planner<'a> {
                 b.seen[v] = e;
                 b.g[v] = nd;
                 b.parent[v] = u;
-                b.heap.push(Reverse((Key(nd + h(v)), v as u32)));
+                b.heap.push(Reverse(pack(nd + h(v), v as u32)));
             }
         }
         None
