@@ -1,0 +1,116 @@
+//! The speed-and-separation formula (ISO/TS 15066 style) against its definition.
+
+use proptest::prelude::*;
+use sera_sensors::UltrasonicModel;
+use sera_sim::SeraSettings;
+
+proptest! {
+    #[test]
+    fn the_allowed_speed_is_the_largest_that_keeps_the_separation(
+        d in 0.0f64..1.0,
+        k in 0.05f64..1.5,
+        r in 0.02f64..2.0,
+        v_h in 0.0f64..1.5,
+    ) {
+        let s = SeraSettings::default();
+        let m = UltrasonicModel::default();
+        let v = s.allowed_speed(&m, d, k, r, v_h);
+        let s0 = s.safety_distance(&m, 0.0, k, r, v_h);
+        if d < s0 {
+            // Even standing still is too close: a protective stop.
+            prop_assert!(v < 0.0);
+        } else {
+            prop_assert!(v >= 0.0);
+            // S(v) = d at the allowed speed, and S grows with speed.
+            let at = s.safety_distance(&m, v, k, r, v_h);
+            prop_assert!((at - d).abs() < 1e-9 * (1.0 + d), "S({v}) = {at} vs d = {d}");
+            prop_assert!(s.safety_distance(&m, v * 1.01 + 1e-9, k, r, v_h) > d);
+        }
+    }
+
+    #[test]
+    fn the_safety_distance_adds_up_as_documented(
+        v_r in 0.0f64..1.5,
+        k in 0.05f64..1.5,
+        r in 0.02f64..2.0,
+        v_h in 0.0f64..1.5,
+    ) {
+        let s = SeraSettings::default();
+        let m = UltrasonicModel::default();
+        let t_r = m.period_s + s.control_dt_s;
+        let t_s = v_r / k / s.joint_accel;
+        let z_d = 3.0 * m.noise_sigma_m + r * (m.fov_deg.to_radians() / 2.0).tan();
+        let expect = v_h * (t_r + t_s) + v_r * t_r + v_r * t_s / 2.0 + z_d + s.margin_m;
+        prop_assert!((s.safety_distance(&m, v_r, k, r, v_h) - expect).abs() < 1e-12);
+    }
+}
+
+/// Every remembered point lies on arm_1 within its stated uncertainty `Z_d = 3σ + r tan(half
+/// cone angle)`: echoes of the table and of arm_2 itself are explained away, the rest is the
+/// other arm.
+#[test]
+fn sensed_points_lie_on_arm_1_within_their_uncertainty() {
+    use rand::SeedableRng;
+    use sera_scene::{Owner, PairMask, QueryContext, Scene};
+    use sera_sensors::{face_centre_sites, Reading, SensorArray};
+    use sera_sim::perception::Perception;
+    use sera_sim::Observation;
+    let scene = Scene::builtin("dual_manipulator_h").unwrap();
+    let model = UltrasonicModel::default();
+    let sites = face_centre_sites(&scene, 1);
+    let s = SeraSettings::default();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+    let mut ctx = QueryContext::new(&scene);
+    let (mut seen, mut configs) = (0, 0);
+    while configs < 40 {
+        let q1 = scene.arms[0].robot.random_configuration(&mut rng);
+        let q2 = scene.arms[1].robot.random_configuration(&mut rng);
+        if ctx.in_collision_with(&[&q1, &q2], PairMask::ALL) {
+            continue;
+        }
+        configs += 1;
+        let mut array = SensorArray::new(sites.clone(), model.clone(), configs);
+        let mut readings: Vec<Reading> = Vec::new();
+        ctx.set_configuration(&[&q1, &q2]);
+        array.poll(0.0, &ctx, &mut readings);
+        let mut p = Perception::new(&scene, 1, sites.clone(), model.clone()).unwrap();
+        p.sense(
+            &Observation {
+                t: 0.0,
+                q: &q2,
+                target: &q2,
+                target_index: 0,
+                readings: &readings,
+                other_q: None,
+            },
+            &s,
+        );
+        ctx.set_configuration(&[&q1, &q2]);
+        for o in p.memory() {
+            let d = scene
+                .bodies
+                .iter()
+                .enumerate()
+                .filter(|(_, b)| matches!(b.owner, Owner::Arm { arm: 0, .. }))
+                .filter_map(|(i, b)| {
+                    let c = b.cuboid?;
+                    let local = ctx.body_pose(i).inverse_transform_point(&o.p);
+                    // Distance to the box surface (inside counts as its depth).
+                    let out = (local.coords.abs() - c.half_extents)
+                        .map(|x| x.max(0.0))
+                        .norm();
+                    let depth = (c.half_extents - local.coords.abs()).min().max(0.0);
+                    Some(out.max(depth))
+                })
+                .fold(f64::INFINITY, f64::min);
+            let z_d = 3.0 * model.noise_sigma_m + o.range * model.half_angle_rad().tan();
+            assert!(
+                d <= z_d + 1e-3,
+                "point {:?} is {d} m from arm_1 (Z_d {z_d})",
+                o.p
+            );
+            seen += 1;
+        }
+    }
+    assert!(seen > 20, "only {seen} points in 40 configurations");
+}
