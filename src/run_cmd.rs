@@ -61,7 +61,7 @@ pub struct RunArgs {
     #[arg(long, default_value_t = 1)]
     episodes: u64,
     /// Planner of arm_2: `sera` (the latent roadmap), `drrt` (the Dynamic RRT* baseline,
-    /// same sensors and governor; `--graph` is then unused) or `oracle` (SERA told arm_1's
+    /// same sensors and governor; `--graph` then only serves the latent plot) or `oracle` (SERA told arm_1's
     /// true link boxes instead of its sensors: an upper bound, labelled as such).
     #[arg(long, default_value = "sera")]
     method: String,
