@@ -132,10 +132,7 @@ pub fn replan(a: &ReplanArgs) -> Result<ReplanReport> {
     use sera_graph::threat::{LazyBlocked, NodeSpheres};
     use sera_graph::{Planner, Roadmap, Trajectory};
     let (_, card) = sera_vae::load(&a.model)?;
-    let spec = card.provenance["dataset"]["scene"]
-        .as_str()
-        .unwrap_or("builtin:dual_manipulator_h");
-    let scene = Scene::load(spec)?;
+    let scene = crate::graph_cmd::scene_of(&card)?;
     let roadmap = Roadmap::load(&a.graph.join("roadmap.safetensors"))?;
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
     pool.install(|| {

@@ -60,7 +60,8 @@ pub struct BuildArgs {
     joint_space: bool,
 }
 
-fn scene_of(card: &sera_vae::ModelCard) -> Result<Scene> {
+/// The scene a model was trained on (its dataset's provenance; the built-in scene if none).
+pub fn scene_of(card: &sera_vae::ModelCard) -> Result<Scene> {
     let spec = card.provenance["dataset"]["scene"]
         .as_str()
         .unwrap_or("builtin:dual_manipulator_h");

@@ -198,10 +198,7 @@ pub fn run(a: &RunArgs) -> Result<()> {
     use rayon::prelude::*;
     let (vae, card) =
         sera_vae::load(&a.model).with_context(|| format!("loading model {}", a.model.display()))?;
-    let spec = card.provenance["dataset"]["scene"]
-        .as_str()
-        .unwrap_or("builtin:dual_manipulator_h");
-    let scene = Scene::load(spec)?;
+    let scene = crate::graph_cmd::scene_of(&card)?;
     let roadmap = Roadmap::load(&a.graph.join("roadmap.safetensors"))?;
     let sites = match (&a.sensors, a.layout.as_str()) {
         (Some(_), _) | (None, "faces") => load_sites(&scene, a.sensors.as_ref())?,

@@ -8,7 +8,6 @@ use anyhow::{Context, Result};
 use clap::Args;
 use rayon::prelude::*;
 use sera_graph::Roadmap;
-use sera_scene::Scene;
 use sera_sensors::UltrasonicModel;
 use sera_sim::{
     generate, run_episode, Behaviour, Controller, DrrtSettings, DynamicRrtStar, Mode, Outcome,
@@ -298,10 +297,7 @@ pub fn run(a: &Table1Args) -> Result<()> {
     }
     let (_, card) =
         sera_vae::load(&a.model).with_context(|| format!("loading model {}", a.model.display()))?;
-    let spec = card.provenance["dataset"]["scene"]
-        .as_str()
-        .unwrap_or("builtin:dual_manipulator_h");
-    let scene = Scene::load(spec)?;
+    let scene = crate::graph_cmd::scene_of(&card)?;
     let roadmap = Roadmap::load(&a.graph.join("roadmap.safetensors"))?;
     let methods: Vec<String> = a.methods.split(',').map(|m| m.trim().to_string()).collect();
     for m in &methods {

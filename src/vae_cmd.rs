@@ -335,10 +335,7 @@ fn decoded_geometry_check(
     card: &sera_vae::ModelCard,
     report: &sera_vae::eval::EvalReport,
 ) -> Result<GeometryCheck> {
-    let scene_spec = card.provenance["dataset"]["scene"]
-        .as_str()
-        .unwrap_or("builtin:dual_manipulator_h");
-    let scene = Scene::load(scene_spec).with_context(|| format!("loading scene {scene_spec}"))?;
+    let scene = crate::graph_cmd::scene_of(card)?;
     let g = report.grid.clamp(2, 100);
     let z = sera_vae::eval::latent_grid(report.latent_box, g, vae.config.latent);
     let j = vae.config.joints;
