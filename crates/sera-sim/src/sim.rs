@@ -123,31 +123,7 @@ pub fn run_episode(
         ..SweptSettings::default()
     };
     let mut paths: Vec<(f64, Vec<u32>)> = Vec::new();
-    let result = |outcome,
-                  reached,
-                  t: f64,
-                  c: &dyn Controller,
-                  trace,
-                  min_clear,
-                  contact,
-                  paths: Vec<(f64, Vec<u32>)>| {
-        let stats = c.stats();
-        let compute = stats.plan_ns as f64 / 1e9;
-        EpisodeResult {
-            controller: c.name(),
-            outcome,
-            targets_reached: reached,
-            execution_s: t,
-            compute_s: compute,
-            total_s: t + compute,
-            min_clearance_m: min_clear,
-            stats,
-            trace,
-            contact,
-            paths,
-        }
-    };
-    loop {
+    let (outcome, contact) = loop {
         // arm_1: toward its goal at the speed limit; behaviours pick the next goal.
         let moved = move_toward(&mut q1, &arm1_goal, v * dt);
         if !moved {
@@ -240,17 +216,9 @@ pub fn run_episode(
                 telemetry: controller.telemetry(),
             });
         }
-        if let Some(what) = contact {
-            return result(
-                Outcome::Collision,
-                target,
-                t,
-                controller,
-                trace,
-                min_clear.min(0.0),
-                Some(what),
-                paths,
-            );
+        if contact.is_some() {
+            min_clear = min_clear.min(0.0);
+            break (Outcome::Collision, contact);
         }
         // Target reached?
         ctx.set_configuration(&[&q1, &q2]);
@@ -259,29 +227,26 @@ pub fn run_episode(
             target += 1;
             target_t0 = t;
             if target == scenario.arm2_targets.len() {
-                return result(
-                    Outcome::Success,
-                    target,
-                    t,
-                    controller,
-                    trace,
-                    min_clear,
-                    None,
-                    paths,
-                );
+                break (Outcome::Success, None);
             }
         } else if t - target_t0 > scenario.time_limit_per_target_s {
-            return result(
-                Outcome::Timeout,
-                target,
-                t,
-                controller,
-                trace,
-                min_clear,
-                None,
-                paths,
-            );
+            break (Outcome::Timeout, None);
         }
+    };
+    let stats = controller.stats();
+    let compute = stats.plan_ns as f64 / 1e9;
+    EpisodeResult {
+        controller: controller.name(),
+        outcome,
+        targets_reached: target,
+        execution_s: t,
+        compute_s: compute,
+        total_s: t + compute,
+        min_clearance_m: min_clear,
+        stats,
+        trace,
+        contact,
+        paths,
     }
 }
 
