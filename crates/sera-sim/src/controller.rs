@@ -356,11 +356,7 @@ impl<'a> SeraController<'a> {
                 self.field = self.planner.distance_field(g);
             }
             self.goal_node = Some(g);
-            let from = match self.anchor() {
-                Some(a) if !blocked(a as usize) => Some(a),
-                _ => self.planner.attach_with(q, &blocked),
-            };
-            if let Some(from) = from {
+            if let Some(from) = self.start_node(q, &blocked) {
                 let h = landmark_heuristic(&self.field, self.roadmap, g);
                 let penalty = self.settings.prefer_penalty_rad;
                 found = self
@@ -390,6 +386,15 @@ impl<'a> SeraController<'a> {
             self.stats.replan_ns.push(dt);
         }
         ok
+    }
+
+    /// Where a search from the arm at `q` starts: the node it last passed when that is free
+    /// (no new check needed), else the nearest free node a straight motion reaches.
+    fn start_node(&self, q: &[f64], blocked: &dyn Fn(usize) -> bool) -> Option<u32> {
+        match self.anchor() {
+            Some(a) if !blocked(a as usize) => Some(a),
+            _ => self.planner.attach_with(q, blocked),
+        }
     }
 
     /// The node the arm last passed on its path, while it is on the (checked) edge from it
@@ -454,10 +459,7 @@ impl<'a> SeraController<'a> {
             let from = if !blocked(ahead[0] as usize) {
                 Some(ahead[0])
             } else {
-                match self.anchor() {
-                    Some(a) if !blocked(a as usize) => Some(a),
-                    _ => self.planner.attach_with(q, &blocked),
-                }
+                self.start_node(q, &blocked)
             };
             let h = landmark_heuristic(&self.field, self.roadmap, goal_node);
             found = from.and_then(|from| {
