@@ -149,17 +149,13 @@ pub fn build(a: &BuildArgs) -> Result<()> {
         enriched = serde_json::json!({"data": dir.display().to_string(), "nodes_added": nodes_added, "edges_added": edges_added});
     }
     if a.joint_space {
-        let target = roadmap.nodes.len();
-        let mut samples = target + target / 2;
-        for _ in 0..4 {
-            let m = sera_graph::roadmap::joint_space_roadmap(&scene, arm, samples, a.k, a.seed)?;
-            let n = m.nodes.len().max(1);
-            roadmap = m;
-            if n.abs_diff(target) * 100 <= 3 * target {
-                break;
-            }
-            samples = (samples as f64 * target as f64 / n as f64).round() as usize;
-        }
+        roadmap = sera_graph::roadmap::joint_space_roadmap_of_size(
+            &scene,
+            arm,
+            roadmap.nodes.len(),
+            a.k,
+            a.seed,
+        )?;
         println!(
             "joint-space roadmap (no VAE): {} nodes, {} edges",
             roadmap.nodes.len(),

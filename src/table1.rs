@@ -312,22 +312,15 @@ pub fn run(a: &Table1Args) -> Result<()> {
         .build()?;
     // The ablation's roadmap: random joint-space nodes, as many as the latent roadmap has.
     let joint_map = if methods.iter().any(|m| m == "sera-joint") {
-        let target = roadmap.nodes.len();
-        let mut samples = target + target / 2;
-        let mut tries = 0;
-        let map = loop {
-            let m = pool.install(|| {
-                sera_graph::roadmap::joint_space_roadmap(&scene, 1, samples, 8, a.seed)
-            })?;
-            tries += 1;
-            let n = m.nodes.len().max(1);
-            // Within 3% of the latent roadmap's size (the valid share of random samples is
-            // what it is: scale the sample count by it).
-            if n.abs_diff(target) * 100 <= 3 * target || tries >= 4 {
-                break m;
-            }
-            samples = (samples as f64 * target as f64 / n as f64).round() as usize;
-        };
+        let map = pool.install(|| {
+            sera_graph::roadmap::joint_space_roadmap_of_size(
+                &scene,
+                1,
+                roadmap.nodes.len(),
+                8,
+                a.seed,
+            )
+        })?;
         eprintln!(
             "ablation roadmap: {} joint-space nodes, {} edges (latent roadmap: {} nodes, {} edges)",
             map.nodes.len(),

@@ -634,6 +634,32 @@ pub fn joint_space_roadmap(
     Ok(map)
 }
 
+/// [`joint_space_roadmap`] with about `nodes` nodes (within 3%, at most four builds): the
+/// share of random samples that are valid is what it is, so the sample count is scaled by
+/// the share each build finds. The ablation of the latent roadmap at the same size.
+///
+/// # Errors
+/// As [`joint_space_roadmap`].
+pub fn joint_space_roadmap_of_size(
+    scene: &Scene,
+    arm: usize,
+    nodes: usize,
+    k: usize,
+    seed: u64,
+) -> Result<Roadmap> {
+    let mut samples = nodes + nodes / 2;
+    let mut tries = 0;
+    loop {
+        let m = joint_space_roadmap(scene, arm, samples, k, seed)?;
+        tries += 1;
+        let n = m.nodes.len().max(1);
+        if n.abs_diff(nodes) * 100 <= 3 * nodes || tries >= 4 {
+            return Ok(m);
+        }
+        samples = (samples as f64 * nodes as f64 / n as f64).round() as usize;
+    }
+}
+
 /// The `k` nodes of `range` (other than `i`) nearest to node `i` in joint space.
 fn nearest_in_joint_space(
     nodes: &[Node],
