@@ -193,6 +193,49 @@ fn write_trace_csv(path: &std::path::Path, r: &sera_sim::EpisodeResult) -> Resul
     std::fs::write(path, s).with_context(|| format!("writing {}", path.display()))
 }
 
+/// A controller of arm_2 by name: `sera` (on `roadmap`), `oracle` (SERA told arm_1's true
+/// geometry) or `drrt` (the Dynamic RRT* baseline, seeded by the episode's `seed`).
+///
+/// # Errors
+/// An unknown name, or an arm the scene lacks.
+pub fn controller<'a>(
+    method: &str,
+    scene: &Scene,
+    roadmap: &'a Roadmap,
+    sites: &[SensorSite],
+    model: &UltrasonicModel,
+    settings: &SeraSettings,
+    seed: u64,
+) -> Result<Box<dyn sera_sim::Controller + 'a>> {
+    Ok(match method {
+        "sera" | "oracle" => Box::new(SeraController::new(
+            scene,
+            roadmap,
+            sites.to_vec(),
+            model.clone(),
+            SeraSettings {
+                oracle: method == "oracle",
+                ..settings.clone()
+            },
+        )?),
+        "drrt" => Box::new(
+            sera_sim::DynamicRrtStar::new(
+                scene,
+                1,
+                sites.to_vec(),
+                model.clone(),
+                settings.clone(),
+                sera_sim::DrrtSettings {
+                    seed,
+                    ..Default::default()
+                },
+            )
+            .map_err(anyhow::Error::msg)?,
+        ),
+        other => anyhow::bail!("--method {other}: unknown planner (sera, drrt, oracle)"),
+    })
+}
+
 /// `sera run`.
 pub fn run(a: &RunArgs) -> Result<()> {
     use rayon::prelude::*;
@@ -252,35 +295,8 @@ pub fn run(a: &RunArgs) -> Result<()> {
                     !scenario.arm2_targets.is_empty(),
                     "seed {seed}: no reachable target for arm_2 was found"
                 );
-                let mut c: Box<dyn sera_sim::Controller> = match a.method.as_str() {
-                    "sera" | "oracle" => Box::new(SeraController::new(
-                        &scene,
-                        &roadmap,
-                        sites.clone(),
-                        model.clone(),
-                        SeraSettings {
-                            oracle: a.method == "oracle",
-                            ..settings.clone()
-                        },
-                    )?),
-                    "drrt" => Box::new(
-                        sera_sim::DynamicRrtStar::new(
-                            &scene,
-                            1,
-                            sites.clone(),
-                            model.clone(),
-                            settings.clone(),
-                            sera_sim::DrrtSettings {
-                                seed,
-                                ..Default::default()
-                            },
-                        )
-                        .map_err(anyhow::Error::msg)?,
-                    ),
-                    other => {
-                        anyhow::bail!("--method {other}: unknown planner (sera, drrt, oracle)")
-                    }
-                };
+                let mut c =
+                    controller(&a.method, &scene, &roadmap, &sites, &model, &settings, seed)?;
                 let r = run_episode(&scene, &scenario, &sites, &model, c.as_mut(), 10);
                 if let Some(dir) = &a.out {
                     let f = dir.join(format!("episode_{seed}.json"));

@@ -9,10 +9,7 @@ use clap::Args;
 use rayon::prelude::*;
 use sera_graph::Roadmap;
 use sera_sensors::UltrasonicModel;
-use sera_sim::{
-    generate, run_episode, Behaviour, Controller, DrrtSettings, DynamicRrtStar, Mode, Outcome,
-    SeraController, SeraSettings,
-};
+use sera_sim::{generate, run_episode, Behaviour, DrrtSettings, Mode, Outcome, SeraSettings};
 use serde::{Deserialize, Serialize};
 
 use crate::run_cmd::{quantile, wilson};
@@ -358,46 +355,14 @@ pub fn run(a: &Table1Args) -> Result<()> {
             .map(|(m, mode, b, seed)| -> Result<Row> {
                 let sc = generate(&scene, *seed, *mode, *b);
                 anyhow::ensure!(!sc.arm2_targets.is_empty(), "seed {seed}: no target");
-                let mut c: Box<dyn Controller> = match m.as_str() {
-                    "sera" => Box::new(SeraController::new(
-                        &scene,
-                        &roadmap,
-                        sites.clone(),
-                        model.clone(),
-                        settings.clone(),
-                    )?),
-                    "oracle" => Box::new(SeraController::new(
-                        &scene,
-                        &roadmap,
-                        sites.clone(),
-                        model.clone(),
-                        SeraSettings {
-                            oracle: true,
-                            ..settings.clone()
-                        },
-                    )?),
-                    "sera-joint" => Box::new(SeraController::new(
-                        &scene,
-                        joint_map.as_ref().unwrap_or(&roadmap),
-                        sites.clone(),
-                        model.clone(),
-                        settings.clone(),
-                    )?),
-                    _ => Box::new(
-                        DynamicRrtStar::new(
-                            &scene,
-                            1,
-                            sites.clone(),
-                            model.clone(),
-                            settings.clone(),
-                            DrrtSettings {
-                                seed: *seed,
-                                ..Default::default()
-                            },
-                        )
-                        .map_err(anyhow::Error::msg)?,
-                    ),
+                // The ablation is SERA's controller on the joint-space roadmap.
+                let (name, map) = match (m.as_str(), &joint_map) {
+                    ("sera-joint", Some(j)) => ("sera", j),
+                    _ => (m.as_str(), &roadmap),
                 };
+                let mut c = crate::run_cmd::controller(
+                    name, &scene, map, &sites, &model, &settings, *seed,
+                )?;
                 let r = run_episode(&scene, &sc, &sites, &model, c.as_mut(), 10);
                 let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
                 progress.update(n, total);
