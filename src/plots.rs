@@ -438,6 +438,57 @@ pub fn latent(
     Ok(())
 }
 
+/// The decoder's probability that a sample is safe on a `g × g` grid over `latent_box`
+/// (the layout of [`sera_vae::eval::latent_grid`]).
+fn decoded_safe(vae: &sera_vae::Vae, latent_box: [f64; 4], g: usize) -> Vec<f32> {
+    let z = sera_vae::eval::latent_grid(latent_box, g, vae.config.latent);
+    let (mut j, mut p) = (vec![0f32; g * g * vae.config.joints], vec![0f32; g * g]);
+    vae.decode_batch(&z, &mut j, &mut p, &mut sera_vae::Scratch::default());
+    p
+}
+
+type LatentChart<'a, 'b> = ChartContext<
+    'a,
+    BitMapBackend<'b>,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
+/// A chart over the latent box (axes z1, z2) with the decoded map `p` (a square grid from
+/// [`decoded_safe`]) drawn as cells: `colours[0]` where safe, `colours[1]` where colliding.
+fn latent_chart<'a, 'b>(
+    root: &'a DrawingArea<BitMapBackend<'b>, plotters::coord::Shift>,
+    caption: String,
+    latent_box: [f64; 4],
+    p: &[f32],
+    colours: [RGBColor; 2],
+) -> Result<LatentChart<'a, 'b>> {
+    let [x0, x1, y0, y1] = latent_box;
+    let g = (p.len() as f64).sqrt().round() as usize;
+    let mut c = ChartBuilder::on(root)
+        .margin(15)
+        .caption(caption, ("sans-serif", 16))
+        .x_label_area_size(40)
+        .y_label_area_size(55)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(err)?;
+    c.configure_mesh()
+        .x_desc("z1")
+        .y_desc("z2")
+        .draw()
+        .map_err(err)?;
+    let (dx, dy) = ((x1 - x0) / (g - 1) as f64, (y1 - y0) / (g - 1) as f64);
+    c.draw_series((0..g * g).map(|k| {
+        let (x, y) = (x0 + dx * (k % g) as f64, y0 + dy * (k / g) as f64);
+        let colour = if p[k] > 0.5 { colours[0] } else { colours[1] };
+        Rectangle::new(
+            [(x - dx / 2.0, y - dy / 2.0), (x + dx / 2.0, y + dy / 2.0)],
+            colour.filled(),
+        )
+    }))
+    .map_err(err)?;
+    Ok(c)
+}
+
 /// `graph.png` (the roadmap's edges over the decoder's safe/colliding map) and `path.png`
 /// (a start → goal shortest path on it).
 pub fn roadmap(
@@ -448,11 +499,8 @@ pub fn roadmap(
     path: &[u32],
 ) -> Result<()> {
     ensure_font()?;
-    let [x0, x1, y0, y1] = latent_box;
     let g = 120usize;
-    let z = sera_vae::eval::latent_grid(latent_box, g, vae.config.latent);
-    let (mut j, mut p) = (vec![0f32; g * g * vae.config.joints], vec![0f32; g * g]);
-    vae.decode_batch(&z, &mut j, &mut p, &mut sera_vae::Scratch::default());
+    let p = decoded_safe(vae, latent_box, g);
     for (file, with_path) in [("graph.png", false), ("path.png", true)] {
         let out = dir.join(file);
         let root = BitMapBackend::new(&out, (900, 850)).into_drawing_area();
@@ -465,32 +513,13 @@ pub fn roadmap(
         } else {
             format!("Latent roadmap: {} nodes, {} edges over the decoded safe (green) / colliding (red) map", roadmap.nodes.len(), roadmap.edges.len())
         };
-        let mut c = ChartBuilder::on(&root)
-            .margin(15)
-            .caption(caption, ("sans-serif", 16))
-            .x_label_area_size(40)
-            .y_label_area_size(55)
-            .build_cartesian_2d(x0..x1, y0..y1)
-            .map_err(err)?;
-        c.configure_mesh()
-            .x_desc("z1")
-            .y_desc("z2")
-            .draw()
-            .map_err(err)?;
-        let (dx, dy) = ((x1 - x0) / (g - 1) as f64, (y1 - y0) / (g - 1) as f64);
-        c.draw_series((0..g * g).map(|k| {
-            let (x, y) = (x0 + dx * (k % g) as f64, y0 + dy * (k / g) as f64);
-            let colour = if p[k] > 0.5 {
-                RGBColor(200, 235, 200)
-            } else {
-                RGBColor(245, 200, 200)
-            };
-            Rectangle::new(
-                [(x - dx / 2.0, y - dy / 2.0), (x + dx / 2.0, y + dy / 2.0)],
-                colour.filled(),
-            )
-        }))
-        .map_err(err)?;
+        let mut c = latent_chart(
+            &root,
+            caption,
+            latent_box,
+            &p,
+            [RGBColor(200, 235, 200), RGBColor(245, 200, 200)],
+        )?;
         let at = |i: u32| {
             let l = roadmap.nodes[i as usize].latent;
             (l[0], l[1])
@@ -539,45 +568,19 @@ pub fn episode_latent(
     result: &sera_sim::EpisodeResult,
 ) -> Result<()> {
     ensure_font()?;
-    let [x0, x1, y0, y1] = latent_box;
-    let g = 100usize;
-    let z = sera_vae::eval::latent_grid(latent_box, g, vae.config.latent);
-    let (mut j, mut p) = (vec![0f32; g * g * vae.config.joints], vec![0f32; g * g]);
-    vae.decode_batch(&z, &mut j, &mut p, &mut sera_vae::Scratch::default());
+    let p = decoded_safe(vae, latent_box, 100);
     let root = BitMapBackend::new(out, (900, 850)).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
-    let mut c = ChartBuilder::on(&root)
-        .margin(15)
-        .caption(
-            format!(
-                "{:?}: initial plan (blue), replans (grey, {}), followed (orange)",
-                result.outcome, result.stats.replans
-            ),
-            ("sans-serif", 16),
-        )
-        .x_label_area_size(40)
-        .y_label_area_size(55)
-        .build_cartesian_2d(x0..x1, y0..y1)
-        .map_err(err)?;
-    c.configure_mesh()
-        .x_desc("z1")
-        .y_desc("z2")
-        .draw()
-        .map_err(err)?;
-    let (dx, dy) = ((x1 - x0) / (g - 1) as f64, (y1 - y0) / (g - 1) as f64);
-    c.draw_series((0..g * g).map(|k| {
-        let (x, y) = (x0 + dx * (k % g) as f64, y0 + dy * (k / g) as f64);
-        let colour = if p[k] > 0.5 {
-            RGBColor(215, 240, 215)
-        } else {
-            RGBColor(245, 210, 210)
-        };
-        Rectangle::new(
-            [(x - dx / 2.0, y - dy / 2.0), (x + dx / 2.0, y + dy / 2.0)],
-            colour.filled(),
-        )
-    }))
-    .map_err(err)?;
+    let mut c = latent_chart(
+        &root,
+        format!(
+            "{:?}: initial plan (blue), replans (grey, {}), followed (orange)",
+            result.outcome, result.stats.replans
+        ),
+        latent_box,
+        &p,
+        [RGBColor(215, 240, 215), RGBColor(245, 210, 210)],
+    )?;
     let at = |i: u32| {
         let l = roadmap.nodes[i as usize].latent;
         (l[0], l[1])
