@@ -234,20 +234,26 @@ fn a_roadmap_built_from_a_trained_vae_is_connected_valid_and_checked() {
         report.initial_components > 1 && report.rounds >= 1,
         "{report:?}"
     );
+    assert_connected_valid_and_free(&scene, &map, 7, 50);
+    assert!(map.nodes.iter().all(|n| n.safe_prob > 0.5));
+}
+
+/// One component; every node inside arm_2's limits and free of the table and itself; every
+/// `every`-th edge weighs its joint-space length and is free at `samples` + 1 states.
+fn assert_connected_valid_and_free(scene: &Scene, map: &Roadmap, every: usize, samples: usize) {
     assert_eq!(components(map.nodes.len(), &map.edges).1, 1);
     let solo = scene.only_arm(1).unwrap();
     let mut ctx = QueryContext::new(&solo);
     for n in &map.nodes {
         scene.arms[1].robot.check_joints(&n.q).unwrap();
         assert!(!ctx.in_collision_with(&[&n.q], PairMask::ALL));
-        assert!(n.safe_prob > 0.5);
     }
     // Every edge really is free: sample it densely.
-    for &(a, b, w) in map.edges.iter().step_by(7) {
+    for &(a, b, w) in map.edges.iter().step_by(every) {
         let (qa, qb) = (&map.nodes[a as usize].q, &map.nodes[b as usize].q);
         assert!((w - sera_graph::roadmap::distance(qa, qb)).abs() < 1e-12);
-        for k in 0..=50 {
-            let s = k as f64 / 50.0;
+        for k in 0..=samples {
+            let s = k as f64 / samples as f64;
             let q: Vec<f64> = qa.iter().zip(qb).map(|(x, y)| x + s * (y - x)).collect();
             assert!(!ctx.in_collision_with(&[&q], PairMask::ALL));
         }
@@ -333,23 +339,8 @@ fn a_joint_space_roadmap_is_connected_valid_and_checked() {
     let scene = Scene::builtin("dual_manipulator_h").unwrap();
     let map = sera_graph::roadmap::joint_space_roadmap(&scene, 1, 600, 8, 3).unwrap();
     assert!(map.nodes.len() > 200, "{} nodes", map.nodes.len());
-    assert_eq!(components(map.nodes.len(), &map.edges).1, 1);
-    let solo = scene.only_arm(1).unwrap();
-    let mut ctx = QueryContext::new(&solo);
-    for n in &map.nodes {
-        scene.arms[1].robot.check_joints(&n.q).unwrap();
-        assert!(!ctx.in_collision_with(&[&n.q], PairMask::ALL));
-        assert!(n.latent[0].is_nan());
-    }
-    for &(a, b, w) in map.edges.iter().step_by(11) {
-        let (qa, qb) = (&map.nodes[a as usize].q, &map.nodes[b as usize].q);
-        assert!((w - sera_graph::roadmap::distance(qa, qb)).abs() < 1e-12);
-        for k in 0..=40 {
-            let s = k as f64 / 40.0;
-            let q: Vec<f64> = qa.iter().zip(qb).map(|(x, y)| x + s * (y - x)).collect();
-            assert!(!ctx.in_collision_with(&[&q], PairMask::ALL));
-        }
-    }
+    assert_connected_valid_and_free(&scene, &map, 11, 40);
+    assert!(map.nodes.iter().all(|n| n.latent[0].is_nan()));
     // Same seed, same roadmap.
     let again = sera_graph::roadmap::joint_space_roadmap(&scene, 1, 600, 8, 3).unwrap();
     assert_eq!(again.edges, map.edges);
