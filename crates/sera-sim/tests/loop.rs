@@ -50,6 +50,17 @@ fn run(scene: &Scene, map: &Roadmap, sc: &Scenario, blind: bool) -> EpisodeResul
     run_episode(scene, sc, &sites, &model, &mut c, 10)
 }
 
+/// arm_1 still and turned away, arm_2's target on its own side of the table (x ≥ 0.45 m).
+fn out_of_the_way(scene: &Scene) -> Scenario {
+    (0..)
+        .map(|seed| Scenario {
+            q1_start: vec![-1.5, -0.3, 0.6, 0.0, 0.3, 0.0],
+            ..generate(scene, seed, Mode::A, Behaviour::Still)
+        })
+        .find(|sc| sc.arm2_targets[0].0[0] >= 0.45)
+        .unwrap()
+}
+
 fn base(scene: &Scene) -> Roadmap {
     joint_space_roadmap(scene, 1, 6000, 10, 7).unwrap()
 }
@@ -103,14 +114,7 @@ fn sera_replans_around_arm_1_parked_across_its_path_and_blind_it_collides() {
 fn with_arm_1_standing_still_the_arm_reaches_its_target_without_replanning() {
     let scene = Scene::builtin("dual_manipulator_h").unwrap();
     let base = base(&scene);
-    // arm_1 turned away, arm_2's target on its own side of the table (x ≥ 0.45 m).
-    let sc = (0..)
-        .map(|seed| Scenario {
-            q1_start: vec![-1.5, -0.3, 0.6, 0.0, 0.3, 0.0],
-            ..generate(&scene, seed, Mode::A, Behaviour::Still)
-        })
-        .find(|sc| sc.arm2_targets[0].0[0] >= 0.45)
-        .unwrap();
+    let sc = out_of_the_way(&scene);
     let map = roadmap_for(&scene, &base, &sc);
     let r = run(&scene, &map, &sc, false);
     assert_eq!(r.outcome, Outcome::Success, "{:?}", r.stats);
@@ -156,14 +160,7 @@ fn run_drrt(scene: &Scene, sc: &Scenario) -> EpisodeResult {
 #[test]
 fn dynamic_rrt_star_reaches_a_static_target_and_gets_around_a_parked_arm_1() {
     let scene = Scene::builtin("dual_manipulator_h").unwrap();
-    // arm_1 out of the way.
-    let sc = (0..)
-        .map(|seed| Scenario {
-            q1_start: vec![-1.5, -0.3, 0.6, 0.0, 0.3, 0.0],
-            ..generate(&scene, seed, Mode::A, Behaviour::Still)
-        })
-        .find(|sc| sc.arm2_targets[0].0[0] >= 0.45)
-        .unwrap();
+    let sc = out_of_the_way(&scene);
     let r = run_drrt(&scene, &sc);
     assert_eq!(r.outcome, Outcome::Success, "{:?}", r.stats);
     assert!(r.compute_s > 0.0);
