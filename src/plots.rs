@@ -447,7 +447,7 @@ fn decoded_safe(vae: &sera_vae::Vae, latent_box: [f64; 4], g: usize) -> Vec<f32>
     p
 }
 
-type LatentChart<'a, 'b> = ChartContext<
+type Chart2d<'a, 'b> = ChartContext<
     'a,
     BitMapBackend<'b>,
     Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
@@ -461,7 +461,7 @@ fn latent_chart<'a, 'b>(
     latent_box: [f64; 4],
     p: &[f32],
     colours: [RGBColor; 2],
-) -> Result<LatentChart<'a, 'b>> {
+) -> Result<Chart2d<'a, 'b>> {
     let [x0, x1, y0, y1] = latent_box;
     let g = (p.len() as f64).sqrt().round() as usize;
     let mut c = ChartBuilder::on(root)
@@ -718,6 +718,36 @@ pub fn episode_clearance(out: &Path, result: &sera_sim::EpisodeResult) -> Result
     Ok(())
 }
 
+/// A chart with one slot per method along x (labelled by name) and `0..y_max` along y.
+fn method_chart<'a, 'b>(
+    root: &'a DrawingArea<BitMapBackend<'b>, plotters::coord::Shift>,
+    caption: &str,
+    methods: &[String],
+    y_max: f64,
+    y_desc: &str,
+) -> Result<Chart2d<'a, 'b>> {
+    let n = methods.len() as f64;
+    let mut c = ChartBuilder::on(root)
+        .margin(15)
+        .caption(caption, ("sans-serif", 16))
+        .x_label_area_size(40)
+        .y_label_area_size(50)
+        .build_cartesian_2d(-0.5..n - 0.5, 0.0..y_max)
+        .map_err(err)?;
+    c.configure_mesh()
+        .x_labels(methods.len())
+        .x_label_formatter(&|x| {
+            methods
+                .get(x.round().max(0.0) as usize)
+                .cloned()
+                .unwrap_or_default()
+        })
+        .y_desc(y_desc)
+        .draw()
+        .map_err(err)?;
+    Ok(c)
+}
+
 /// `sr.png` (success ratio per method and mode, Wilson 95% whiskers) and `t.png` (T of the
 /// successful episodes per method and mode, one dot each) of `sera bench table1`.
 pub fn table1(
@@ -734,32 +764,17 @@ pub fn table1(
             RGBColor(240, 130, 0)
         }
     };
-    let n = methods.len() as f64;
     {
         let out = dir.join("sr.png");
         let root = BitMapBackend::new(&out, (900, 500)).into_drawing_area();
         root.fill(&WHITE).map_err(err)?;
-        let mut c = ChartBuilder::on(&root)
-            .margin(15)
-            .caption(
-                "Success ratio per method: mode A (blue), mode B (orange), Wilson 95% interval",
-                ("sans-serif", 16),
-            )
-            .x_label_area_size(40)
-            .y_label_area_size(50)
-            .build_cartesian_2d(-0.5..n - 0.5, 0.0..100.0)
-            .map_err(err)?;
-        c.configure_mesh()
-            .x_labels(methods.len())
-            .x_label_formatter(&|x| {
-                methods
-                    .get(x.round().max(0.0) as usize)
-                    .cloned()
-                    .unwrap_or_default()
-            })
-            .y_desc("SR (%)")
-            .draw()
-            .map_err(err)?;
+        let mut c = method_chart(
+            &root,
+            "Success ratio per method: mode A (blue), mode B (orange), Wilson 95% interval",
+            methods,
+            100.0,
+            "SR (%)",
+        )?;
         for (k, m) in methods.iter().enumerate() {
             for (off, mode) in [(-0.15, "A"), (0.15, "B")] {
                 let Some(cell) = cells.iter().find(|c| &c.method == m && c.mode == mode) else {
@@ -793,27 +808,13 @@ pub fn table1(
     let out = dir.join("t.png");
     let root = BitMapBackend::new(&out, (900, 500)).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
-    let mut c = ChartBuilder::on(&root)
-        .margin(15)
-        .caption(
-            "T of successful episodes: mode A (blue), mode B (orange); bar = mean",
-            ("sans-serif", 16),
-        )
-        .x_label_area_size(40)
-        .y_label_area_size(50)
-        .build_cartesian_2d(-0.5..n - 0.5, 0.0..t_max)
-        .map_err(err)?;
-    c.configure_mesh()
-        .x_labels(methods.len())
-        .x_label_formatter(&|x| {
-            methods
-                .get(x.round().max(0.0) as usize)
-                .cloned()
-                .unwrap_or_default()
-        })
-        .y_desc("T (s)")
-        .draw()
-        .map_err(err)?;
+    let mut c = method_chart(
+        &root,
+        "T of successful episodes: mode A (blue), mode B (orange); bar = mean",
+        methods,
+        t_max,
+        "T (s)",
+    )?;
     for (k, m) in methods.iter().enumerate() {
         for (off, mode) in [(-0.15, "A"), (0.15, "B")] {
             let col = colour(mode);
