@@ -129,7 +129,7 @@ pub struct ReplanReport {
 
 /// Runs the replanning benchmark.
 pub fn replan(a: &ReplanArgs) -> Result<ReplanReport> {
-    use sera_graph::threat::{LazyBlocked, NodeSpheres};
+    use sera_graph::threat::{LazyClass, NodeSpheres};
     use sera_graph::{Planner, Roadmap, Trajectory};
     let (_, card) = sera_vae::load(&a.model)?;
     let scene = crate::graph_cmd::scene_of(&card)?;
@@ -171,7 +171,7 @@ pub fn replan(a: &ReplanArgs) -> Result<ReplanReport> {
                 continue;
             }
             let t0 = Instant::now();
-            let lazy = LazyBlocked::new(&spheres, &points, a.safety, n);
+            let lazy = LazyClass::blocking(&spheres, &points, a.safety, n);
             let blocked = |i: usize| lazy.blocked(i);
             // The arm is at the path's first node: repair the path around the threat.
             let result = planner

@@ -309,7 +309,7 @@ impl<'a> Planner<'a> {
     }
 
     /// [`Planner::search`] with a blocked-node predicate evaluated on demand (e.g. a
-    /// [`crate::threat::LazyBlocked`]): A* (or Dijkstra) on compressed adjacency rows with
+    /// [`crate::threat::LazyClass`]): A* (or Dijkstra) on compressed adjacency rows with
     /// epoch-stamped buffers, so a search allocates nothing and touches only the nodes it
     /// reaches.
     pub fn search_with(

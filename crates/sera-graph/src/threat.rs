@@ -182,60 +182,6 @@ impl NodeSpheres {
     }
 }
 
-/// A lazily evaluated blocked set: 0 = unknown, 1 = free, 2 = blocked.
-#[derive(Debug)]
-pub struct LazyBlocked<'a> {
-    spheres: &'a NodeSpheres,
-    points: &'a [Point3<f64>],
-    radii: Vec<f64>,
-    memo: Vec<Cell<u8>>,
-    /// Nodes tested so far.
-    pub tested: Cell<usize>,
-}
-
-impl<'a> LazyBlocked<'a> {
-    /// Blocks nodes threatened by `points` within `safety_m`, tested on demand.
-    pub fn new(
-        spheres: &'a NodeSpheres,
-        points: &'a [Point3<f64>],
-        safety_m: f64,
-        nodes: usize,
-    ) -> Self {
-        Self::with_radii(spheres, points, vec![safety_m; points.len()], nodes)
-    }
-
-    /// Blocks nodes within `radii[k]` of `points[k]` (one safety distance per point).
-    pub fn with_radii(
-        spheres: &'a NodeSpheres,
-        points: &'a [Point3<f64>],
-        radii: Vec<f64>,
-        nodes: usize,
-    ) -> Self {
-        Self {
-            spheres,
-            points,
-            radii,
-            memo: (0..nodes).map(|_| Cell::new(0)).collect(),
-            tested: Cell::new(0),
-        }
-    }
-
-    /// Is node `i` blocked?
-    #[inline]
-    pub fn blocked(&self, i: usize) -> bool {
-        match self.memo[i].get() {
-            1 => false,
-            2 => true,
-            _ => {
-                self.tested.set(self.tested.get() + 1);
-                let b = self.spheres.threatened_each(i, self.points, &self.radii);
-                self.memo[i].set(if b { 2 } else { 1 });
-                b
-            }
-        }
-    }
-}
-
 /// A lazily evaluated two-level classification of nodes (see [`NodeSpheres::classify`]):
 /// blocked within the hard radii, "cramped" within the soft ones.
 #[derive(Debug)]
@@ -286,6 +232,17 @@ impl<'a> LazyClass<'a> {
             }
             m => m - 1,
         }
+    }
+
+    /// Blocks nodes within `safety_m` of any of `points` (one level: nothing is cramped).
+    pub fn blocking(
+        spheres: &'a NodeSpheres,
+        points: &'a [Point3<f64>],
+        safety_m: f64,
+        nodes: usize,
+    ) -> Self {
+        let radii = vec![safety_m; points.len()];
+        Self::new(spheres, points, radii.clone(), radii, nodes)
     }
 
     /// Is node `i` blocked?
