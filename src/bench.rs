@@ -47,6 +47,12 @@ pub struct ReplanArgs {
     /// Seed of the trials.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Heuristic weight of the repair searches (1 = exact A*; SERA's default is 2).
+    #[arg(long, default_value_t = sera_graph::Repair::default().weight)]
+    pub weight: f64,
+    /// Expansions of the local bridge before the full search (0: full search only).
+    #[arg(long, default_value_t = sera_graph::Repair::default().local_expansions)]
+    pub local_expansions: usize,
     /// Closed-loop episodes (mode A, scripted and random arm_1) whose every control cycle
     /// is timed.
     #[arg(long, default_value_t = 6)]
@@ -98,10 +104,25 @@ pub struct ReplanReport {
     pub skipped_threat_at_start_or_goal: usize,
     /// Replans solved by the local detour (the rest needed the full search).
     pub local_repairs: usize,
-    /// Median latency from the blocking reading to a new timed trajectory (µs).
+    /// Heuristic weight of the repair searches.
+    pub weight: f64,
+    /// Median latency from the blocking reading to a new timed trajectory (µs), over the
+    /// replans that found one.
     pub latency_us_p50: f64,
-    /// 99th percentile (µs).
+    /// 99th percentile (µs), same replans.
     pub latency_us_p99: f64,
+    /// Replans where no path avoided the threat (the arm holds: a protective stop).
+    pub no_path: usize,
+    /// Median time to conclude that no path exists (µs): the search exhausts the start's
+    /// side of the roadmap.
+    pub no_path_us_p50: f64,
+    /// Its 99th percentile (µs).
+    pub no_path_us_p99: f64,
+    /// Median and largest cost of the repaired path over the best path around the same
+    /// threat (exact A*, measured outside the timing): the price of the weight.
+    pub cost_ratio_p50: f64,
+    /// Largest ratio.
+    pub cost_ratio_max: f64,
     /// Median nodes tested for threats per replan (lazy checks).
     pub threat_checks_p50: f64,
     /// Median initial plan time (µs), attach included.
@@ -143,6 +164,11 @@ pub fn replan(a: &ReplanArgs) -> Result<ReplanReport> {
         let mut rng = ChaCha8Rng::seed_from_u64(a.seed);
         let free = vec![false; n];
         let (mut lat, mut checks, mut initial) = (Vec::new(), Vec::new(), Vec::new());
+        let (mut to_trajectory, mut no_path, mut ratios) = (Vec::new(), Vec::new(), Vec::new());
+        let repair = sera_graph::Repair {
+            weight: a.weight,
+            local_expansions: a.local_expansions,
+        };
         let (mut solved, mut skipped) = (0, 0);
         let mut local_repairs = 0usize;
         for _ in 0..a.trials {
@@ -173,9 +199,11 @@ pub fn replan(a: &ReplanArgs) -> Result<ReplanReport> {
             let t0 = Instant::now();
             let lazy = LazyClass::blocking(&spheres, &points, a.safety, n);
             let blocked = |i: usize| lazy.blocked(i);
-            // The arm is at the path's first node: repair the path around the threat.
+            // The arm is at the path's first node: repair the path around the threat the
+            // way SERA's controller does (local bridge, else a weighted search guided by
+            // the target's distance field).
             let result = planner
-                .repair(&first.nodes, &blocked, &field, 150)
+                .repair(&first.nodes, &blocked, &|_| 0.0, &|i| field[i], repair)
                 .map(|(p, local)| {
                     local_repairs += usize::from(local);
                     (0.0, p)
@@ -186,15 +214,38 @@ pub fn replan(a: &ReplanArgs) -> Result<ReplanReport> {
                 wps.push(goal.clone());
                 Trajectory::new(wps, 1.0, 2.0)
             });
-            lat.push(t0.elapsed().as_nanos() as f64 / 1e3);
+            let us = t0.elapsed().as_nanos() as f64 / 1e3;
+            lat.push(us);
+            if ok.is_none() {
+                no_path.push(us);
+            } else {
+                to_trajectory.push(us);
+            }
             checks.push(lazy.tested.get() as f64);
             if let (Some((_, path)), Some(_)) = (&result, ok) {
+                let exact = |i: usize| spheres.threatened(i, &points, a.safety);
                 anyhow::ensure!(
-                    path.iter()
-                        .all(|&i| !spheres.threatened(i as usize, &points, a.safety)),
+                    path.iter().all(|&i| !exact(i as usize)),
                     "replanned path crosses the threat"
                 );
                 solved += 1;
+                let length = |p: &[u32]| -> f64 {
+                    p.windows(2)
+                        .map(|w| {
+                            sera_graph::roadmap::distance(
+                                &roadmap.nodes[w[0] as usize].q,
+                                &roadmap.nodes[w[1] as usize].q,
+                            )
+                        })
+                        .sum()
+                };
+                let (from, to) = (first.nodes[0], first.nodes[first.nodes.len() - 1]);
+                if let Some((_, best)) = planner.search_guided(from, to, &exact, &|i| field[i]) {
+                    let b = length(&best);
+                    if b > 0.0 {
+                        ratios.push(length(path) / b);
+                    }
+                }
             }
         }
         let pct = |v: &[f64], q: f64| -> f64 {
@@ -256,8 +307,14 @@ pub fn replan(a: &ReplanArgs) -> Result<ReplanReport> {
             solved,
             skipped_threat_at_start_or_goal: skipped,
             local_repairs,
-            latency_us_p50: pct(&lat, 0.5),
-            latency_us_p99: pct(&lat, 0.99),
+            weight: a.weight,
+            latency_us_p50: pct(&to_trajectory, 0.5),
+            latency_us_p99: pct(&to_trajectory, 0.99),
+            no_path: no_path.len(),
+            no_path_us_p50: pct(&no_path, 0.5),
+            no_path_us_p99: pct(&no_path, 0.99),
+            cost_ratio_p50: pct(&ratios, 0.5),
+            cost_ratio_max: ratios.iter().copied().fold(0.0, f64::max),
             threat_checks_p50: pct(&checks, 0.5),
             initial_plan_us_p50: pct(&initial, 0.5),
             threads: 1,

@@ -6,8 +6,9 @@
 //! and turns a path into a time-parametrised trajectory within the speed limits.
 
 pub mod plan;
+pub mod queue;
 pub mod roadmap;
 pub mod threat;
 
-pub use plan::{PlanOutcome, Planner, Trajectory};
+pub use plan::{PlanOutcome, Planner, Repair, Trajectory};
 pub use roadmap::{BuildReport, BuildSettings, Builder, GraphError, Roadmap};

@@ -4,7 +4,7 @@
 use proptest::prelude::*;
 use sera_graph::plan::PlanStatus;
 use sera_graph::roadmap::{components, Node};
-use sera_graph::{BuildSettings, Builder, Planner, Roadmap, Trajectory};
+use sera_graph::{BuildSettings, Builder, Planner, Repair, Roadmap, Trajectory};
 use sera_scene::{PairMask, QueryContext, Scene};
 
 /// A 9 × 5 grid over arm_2's joint1 × joint2 (other joints 0), 4-neighbour edges.
@@ -97,10 +97,16 @@ proptest! {
         prop_assert_eq!(a.is_some(), d.is_some());
         prop_assert_eq!(a.is_some(), reference.is_some());
         prop_assert_eq!(a.is_some(), guided.is_some());
+        // Weighted A* finds a path exactly when one exists, within `weight` of the best.
+        let weighted = p.search_weighted(from, to, &|i| blocked[i], &|_| 0.0, &|i| field[i], 2.5, usize::MAX);
+        prop_assert_eq!(a.is_some(), weighted.is_some());
         if let (Some((ca, pa)), Some((cd, _)), Some((cr, _)), Some((cg, _))) = (a, d, reference, guided) {
             prop_assert!((ca - cd).abs() < 1e-9);
             prop_assert!((ca - cr).abs() < 1e-9, "ours {} vs petgraph {}", ca, cr);
             prop_assert!((ca - cg).abs() < 1e-9);
+            let (cw, pw) = weighted.unwrap();
+            prop_assert!(cw >= ca - 1e-9 && cw <= 2.5 * ca + 1e-9, "weighted {} vs best {}", cw, ca);
+            prop_assert!(pw.iter().all(|&i| !blocked[i as usize]));
             // Consecutive path nodes are edges.
             for w in pa.windows(2) {
                 let (x, y) = (w[0].min(w[1]), w[0].max(w[1]));
@@ -271,7 +277,13 @@ fn a_blocked_stretch_is_repaired_locally_and_the_arm_node_stops() {
     assert_eq!(path, (0..9).collect::<Vec<u32>>());
     let blocked = |i: usize| i == 4;
     let field = p.distance_field(8);
-    let (repaired, local) = p.repair(&path, &blocked, &field, 100).unwrap();
+    let exact = Repair {
+        local_expansions: 100,
+        weight: 1.0,
+    };
+    let zero = |_: usize| 0.0;
+    let h = |i: usize| field[i];
+    let (repaired, local) = p.repair(&path, &blocked, &zero, &h, exact).unwrap();
     assert!(local, "a one-node gap is a local detour");
     assert_eq!(repaired.first(), Some(&0));
     assert_eq!(repaired.last(), Some(&8));
@@ -292,10 +304,14 @@ fn a_blocked_stretch_is_repaired_locally_and_the_arm_node_stops() {
         .sum();
     assert!((cost - (8.0 * 0.3 + 2.0 * 0.2)).abs() < 1e-9);
     // A threat at the arm's own node is a protective stop, not a plan.
-    assert!(p.repair(&path, &|i: usize| i == 0, &field, 100).is_none());
+    assert!(p
+        .repair(&path, &|i: usize| i == 0, &zero, &h, exact)
+        .is_none());
     // Nothing blocked: the path is kept.
     assert_eq!(
-        p.repair(&path, &|_: usize| false, &field, 100).unwrap().0,
+        p.repair(&path, &|_: usize| false, &zero, &h, exact)
+            .unwrap()
+            .0,
         path
     );
 }

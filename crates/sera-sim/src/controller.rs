@@ -41,7 +41,7 @@ use std::time::Instant;
 use nalgebra::Point3;
 use sera_graph::roadmap::distance;
 use sera_graph::threat::{LazyClass, NodeSpheres};
-use sera_graph::{Planner, Roadmap};
+use sera_graph::{Planner, Repair, Roadmap};
 use sera_scene::{PairMask, QueryContext, Scene, SweptSettings};
 
 use crate::perception::Perception;
@@ -156,8 +156,9 @@ pub struct SeraSettings {
     pub blind: bool,
     /// Read arm_1's true link boxes instead of the sensors (the oracle upper bound).
     pub oracle: bool,
-    /// Expansions of the local repair before a full search.
-    pub repair_expansions: usize,
+    /// How a blocked path is repaired: the local bridge's budget and the heuristic weight
+    /// of both repair searches (see [`sera_graph::Repair`]).
+    pub repair: Repair,
     /// Move away when stopped and approached.
     pub evade: bool,
     /// Joint-space radius searched for an evasive node (rad).
@@ -180,7 +181,7 @@ impl Default for SeraSettings {
             prefer_penalty_rad: 0.5,
             blind: false,
             oracle: false,
-            repair_expansions: 150,
+            repair: Repair::default(),
             evade: true,
             evade_radius_rad: 0.8,
             evade_min_speed_m_s: 0.15,
@@ -282,6 +283,9 @@ pub struct SeraController<'a> {
     /// No usable path: retry at this time.
     retry_at: Option<f64>,
     evading: bool,
+    /// The path came from a weighted (bounded-suboptimal) search: improve it with an exact
+    /// one in the next quiet control cycle.
+    refine: bool,
     /// Time of the current step.
     now: f64,
 }
@@ -318,6 +322,7 @@ impl<'a> SeraController<'a> {
             telemetry: Telemetry::default(),
             retry_at: None,
             evading: false,
+            refine: false,
             now: 0.0,
         })
     }
@@ -332,7 +337,8 @@ impl<'a> SeraController<'a> {
     /// (kept while it is free; re-attached otherwise, with a new distance-to-goal field),
     /// the node nearest to `q` reachable by a free straight motion, and A* between them
     /// guided by the field, every node tested lazily — first with `prefer_m` of extra room.
-    fn plan_from(&mut self, q: &[f64], current: &[f64]) -> bool {
+    /// A target's first plan is exact (`weight` 1); retries use the repair's weight.
+    fn plan_from(&mut self, q: &[f64], current: &[f64], weight: f64) -> bool {
         let t0 = Instant::now();
         let points: Vec<Point3<f64>> = self.perception.points();
         let n = self.roadmap.nodes.len();
@@ -361,12 +367,13 @@ impl<'a> SeraController<'a> {
                 let penalty = self.settings.prefer_penalty_rad;
                 found = self
                     .planner
-                    .search_penalised(
+                    .search_weighted(
                         from,
                         g,
                         &blocked,
                         &|i| if cramped(i) { penalty } else { 0.0 },
                         &h,
+                        weight,
                         usize::MAX,
                     )
                     .map(|(_, p)| p);
@@ -376,6 +383,7 @@ impl<'a> SeraController<'a> {
         if let Some(p) = found {
             self.path = p;
             self.next = 0;
+            self.refine = weight > 1.0;
         }
         self.stats.plans += 1;
         let dt = t0.elapsed().as_nanos() as u64;
@@ -429,42 +437,26 @@ impl<'a> SeraController<'a> {
         let blocked = |i: usize| must.blocked(i);
         let penalty = self.settings.prefer_penalty_rad;
         let cost = |i: usize| if must.cramped(i) { penalty } else { 0.0 };
-        let mut found = None;
-        // The paper's repair: drop the threatened nodes and bridge the gap locally.
-        let first = ahead.iter().position(|&i| blocked(i as usize));
-        let last = ahead.iter().rposition(|&i| blocked(i as usize));
-        if let (Some(i), Some(j)) = (first, last) {
-            if i > 0 && j + 1 < ahead.len() {
-                let (a, b) = (ahead[i - 1], ahead[j + 1]);
-                let bq = &self.roadmap.nodes[b as usize].q;
-                let h = |k: usize| distance(&self.roadmap.nodes[k].q, bq);
-                if let Some((_, detour)) = self.planner.search_penalised(
-                    a,
-                    b,
-                    &blocked,
-                    &cost,
-                    &h,
-                    self.settings.repair_expansions,
-                ) {
-                    let mut p = ahead[..i - 1].to_vec();
-                    p.extend(detour);
-                    p.extend_from_slice(&ahead[j + 2..]);
-                    found = Some(p);
-                }
-            }
-        }
-        if found.is_none() {
-            // A full search to the goal node: from the node the arm heads for, else from
-            // where it is.
-            let from = if !blocked(ahead[0] as usize) {
-                Some(ahead[0])
-            } else {
-                self.start_node(q, &blocked)
-            };
-            let h = landmark_heuristic(&self.field, self.roadmap, goal_node);
-            found = from.and_then(|from| {
+        let h = landmark_heuristic(&self.field, self.roadmap, goal_node);
+        // The paper's repair (drop the threatened nodes, bridge the gap locally), else a
+        // full search from the node the arm heads for …
+        let mut found = self
+            .planner
+            .repair(&ahead, &blocked, &cost, &h, self.settings.repair)
+            .map(|(p, _)| p);
+        if found.is_none() && blocked(ahead[0] as usize) {
+            // … or, when that node is threatened itself, from where the arm is.
+            found = self.start_node(q, &blocked).and_then(|from| {
                 self.planner
-                    .search_penalised(from, goal_node, &blocked, &cost, &h, usize::MAX)
+                    .search_weighted(
+                        from,
+                        goal_node,
+                        &blocked,
+                        &cost,
+                        &h,
+                        self.settings.repair.weight,
+                        usize::MAX,
+                    )
                     .map(|(_, p)| p)
             });
         }
@@ -475,12 +467,54 @@ impl<'a> SeraController<'a> {
             Some(p) => {
                 self.path = p;
                 self.next = 0;
+                self.refine = self.settings.repair.weight > 1.0;
                 self.stats.replans += 1;
                 self.stats.replan_ns.push(dt);
                 true
             }
             None => false,
         }
+    }
+
+    /// Replaces the rest of a weighted replan's path by the best path from the node the arm
+    /// heads for (exact A*, same hard and soft classes), when that is cheaper. Run a control
+    /// cycle after the replan, so the arm is already moving on the first valid path: the
+    /// replan's latency is the weighted search's, the path's quality the exact one's.
+    fn refine_path(&mut self, current: &[f64]) {
+        self.refine = false;
+        let (Some(&from), Some(&goal)) = (self.path.get(self.next), self.path.last()) else {
+            return;
+        };
+        let t0 = Instant::now();
+        let points: Vec<Point3<f64>> = self.perception.points();
+        let class = LazyClass::new(
+            &self.spheres,
+            &points,
+            self.radii(current, 0.0),
+            self.radii(current, self.settings.prefer_m),
+            self.roadmap.nodes.len(),
+        );
+        let penalty = self.settings.prefer_penalty_rad;
+        let cost = |i: usize| if class.cramped(i) { penalty } else { 0.0 };
+        let blocked = |i: usize| class.blocked(i);
+        let h = landmark_heuristic(&self.field, self.roadmap, goal);
+        let now_cost: f64 = self.path[self.next..]
+            .windows(2)
+            .map(|w| {
+                let (a, b) = (w[0] as usize, w[1] as usize);
+                distance(&self.roadmap.nodes[a].q, &self.roadmap.nodes[b].q) + cost(b)
+            })
+            .sum();
+        if let Some((c, p)) =
+            self.planner
+                .search_weighted(from, goal, &blocked, &cost, &h, 1.0, usize::MAX)
+        {
+            if c + 1e-9 < now_cost {
+                self.path.truncate(self.next);
+                self.path.extend(p);
+            }
+        }
+        self.stats.plan_ns += t0.elapsed().as_nanos() as u64;
     }
 
     /// A nearby node farther from the sensed points, reachable by a free straight motion.
@@ -541,7 +575,7 @@ impl Controller for SeraController<'_> {
             self.field.clear();
             self.path.clear();
             self.evading = false;
-            self.retry_at = if self.plan_from(obs.q, &current) {
+            self.retry_at = if self.plan_from(obs.q, &current, 1.0) {
                 None
             } else {
                 Some(obs.t + self.perception.model().period_s)
@@ -550,7 +584,7 @@ impl Controller for SeraController<'_> {
         }
         if let Some(t) = self.retry_at {
             if obs.t + 1e-9 >= t {
-                self.retry_at = if self.plan_from(obs.q, &current) {
+                self.retry_at = if self.plan_from(obs.q, &current, self.settings.repair.weight) {
                     None
                 } else {
                     Some(obs.t + self.perception.model().period_s)
@@ -564,6 +598,8 @@ impl Controller for SeraController<'_> {
             if !self.check_path(obs.q, &current) {
                 self.retry_at = Some(obs.t + self.perception.model().period_s);
             }
+        } else if self.refine && self.retry_at.is_none() && !self.evading {
+            self.refine_path(&current);
         }
         // Where to head: the evasive node, the next node, or the goal.
         let mut target = None;

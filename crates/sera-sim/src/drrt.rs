@@ -22,7 +22,7 @@ use nalgebra::Point3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use sera_graph::roadmap::distance;
-use sera_scene::{PairMask, QueryContext, Scene, SweptSettings};
+use sera_scene::{QueryContext, Scene};
 use sera_sensors::{SensorSite, UltrasonicModel};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
@@ -173,40 +173,11 @@ impl DynamicRrtStar {
     }
 
     fn state_ok(&self, ctx: &mut QueryContext, q: &[f64], radii: &[f64]) -> bool {
-        if ctx.in_collision_with(&[q], PairMask::ALL) {
-            return false;
-        }
-        radii.is_empty()
-            || self
-                .perception
-                .distances(ctx, q)
-                .iter()
-                .zip(radii)
-                .all(|(d, r)| d >= r)
+        self.perception.config_free(ctx, q, radii)
     }
 
     fn edge_ok(&self, ctx: &mut QueryContext, a: &[f64], b: &[f64], radii: &[f64]) -> bool {
-        if !radii.is_empty() {
-            let n = (distance(a, b) / 0.05).ceil().max(1.0) as usize;
-            let mut q = vec![0.0; a.len()];
-            for k in 0..=n {
-                let s = k as f64 / n as f64;
-                for (x, (u, v)) in q.iter_mut().zip(a.iter().zip(b)) {
-                    *x = u + s * (v - u);
-                }
-                if self
-                    .perception
-                    .distances(ctx, &q)
-                    .iter()
-                    .zip(radii)
-                    .any(|(d, r)| d < r)
-                {
-                    return false;
-                }
-            }
-        }
-        ctx.swept_check(&[a], &[b], PairMask::ALL, &SweptSettings::default())
-            .is_free()
+        self.perception.motion_free(ctx, a, b, radii)
     }
 
     fn reset(&mut self, goal: &[f64], index: usize) {

@@ -16,7 +16,8 @@
 use std::sync::Arc;
 
 use nalgebra::{Point3, Vector3};
-use sera_scene::{Owner, QueryContext, Scene};
+use sera_graph::roadmap::distance;
+use sera_scene::{Owner, PairMask, QueryContext, Scene, SweptSettings};
 use sera_sensors::{Echo, SensorSite, Status, TargetFilter, UltrasonicModel};
 
 use crate::controller::{Observation, SeraSettings};
@@ -308,6 +309,46 @@ impl Perception {
                     .fold(f64::INFINITY, f64::min)
             })
             .collect()
+    }
+
+    /// Is the arm at `q` free of the known geometry (table, itself) and at least `radii[k]`
+    /// from every remembered point `k`? `ctx` queries [`Perception::known`]. (The state test
+    /// of the sampling planners; SERA's roadmap nodes use the same radii.)
+    pub fn config_free(&self, ctx: &mut QueryContext, q: &[f64], radii: &[f64]) -> bool {
+        if ctx.in_collision_with(&[q], PairMask::ALL) {
+            return false;
+        }
+        radii.is_empty()
+            || self
+                .distances(ctx, q)
+                .iter()
+                .zip(radii)
+                .all(|(d, r)| d >= r)
+    }
+
+    /// Is the straight joint motion `a → b` free: the swept check against the known
+    /// geometry, and every 0.05 rad along it at least `radii[k]` from point `k`?
+    pub fn motion_free(&self, ctx: &mut QueryContext, a: &[f64], b: &[f64], radii: &[f64]) -> bool {
+        if !radii.is_empty() {
+            let n = (distance(a, b) / 0.05).ceil().max(1.0) as usize;
+            let mut q = vec![0.0; a.len()];
+            for k in 0..=n {
+                let s = k as f64 / n as f64;
+                for (x, (u, v)) in q.iter_mut().zip(a.iter().zip(b)) {
+                    *x = u + s * (v - u);
+                }
+                if self
+                    .distances(ctx, &q)
+                    .iter()
+                    .zip(radii)
+                    .any(|(d, r)| d < r)
+                {
+                    return false;
+                }
+            }
+        }
+        ctx.swept_check(&[a], &[b], PairMask::ALL, &SweptSettings::default())
+            .is_free()
     }
 
     /// Per-point radii a waypoint must keep at time `now`: `S(v_r = 0)` (+ `extra`) plus

@@ -72,11 +72,39 @@ pub struct Moments {
 }
 
 impl Moments {
-    fn zeros(l: &Dense) -> Self {
+    /// Zero moments for `l`.
+    pub fn zeros(l: &Dense) -> Self {
         Self {
             m: (vec![0.0; l.w.len()], vec![0.0; l.b.len()]),
             v: (vec![0.0; l.w.len()], vec![0.0; l.b.len()]),
         }
+    }
+
+    /// One Adam update of `layer` from its gradients `(gw, gb)`, with the bias-corrected
+    /// step size `lr` and decay rates `b1`, `b2`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn adam(
+        &mut self,
+        layer: &mut Dense,
+        gw: &[f32],
+        gb: &[f32],
+        lr: f32,
+        b1: f32,
+        b2: f32,
+        eps: f32,
+    ) {
+        let update = |p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32]| {
+            for (p, (g, (m, v))) in p
+                .iter_mut()
+                .zip(g.iter().zip(m.iter_mut().zip(v.iter_mut())))
+            {
+                *m = b1 * *m + (1.0 - b1) * g;
+                *v = b2 * *v + (1.0 - b2) * g * g;
+                *p -= lr * *m / (v.sqrt() + eps);
+            }
+        };
+        update(&mut layer.w, gw, &mut self.m.0, &mut self.v.0);
+        update(&mut layer.b, gb, &mut self.m.1, &mut self.v.1);
     }
 }
 
@@ -301,24 +329,7 @@ impl Trainer {
             .iter_mut()
             .chain(self.vae.decoder.iter_mut());
         for ((layer, mo), (gw, gb)) in layers.zip(&mut self.moments).zip(&self.parts[0].grads) {
-            for (p, (g, (m, v))) in layer
-                .w
-                .iter_mut()
-                .zip(gw.iter().zip(mo.m.0.iter_mut().zip(mo.v.0.iter_mut())))
-            {
-                *m = b1 * *m + (1.0 - b1) * g;
-                *v = b2 * *v + (1.0 - b2) * g * g;
-                *p -= lr * *m / (v.sqrt() + eps);
-            }
-            for (p, (g, (m, v))) in layer
-                .b
-                .iter_mut()
-                .zip(gb.iter().zip(mo.m.1.iter_mut().zip(mo.v.1.iter_mut())))
-            {
-                *m = b1 * *m + (1.0 - b1) * g;
-                *v = b2 * *v + (1.0 - b2) * g * g;
-                *p -= lr * *m / (v.sqrt() + eps);
-            }
+            mo.adam(layer, gw, gb, lr, b1, b2, eps);
         }
     }
 
