@@ -11,6 +11,7 @@ mod dataset_cmd;
 mod demo;
 mod graph_cmd;
 mod input;
+mod mpnet_cmd;
 mod place_cmd;
 mod plots;
 mod robot_cmd;
@@ -49,6 +50,8 @@ enum Command {
     PlaceSensors(place_cmd::PlaceArgs),
     /// Train the VAE on a dataset.
     Train(vae_cmd::TrainArgs),
+    /// Train the MPNet baseline on expert demonstrations made in the default scenes.
+    TrainMpnet(mpnet_cmd::TrainMpnetArgs),
     /// Evaluate a trained VAE on its held-out split (report and plots in the model dir).
     EvaluateVae(vae_cmd::EvaluateArgs),
     /// Build the latent roadmap of arm_2 from a trained model.
@@ -74,6 +77,7 @@ fn main() -> ExitCode {
         Command::Dataset(c) => dataset_cmd::run(&c),
         Command::PlaceSensors(a) => place_cmd::run(&a),
         Command::Train(a) => vae_cmd::train(&a),
+        Command::TrainMpnet(a) => mpnet_cmd::train(&a),
         Command::EvaluateVae(a) => vae_cmd::evaluate_vae(&a),
         Command::BuildGraph(a) => graph_cmd::build(&a),
         Command::Plan(a) => graph_cmd::plan(&a),

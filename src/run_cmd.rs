@@ -61,10 +61,14 @@ pub struct RunArgs {
     #[arg(long, default_value_t = 1)]
     episodes: u64,
     /// Planner of arm_2: `sera` (the latent roadmap), `drrt` (the Dynamic RRT* baseline,
-    /// same sensors and governor; `--graph` then only serves the latent plot) or `oracle` (SERA told arm_1's
+    /// same sensors and governor; `--graph` then only serves the latent plot), `mpnet` (the
+    /// MPNet baseline, with `--mpnet`) or `oracle` (SERA told arm_1's
     /// true link boxes instead of its sensors: an upper bound, labelled as such).
     #[arg(long, default_value = "sera")]
     method: String,
+    /// MPNet's networks (from `sera train-mpnet`), for `--method mpnet`.
+    #[arg(long)]
+    mpnet: Option<PathBuf>,
     /// Ignore the sensors (blind ablation).
     #[arg(long)]
     blind: bool,
@@ -193,20 +197,41 @@ fn write_trace_csv(path: &std::path::Path, r: &sera_sim::EpisodeResult) -> Resul
     std::fs::write(path, s).with_context(|| format!("writing {}", path.display()))
 }
 
-/// A controller of arm_2 by name: `sera` (on `roadmap`), `oracle` (SERA told arm_1's true
-/// geometry) or `drrt` (the Dynamic RRT* baseline, seeded by the episode's `seed`).
+/// The planners' models: the roadmap SERA plans on, MPNet's networks when loaded.
+#[derive(Debug, Clone, Copy)]
+pub struct Models<'a> {
+    /// SERA's roadmap.
+    pub roadmap: &'a Roadmap,
+    /// MPNet's networks (`--mpnet DIR`).
+    pub mpnet: Option<&'a sera_mpnet::Mpnet>,
+}
+
+/// Loads MPNet's networks from `dir` when given.
+pub fn load_mpnet(dir: Option<&PathBuf>) -> Result<Option<sera_mpnet::Mpnet>> {
+    dir.map(|d| {
+        sera_mpnet::io::load(d)
+            .map(|(net, _)| net)
+            .with_context(|| format!("loading MPNet model {}", d.display()))
+    })
+    .transpose()
+}
+
+/// A controller of arm_2 by name: `sera` (on the roadmap), `oracle` (SERA told arm_1's true
+/// geometry), `drrt` (the Dynamic RRT* baseline) or `mpnet` (the MPNet baseline; needs its
+/// networks); the baselines are seeded by the episode's `seed`.
 ///
 /// # Errors
-/// An unknown name, or an arm the scene lacks.
+/// An unknown name, `mpnet` without networks, or an arm the scene lacks.
 pub fn controller<'a>(
     method: &str,
     scene: &Scene,
-    roadmap: &'a Roadmap,
+    models: Models<'a>,
     sites: &[SensorSite],
     model: &UltrasonicModel,
     settings: &SeraSettings,
     seed: u64,
 ) -> Result<Box<dyn sera_sim::Controller + 'a>> {
+    let roadmap = models.roadmap;
     Ok(match method {
         "sera" | "oracle" => Box::new(SeraController::new(
             scene,
@@ -232,7 +257,23 @@ pub fn controller<'a>(
             )
             .map_err(anyhow::Error::msg)?,
         ),
-        other => anyhow::bail!("--method {other}: unknown planner (sera, drrt, oracle)"),
+        "mpnet" => {
+            let net = models.mpnet.context(
+                "method mpnet needs its networks: --mpnet DIR (from `sera train-mpnet`)",
+            )?;
+            Box::new(
+                sera_sim::MpnetController::new(
+                    scene,
+                    net,
+                    sites.to_vec(),
+                    model.clone(),
+                    settings.clone(),
+                    seed,
+                )
+                .map_err(anyhow::Error::msg)?,
+            )
+        }
+        other => anyhow::bail!("--method {other}: unknown planner (sera, drrt, mpnet, oracle)"),
     })
 }
 
@@ -243,6 +284,7 @@ pub fn run(a: &RunArgs) -> Result<()> {
         sera_vae::load(&a.model).with_context(|| format!("loading model {}", a.model.display()))?;
     let scene = crate::graph_cmd::scene_of(&card)?;
     let roadmap = Roadmap::load(&a.graph.join("roadmap.safetensors"))?;
+    let mpnet = load_mpnet(a.mpnet.as_ref())?;
     let sites = match (&a.sensors, a.layout.as_str()) {
         (Some(_), _) | (None, "faces") => load_sites(&scene, a.sensors.as_ref())?,
         (None, "grid2" | "grid3") => sera_sensors::placement::candidates(
@@ -295,8 +337,11 @@ pub fn run(a: &RunArgs) -> Result<()> {
                     !scenario.arm2_targets.is_empty(),
                     "seed {seed}: no reachable target for arm_2 was found"
                 );
-                let mut c =
-                    controller(&a.method, &scene, &roadmap, &sites, &model, &settings, seed)?;
+                let models = Models {
+                    roadmap: &roadmap,
+                    mpnet: mpnet.as_ref(),
+                };
+                let mut c = controller(&a.method, &scene, models, &sites, &model, &settings, seed)?;
                 let r = run_episode(&scene, &scenario, &sites, &model, c.as_mut(), 10);
                 if let Some(dir) = &a.out {
                     let f = dir.join(format!("episode_{seed}.json"));

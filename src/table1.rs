@@ -32,11 +32,15 @@ pub struct Table1Args {
     /// Where `table1.md`, `table1.json` and the plots go.
     #[arg(long, default_value = "table1")]
     pub out: PathBuf,
-    /// Methods, comma-separated: sera, drrt, sera-joint (the ablation: SERA's replanning on
-    /// a joint-space roadmap of the same size, no VAE), oracle (the upper bound: SERA told
-    /// arm_1's true link boxes instead of its sensors).
-    #[arg(long, default_value = "sera,drrt,sera-joint,oracle")]
-    pub methods: String,
+    /// Methods, comma-separated: sera, drrt, mpnet (needs `--mpnet`), sera-joint (the
+    /// ablation: SERA's replanning on a joint-space roadmap of the same size, no VAE),
+    /// oracle (SERA told arm_1's true link boxes instead of its sensors). Default: all,
+    /// mpnet only when `--mpnet` is given.
+    #[arg(long)]
+    pub methods: Option<String>,
+    /// MPNet's networks (from `sera train-mpnet`).
+    #[arg(long)]
+    pub mpnet: Option<PathBuf>,
     /// Worker threads (episodes run in parallel; default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
@@ -123,6 +127,7 @@ fn label(method: &str) -> &'static str {
     match method {
         "sera" => "SERA (sera)",
         "drrt" => "Dynamic RRT* (sera)",
+        "mpnet" => "MPNet (sera)",
         "sera-joint" => "ablation: SERA on a joint-space roadmap, no VAE",
         "oracle" => "oracle: SERA told arm_1's true geometry (meant as an upper bound)",
         _ => "?",
@@ -296,13 +301,29 @@ pub fn run(a: &Table1Args) -> Result<()> {
         sera_vae::load(&a.model).with_context(|| format!("loading model {}", a.model.display()))?;
     let scene = crate::graph_cmd::scene_of(&card)?;
     let roadmap = Roadmap::load(&a.graph.join("roadmap.safetensors"))?;
-    let methods: Vec<String> = a.methods.split(',').map(|m| m.trim().to_string()).collect();
+    let default = if a.mpnet.is_some() {
+        "sera,drrt,mpnet,sera-joint,oracle"
+    } else {
+        "sera,drrt,sera-joint,oracle"
+    };
+    let methods: Vec<String> = a
+        .methods
+        .as_deref()
+        .unwrap_or(default)
+        .split(',')
+        .map(|m| m.trim().to_string())
+        .collect();
     for m in &methods {
         anyhow::ensure!(
-            ["sera", "drrt", "sera-joint", "oracle"].contains(&m.as_str()),
-            "--methods: unknown method '{m}' (sera, drrt, sera-joint, oracle)"
+            ["sera", "drrt", "mpnet", "sera-joint", "oracle"].contains(&m.as_str()),
+            "--methods: unknown method '{m}' (sera, drrt, mpnet, sera-joint, oracle)"
         );
     }
+    let mpnet = crate::run_cmd::load_mpnet(a.mpnet.as_ref())?;
+    anyhow::ensure!(
+        mpnet.is_some() || !methods.iter().any(|m| m == "mpnet"),
+        "--methods includes mpnet: give its networks with --mpnet DIR (from `sera train-mpnet`)"
+    );
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(a.threads.unwrap_or(0))
@@ -360,8 +381,12 @@ pub fn run(a: &Table1Args) -> Result<()> {
                     ("sera-joint", Some(j)) => ("sera", j),
                     _ => (m.as_str(), &roadmap),
                 };
+                let models = crate::run_cmd::Models {
+                    roadmap: map,
+                    mpnet: mpnet.as_ref(),
+                };
                 let mut c = crate::run_cmd::controller(
-                    name, &scene, map, &sites, &model, &settings, *seed,
+                    name, &scene, models, &sites, &model, &settings, *seed,
                 )?;
                 let r = run_episode(&scene, &sc, &sites, &model, c.as_mut(), 10);
                 let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;

@@ -6,6 +6,7 @@
 
 pub mod controller;
 pub mod drrt;
+pub mod mpnet;
 pub mod perception;
 pub mod scenario;
 pub mod sim;
@@ -14,5 +15,6 @@ pub use controller::{
     Controller, ControllerStats, Observation, SeraController, SeraSettings, Telemetry,
 };
 pub use drrt::{DrrtSettings, DynamicRrtStar};
+pub use mpnet::{demonstration, Demo, DemoSettings, MpnetController};
 pub use scenario::{generate, Behaviour, Mode, Scenario};
 pub use sim::{run_episode, EpisodeResult, Outcome, TraceRow};

@@ -129,7 +129,11 @@ fn named(prefix: &str, vae: &Vae) -> Vec<(String, Vec<usize>, Vec<f32>)> {
     out
 }
 
-fn write_tensors(path: &Path, tensors: &[(String, Vec<usize>, Vec<f32>)]) -> Result<()> {
+/// Writes `(name, shape, data)` F32 tensors to a safetensors file at `path` (atomically).
+///
+/// # Errors
+/// I/O and format errors.
+pub fn write_tensors(path: &Path, tensors: &[(String, Vec<usize>, Vec<f32>)]) -> Result<()> {
     let data: Vec<(String, Vec<usize>, Vec<u8>)> = tensors
         .iter()
         .map(|(n, s, v)| (n.clone(), s.clone(), bytes(v)))
@@ -181,7 +185,12 @@ pub fn save(dir: &Path, vae: &Vae, card: &ModelCard) -> Result<()> {
     write_atomic(&dir.join(CONFIG_FILE), json.as_bytes())
 }
 
-fn read_tensor(st: &SafeTensors, path: &Path, name: &str, shape: &[usize]) -> Result<Vec<f32>> {
+/// Reads F32 tensor `name` of `shape` from `st` (loaded from `path`), naming the tensor and
+/// what differs when it is missing or of another type or shape.
+///
+/// # Errors
+/// [`VaeError::Mismatch`].
+pub fn read_tensor(st: &SafeTensors, path: &Path, name: &str, shape: &[usize]) -> Result<Vec<f32>> {
     let mismatch = |message: String| VaeError::Mismatch {
         path: path.to_owned(),
         tensor: name.to_owned(),
