@@ -28,7 +28,7 @@ pub struct TrainMpnetArgs {
     #[arg(long, default_value_t = 1500)]
     pub demos: u64,
     /// Training epochs.
-    #[arg(long, default_value_t = 30)]
+    #[arg(long, default_value_t = 60)]
     pub epochs: usize,
     /// Seed of the demonstrations, the initial weights and training.
     #[arg(long, default_value_t = 0)]

@@ -212,7 +212,12 @@ pub fn markdown(cells: &[Cell], rows: &[Row], methods: &[String], trials: u64) -
             sr(get(m, "B"))
         );
     }
-    let _ = writeln!(s, "| MPNet (sera) | not built yet | | | |");
+    if !methods.iter().any(|m| m == "mpnet") {
+        let _ = writeln!(
+            s,
+            "| MPNet (sera) | not run (no `--mpnet`: train one with `sera train-mpnet`) | | | |"
+        );
+    }
     for (name, ta, tb, sa, sb) in PAPER {
         let _ = writeln!(s, "| *paper:* {name} | {ta} | {tb} | {sa} | {sb} |");
     }

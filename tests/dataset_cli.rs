@@ -434,6 +434,39 @@ fn build_graph_and_plan_from_the_cli() {
     for f in ["episode_0_latent.png", "episode_0_clearance.png"] {
         assert!(std::fs::metadata(runs.join(f)).unwrap().len() > 1000, "{f}");
     }
+    // MPNet's model, made by its own command; its card records how.
+    let mp = tmp("g-mpnet");
+    let o = sera(&[
+        "train-mpnet",
+        "--out",
+        &mp.display().to_string(),
+        "--demos",
+        "40",
+        "--epochs",
+        "3",
+        "--seed",
+        "5",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let card: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(mp.join("mpnet.json")).unwrap()).unwrap();
+    assert!(card["provenance"]["command"]
+        .as_str()
+        .unwrap()
+        .contains("train-mpnet"));
+    assert_eq!(card["provenance"]["seed"], 5);
+    assert!(card["provenance"]["demos"].as_u64().unwrap() >= 30);
+    assert_eq!(card["report"]["train_loss"].as_array().unwrap().len(), 3);
+    assert!(
+        std::fs::metadata(mp.join("mpnet.safetensors"))
+            .unwrap()
+            .len()
+            > 10_000
+    );
+    // Asking for MPNet without its model is a clear error.
+    let o = sera(&["run", "--model", &m, "--graph", &g, "--method", "mpnet"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--mpnet"));
     // Table 1 end to end on a tiny configuration: its JSON and its markdown agree.
     let t1 = tmp("g-table1");
     let o = sera(&[
@@ -446,7 +479,9 @@ fn build_graph_and_plan_from_the_cli() {
         "--trials",
         "1",
         "--methods",
-        "sera,drrt",
+        "sera,drrt,mpnet",
+        "--mpnet",
+        &mp.display().to_string(),
         "--out",
         &t1.display().to_string(),
     ]);
@@ -455,7 +490,7 @@ fn build_graph_and_plan_from_the_cli() {
     let tj: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(t1.join("table1.json")).unwrap()).unwrap();
     let episodes = tj["episodes"].as_array().unwrap();
-    assert_eq!(episodes.len(), 2 * 2 * 3, "methods × modes × behaviours");
+    assert_eq!(episodes.len(), 3 * 2 * 3, "methods × modes × behaviours");
     for cell in tj["cells"].as_array().unwrap() {
         let (method, mode) = (
             cell["method"].as_str().unwrap(),
@@ -468,10 +503,10 @@ fn build_graph_and_plan_from_the_cli() {
         let ok = eps.iter().filter(|e| e["outcome"] == "success").count();
         let sr = 100.0 * ok as f64 / eps.len() as f64;
         assert!((cell["success_ratio"].as_f64().unwrap() * 100.0 - sr).abs() < 1e-9);
-        let label = if method == "sera" {
-            "SERA (sera)"
-        } else {
-            "Dynamic RRT* (sera)"
+        let label = match method {
+            "sera" => "SERA (sera)",
+            "drrt" => "Dynamic RRT* (sera)",
+            _ => "MPNet (sera)",
         };
         let line = md
             .lines()
@@ -480,6 +515,8 @@ fn build_graph_and_plan_from_the_cli() {
         assert!(line.contains(&format!("| {sr:.1} |")), "{line} vs {sr}");
     }
     assert!(md.contains("*paper:* SERA | 5.3 | 9.1 | 99.6 | 95.3"));
+    assert!(md.contains("*paper:* MPNet | 22.6 | 25.4 | 85.1 | 82.5"));
+    assert!(!md.contains("not run"), "{md}");
     for f in ["sr.png", "t.png"] {
         assert!(std::fs::metadata(t1.join(f)).unwrap().len() > 1000, "{f}");
     }
