@@ -1,141 +1,520 @@
-//! `sera demo`: the main job on the built-in default scene.
+//! `sera demo`: the whole pipeline on the built-in scene, stage by stage, ending in a
+//! self-contained `report.html`.
 //!
-//! For now (the robot-and-scene stage of the pipeline) it loads the default scene, shows
-//! its geometry, solves IK for a target in the shared touch frame, checks a colliding and a
-//! safe configuration, checks a swept motion, and runs the geometry benchmark.
+//! Every stage runs one of sera's own subcommands in-process, with the arguments printed
+//! (so each stage can be re-run by hand): dataset generation → sensor placement → the VAE
+//! (the shipped model, evaluated on the fresh dataset; trained anew with `--from-scratch`)
+//! → the latent roadmap (built from the model: it takes seconds) → MPNet (the shipped
+//! networks; trained anew with `--from-scratch`) → episodes of SERA in modes A and B
+//! against every arm_1 behaviour → a small Table 1 (SERA and both baselines) → the report.
+//!
+//! The shipped models in `assets/demo/` were made by `sera demo --from-scratch` (their
+//! `config.json` / `mpnet.json` record the command and seed); `cargo test` rebuilds small
+//! ones with the same commands.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
 
 use anyhow::{Context, Result};
-use clap::Args;
-use sera_robot::{IkSettings, IkSolver, IkTarget};
-use sera_scene::{PairMask, QueryContext, Scene, SweptSettings};
+use clap::{Args, FromArgMatches};
 
 /// `sera demo`.
 #[derive(Debug, Args)]
 pub struct DemoArgs {
-    /// Scene to run on.
-    #[arg(long, default_value = "builtin:dual_manipulator_h")]
-    pub scene: String,
+    /// Where the report and every stage's files go.
+    #[arg(long, default_value = "sera-demo")]
+    pub out: PathBuf,
+    /// Re-run every stage (train the VAE and MPNet instead of using the shipped models).
+    #[arg(long)]
+    pub from_scratch: bool,
+    /// Dataset rows. The shipped model was trained on the 100,000 rows of seed 0, so the
+    /// default run regenerates exactly that dataset and evaluates the model on its held-out
+    /// split; other sizes need `--from-scratch`.
+    #[arg(long, default_value_t = 100_000)]
+    pub samples: u64,
+    /// Episodes per mode and arm_1 behaviour for SERA's runs.
+    #[arg(long, default_value_t = 2)]
+    pub episodes: u64,
+    /// Episodes per method, mode and behaviour of the small Table 1.
+    #[arg(long, default_value_t = 2)]
+    pub trials: u64,
+    /// VAE training epochs with `--from-scratch`.
+    #[arg(long, default_value_t = 12)]
+    pub epochs: usize,
+    /// MPNet demonstrations with `--from-scratch`.
+    #[arg(long, default_value_t = 1500)]
+    pub mpnet_demos: u64,
+    /// Seed of every stage.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
 }
 
-fn fmt_q(q: &[f64]) -> String {
-    q.iter()
-        .map(|v| format!("{v:+.3}"))
-        .collect::<Vec<_>>()
-        .join(", ")
+/// The shipped models, embedded in the binary: (directory, file name, bytes).
+const SHIPPED: [(&str, &str, &[u8]); 6] = [
+    (
+        "graph",
+        "roadmap.safetensors",
+        include_bytes!("../assets/demo/graph/roadmap.safetensors"),
+    ),
+    (
+        "graph",
+        "graph.json",
+        include_bytes!("../assets/demo/graph/graph.json"),
+    ),
+    (
+        "model",
+        "model.safetensors",
+        include_bytes!("../assets/demo/model/model.safetensors"),
+    ),
+    (
+        "model",
+        "config.json",
+        include_bytes!("../assets/demo/model/config.json"),
+    ),
+    (
+        "mpnet",
+        "mpnet.safetensors",
+        include_bytes!("../assets/demo/mpnet/mpnet.safetensors"),
+    ),
+    (
+        "mpnet",
+        "mpnet.json",
+        include_bytes!("../assets/demo/mpnet/mpnet.json"),
+    ),
+];
+
+/// Writes the shipped `dir` (`model` or `mpnet`) to `to`.
+fn unpack(dir: &str, to: &Path) -> Result<()> {
+    std::fs::create_dir_all(to).with_context(|| format!("creating {}", to.display()))?;
+    for (d, name, bytes) in SHIPPED {
+        if d == dir {
+            std::fs::write(to.join(name), bytes)
+                .with_context(|| format!("writing {}", to.join(name).display()))?;
+        }
+    }
+    Ok(())
+}
+
+/// Parses `argv` as the arguments of a subcommand `name` (so a stage runs exactly what a
+/// user would type) and returns them.
+fn parse<A: Args + FromArgMatches>(name: &'static str, argv: &[String]) -> Result<A> {
+    let cmd = A::augment_args(clap::Command::new(name));
+    let m = cmd
+        .try_get_matches_from(std::iter::once(name.to_string()).chain(argv.iter().cloned()))
+        .with_context(|| format!("demo stage `sera {name}`: bad arguments"))?;
+    Ok(A::from_arg_matches(&m)?)
+}
+
+fn s(p: &Path) -> String {
+    p.display().to_string()
+}
+
+/// One timed stage.
+struct Stages {
+    n: usize,
+    total: usize,
+    times: Vec<(String, f64)>,
+    t0: Instant,
+}
+
+impl Stages {
+    fn run<T>(&mut self, name: &str, line: &str, f: impl FnOnce() -> Result<T>) -> Result<T> {
+        self.n += 1;
+        eprintln!(
+            "\n== stage {}/{}: {name} ==\n   $ sera {line}",
+            self.n, self.total
+        );
+        let t = Instant::now();
+        let out = f().with_context(|| format!("demo stage '{name}'"))?;
+        let dt = t.elapsed().as_secs_f64();
+        eprintln!(
+            "   done in {dt:.1} s (total {:.1} s)",
+            self.t0.elapsed().as_secs_f64()
+        );
+        self.times.push((name.to_string(), dt));
+        Ok(out)
+    }
+}
+
+fn json(path: &Path) -> Result<serde_json::Value> {
+    serde_json::from_str(
+        &std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?,
+    )
+    .with_context(|| format!("parsing {}", path.display()))
 }
 
 /// Runs the demo.
 pub fn run(a: &DemoArgs) -> Result<()> {
-    let scene = Scene::load(&a.scene).with_context(|| format!("loading scene {}", a.scene))?;
-    println!("== scene {} ==", scene.name);
-    for arm in &scene.arms {
-        let t = arm.world_from_base.translation.vector;
-        println!(
-            "  {}: {} ({} DoF), base at ({:.2}, {:.2}, {:.2}), yaw {:.3} rad, end link {}",
-            arm.name,
-            arm.robot.name,
-            arm.robot.dof(),
-            t.x,
-            t.y,
-            t.z,
-            arm.world_from_base.rotation.euler_angles().2,
-            arm.robot.links[arm.end_link.0].name
-        );
-    }
-    for s in &scene.statics {
-        println!("  {}: box {:?} m", s.name, s.size.as_slice());
-    }
-    println!(
-        "  {} collision bodies, {} checked pairs, {} excluded (adjacent, base, allowed, out of reach)",
-        scene.bodies.len(),
-        scene.pairs.len(),
-        scene.excluded.len()
+    let out = &a.out;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let samples = a.samples;
+    anyhow::ensure!(
+        a.from_scratch || (samples == 100_000 && a.seed == 0),
+        "--samples {samples} --seed {}: the shipped model belongs to 100,000 rows of seed 0; add --from-scratch to train on others",
+        a.seed
     );
-
-    // A touch-frame target for arm_2: pixel (200, 300) is the frame centre, 0.15 m up.
-    let arm2 = &scene.arms[1];
-    let target_world = nalgebra::Point3::new(0.35, 0.0, 0.15);
-    let target_base = arm2.world_from_base.inverse_transform_point(&target_world);
-    let ik = IkSolver::new(&arm2.robot, arm2.end_link);
-    let sol = ik.solve(
-        &IkTarget::position(target_base.x, target_base.y, target_base.z),
-        &[0.0; 6],
-        &IkSettings::default(),
-    )?;
-    println!("\n== IK: arm_2 end link to the touch-frame centre, 0.15 m above the table ==");
-    println!(
-        "  q2 = [{}]  (error {:.1e} m)",
-        fmt_q(&sol.q),
-        sol.position_error_m
-    );
-
-    let mut ctx = QueryContext::new(&scene);
-    let zero = [0.0; 6];
-    println!("\n== checks ==");
-    let c = ctx.clearance(&zero, &zero);
-    let pair = c
-        .closest
-        .as_ref()
-        .map(|p| format!("{} — {}", p.a, p.b))
+    let threads: Vec<String> = a
+        .threads
+        .map(|t| vec!["--threads".into(), t.to_string()])
         .unwrap_or_default();
-    println!(
-        "  both arms at q = 0: in_collision = {} ({pair}): the forearms overlap mid-table",
-        c.in_collision
+    let mut st = Stages {
+        n: 0,
+        total: if a.from_scratch { 9 } else { 7 },
+        times: Vec::new(),
+        t0: Instant::now(),
+    };
+    let (data, sensors, model, graph, mpnet, runs, table) = (
+        out.join("data"),
+        out.join("sensors/sensors.json"),
+        out.join("model"),
+        out.join("graph"),
+        out.join("mpnet"),
+        out.join("runs"),
+        out.join("table1"),
     );
-    let q1_safe = [0.8, -0.3, 0.2, 0.0, 0.0, 0.0];
-    let c = ctx.clearance(&q1_safe, &sol.q);
-    if let Some(p) = &c.closest {
-        println!(
-            "  arm_1 turned away [{}], arm_2 at the IK solution: clearance {:.4} m ({} — {})",
-            fmt_q(&q1_safe),
-            c.distance_m,
-            p.a,
-            p.b
-        );
-        println!(
-            "    closest point on {} in its own link frame: {:?}",
-            p.b, p.b_in_link
+    if data.exists() {
+        std::fs::remove_dir_all(&data).with_context(|| format!("clearing {}", data.display()))?;
+    }
+    // 1. Dataset.
+    let mut argv: Vec<String> = [
+        "--samples",
+        &samples.to_string(),
+        "--seed",
+        &a.seed.to_string(),
+        "--out",
+        &s(&data),
+    ]
+    .map(String::from)
+    .to_vec();
+    argv.extend(threads.clone());
+    st.run("dataset", &format!("generate {}", argv.join(" ")), || {
+        crate::dataset_cmd::generate(&parse("generate", &argv)?)
+    })?;
+    // 2. Sensor placement.
+    std::fs::create_dir_all(out.join("sensors"))?;
+    let argv: Vec<String> = ["--data", &s(&data), "--out", &s(&sensors)]
+        .map(String::from)
+        .to_vec();
+    st.run(
+        "sensor placement",
+        &format!("place-sensors {}", argv.join(" ")),
+        || crate::place_cmd::run(&parse("place-sensors", &argv)?),
+    )?;
+    // 3. VAE.
+    if a.from_scratch {
+        let mut argv: Vec<String> = [
+            "--data",
+            &s(&data),
+            "--out",
+            &s(&model),
+            "--epochs",
+            &a.epochs.to_string(),
+            "--seed",
+            &a.seed.to_string(),
+        ]
+        .map(String::from)
+        .to_vec();
+        argv.extend(threads.clone());
+        st.run("VAE training", &format!("train {}", argv.join(" ")), || {
+            crate::vae_cmd::train(&parse("train", &argv)?)
+        })?;
+    } else {
+        unpack("model", &model)?;
+    }
+    let argv: Vec<String> = ["--model", &s(&model), "--data", &s(&data)]
+        .map(String::from)
+        .to_vec();
+    st.run(
+        "VAE evaluation",
+        &format!("evaluate-vae {}", argv.join(" ")),
+        || crate::vae_cmd::evaluate_vae(&parse("evaluate-vae", &argv)?),
+    )?;
+    // 4. Latent roadmap.
+    let argv: Vec<String> = ["--model", &s(&model), "--out", &s(&graph)]
+        .map(String::from)
+        .to_vec();
+    st.run(
+        "latent roadmap",
+        &format!("build-graph {}", argv.join(" ")),
+        || crate::graph_cmd::build(&parse("build-graph", &argv)?),
+    )?;
+    if !a.from_scratch {
+        // Built from the shipped model, the roadmap is the shipped one, byte for byte.
+        let built = std::fs::read(graph.join("roadmap.safetensors"))?;
+        let same = SHIPPED.iter().any(|(d, n, b)| {
+            *d == "graph" && *n == "roadmap.safetensors" && *b == built.as_slice()
+        });
+        eprintln!(
+            "   the roadmap {} the shipped assets/demo/graph",
+            if same {
+                "is identical to"
+            } else {
+                "DIFFERS from"
+            }
         );
     }
-    let swept = ctx.swept_check(
-        &[&q1_safe, &zero],
-        &[&q1_safe, &sol.q],
-        PairMask::ALL,
-        &SweptSettings::default(),
-    );
-    println!("  swept arm_2 from q = 0 to the IK solution: {swept:?}");
-
-    println!("\n== geometry benchmark (one core, medians) ==");
-    let report = crate::bench::geometry(&crate::bench::GeometryArgs {
-        scene: a.scene.clone(),
-        seed: 0,
-        pool: 1024,
-        batches: 11,
-        json: false,
+    // 5. MPNet.
+    if a.from_scratch {
+        let mut argv: Vec<String> = [
+            "--out",
+            &s(&mpnet),
+            "--demos",
+            &a.mpnet_demos.to_string(),
+            "--seed",
+            &a.seed.to_string(),
+        ]
+        .map(String::from)
+        .to_vec();
+        argv.extend(threads.clone());
+        st.run(
+            "MPNet training",
+            &format!("train-mpnet {}", argv.join(" ")),
+            || crate::mpnet_cmd::train(&parse("train-mpnet", &argv)?),
+        )?;
+    } else {
+        unpack("mpnet", &mpnet)?;
+    }
+    // 6. Episodes.
+    let mut episodes = Vec::new();
+    st.run(
+        "closed-loop episodes",
+        &format!(
+            "run --model {} --graph {} --mode a|b --behaviour scripted|random|adversarial --episodes {} --out {}/MODE-BEHAVIOUR",
+            s(&model),
+            s(&graph),
+            a.episodes,
+            s(&runs)
+        ),
+        || {
+            for mode in ["a", "b"] {
+                for b in ["scripted", "random", "adversarial"] {
+                    let dir = runs.join(format!("{mode}-{b}"));
+                    let mut argv: Vec<String> = [
+                        "--model",
+                        &s(&model),
+                        "--graph",
+                        &s(&graph),
+                        "--mode",
+                        mode,
+                        "--behaviour",
+                        b,
+                        "--seed",
+                        &a.seed.to_string(),
+                        "--episodes",
+                        &a.episodes.to_string(),
+                        "--plots",
+                        "1",
+                        "--out",
+                        &s(&dir),
+                    ]
+                    .map(String::from)
+                    .to_vec();
+                    argv.extend(threads.clone());
+                    crate::run_cmd::run(&parse("run", &argv)?)?;
+                    episodes.push((mode.to_uppercase(), b.to_string(), dir));
+                }
+            }
+            Ok(())
+        },
+    )?;
+    // 7. Table 1.
+    let mut argv: Vec<String> = [
+        "--model",
+        &s(&model),
+        "--graph",
+        &s(&graph),
+        "--mpnet",
+        &s(&mpnet),
+        "--methods",
+        "sera,drrt,mpnet",
+        "--trials",
+        &a.trials.to_string(),
+        "--seed",
+        &a.seed.to_string(),
+        "--out",
+        &s(&table),
+    ]
+    .map(String::from)
+    .to_vec();
+    argv.extend(threads.clone());
+    st.run(
+        "Table 1 (small)",
+        &format!("bench table1 {}", argv.join(" ")),
+        || crate::table1::run(&parse("table1", &argv)?),
+    )?;
+    // 8. Report.
+    let report = out.join("report.html");
+    st.run("report", &format!("(writes {})", s(&report)), || {
+        write_report(a, &report, &episodes, &st_times_placeholder())
     })?;
+    let total = st.t0.elapsed().as_secs_f64();
+    // The report's stage table is re-written with the final timings.
+    let mut lines = vec!["| stage | s |".to_string(), "|---|---|".to_string()];
+    for (n, t) in &st.times {
+        lines.push(format!("| {n} | {t:.1} |"));
+    }
+    lines.push(format!("| total | {total:.1} |"));
+    write_report(a, &report, &episodes, &lines.join("\n"))?;
+    std::fs::write(
+        out.join("stages.json"),
+        serde_json::to_string_pretty(&serde_json::json!({
+            "stages": st.times.iter().map(|(n, t)| serde_json::json!({"stage": n, "s": t})).collect::<Vec<_>>(),
+            "total_s": total,
+            "from_scratch": a.from_scratch,
+        }))?,
+    )?;
     println!(
-        "  FK (one arm, all links): {:.0} ns   ({:.2e} /s)",
-        report.fk_ns_median, report.fk_per_s
+        "\nsera demo: {} stages in {total:.1} s; open {}",
+        st.times.len(),
+        report.display()
     );
-    println!(
-        "  in_collision (both arms' FK included): {:.0} ns   ({:.2e} /s)",
-        report.in_collision_ns_median, report.collision_checks_per_s
-    );
-    println!(
-        "  clearance (both arms' FK included): {:.0} ns   ({:.2e} /s)",
-        report.clearance_ns_median, report.clearance_queries_per_s
-    );
-    println!(
-        "  swept check of a short segment: {:.2e} /s",
-        report.swept_checks_per_s
-    );
-    println!(
-        "  share of random configurations in collision: {:.1}%",
-        100.0 * report.pool_collision_share
-    );
-    println!("\nnext: `sera generate --out data/`, `sera place-sensors --data data/`, `sera train --data data/ --out model/`,");
-    println!("      `sera build-graph --model model/ --out graph/`, `sera run --model model/ --graph graph/`,");
-    println!("      `sera bench table1 --model model/ --graph graph/`");
-    println!("(not built yet: the MPNet baseline, this demo's full pipeline and report)");
     Ok(())
+}
+
+fn st_times_placeholder() -> String {
+    "| stage | s |\n|---|---|\n| (timings follow when the demo ends) | |".into()
+}
+
+/// Gathers every stage's summaries and figures into `report.html`.
+fn write_report(
+    a: &DemoArgs,
+    path: &Path,
+    episodes: &[(String, String, PathBuf)],
+    stage_table: &str,
+) -> Result<()> {
+    use crate::report::Section;
+    let out = &a.out;
+    let scene = sera_scene::Scene::builtin("dual_manipulator_h")?;
+    let mut sections = Vec::new();
+    sections.push(Section {
+        heading: "What ran".into(),
+        paragraphs: vec![format!(
+            "sera demo{} on the built-in scene (two ROBOTIS Manipulator-H arms across a shared table). Every stage is one of sera's subcommands; their output directories are beside this report in {}.",
+            if a.from_scratch { " --from-scratch" } else { "" },
+            out.display()
+        )],
+        tables: vec![stage_table.to_string()],
+        figures: Vec::new(),
+    });
+    // Dataset.
+    let meta = json(&out.join("data/meta.json")).unwrap_or_default();
+    sections.push(Section {
+        heading: "Dataset".into(),
+        paragraphs: vec![format!(
+            "{} rows of synchronous stochastic motion of both arms (seed {}), collision share {}.",
+            meta["rows"], a.seed, meta["collision_ratio"]
+        )],
+        ..Section::default()
+    });
+    // Sensors.
+    let plots_dir = out.join("sensors/sensors_plots");
+    let mut figs: Vec<(String, PathBuf)> = std::fs::read_dir(&plots_dir)
+        .map(|rd| {
+            rd.filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| p.extension().is_some_and(|x| x == "png"))
+                .map(|p| {
+                    (
+                        p.file_stem()
+                            .map(|s| s.to_string_lossy().replace('_', " "))
+                            .unwrap_or_default(),
+                        p,
+                    )
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    figs.sort();
+    sections.push(Section {
+        heading: "Sensor placement".into(),
+        paragraphs: vec!["Collision points per link face, the paper's E[Px, Py] site per face, and the fewest sensors that cover most collision events (greedy coverage).".into()],
+        figures: figs,
+        ..Section::default()
+    });
+    // VAE.
+    sections.push(Section {
+        heading: "The manifold (VAE)".into(),
+        paragraphs: vec!["Safe and colliding samples in the 2-D latent plane, and the decoded safe/colliding map.".into()],
+        figures: ["latent.png", "latent_grid.png"]
+            .iter()
+            .map(|f| (f.to_string(), out.join("model").join(f)))
+            .filter(|(_, p)| p.exists())
+            .collect(),
+        ..Section::default()
+    });
+    // Graph.
+    let g = json(&out.join("graph/graph.json")).unwrap_or_default();
+    sections.push(Section {
+        heading: "Latent roadmap".into(),
+        paragraphs: vec![format!(
+            "{} nodes, {} edges, {} component(s), built in {} s.",
+            g["nodes"], g["edges"], g["components"], g["build_s"]
+        )],
+        figures: ["graph.png", "path.png"]
+            .iter()
+            .map(|f| (f.to_string(), out.join("graph").join(f)))
+            .filter(|(_, p)| p.exists())
+            .collect(),
+        ..Section::default()
+    });
+    // Episodes.
+    let sites = sera_sensors::face_centre_sites(&scene, 1);
+    let mut replays = Vec::new();
+    let mut rows = vec![
+        "| mode | arm_1 | success | collision | timeout | T s (successes) | replans/episode |"
+            .to_string(),
+        "|---|---|---|---|---|---|---|".to_string(),
+    ];
+    let mut figures = Vec::new();
+    for (mode, b, dir) in episodes {
+        let sm = json(&dir.join("summary.json")).unwrap_or_default();
+        rows.push(format!(
+            "| {mode} | {b} | {} | {} | {} | {:.1} | {:.1} |",
+            sm["success"],
+            sm["collision"],
+            sm["timeout"],
+            sm["total_s_mean_success"].as_f64().unwrap_or(0.0),
+            sm["replans_per_episode"].as_f64().unwrap_or(0.0)
+        ));
+        let seed = a.seed;
+        if let Ok(ep) = json(&dir.join(format!("episode_{seed}.json"))) {
+            replays.push(crate::report::replay_data(
+                &scene,
+                &sites,
+                &ep,
+                &format!("mode {mode}, arm_1 {b}, seed {seed}"),
+            )?);
+        }
+        for f in ["latent", "clearance"] {
+            let p = dir.join(format!("episode_{seed}_{f}.png"));
+            if p.exists() {
+                figures.push((format!("mode {mode}, arm_1 {b}: {f}"), p));
+            }
+        }
+    }
+    sections.push(Section {
+        heading: "Closed-loop episodes (SERA)".into(),
+        paragraphs: vec![format!("{} episode(s) per mode and arm_1 behaviour; arm_2 sees arm_1 only through its 42 sensors. The replay above plays the first of each.", a.episodes)],
+        tables: vec![rows.join("\n")],
+        figures,
+    });
+    // Table 1.
+    let md = std::fs::read_to_string(out.join("table1/table1.md")).unwrap_or_default();
+    sections.push(Section {
+        heading: "Table 1 (small)".into(),
+        paragraphs: vec![format!("SERA, Dynamic RRT* and MPNet on the same {} seed(s) per mode and behaviour; the paper's published numbers in their own rows. A small run: see `sera bench table1 --trials 100` for one with a few hundred episodes per cell.", a.trials)],
+        tables: md
+            .split("\n\n")
+            .filter(|b| b.trim_start().starts_with('|'))
+            .map(String::from)
+            .collect(),
+        figures: ["sr.png", "t.png"]
+            .iter()
+            .map(|f| (f.to_string(), out.join("table1").join(f)))
+            .filter(|(_, p)| p.exists())
+            .collect(),
+    });
+    crate::report::write(path, "sera demo report", &sections, &replays)
 }

@@ -14,6 +14,8 @@ mod input;
 mod mpnet_cmd;
 mod place_cmd;
 mod plots;
+mod replay_cmd;
+mod report;
 mod robot_cmd;
 mod run_cmd;
 mod scene_cmd;
@@ -60,6 +62,8 @@ enum Command {
     Plan(graph_cmd::PlanArgs),
     /// Run closed-loop episodes: SERA's controller on arm_2 against arm_1.
     Run(run_cmd::RunArgs),
+    /// An episode of `sera run --out` as an HTML page with its 3-D replay.
+    Replay(replay_cmd::ReplayArgs),
     /// Benchmarks that print one JSON object.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
@@ -82,6 +86,7 @@ fn main() -> ExitCode {
         Command::BuildGraph(a) => graph_cmd::build(&a),
         Command::Plan(a) => graph_cmd::plan(&a),
         Command::Run(a) => run_cmd::run(&a),
+        Command::Replay(a) => replay_cmd::run(&a),
         Command::Bench(c) => bench::run(&c),
     };
     match result {

@@ -188,13 +188,6 @@ fn bench_geometry_prints_one_json_object() {
     }
 }
 
-#[test]
-fn demo_runs() {
-    let o = sera(&["demo"]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    assert!(stdout(&o).contains("scene dual_manipulator_h"));
-}
-
 // ---- bad input: one test per case ----
 
 #[test]

@@ -41,6 +41,9 @@ pub struct TraceRow {
     pub clearance_m: f64,
     /// Echo readings this row (count).
     pub echoes: usize,
+    /// Sensors (indices into the sites) that echoed since the previous row.
+    #[serde(default)]
+    pub lit: Vec<usize>,
     /// Remembered obstacle points.
     pub obstacles: usize,
     /// Replans so far.
@@ -115,6 +118,7 @@ pub fn run_episode(
             .unwrap_or_else(|| q1.clone()),
     };
     let mut readings: Vec<Reading> = Vec::new();
+    let mut lit: Vec<usize> = Vec::new();
     let mut trace = Vec::new();
     let mut min_clear = f64::INFINITY;
     let mut step = 0usize;
@@ -157,6 +161,11 @@ pub fn run_episode(
         ctx.set_configuration(&[&q1, &q2]);
         readings.clear();
         sensors.poll(t, &ctx, &mut readings);
+        for r in readings.iter().filter(|r| r.range_m.is_some()) {
+            if !lit.contains(&r.sensor) {
+                lit.push(r.sensor);
+            }
+        }
         let (goal_xyz, goal_q) = &scenario.arm2_targets[target];
         let obs = Observation {
             t,
@@ -210,6 +219,7 @@ pub fn run_episode(
                 q2: q2.clone(),
                 clearance_m: c,
                 echoes: readings.iter().filter(|r| r.range_m.is_some()).count(),
+                lit: std::mem::take(&mut lit),
                 obstacles: controller.obstacles().len(),
                 replans: controller.stats().replans,
                 target,

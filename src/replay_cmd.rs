@@ -1,0 +1,72 @@
+//! `sera replay`: an episode written by `sera run --out` as a self-contained HTML page with
+//! its 3-D replay (the same page `sera demo` writes, for any run).
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::Args;
+
+/// `sera replay`.
+#[derive(Debug, Args)]
+pub struct ReplayArgs {
+    /// Episode files (`episode_SEED.json` from `sera run --out DIR`).
+    #[arg(long, required = true, num_args = 1..)]
+    pub episode: Vec<PathBuf>,
+    /// The page to write.
+    #[arg(long, default_value = "replay.html")]
+    pub out: PathBuf,
+    /// Scene the episodes ran in.
+    #[arg(long, default_value = "builtin:dual_manipulator_h")]
+    pub scene: String,
+    /// Sensors file the episodes used (default: one sensor per link face).
+    #[arg(long)]
+    pub sensors: Option<PathBuf>,
+}
+
+/// Runs `sera replay`.
+pub fn run(a: &ReplayArgs) -> Result<()> {
+    let scene =
+        sera_scene::Scene::load(&a.scene).with_context(|| format!("loading scene {}", a.scene))?;
+    let sites = crate::run_cmd::load_sites(&scene, a.sensors.as_ref())?;
+    let mut replays = Vec::new();
+    let mut rows = vec![
+        "| episode | controller | outcome | T s | replans | min clearance m |".to_string(),
+        "|---|---|---|---|---|---|".to_string(),
+    ];
+    for f in &a.episode {
+        let v: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(f).with_context(|| format!("reading {}", f.display()))?,
+        )
+        .with_context(|| format!("parsing {}", f.display()))?;
+        let name = f
+            .file_stem()
+            .map(|s| s.to_string_lossy().to_string())
+            .unwrap_or_default();
+        let r = &v["result"];
+        rows.push(format!(
+            "| {name} | {} | {} | {} | {} | {} |",
+            r["controller"].as_str().unwrap_or("?"),
+            r["outcome"].as_str().unwrap_or("?"),
+            r["total_s"],
+            r["stats"]["replans"],
+            r["min_clearance_m"]
+        ));
+        let title = format!(
+            "{name}: mode {} arm_1 {}",
+            v["scenario"]["mode"].as_str().unwrap_or("?"),
+            v["scenario"]["behaviour"].as_str().unwrap_or("?")
+        );
+        replays.push(
+            crate::report::replay_data(&scene, &sites, &v, &title)
+                .with_context(|| format!("{}", f.display()))?,
+        );
+    }
+    let section = crate::report::Section {
+        heading: "Episodes".into(),
+        tables: vec![rows.join("\n")],
+        ..Default::default()
+    };
+    crate::report::write(&a.out, "sera replay", &[section], &replays)?;
+    println!("{} episode(s) -> {}", replays.len(), a.out.display());
+    Ok(())
+}
