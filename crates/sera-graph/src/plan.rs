@@ -49,7 +49,11 @@ pub struct PlanOutcome {
 /// How [`Planner::repair`] searches.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Repair {
-    /// Expansions of the local bridge before the full search.
+    /// Expansions of the local bridge before the full search; 0 (the default) skips it and
+    /// replans from where the arm is straight away, guided by the target's distance field.
+    /// Measured on the default graph (`sera bench replan`), the bridge succeeded in 32 of
+    /// 178 repairs at 150 expansions and made the median slower (~100 µs against ~80 µs),
+    /// with the same closed-loop outcomes.
     pub local_expansions: usize,
     /// Heuristic weight (≥ 1): the repaired path costs at most `weight` times the best
     /// one, and with a near-exact heuristic (a distance field) the search expands only a
@@ -61,7 +65,7 @@ pub struct Repair {
 impl Default for Repair {
     fn default() -> Self {
         Self {
-            local_expansions: 150,
+            local_expansions: 0,
             weight: 2.0,
         }
     }

@@ -482,7 +482,10 @@ impl<'a> SeraController<'a> {
     /// replan's latency is the weighted search's, the path's quality the exact one's.
     fn refine_path(&mut self, current: &[f64]) {
         self.refine = false;
-        let (Some(&from), Some(&goal)) = (self.path.get(self.next), self.path.last()) else {
+        // From the node the arm left (it is on the checked edge from it), so the exact path
+        // may also change the first step.
+        let k = self.next.saturating_sub(1);
+        let (Some(&from), Some(&goal)) = (self.path.get(k), self.path.last()) else {
             return;
         };
         let t0 = Instant::now();
@@ -498,7 +501,7 @@ impl<'a> SeraController<'a> {
         let cost = |i: usize| if class.cramped(i) { penalty } else { 0.0 };
         let blocked = |i: usize| class.blocked(i);
         let h = landmark_heuristic(&self.field, self.roadmap, goal);
-        let now_cost: f64 = self.path[self.next..]
+        let now_cost: f64 = self.path[k..]
             .windows(2)
             .map(|w| {
                 let (a, b) = (w[0] as usize, w[1] as usize);
@@ -510,8 +513,16 @@ impl<'a> SeraController<'a> {
                 .search_weighted(from, goal, &blocked, &cost, &h, 1.0, usize::MAX)
         {
             if c + 1e-9 < now_cost {
-                self.path.truncate(self.next);
+                let ahead = self.path.get(self.next).copied();
+                self.path.truncate(k);
                 self.path.extend(p);
+                // Keep heading on when the new path goes the same way, else turn back to
+                // the node left (a few millimetres behind).
+                self.next = if self.next > k && self.path.get(k + 1).copied() == ahead {
+                    k + 1
+                } else {
+                    k
+                };
             }
         }
         self.stats.plan_ns += t0.elapsed().as_nanos() as u64;
