@@ -190,6 +190,9 @@ pub struct LazyClass<'a> {
     points: &'a [Point3<f64>],
     hard: Vec<f64>,
     soft: Vec<f64>,
+    /// The points' bounding box, grown by the largest soft radius: a link sphere that stays
+    /// out of it is threatened by none of the points (one test instead of one per point).
+    reach: Option<(Point3<f64>, Point3<f64>)>,
     /// 0 = unknown, else class + 1.
     memo: Vec<Cell<u8>>,
     /// Nodes tested so far.
@@ -205,14 +208,40 @@ impl<'a> LazyClass<'a> {
         soft: Vec<f64>,
         nodes: usize,
     ) -> Self {
+        let grow = soft.iter().copied().fold(0.0, f64::max);
+        let reach = points.first().map(|first| {
+            let (mut lo, mut hi) = (*first, *first);
+            for p in points {
+                lo = lo.inf(p);
+                hi = hi.sup(p);
+            }
+            let g = Vector3::repeat(grow);
+            (lo - g, hi + g)
+        });
         Self {
             spheres,
             points,
             hard,
             soft,
+            reach,
             memo: (0..nodes).map(|_| Cell::new(0)).collect(),
             tested: Cell::new(0),
         }
+    }
+
+    /// Does every link sphere of node `i` stay out of the points' reach box?
+    #[inline]
+    fn out_of_reach(&self, i: usize) -> bool {
+        let Some((lo, hi)) = &self.reach else {
+            return true;
+        };
+        let per = self.spheres.per_node;
+        self.spheres.spheres[i * per..(i + 1) * per]
+            .iter()
+            .all(|(c, r)| {
+                let d = (lo - c).sup(&(c - hi)).sup(&Vector3::zeros());
+                d.norm_squared() >= r * r
+            })
     }
 
     /// Node `i`'s class: 0 free, 1 cramped, 2 blocked.
@@ -221,12 +250,13 @@ impl<'a> LazyClass<'a> {
         match self.memo[i].get() {
             0 => {
                 self.tested.set(self.tested.get() + 1);
-                let c = if self.points.is_empty() {
-                    0
-                } else {
-                    self.spheres
-                        .classify(i, self.points, &self.hard, &self.soft)
-                };
+                let c =
+                    if self.points.is_empty() || (self.points.len() >= 4 && self.out_of_reach(i)) {
+                        0
+                    } else {
+                        self.spheres
+                            .classify(i, self.points, &self.hard, &self.soft)
+                    };
                 self.memo[i].set(c + 1);
                 c
             }
