@@ -7,6 +7,15 @@
 //! order-preserving key above the node index (see `plan::pack`).
 
 /// A min-heap of `u64` with four children per node.
+///
+/// ```
+/// let mut h = sera_graph::queue::QuadHeap::new();
+/// for x in [5, 1, 4, 2, 3] {
+///     h.push(x);
+/// }
+/// assert_eq!((0..5).map(|_| h.pop().unwrap()).collect::<Vec<_>>(), [1, 2, 3, 4, 5]);
+/// assert!(h.pop().is_none());
+/// ```
 #[derive(Debug, Default, Clone)]
 pub struct QuadHeap {
     items: Vec<u64>,

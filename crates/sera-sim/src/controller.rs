@@ -212,6 +212,20 @@ impl SeraSettings {
 
     /// The safety distance `S` for a point seen at range `r` approaching at `v_h`, with
     /// arm_2's largest point speed `v_r` (`k` m/s per rad/s, see [`Self::stopping_s`]).
+    ///
+    /// ```
+    /// use sera_sim::SeraSettings;
+    /// let (s, model) = (SeraSettings::default(), sera_sensors::UltrasonicModel::default());
+    /// // arm_2 standing still, a point 0.3 m away closing in at 0.25 m/s:
+    /// // S = v_h·T_r + Z_d + C with T_r = 50 ms + 5 ms.
+    /// let t_r = model.period_s + s.control_dt_s;
+    /// let z_d = 3.0 * model.noise_sigma_m + 0.3 * model.half_angle_rad().tan();
+    /// let expected = 0.25 * t_r + z_d + s.margin_m;
+    /// assert!((s.safety_distance(&model, 0.0, 1.0, 0.3, 0.25) - expected).abs() < 1e-12);
+    /// // The speed it allows at distance d gives S = d exactly.
+    /// let v = s.allowed_speed(&model, 0.2, 0.8, 0.3, 0.25);
+    /// assert!((s.safety_distance(&model, v, 0.8, 0.3, 0.25) - 0.2).abs() < 1e-9);
+    /// ```
     pub fn safety_distance(
         &self,
         model: &UltrasonicModel,
