@@ -66,6 +66,9 @@ pub struct ReplanArgs {
 struct Timed<'a> {
     inner: sera_sim::SeraController<'a>,
     cycles_ns: Vec<u64>,
+    /// Cycles in which a new target arrived (its first plan, distance field included).
+    first_of_target: Vec<bool>,
+    target: Option<usize>,
 }
 
 impl sera_sim::Controller for Timed<'_> {
@@ -76,6 +79,9 @@ impl sera_sim::Controller for Timed<'_> {
         let t0 = Instant::now();
         let out = self.inner.step(obs);
         self.cycles_ns.push(t0.elapsed().as_nanos() as u64);
+        self.first_of_target
+            .push(self.target != Some(obs.target_index));
+        self.target = Some(obs.target_index);
         out
     }
     fn stats(&self) -> sera_sim::ControllerStats {
@@ -136,6 +142,9 @@ pub struct ReplanReport {
     pub control_cycle_us_p99: f64,
     /// Slowest control cycle (µs).
     pub control_cycle_us_max: f64,
+    /// Slowest cycle other than a target's first (the first plans the whole way and computes
+    /// the target's distance field; every later cycle is reactive) (µs).
+    pub control_cycle_us_max_reactive: f64,
     /// Median of the cycles in which readings arrived (µs).
     pub control_cycle_with_readings_us_p50: f64,
     /// Replans inside those episodes (path repairs / searches after a sensed threat).
@@ -168,6 +177,7 @@ pub fn replan(a: &ReplanArgs) -> Result<ReplanReport> {
         let repair = sera_graph::Repair {
             weight: a.weight,
             local_expansions: a.local_expansions,
+            ..sera_graph::Repair::default()
         };
         let (mut solved, mut skipped) = (0, 0);
         let mut local_repairs = 0usize;
@@ -262,6 +272,7 @@ pub fn replan(a: &ReplanArgs) -> Result<ReplanReport> {
         let model = sera_sensors::UltrasonicModel::default();
         let (mut cycles, mut with_readings, mut loop_replans) =
             (Vec::new(), Vec::new(), Vec::new());
+        let mut reactive_max = 0.0f64;
         for k in 0..a.cycle_episodes {
             let behaviour = if k % 2 == 0 {
                 sera_sim::Behaviour::Scripted
@@ -281,11 +292,16 @@ pub fn replan(a: &ReplanArgs) -> Result<ReplanReport> {
                     sera_sim::SeraSettings::default(),
                 )?,
                 cycles_ns: Vec::new(),
+                first_of_target: Vec::new(),
+                target: None,
             };
             let r = sera_sim::run_episode(&scene, &sc, &sites, &model, &mut c, 1);
             // Readings arrive every sensor period (every 10th 5 ms step).
             for (i, &ns) in c.cycles_ns.iter().enumerate() {
                 cycles.push(ns as f64 / 1e3);
+                if !c.first_of_target[i] {
+                    reactive_max = reactive_max.max(ns as f64 / 1e3);
+                }
                 if i % 10 == 0 {
                     with_readings.push(ns as f64 / 1e3);
                 }
@@ -297,6 +313,7 @@ pub fn replan(a: &ReplanArgs) -> Result<ReplanReport> {
             control_cycle_us_p50: pct(&cycles, 0.5),
             control_cycle_us_p99: pct(&cycles, 0.99),
             control_cycle_us_max: cycles.iter().copied().fold(0.0, f64::max),
+            control_cycle_us_max_reactive: reactive_max,
             control_cycle_with_readings_us_p50: pct(&with_readings, 0.5),
             closed_loop_replans: loop_replans.len(),
             closed_loop_replan_us_p50: pct(&loop_replans, 0.5),

@@ -60,6 +60,14 @@ pub struct Repair {
     /// fraction of the nodes plain A* does. Measured on the default graph (`sera bench
     /// replan`): weight 2 halves the median latency; paths are 5% longer at the median.
     pub weight: f64,
+    /// Most expansions of the full search (a time budget: `None` back means "no path found
+    /// within it", and a controller holds and tries again with more).
+    #[serde(default = "unbounded")]
+    pub max_expansions: usize,
+}
+
+fn unbounded() -> usize {
+    usize::MAX
 }
 
 impl Default for Repair {
@@ -67,6 +75,7 @@ impl Default for Repair {
         Self {
             local_expansions: 0,
             weight: 2.0,
+            max_expansions: usize::MAX,
         }
     }
 }
@@ -563,7 +572,7 @@ impl<'a> Planner<'a> {
             penalty,
             h,
             settings.weight,
-            usize::MAX,
+            settings.max_expansions,
         )
         .map(|(_, p)| (p, false))
     }

@@ -280,6 +280,7 @@ fn a_blocked_stretch_is_repaired_locally_and_the_arm_node_stops() {
     let exact = Repair {
         local_expansions: 100,
         weight: 1.0,
+        ..Repair::default()
     };
     let zero = |_: usize| 0.0;
     let h = |i: usize| field[i];

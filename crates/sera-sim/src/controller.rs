@@ -159,6 +159,12 @@ pub struct SeraSettings {
     /// How a blocked path is repaired: the local bridge's budget and the heuristic weight
     /// of both repair searches (see [`sera_graph::Repair`]).
     pub repair: Repair,
+    /// Expansions a reactive search (repair, retry, refinement) may spend in one control
+    /// cycle. A search that runs out holds the arm (as when no path exists) and the next
+    /// retry gets twice the budget, unbounded from 64× on; success resets it. This keeps a
+    /// control cycle near 1 ms while no path exists, instead of exhausting the roadmap every
+    /// sensor period.
+    pub search_budget: usize,
     /// Move away when stopped and approached.
     pub evade: bool,
     /// Joint-space radius searched for an evasive node (rad).
@@ -182,6 +188,7 @@ impl Default for SeraSettings {
             blind: false,
             oracle: false,
             repair: Repair::default(),
+            search_budget: 300,
             evade: true,
             evade_radius_rad: 0.8,
             evade_min_speed_m_s: 0.15,
@@ -300,6 +307,8 @@ pub struct SeraController<'a> {
     /// The path came from a weighted (bounded-suboptimal) search: improve it with an exact
     /// one in the next quiet control cycle.
     refine: bool,
+    /// Expansions the next reactive search may spend (see [`SeraSettings::search_budget`]).
+    budget: usize,
     /// Time of the current step.
     now: f64,
 }
@@ -320,6 +329,7 @@ impl<'a> SeraController<'a> {
         let spheres = NodeSpheres::new(scene, roadmap);
         let perception = Perception::new(scene, roadmap.arm, sites, model)
             .map_err(sera_graph::GraphError::Invalid)?;
+        let budget = settings.search_budget;
         Ok(Self {
             planner,
             roadmap,
@@ -337,6 +347,7 @@ impl<'a> SeraController<'a> {
             retry_at: None,
             evading: false,
             refine: false,
+            budget,
             now: 0.0,
         })
     }
@@ -388,7 +399,11 @@ impl<'a> SeraController<'a> {
                         &|i| if cramped(i) { penalty } else { 0.0 },
                         &h,
                         weight,
-                        usize::MAX,
+                        if weight > 1.0 {
+                            self.budget
+                        } else {
+                            usize::MAX
+                        },
                     )
                     .map(|(_, p)| p);
             }
@@ -398,6 +413,9 @@ impl<'a> SeraController<'a> {
             self.path = p;
             self.next = 0;
             self.refine = weight > 1.0;
+        }
+        if weight > 1.0 {
+            self.spent(ok);
         }
         self.stats.plans += 1;
         let dt = t0.elapsed().as_nanos() as u64;
@@ -454,9 +472,13 @@ impl<'a> SeraController<'a> {
         let h = landmark_heuristic(&self.field, self.roadmap, goal_node);
         // The paper's repair (drop the threatened nodes, bridge the gap locally), else a
         // full search from the node the arm heads for …
+        let repair = Repair {
+            max_expansions: self.budget,
+            ..self.settings.repair
+        };
         let mut found = self
             .planner
-            .repair(&ahead, &blocked, &cost, &h, self.settings.repair)
+            .repair(&ahead, &blocked, &cost, &h, repair)
             .map(|(p, _)| p);
         if found.is_none() && blocked(ahead[0] as usize) {
             // … or, when that node is threatened itself, from where the arm is.
@@ -469,12 +491,14 @@ impl<'a> SeraController<'a> {
                         &cost,
                         &h,
                         self.settings.repair.weight,
-                        usize::MAX,
+                        self.budget,
                     )
                     .map(|(_, p)| p)
             });
         }
         self.stats.blocked_nodes = must.tested.get();
+        drop(h);
+        self.spent(found.is_some());
         let dt = t0.elapsed().as_nanos() as u64;
         self.stats.plan_ns += dt;
         match found {
@@ -488,6 +512,19 @@ impl<'a> SeraController<'a> {
             }
             None => false,
         }
+    }
+
+    /// Updates the reactive search budget after a search: reset on success, doubled on
+    /// failure (unbounded from 64× the base on).
+    fn spent(&mut self, found: bool) {
+        let base = self.settings.search_budget;
+        self.budget = if found || base == 0 {
+            base
+        } else if self.budget >= base.saturating_mul(64) {
+            usize::MAX
+        } else {
+            self.budget.saturating_mul(2)
+        };
     }
 
     /// Replaces the rest of a weighted replan's path by the best path from the node the arm
@@ -522,10 +559,15 @@ impl<'a> SeraController<'a> {
                 distance(&self.roadmap.nodes[a].q, &self.roadmap.nodes[b].q) + cost(b)
             })
             .sum();
-        if let Some((c, p)) =
-            self.planner
-                .search_weighted(from, goal, &blocked, &cost, &h, 1.0, usize::MAX)
-        {
+        if let Some((c, p)) = self.planner.search_weighted(
+            from,
+            goal,
+            &blocked,
+            &cost,
+            &h,
+            1.0,
+            4 * self.settings.search_budget,
+        ) {
             if c + 1e-9 < now_cost {
                 let ahead = self.path.get(self.next).copied();
                 self.path.truncate(k);
