@@ -56,7 +56,7 @@ fn gradients_match_finite_differences() {
     let h = 1e-2f32;
     let mut checked = 0;
     let layers = t.net.encoder.len() + t.net.planner.len();
-    for l in 0..layers {
+    for (l, (gw, _)) in grads.iter().enumerate() {
         for k in [0usize, 3, 7] {
             fn get(t: &mut Trainer, l: usize, k: usize) -> &mut f32 {
                 let e = t.net.encoder.len();
@@ -73,7 +73,7 @@ fn gradients_match_finite_differences() {
             let down = t.gradients(&samples, &idx).0;
             *get(&mut t, l, k) = w0;
             let numeric = (up - down) / (2.0 * f64::from(h));
-            let analytic = f64::from(grads[l].0[k]);
+            let analytic = f64::from(gw[k]);
             assert!(
                 (numeric - analytic).abs() <= 1e-3 + 0.05 * numeric.abs().max(analytic.abs()),
                 "layer {l} weight {k}: numeric {numeric} analytic {analytic}"
