@@ -16,6 +16,8 @@ mod place_cmd;
 mod plots;
 mod replay_cmd;
 mod report;
+#[cfg(feature = "rerun")]
+mod rerun_log;
 mod robot_cmd;
 mod run_cmd;
 mod scene_cmd;

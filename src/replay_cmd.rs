@@ -21,6 +21,34 @@ pub struct ReplayArgs {
     /// Sensors file the episodes used (default: one sensor per link face).
     #[arg(long)]
     pub sensors: Option<PathBuf>,
+    /// Also write the (first) episode as a Rerun recording (needs the cargo feature `rerun`).
+    #[arg(long)]
+    pub rrd: Option<PathBuf>,
+}
+
+#[cfg(feature = "rerun")]
+fn write_rrd(
+    scene: &sera_scene::Scene,
+    sites: &[sera_sensors::SensorSite],
+    v: &serde_json::Value,
+    rrd: &std::path::Path,
+) -> Result<()> {
+    crate::rerun_log::write_rrd(scene, sites, v, rrd)?;
+    println!("Rerun recording -> {}", rrd.display());
+    Ok(())
+}
+
+#[cfg(not(feature = "rerun"))]
+fn write_rrd(
+    _: &sera_scene::Scene,
+    _: &[sera_sensors::SensorSite],
+    _: &serde_json::Value,
+    rrd: &std::path::Path,
+) -> Result<()> {
+    anyhow::bail!(
+        "--rrd {}: this sera was built without Rerun support; rebuild with `cargo build --release --features rerun`",
+        rrd.display()
+    )
 }
 
 /// Runs `sera replay`.
@@ -60,6 +88,9 @@ pub fn run(a: &ReplayArgs) -> Result<()> {
             crate::report::replay_data(&scene, &sites, &v, &title)
                 .with_context(|| format!("{}", f.display()))?,
         );
+        if let (Some(rrd), true) = (&a.rrd, replays.len() == 1) {
+            write_rrd(&scene, &sites, &v, rrd)?;
+        }
     }
     let section = crate::report::Section {
         heading: "Episodes".into(),
