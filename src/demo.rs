@@ -36,7 +36,7 @@ pub struct DemoArgs {
     #[arg(long, default_value_t = 2)]
     pub episodes: u64,
     /// Episodes per method, mode and behaviour of the small Table 1.
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = 1)]
     pub trials: u64,
     /// VAE training epochs with `--from-scratch`.
     #[arg(long, default_value_t = 12)]

@@ -259,6 +259,12 @@ pub struct MpnetController<'a> {
 /// its last roadmap node, only the governor watches it.
 const GOAL_FREE_RAD: f64 = 0.1;
 
+/// RRT-Connect iterations of a replan's fallback (a target's first plan uses the default).
+const REPLAN_FALLBACK_ITERATIONS: usize = 300;
+
+/// After a failed replan, the next try waits this long (s).
+const RETRY_S: f64 = 0.25;
+
 /// How long a protective stop may last before the controller replans (s), as Dynamic RRT*.
 const STUCK_S: f64 = 0.5;
 
@@ -298,7 +304,7 @@ impl<'a> MpnetController<'a> {
     }
 
     /// Plans from `q` to the goal; `true` when a path was found.
-    fn plan_from(&mut self, q: &[f64], capped: &[f64], full: &[f64]) -> bool {
+    fn plan_from(&mut self, q: &[f64], capped: &[f64], full: &[f64], first: bool) -> bool {
         let points: Vec<[f64; 3]> = self
             .perception
             .points()
@@ -306,10 +312,16 @@ impl<'a> MpnetController<'a> {
             .map(|p| [p.x, p.y, p.z])
             .collect();
         let code = self.net.encode(&self.net.config.grid.encode(&points));
+        // A target's first plan may search long; replans (the arm waiting) get a smaller
+        // classical fallback, so one control cycle stays short.
+        let mut settings = self.plan_settings.clone();
+        if !first {
+            settings.fallback.max_iterations = REPLAN_FALLBACK_ITERATIONS;
+        }
         let planner = NeuralPlanner {
             net: self.net,
             limits: self.limits.clone(),
-            settings: self.plan_settings.clone(),
+            settings,
         };
         let known = self.known.clone();
         let mut v = Known {
@@ -376,7 +388,7 @@ impl Controller for MpnetController<'_> {
             self.goal = obs.target.to_vec();
             self.rng = ChaCha8Rng::seed_from_u64(self.seed ^ (obs.target_index as u64) << 20);
             self.stats.plans += 1;
-            self.retry_at = (!self.plan_from(obs.q, &radii, &full)).then_some(obs.t + 0.1);
+            self.retry_at = (!self.plan_from(obs.q, &radii, &full, true)).then_some(obs.t + 0.1);
             self.perception.dirty = false;
             planned = true;
         } else {
@@ -388,14 +400,14 @@ impl Controller for MpnetController<'_> {
             let retry = self.retry_at.is_some_and(|t| obs.t + 1e-9 >= t);
             if blocked || stuck || retry {
                 self.stopped_since = None;
-                let ok = self.plan_from(obs.q, &radii, &full);
+                let ok = self.plan_from(obs.q, &radii, &full, false);
                 self.stats.plans += 1;
                 if ok {
                     self.stats.replans += 1;
                     self.stats.replan_ns.push(t0.elapsed().as_nanos() as u64);
                     self.retry_at = None;
                 } else {
-                    self.retry_at = Some(obs.t + self.perception.model().period_s);
+                    self.retry_at = Some(obs.t + RETRY_S);
                 }
                 planned = true;
             }
