@@ -89,6 +89,85 @@ fn round(v: f64) -> f64 {
     (v * 1e4).round() / 1e4
 }
 
+/// One logged instant of an episode file: the row and both arms' joints.
+#[derive(Debug)]
+pub struct TraceFrame<'e> {
+    /// The trace row (JSON; non-finite numbers are `null`).
+    pub row: &'e serde_json::Value,
+    /// arm_1's joints.
+    pub q1: Vec<f64>,
+    /// arm_2's joints.
+    pub q2: Vec<f64>,
+}
+
+/// An episode file's trace, read field by field and checked against the scene.
+#[derive(Debug)]
+pub struct EpisodeTrace<'e> {
+    /// arm_2's targets (world).
+    pub targets: Vec<[f64; 3]>,
+    /// Every logged instant.
+    pub frames: Vec<TraceFrame<'e>>,
+}
+
+impl EpisodeTrace<'_> {
+    /// The target arm_2 heads for in `row` (the last one after the end).
+    pub fn target(&self, row: &serde_json::Value) -> Option<[f64; 3]> {
+        let i = row["target"].as_u64().unwrap_or(0) as usize;
+        self.targets
+            .get(i.min(self.targets.len().saturating_sub(1)))
+            .copied()
+    }
+}
+
+/// Reads the trace of an episode file's content (`{"scenario", "result"}`).
+///
+/// # Errors
+/// No trace, or a row whose joints do not fit the scene's arms.
+pub fn episode_trace<'e>(
+    scene: &Scene,
+    episode: &'e serde_json::Value,
+) -> Result<EpisodeTrace<'e>> {
+    let targets: Vec<[f64; 3]> = episode["scenario"]["arm2_targets"]
+        .as_array()
+        .map(|v| {
+            v.iter()
+                .filter_map(|t| serde_json::from_value::<[f64; 3]>(t[0].clone()).ok())
+                .collect()
+        })
+        .unwrap_or_default();
+    let trace = episode["result"]["trace"]
+        .as_array()
+        .context("the episode has no result.trace")?;
+    anyhow::ensure!(
+        scene.arms.len() == 2,
+        "the scene has {} arms, not 2",
+        scene.arms.len()
+    );
+    let dofs: Vec<usize> = scene.arms.iter().map(|a| a.robot.dof()).collect();
+    let frames = trace
+        .iter()
+        .enumerate()
+        .map(|(k, row)| {
+            let q = |key: &str, dof: usize| -> Result<Vec<f64>> {
+                let q: Vec<f64> = serde_json::from_value(row[key].clone())
+                    .with_context(|| format!("trace row {k}: field '{key}'"))?;
+                anyhow::ensure!(
+                    q.len() == dof,
+                    "trace row {k}: '{key}' has {} joints, the scene's arm {dof}",
+                    q.len()
+                );
+                Ok(q)
+            };
+            Ok(TraceFrame {
+                row,
+                q1: q("q1", dofs[0])?,
+                q2: q("q2", dofs[1])?,
+            })
+        })
+        .collect::<Result<_>>()?;
+    Ok(EpisodeTrace { targets, frames })
+}
+
 /// The replay data of one episode (JSON for the page) from an episode file's content
 /// (`{"scenario", "result"}` as `sera run --out` writes it; non-finite numbers there are
 /// `null`, so the trace is read field by field).
@@ -117,34 +196,12 @@ pub fn replay_data(
             })
         })
         .collect();
-    let targets: Vec<[f64; 3]> = episode["scenario"]["arm2_targets"]
-        .as_array()
-        .map(|v| {
-            v.iter()
-                .filter_map(|t| serde_json::from_value::<[f64; 3]>(t[0].clone()).ok())
-                .collect()
-        })
-        .unwrap_or_default();
-    let trace = episode["result"]["trace"]
-        .as_array()
-        .context("the episode has no result.trace")?;
-    let dofs: Vec<usize> = scene.arms.iter().map(|a| a.robot.dof()).collect();
+    let trace = episode_trace(scene, episode)?;
     let mut ctx = QueryContext::new(scene);
     let num = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::INFINITY);
-    let mut frames = Vec::with_capacity(trace.len());
-    for (k, row) in trace.iter().enumerate() {
-        let q = |key: &str, dof: usize| -> Result<Vec<f64>> {
-            let q: Vec<f64> = serde_json::from_value(row[key].clone())
-                .with_context(|| format!("trace row {k}: field '{key}'"))?;
-            anyhow::ensure!(
-                q.len() == dof,
-                "trace row {k}: '{key}' has {} joints, the scene's arm {dof}",
-                q.len()
-            );
-            Ok(q)
-        };
-        let (q1, q2) = (q("q1", dofs[0])?, q("q2", dofs[1])?);
-        ctx.set_configuration(&[&q1, &q2]);
+    let mut frames = Vec::with_capacity(trace.frames.len());
+    for TraceFrame { row, q1, q2 } in &trace.frames {
+        ctx.set_configuration(&[q1, q2]);
         let poses: Vec<f64> = bodies
             .iter()
             .flat_map(|&(i, _, _)| {
@@ -177,11 +234,7 @@ pub fn replay_data(
                 [round(t.x), round(t.y), round(t.z)]
             })
             .collect();
-        let ti = row["target"].as_u64().unwrap_or(0) as usize;
-        let target = targets
-            .get(ti.min(targets.len().saturating_sub(1)))
-            .map(|x| x.map(round))
-            .unwrap_or([0.0; 3]);
+        let target = trace.target(row).map(|x| x.map(round)).unwrap_or([0.0; 3]);
         let clearance = num(&row["clearance_m"]);
         frames.push(serde_json::json!({
             "t": round(num(&row["t"])),

@@ -22,17 +22,7 @@ pub fn write_rrd(
     let rec = rerun::RecordingStreamBuilder::new("sera")
         .save(path)
         .with_context(|| format!("creating {}", path.display()))?;
-    let trace = episode["result"]["trace"]
-        .as_array()
-        .context("the episode has no result.trace")?;
-    let targets: Vec<[f64; 3]> = episode["scenario"]["arm2_targets"]
-        .as_array()
-        .map(|v| {
-            v.iter()
-                .filter_map(|t| serde_json::from_value::<[f64; 3]>(t[0].clone()).ok())
-                .collect()
-        })
-        .unwrap_or_default();
+    let trace = crate::report::episode_trace(scene, episode)?;
     let bodies: Vec<(usize, String, [u8; 3], [f32; 3])> = scene
         .bodies
         .iter()
@@ -61,21 +51,9 @@ pub fn write_rrd(
             })
         })
         .collect();
-    let dofs: Vec<usize> = scene.arms.iter().map(|a| a.robot.dof()).collect();
     let mut ctx = QueryContext::new(scene);
-    for (k, row) in trace.iter().enumerate() {
-        let q = |key: &str, dof: usize| -> Result<Vec<f64>> {
-            let q: Vec<f64> = serde_json::from_value(row[key].clone())
-                .with_context(|| format!("trace row {k}: field '{key}'"))?;
-            anyhow::ensure!(
-                q.len() == dof,
-                "trace row {k}: '{key}' has {} joints",
-                q.len()
-            );
-            Ok(q)
-        };
-        let (q1, q2) = (q("q1", dofs[0])?, q("q2", dofs[1])?);
-        ctx.set_configuration(&[&q1, &q2]);
+    for crate::report::TraceFrame { row, q1, q2 } in &trace.frames {
+        ctx.set_configuration(&[q1, q2]);
         rec.set_duration_secs("sim_time", row["t"].as_f64().unwrap_or(0.0));
         for (i, name, rgb, half) in &bodies {
             let p = ctx.body_pose(*i);
@@ -126,8 +104,7 @@ pub fn write_rrd(
                 .with_origins(origins)
                 .with_colors(colors),
         )?;
-        let ti = row["target"].as_u64().unwrap_or(0) as usize;
-        if let Some(x) = targets.get(ti.min(targets.len().saturating_sub(1))) {
+        if let Some(x) = trace.target(row) {
             rec.log(
                 "world/target",
                 &rerun::Points3D::new([(x[0] as f32, x[1] as f32, x[2] as f32)])

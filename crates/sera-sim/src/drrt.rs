@@ -29,7 +29,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use crate::controller::{Controller, ControllerStats, Observation, SeraSettings, Telemetry};
-use crate::perception::Perception;
+use crate::perception::{Follow, Perception};
 
 /// Parameters of the Dynamic RRT* baseline; `Default` = sera's values.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -567,35 +567,17 @@ impl Controller for DynamicRrtStar {
             self.stats.plan_ns += t0.elapsed().as_nanos() as u64;
         }
         // Follow the path through the governor.
-        while self.next < self.path.len() && distance(&self.path[self.next], obs.q) < 1e-3 {
-            self.next += 1;
-        }
-        let target = if self.path.is_empty() {
-            obs.q.to_vec()
-        } else if self.next < self.path.len() {
-            self.path[self.next].clone()
-        } else {
-            self.goal.clone()
+        let follow = Follow {
+            settings: &self.settings,
+            obs,
+            path: &self.path,
+            next: &mut self.next,
+            goal: &self.goal,
+            stopped_since: &mut self.stopped_since,
+            stats: &mut self.stats,
+            telemetry: &mut self.telemetry,
         };
-        let g = self
-            .perception
-            .govern(&self.settings, &mut ctx, obs.q, &target, &current, obs.t);
-        if g.stopped && !self.telemetry.stopped {
-            self.stats.stops += 1;
-        }
-        self.stopped_since = if g.stopped {
-            self.stopped_since.or(Some(obs.t))
-        } else {
-            None
-        };
-        self.telemetry = Telemetry {
-            sensed_distance_m: g.min_distance_m,
-            safety_m: g.safety_m,
-            speed_scale: g.scale,
-            stopped: g.stopped,
-            evading: false,
-        };
-        g.setpoint
+        self.perception.follow(follow, &mut ctx, &current)
     }
 
     fn stats(&self) -> ControllerStats {

@@ -28,7 +28,7 @@ use sera_sensors::{SensorArray, SensorSite, UltrasonicModel};
 use serde::{Deserialize, Serialize};
 
 use crate::controller::{Controller, ControllerStats, Observation, SeraSettings, Telemetry};
-use crate::perception::Perception;
+use crate::perception::{Follow, Perception};
 use crate::scenario::{generate, Behaviour, Mode};
 
 /// How demonstrations are made.
@@ -415,35 +415,17 @@ impl Controller for MpnetController<'_> {
         if planned {
             self.stats.plan_ns += t0.elapsed().as_nanos() as u64;
         }
-        while self.next < self.path.len() && distance(&self.path[self.next], obs.q) < 1e-3 {
-            self.next += 1;
-        }
-        let target = if self.path.is_empty() {
-            obs.q.to_vec()
-        } else if self.next < self.path.len() {
-            self.path[self.next].clone()
-        } else {
-            self.goal.clone()
+        let follow = Follow {
+            settings: &self.settings,
+            obs,
+            path: &self.path,
+            next: &mut self.next,
+            goal: &self.goal,
+            stopped_since: &mut self.stopped_since,
+            stats: &mut self.stats,
+            telemetry: &mut self.telemetry,
         };
-        let g = self
-            .perception
-            .govern(&self.settings, &mut ctx, obs.q, &target, &current, obs.t);
-        if g.stopped && !self.telemetry.stopped {
-            self.stats.stops += 1;
-        }
-        self.stopped_since = if g.stopped {
-            self.stopped_since.or(Some(obs.t))
-        } else {
-            None
-        };
-        self.telemetry = Telemetry {
-            sensed_distance_m: g.min_distance_m,
-            safety_m: g.safety_m,
-            speed_scale: g.scale,
-            stopped: g.stopped,
-            evading: false,
-        };
-        g.setpoint
+        self.perception.follow(follow, &mut ctx, &current)
     }
 
     fn stats(&self) -> ControllerStats {
