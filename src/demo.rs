@@ -345,19 +345,19 @@ pub fn run(a: &DemoArgs) -> Result<()> {
         &format!("bench table1 {}", argv.join(" ")),
         || crate::table1::run(&parse("table1", &argv)?),
     )?;
-    // 8. Report.
+    // 8. Report: gather every stage's summaries and figures, then write the page once, with
+    // the stage timings in it.
     let report = out.join("report.html");
-    st.run("report", &format!("(writes {})", s(&report)), || {
-        write_report(a, &report, &episodes, &st_times_placeholder())
+    let (mut sections, replays) = st.run("report", &format!("(writes {})", s(&report)), || {
+        report_parts(a, &episodes)
     })?;
-    let total = st.t0.elapsed().as_secs_f64();
-    // The report's stage table is re-written with the final timings.
     let mut lines = vec!["| stage | s |".to_string(), "|---|---|".to_string()];
     for (n, t) in &st.times {
         lines.push(format!("| {n} | {t:.1} |"));
     }
-    lines.push(format!("| total | {total:.1} |"));
-    write_report(a, &report, &episodes, &lines.join("\n"))?;
+    sections[0].tables.push(lines.join("\n"));
+    crate::report::write(&report, "sera demo report", &sections, &replays)?;
+    let total = st.t0.elapsed().as_secs_f64();
     std::fs::write(
         out.join("stages.json"),
         serde_json::to_string_pretty(&serde_json::json!({
@@ -374,17 +374,12 @@ pub fn run(a: &DemoArgs) -> Result<()> {
     Ok(())
 }
 
-fn st_times_placeholder() -> String {
-    "| stage | s |\n|---|---|\n| (timings follow when the demo ends) | |".into()
-}
-
-/// Gathers every stage's summaries and figures into `report.html`.
-fn write_report(
+/// Every stage's summaries and figures (the first section, "What ran", gets the stage
+/// table), and the replays of the episodes, for `report.html`.
+fn report_parts(
     a: &DemoArgs,
-    path: &Path,
     episodes: &[(String, String, PathBuf)],
-    stage_table: &str,
-) -> Result<()> {
+) -> Result<(Vec<crate::report::Section>, Vec<serde_json::Value>)> {
     use crate::report::Section;
     let out = &a.out;
     let scene = sera_scene::Scene::builtin("dual_manipulator_h")?;
@@ -396,7 +391,7 @@ fn write_report(
             if a.from_scratch { " --from-scratch" } else { "" },
             out.display()
         )],
-        tables: vec![stage_table.to_string()],
+        tables: Vec::new(),
         figures: Vec::new(),
     });
     // Dataset.
@@ -516,5 +511,5 @@ fn write_report(
             .filter(|(_, p)| p.exists())
             .collect(),
     });
-    crate::report::write(path, "sera demo report", &sections, &replays)
+    Ok((sections, replays))
 }

@@ -18,7 +18,6 @@
 //! per control step while the arm holds, so compute time is spent (and counted in T) the
 //! way a real controller would.
 
-use nalgebra::Point3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use sera_graph::roadmap::distance;
@@ -587,11 +586,7 @@ impl Controller for DynamicRrtStar {
     }
 
     fn obstacles(&self) -> Vec<[f64; 3]> {
-        self.perception
-            .points()
-            .iter()
-            .map(|p: &Point3<f64>| [p.x, p.y, p.z])
-            .collect()
+        self.perception.points_xyz()
     }
 
     fn telemetry(&self) -> Telemetry {

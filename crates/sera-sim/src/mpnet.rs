@@ -17,7 +17,6 @@
 use std::sync::Arc;
 use std::time::Instant;
 
-use nalgebra::Point3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use sera_graph::roadmap::distance;
@@ -106,7 +105,27 @@ struct Known<'p, 's> {
     goal: &'p [f64],
 }
 
-impl Known<'_, '_> {
+impl<'p, 's> Known<'p, 's> {
+    /// What the arm knows (`known` is [`Perception::known`]) for a plan or check from the
+    /// arm at `start` to `goal`.
+    fn new(
+        perception: &'p Perception,
+        known: &'s Scene,
+        start: &'p [f64],
+        goal: &'p [f64],
+        capped: &'p [f64],
+        full: &'p [f64],
+    ) -> Self {
+        Self {
+            perception,
+            ctx: QueryContext::new(known),
+            capped,
+            full,
+            start,
+            goal,
+        }
+    }
+
     fn is(q: &[f64], r: &[f64]) -> bool {
         distance(q, r) < 1e-9
     }
@@ -217,11 +236,7 @@ pub fn demonstration(
         };
         perception.sense(&obs, &settings);
     }
-    let points = perception
-        .points()
-        .iter()
-        .map(|p| [p.x, p.y, p.z])
-        .collect();
+    let points = perception.points_xyz();
     let limits = scene.arms[1].robot.dof_limits();
     let raw = rrt_connect(&start, &goal, &limits, &mut truth, &s.expert, &mut rng)?;
     let short = shortcut(&raw, &mut truth, s.shortcut_tries, &mut rng);
@@ -305,12 +320,7 @@ impl<'a> MpnetController<'a> {
 
     /// Plans from `q` to the goal; `true` when a path was found.
     fn plan_from(&mut self, q: &[f64], capped: &[f64], full: &[f64], first: bool) -> bool {
-        let points: Vec<[f64; 3]> = self
-            .perception
-            .points()
-            .iter()
-            .map(|p| [p.x, p.y, p.z])
-            .collect();
+        let points = self.perception.points_xyz();
         let code = self.net.encode(&self.net.config.grid.encode(&points));
         // A target's first plan may search long; replans (the arm waiting) get a smaller
         // classical fallback, so one control cycle stays short.
@@ -324,14 +334,7 @@ impl<'a> MpnetController<'a> {
             settings,
         };
         let known = self.known.clone();
-        let mut v = Known {
-            perception: &self.perception,
-            ctx: QueryContext::new(&known),
-            capped,
-            full,
-            start: q,
-            goal: &self.goal,
-        };
+        let mut v = Known::new(&self.perception, &known, q, &self.goal, capped, full);
         let found = planner.plan(&code, q, &self.goal, &mut v, &mut self.rng);
         match found {
             Some((p, _)) => {
@@ -349,14 +352,7 @@ impl<'a> MpnetController<'a> {
     /// Is the rest of the path (from the arm at `q`) free of what the arm knows now?
     fn path_free(&self, q: &[f64], capped: &[f64], full: &[f64]) -> bool {
         let known = self.known.clone();
-        let mut v = Known {
-            perception: &self.perception,
-            ctx: QueryContext::new(&known),
-            capped,
-            full,
-            start: q,
-            goal: &self.goal,
-        };
+        let mut v = Known::new(&self.perception, &known, q, &self.goal, capped, full);
         let mut prev = q.to_vec();
         for w in &self.path[self.next.min(self.path.len())..] {
             if !v.state(w) || !v.motion(&prev, w) {
@@ -433,11 +429,7 @@ impl Controller for MpnetController<'_> {
     }
 
     fn obstacles(&self) -> Vec<[f64; 3]> {
-        self.perception
-            .points()
-            .iter()
-            .map(|p: &Point3<f64>| [p.x, p.y, p.z])
-            .collect()
+        self.perception.points_xyz()
     }
 
     fn telemetry(&self) -> Telemetry {

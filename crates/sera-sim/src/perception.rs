@@ -160,6 +160,11 @@ impl Perception {
         self.memory.iter().map(|o| o.p).collect()
     }
 
+    /// The remembered points as `[x, y, z]` (what controllers report and MPNet encodes).
+    pub fn points_xyz(&self) -> Vec<[f64; 3]> {
+        self.memory.iter().map(|o| [o.p.x, o.p.y, o.p.z]).collect()
+    }
+
     /// Adds points known by other means (the oracle ablation), seen now with no range
     /// uncertainty.
     pub fn remember(&mut self, points: impl IntoIterator<Item = Obstacle>) {
