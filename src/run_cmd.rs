@@ -381,7 +381,7 @@ pub fn run(a: &RunArgs) -> Result<()> {
                     stops: r.stats.stops,
                     evasions: r.stats.evasions,
                     min_clearance_m: r.min_clearance_m,
-                    contact: r.contact.clone(),
+                    contact: r.contact.as_ref().map(|c| c.to_string()),
                 };
                 let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
                 progress.update(n, seeds.len() as u64);

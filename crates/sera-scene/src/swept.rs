@@ -32,6 +32,11 @@ pub struct SweptSettings {
     pub tolerance_m: f64,
     /// Safety cap on checked states; reaching it reports a collision (default 100,000).
     pub max_states: usize,
+    /// Clearance every configuration of the segment must keep (default 0): the check then
+    /// advances only as far as no pair can come nearer than this, and a state nearer than
+    /// `max(tolerance_m, margin_m)` is reported. A margin turns "free" into "free by at
+    /// least this much", as a planner that wants room to spare needs.
+    pub margin_m: f64,
 }
 
 impl Default for SweptSettings {
@@ -39,6 +44,7 @@ impl Default for SweptSettings {
         Self {
             tolerance_m: 1e-4,
             max_states: 100_000,
+            margin_m: 0.0,
         }
     }
 }
@@ -120,6 +126,8 @@ impl QueryContext<'_> {
             })
             .collect();
         let mut q: Vec<Vec<f64>> = qa.iter().map(|v| v.to_vec()).collect();
+        let margin = settings.margin_m.max(0.0);
+        let near = settings.tolerance_m.max(margin);
         let mut t = 0.0f64;
         let mut states = 0usize;
         loop {
@@ -141,11 +149,11 @@ impl QueryContext<'_> {
                     continue; // this pair's distance cannot change along the segment
                 }
                 let gap = self.sphere_gap(p);
-                if gap > settings.tolerance_m && gap - rel * remaining > 0.0 {
-                    continue; // the spheres cannot meet before the end
+                if gap > near && gap - rel * remaining > margin {
+                    continue; // the spheres cannot come within the margin before the end
                 }
                 let d = self.pair_distance(p);
-                if d <= settings.tolerance_m {
+                if d <= near {
                     return SweptOutcome::Collision {
                         t,
                         a: scene.owner_ref(scene.bodies[p.a].owner),
@@ -154,7 +162,7 @@ impl QueryContext<'_> {
                     };
                 }
                 if rel > 0.0 {
-                    step = step.min(d / rel);
+                    step = step.min((d - margin) / rel);
                 }
             }
             if step > remaining {

@@ -100,6 +100,26 @@ proptest! {
     }
 
     #[test]
+    fn with_a_margin_free_means_every_sample_keeps_the_margin(s in segment(), margin in 0.005..0.05f64) {
+        let (a1, a2, b1, b2) = s;
+        let scene = Scene::builtin("dual_manipulator_h").unwrap();
+        let mut ctx = QueryContext::new(&scene);
+        let settings = SweptSettings { margin_m: margin, ..SweptSettings::default() };
+        let out = ctx.swept_check(&[&a1, &a2], &[&b1, &b2], PairMask::ALL, &settings);
+        let n = 200;
+        let least = (0..=n).map(|k| {
+            let t = k as f64 / n as f64;
+            ctx.clearance(&lerp(&a1, &b1, t), &lerp(&a2, &b2, t)).distance_m
+        }).fold(f64::INFINITY, f64::min);
+        if out.is_free() {
+            prop_assert!(least > margin - 1e-9, "reported free with a {} margin, but a sample is {} m away", margin, least);
+        }
+        // Without a margin the same segment is free whenever it is free with one.
+        let plain = ctx.swept_check(&[&a1, &a2], &[&b1, &b2], PairMask::ALL, &SweptSettings::default());
+        prop_assert!(!out.is_free() || plain.is_free());
+    }
+
+    #[test]
     fn the_motion_bound_bounds_box_corner_travel(s in segment(), t0 in 0.0..0.99f64) {
         let (a1, a2, b1, b2) = s;
         let scene = Scene::builtin("dual_manipulator_h").unwrap();

@@ -80,6 +80,8 @@ pub struct SensorArray {
     pub faults: Vec<Faults>,
     next_due_s: Vec<f64>,
     last: Vec<Option<f64>>,
+    /// The scene body each sensor's last reading came from (ground truth, for reports).
+    heard: Vec<Option<usize>>,
     bundle: Vec<Vector3<f64>>,
     rng: ChaCha8Rng,
 }
@@ -96,6 +98,7 @@ impl SensorArray {
             faults: vec![Faults::default(); n],
             next_due_s: vec![0.0; n],
             last: vec![None; n],
+            heard: vec![None; n],
             bundle,
             rng: ChaCha8Rng::seed_from_u64(seed),
         }
@@ -122,7 +125,16 @@ impl SensorArray {
         }
     }
 
+    /// The scene body (index into `Scene::bodies`) that sensor `i`'s last reading echoed
+    /// from, or `None` (no echo, a lost or stuck reading). This is the simulator's ground
+    /// truth — which part of the other arm a sensor heard, for fault reports — and is never
+    /// shown to a controller, which sees only [`Reading`]s.
+    pub fn heard_body(&self, i: usize) -> Option<usize> {
+        self.heard.get(i).copied().flatten()
+    }
+
     fn read_one(&mut self, i: usize, t_s: f64, ctx: &QueryContext) -> Reading {
+        self.heard[i] = None;
         let faults = &self.faults[i];
         let reading = |range_m, status| Reading {
             sensor: i,
@@ -141,10 +153,10 @@ impl SensorArray {
             Some(b) if t_s >= b.from_s && t_s < b.to_s => b.sigma_m,
             _ => self.model.noise_sigma_m,
         };
-        let r = match self
+        let (echo, body) = self
             .model
-            .echo(ctx, &self.sites[i], self.filter, &self.bundle)
-        {
+            .echo_body(ctx, &self.sites[i], self.filter, &self.bundle);
+        let r = match echo {
             Echo::Range(d) => {
                 let noisy = match Normal::new(0.0, sigma) {
                     Ok(n) if sigma > 0.0 => d + n.sample(&mut self.rng),
@@ -153,11 +165,15 @@ impl SensorArray {
                 if noisy > self.model.max_range_m {
                     reading(None, Status::NoEcho)
                 } else {
+                    self.heard[i] = body;
                     reading(Some(noisy.max(self.model.min_range_m)), Status::Echo)
                 }
             }
             Echo::NoEcho => reading(None, Status::NoEcho),
-            Echo::BelowMinRange => reading(None, Status::BelowMinRange),
+            Echo::BelowMinRange => {
+                self.heard[i] = body;
+                reading(None, Status::BelowMinRange)
+            }
         };
         self.last[i] = r.range_m;
         r

@@ -126,6 +126,19 @@ impl UltrasonicModel {
         filter: TargetFilter,
         bundle: &[Vector3<f64>],
     ) -> Echo {
+        self.echo_body(ctx, site, filter, bundle).0
+    }
+
+    /// [`UltrasonicModel::echo`] and the index of the scene body that returned it (the
+    /// nearest one in the cone; `None` for no echo). Ground truth for the simulator's
+    /// reports — which part of the other arm was heard — never for a controller.
+    pub fn echo_body(
+        &self,
+        ctx: &QueryContext,
+        site: &SensorSite,
+        filter: TargetFilter,
+        bundle: &[Vector3<f64>],
+    ) -> (Echo, Option<usize>) {
         let scene = ctx.scene();
         let world_from_sensor = ctx.link_poses(site.arm)[site.link.0] * site.link_from_sensor;
         let apex = Point3::from(world_from_sensor.translation.vector);
@@ -134,6 +147,7 @@ impl UltrasonicModel {
         let alpha = self.half_angle_rad();
         let cos_alpha = alpha.cos();
         let mut best = f64::INFINITY;
+        let mut best_body = None;
         for (i, body) in scene.bodies.iter().enumerate() {
             let keep = match body.owner {
                 Owner::Arm { arm, link } if arm == site.arm => filter.own_arm && link != site.link,
@@ -160,7 +174,7 @@ impl UltrasonicModel {
             }
             let proj = body.shape.project_point(pose, &apex, true);
             if proj.is_inside {
-                return Echo::BelowMinRange;
+                return (Echo::BelowMinRange, Some(i));
             }
             let to_p = proj.point - apex;
             let d = to_p.norm();
@@ -169,6 +183,7 @@ impl UltrasonicModel {
             }
             if d > 0.0 && to_p.dot(&axis) >= d * cos_alpha {
                 best = d;
+                best_body = Some(i);
                 continue;
             }
             for dir in bundle {
@@ -177,16 +192,19 @@ impl UltrasonicModel {
                     .shape
                     .cast_ray(pose, &ray, self.max_range_m.min(best), true)
                 {
-                    best = best.min(toi);
+                    if toi < best {
+                        best = toi;
+                        best_body = Some(i);
+                    }
                 }
             }
         }
         if best < self.min_range_m {
-            Echo::BelowMinRange
+            (Echo::BelowMinRange, best_body)
         } else if best <= self.max_range_m {
-            Echo::Range(best)
+            (Echo::Range(best), best_body)
         } else {
-            Echo::NoEcho
+            (Echo::NoEcho, None)
         }
     }
 }

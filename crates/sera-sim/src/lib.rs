@@ -4,6 +4,7 @@
 //! [`Controller`] that sees only its own state, the static scene, its sensor readings and
 //! its current target; the simulator checks the ground truth exactly between steps.
 
+pub mod arm1;
 pub mod controller;
 pub mod drrt;
 pub mod mpnet;
@@ -11,10 +12,11 @@ pub mod perception;
 pub mod scenario;
 pub mod sim;
 
+pub use arm1::Arm1Motion;
 pub use controller::{
     Controller, ControllerStats, Observation, SeraController, SeraSettings, Telemetry,
 };
 pub use drrt::{DrrtSettings, DynamicRrtStar};
 pub use mpnet::{demonstration, Demo, DemoSettings, MpnetController};
-pub use scenario::{generate, Behaviour, Mode, Scenario};
-pub use sim::{run_episode, EpisodeResult, Outcome, TraceRow};
+pub use scenario::{generate, Adversary, Aim, Behaviour, Mode, Scenario};
+pub use sim::{run_episode, Contact, EpisodeResult, Fault, Outcome, TraceRow};

@@ -30,6 +30,41 @@ pub enum Behaviour {
     Still,
 }
 
+/// How the adversarial arm_1 picks the point it goes for.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Aim {
+    /// arm_2's end effector.
+    EndEffector,
+    /// Where arm_2's end effector will be `lead_s` from now at its current velocity: a
+    /// point ahead on arm_2's path.
+    Ahead {
+        /// Look-ahead (s).
+        lead_s: f64,
+    },
+    /// The origin of one of arm_2's links.
+    Link {
+        /// The link's name.
+        link: String,
+    },
+}
+
+/// The adversarial arm_1 of one episode, drawn per seed (SPEC.md "Adversary variety") so
+/// that different seeds are different scenarios.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Adversary {
+    /// Where it starts (joint values).
+    pub start: Vec<f64>,
+    /// It re-aims when it arrives and at least this often (s).
+    pub reaim_s: f64,
+    /// What it aims at.
+    pub aim: Aim,
+    /// Its joint speed as a share of arm_2's limit (0.5–1.0).
+    pub speed_factor: f64,
+    /// It holds its start this long before it moves (s).
+    pub start_delay_s: f64,
+}
+
 /// One episode's definition.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Scenario {
@@ -39,14 +74,14 @@ pub struct Scenario {
     pub mode: Mode,
     /// arm_1 behaviour.
     pub behaviour: Behaviour,
-    /// Start configurations.
+    /// Start configurations (arm_1's is the adversary's own start in adversarial episodes).
     pub q1_start: Vec<f64>,
     /// Start of arm_2.
     pub q2_start: Vec<f64>,
     /// arm_1's joint targets of the scripted behaviour (parks across arm_2's legs).
     pub arm1_targets: Vec<Vec<f64>>,
     /// arm_1's joint targets of the random behaviour: as many as arm_2 has, random
-    /// touch-frame points, the `i`-th leaving [`PARK_CLEARANCE_M`] at arm_2's `i`-th target.
+    /// touch-frame points, each leaving [`PARK_CLEARANCE_M`] at every arm_2 target.
     pub arm1_random: Vec<Vec<f64>>,
     /// arm_2's targets: end-effector positions (world) and the joint goals IK found.
     pub arm2_targets: Vec<([f64; 3], Vec<f64>)>,
@@ -54,9 +89,69 @@ pub struct Scenario {
     pub dt: f64,
     /// Time limit per arm_2 target (s), default 20.
     pub time_limit_per_target_s: f64,
-    /// The adversarial arm_1 re-aims at arm_2's end effector when it arrives and at least
-    /// this often (s).
-    pub adversary_reaim_s: f64,
+    /// The adversarial behaviour's parameters (drawn for every scenario, used by the
+    /// adversarial one).
+    pub adversary: Adversary,
+    /// How many draws of this seed broke a rule of [`Scenario::rests`] and were redrawn.
+    pub redraws: u32,
+}
+
+/// A configuration where arm_1 comes to rest, with the arm_2 targets arm_2 may still be
+/// heading to while it rests there (SPEC.md "Scenarios that can be solved").
+#[derive(Debug, Clone, PartialEq)]
+pub struct Rest<'a> {
+    /// arm_1's configuration.
+    pub q1: &'a [f64],
+    /// What it is (`park 1`, `random target 2`, `start`).
+    pub what: String,
+    /// Indices of arm_2's targets it must keep [`PARK_CLEARANCE_M`] from.
+    pub targets: std::ops::Range<usize>,
+}
+
+impl Scenario {
+    /// Every place arm_1 rests in this scenario's behaviour and the arm_2 targets it must
+    /// clear there. Scripted: park `i` while arm_2 heads to target `i` or (had it been
+    /// faster than arm_1) a later one. Random: arm_1 passes its targets on its own clock
+    /// and stays at the last, so each of them against every target. Still: its start,
+    /// against every target. Adversarial: its start, where it holds during its start delay.
+    pub fn rests(&self) -> Vec<Rest<'_>> {
+        let n = self.arm2_targets.len();
+        match self.behaviour {
+            Behaviour::Scripted => self
+                .arm1_targets
+                .iter()
+                .enumerate()
+                .map(|(i, q1)| Rest {
+                    q1,
+                    what: format!("park {i}"),
+                    targets: i..n,
+                })
+                .collect(),
+            Behaviour::Random => self
+                .arm1_random
+                .iter()
+                .enumerate()
+                .map(|(i, q1)| Rest {
+                    q1,
+                    what: format!("random target {i}"),
+                    targets: 0..n,
+                })
+                .collect(),
+            Behaviour::Still | Behaviour::Adversarial => vec![Rest {
+                q1: &self.q1_start,
+                what: "start".into(),
+                targets: 0..n,
+            }],
+        }
+    }
+
+    /// The number of targets each arm has in this scenario's mode.
+    pub fn targets_of(mode: Mode) -> usize {
+        match mode {
+            Mode::A => 1,
+            Mode::B => 3,
+        }
+    }
 }
 
 /// A point of the touch frame (SPEC.md): 0.40 × 0.60 m between the bases, 0.05–0.30 m up.
@@ -151,6 +246,10 @@ fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
 /// Clearance a scripted park must leave at arm_2's start and goal of the leg (m).
 pub const PARK_CLEARANCE_M: f64 = 0.10;
 
+/// Draws of one seed that may break a rule of [`Scenario::rests`] before `generate` gives
+/// up (and returns a scenario without targets, which callers report).
+pub const MAX_DRAWS: u32 = 64;
+
 /// A seeded episode: both arms start turned away (joint1 = ∓1.2 rad), arm_2's targets are
 /// reachable touch-frame points, each reached from the previous one by a straight
 /// joint-space motion free of the table and of arm_2 itself; arm_1's scripted targets park its end effector *across
@@ -161,16 +260,52 @@ pub const PARK_CLEARANCE_M: f64 = 0.10;
 /// leg, arm_1's own straight motion to it keeps 5 cm from arm_2 standing at the leg's
 /// start, arm_2's straight motion of the leg touches the parked arm_1, and arm_1 (leaving
 /// when the leg starts, at 1 rad/s) is parked 0.1 s before arm_2 would get there.
+///
+/// Every rest of [`Scenario::rests`] keeps [`PARK_CLEARANCE_M`] from the arm_2 targets it
+/// lists, for every behaviour: a target too near an earlier park (or, when arm_1 stands
+/// still, its start) is drawn again, and a seed whose draw cannot be completed is redrawn from a stream derived
+/// from it (`redraws` counts them; the first draw is the seed's own stream). The
+/// adversary's parameters come from a stream of their own, so they never change the rest.
 pub fn generate(scene: &Scene, seed: u64, mode: Mode, behaviour: Behaviour) -> Scenario {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let n = match mode {
-        Mode::A => 1,
-        Mode::B => 3,
-    };
+    let mut last = None;
+    for redraw in 0..MAX_DRAWS {
+        match draw(scene, seed, redraw, mode, behaviour) {
+            Ok(sc) => return sc,
+            Err(partial) => last = Some(partial),
+        }
+    }
+    last.unwrap_or_else(|| {
+        let mut sc = draw(scene, seed, 0, mode, behaviour).unwrap_or_else(|p| p);
+        sc.arm2_targets.clear();
+        sc
+    })
+}
+
+/// The RNG of draw `redraw` of `seed` (stream `salt`): the seed's own for the first draw.
+fn stream(seed: u64, salt: u64, redraw: u32) -> ChaCha8Rng {
+    if redraw == 0 {
+        ChaCha8Rng::seed_from_u64(seed ^ salt)
+    } else {
+        let mut r = ChaCha8Rng::seed_from_u64(seed ^ salt);
+        r.set_stream(u64::from(redraw));
+        r
+    }
+}
+
+/// One draw; `Err` with what was drawn when a rule could not be met.
+fn draw(
+    scene: &Scene,
+    seed: u64,
+    redraw: u32,
+    mode: Mode,
+    behaviour: Behaviour,
+) -> Result<Scenario, Scenario> {
+    let mut rng = stream(seed, 0, redraw);
+    let n = Scenario::targets_of(mode);
     let q1_start = vec![-1.2, -0.3, 0.6, 0.0, 0.3, 0.0];
     let q2_start = vec![1.2, -0.3, 0.6, 0.0, 0.3, 0.0];
     let mut arm2_targets = Vec::new();
-    let mut arm1_targets = Vec::new();
+    let mut arm1_targets: Vec<Vec<f64>> = Vec::new();
     let mut prev = q2_start.clone();
     let mut prev1 = q1_start.clone();
     let mut ctx = QueryContext::new(scene);
@@ -199,6 +334,16 @@ pub fn generate(scene: &Scene, seed: u64, mode: Mode, behaviour: Behaviour) -> S
         {
             continue;
         }
+        // Rest clearance: an earlier park arm_1 may not have left yet, or (when arm_1
+        // stands still) its start, must not stand on the new target.
+        let still = (behaviour == Behaviour::Still).then_some(&q1_start);
+        if still
+            .into_iter()
+            .chain(&arm1_targets)
+            .any(|q1| clearance(&mut ctx, q1, &q) < PARK_CLEARANCE_M)
+        {
+            continue;
+        }
         let mut park = None;
         for _ in 0..24 {
             let s = rng.random_range(0.3..0.8);
@@ -212,10 +357,8 @@ pub fn generate(scene: &Scene, seed: u64, mode: Mode, behaviour: Behaviour) -> S
             let Some(q1) = reach(scene, 0, &near, &prev1, rng.random()) else {
                 continue;
             };
-            let at_goal = ctx.clearance_with(&[&q1, &q], PairMask::ARM_ARM).distance_m;
-            let at_start = ctx
-                .clearance_with(&[&q1, &prev], PairMask::ARM_ARM)
-                .distance_m;
+            let at_goal = clearance(&mut ctx, &q1, &q);
+            let at_start = clearance(&mut ctx, &q1, &prev);
             if at_goal < PARK_CLEARANCE_M || at_start < PARK_CLEARANCE_M {
                 continue;
             }
@@ -241,8 +384,9 @@ pub fn generate(scene: &Scene, seed: u64, mode: Mode, behaviour: Behaviour) -> S
         prev = q;
     }
     // The random behaviour's targets, from their own stream (the rest does not depend on
-    // them).
-    let mut rng1 = ChaCha8Rng::seed_from_u64(seed ^ 0x05ee_da11);
+    // them). arm_1 passes them on its own clock and stays at the last: each keeps the
+    // park clearance from every arm_2 target.
+    let mut rng1 = stream(seed, 0x05ee_da11, redraw);
     let mut arm1_random = Vec::new();
     let mut from1 = q1_start.clone();
     let mut tries = 0;
@@ -252,28 +396,132 @@ pub fn generate(scene: &Scene, seed: u64, mode: Mode, behaviour: Behaviour) -> S
         let Some(q1) = reach(scene, 0, &p, &from1, rng1.random()) else {
             continue;
         };
-        let goal2 = &arm2_targets[arm1_random.len()].1;
-        if ctx
-            .clearance_with(&[&q1, goal2], PairMask::ARM_ARM)
-            .distance_m
-            < PARK_CLEARANCE_M
+        if arm2_targets
+            .iter()
+            .any(|(_, q2)| clearance(&mut ctx, &q1, q2) < PARK_CLEARANCE_M)
         {
             continue;
         }
         from1 = q1.clone();
         arm1_random.push(q1);
     }
-    Scenario {
+    let adversary = adversary(
+        scene,
+        &mut stream(seed, 0xad7e_25a1, redraw),
+        &arm2_targets,
+        &q2_start,
+        &q1_start,
+    );
+    let complete = arm2_targets.len() == n && arm1_random.len() == n && adversary.is_some();
+    let adversary = adversary.unwrap_or_else(|| Adversary {
+        start: q1_start.clone(),
+        reaim_s: 1.0,
+        aim: Aim::EndEffector,
+        speed_factor: 1.0,
+        start_delay_s: 0.0,
+    });
+    let sc = Scenario {
         seed,
         mode,
         behaviour,
-        q1_start,
+        q1_start: if behaviour == Behaviour::Adversarial {
+            adversary.start.clone()
+        } else {
+            q1_start
+        },
         q2_start,
         arm1_targets,
         arm1_random,
         arm2_targets,
         dt: 0.005,
         time_limit_per_target_s: 20.0,
-        adversary_reaim_s: 1.0,
+        adversary,
+        redraws: redraw,
+    };
+    if complete {
+        Ok(sc)
+    } else {
+        Err(sc)
     }
+}
+
+/// True arm–arm clearance with arm_1 at `q1` and arm_2 at `q2` (m).
+fn clearance(ctx: &mut QueryContext, q1: &[f64], q2: &[f64]) -> f64 {
+    ctx.clearance_with(&[q1, q2], PairMask::ARM_ARM).distance_m
+}
+
+/// The adversary of one draw: a start on arm_1's side of the table, free of the table and
+/// itself, [`PARK_CLEARANCE_M`] from arm_2's start and targets (it holds there during its
+/// start delay); its re-aim period, aim, speed and delay. `None` when no start is found.
+fn adversary(
+    scene: &Scene,
+    rng: &mut ChaCha8Rng,
+    arm2_targets: &[([f64; 3], Vec<f64>)],
+    q2_start: &[f64],
+    q1_start: &[f64],
+) -> Option<Adversary> {
+    let solo1 = scene.only_arm(0).ok()?;
+    let mut own = QueryContext::new(&solo1);
+    let mut ctx = QueryContext::new(scene);
+    let limits: Vec<(f64, f64)> = scene.arms[0]
+        .robot
+        .dof_joints
+        .iter()
+        .map(|j| {
+            let l = &scene.arms[0].robot.joints[j.0].limits;
+            (l.lower, l.upper)
+        })
+        .collect();
+    let mut start = None;
+    for _ in 0..100 {
+        // Turned to either side by 0.5–1.5 rad, the other joints around the default pose.
+        let side = if rng.random::<bool>() { 1.0 } else { -1.0 };
+        let spread = [0.0, 0.5, 0.5, 0.6, 0.6, 0.6];
+        let q: Vec<f64> = q1_start
+            .iter()
+            .enumerate()
+            .map(|(k, &x)| {
+                let v = if k == 0 {
+                    side * rng.random_range(0.5..1.5)
+                } else {
+                    x + rng.random_range(-spread[k]..=spread[k])
+                };
+                let (lo, hi) = limits.get(k).copied().unwrap_or((-1.5, 1.5));
+                v.clamp(lo, hi)
+            })
+            .collect();
+        if own.in_collision_with(&[&q], PairMask::ALL) {
+            continue;
+        }
+        if std::iter::once(q2_start)
+            .chain(arm2_targets.iter().map(|(_, q2)| q2.as_slice()))
+            .any(|q2| clearance(&mut ctx, &q, q2) < PARK_CLEARANCE_M)
+        {
+            continue;
+        }
+        start = Some(q);
+        break;
+    }
+    let links: Vec<String> = ["link3", "link4", "link5", "link6"]
+        .iter()
+        .filter(|l| scene.arms[1].robot.link_id(l).is_ok())
+        .map(|l| l.to_string())
+        .collect();
+    let aim = match rng.random_range(0..3) {
+        0 => Aim::EndEffector,
+        1 => Aim::Ahead {
+            lead_s: rng.random_range(0.2..1.0),
+        },
+        _ if !links.is_empty() => Aim::Link {
+            link: links[rng.random_range(0..links.len())].clone(),
+        },
+        _ => Aim::EndEffector,
+    };
+    Some(Adversary {
+        start: start?,
+        reaim_s: rng.random_range(0.3..1.5),
+        aim,
+        speed_factor: rng.random_range(0.5..=1.0),
+        start_delay_s: rng.random_range(0.0..2.0),
+    })
 }

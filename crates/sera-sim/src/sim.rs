@@ -7,14 +7,13 @@
 //! table or itself; **timeout** when a target is not reached within its time limit.
 //! **T** = compute time of plans and replans (wall clock) + simulated execution time.
 
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 use sera_scene::{PairMask, QueryContext, Scene, SweptSettings};
 use sera_sensors::{Reading, SensorArray, SensorSite, UltrasonicModel};
 use serde::{Deserialize, Serialize};
 
+use crate::arm1::{Arm1Motion, JOINT_SPEED};
 use crate::controller::{Controller, ControllerStats, Observation, Telemetry};
-use crate::scenario::{reach, Behaviour, Scenario};
+use crate::scenario::Scenario;
 
 /// How an episode ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -54,6 +53,47 @@ pub struct TraceRow {
     pub telemetry: Telemetry,
 }
 
+/// Who was at fault in a collision (SPEC.md "Collisions: who was at fault").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Fault {
+    /// arm_2 moved (its fastest joint above 1% of the speed limit) in the 50 ms before.
+    Arm2Moving,
+    /// arm_1 drove into an arm_2 that had stopped.
+    Arm1IntoStoppedArm2,
+}
+
+/// What the ground-truth monitor found at a contact.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Contact {
+    /// When (s): the step's start plus the swept check's parameter of the contact state.
+    pub t_s: f64,
+    /// The two bodies that touched.
+    pub a: sera_scene::LinkRef,
+    /// The other one.
+    pub b: sera_scene::LinkRef,
+    /// Who was at fault.
+    pub fault: Fault,
+    /// arm_2's fastest joint rate in the 50 ms before (rad/s).
+    pub arm2_joint_speed_rad_s: f64,
+    /// Whether any of arm_2's sensors echoed the link of arm_1 that touched in the 0.5 s
+    /// before (`None` when arm_1 was not involved: arm_2 against the table or itself).
+    pub heard_before: Option<bool>,
+}
+
+impl std::fmt::Display for Contact {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} — {}", self.a, self.b)
+    }
+}
+
+/// The share of the speed limit above which arm_2 counts as moving (SPEC.md).
+pub const MOVING_SHARE: f64 = 0.01;
+/// How far back a contact looks at arm_2's speed (s).
+pub const FAULT_WINDOW_S: f64 = 0.05;
+/// How far back a contact looks for an echo of the link that touched (s).
+pub const HEARD_WINDOW_S: f64 = 0.5;
+
 /// An episode's result.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeResult {
@@ -71,12 +111,14 @@ pub struct EpisodeResult {
     pub total_s: f64,
     /// Smallest true arm–arm clearance seen (m, at logged rows).
     pub min_clearance_m: f64,
+    /// When it was seen (s).
+    pub min_clearance_t_s: f64,
     /// Controller counters.
     pub stats: ControllerStats,
     /// The log (every `log_every` steps).
     pub trace: Vec<TraceRow>,
-    /// What touched what, for collisions.
-    pub contact: Option<String>,
+    /// What touched what, when and whose fault, for collisions.
+    pub contact: Option<Contact>,
     /// Every path the controller took up, with the time it did (roadmap nodes; the first
     /// is the initial plan).
     pub paths: Vec<(f64, Vec<u32>)>,
@@ -91,79 +133,48 @@ pub fn run_episode(
     controller: &mut dyn Controller,
     log_every: usize,
 ) -> EpisodeResult {
-    let mut rng = ChaCha8Rng::seed_from_u64(scenario.seed ^ 0xa11);
     let mut sensors = SensorArray::new(sites.to_vec(), model.clone(), scenario.seed);
     let arm2 = &scene.arms[1];
     let solo2 = scene.only_arm(1).ok();
     let mut ctx = QueryContext::new(scene);
+    let mut arm1 = Arm1Motion::new(scene, scenario);
     let mut q1 = scenario.q1_start.clone();
     let mut q2 = scenario.q2_start.clone();
     let dt = scenario.dt;
-    let v = 1.0; // SPEC.md execution speed (rad/s)
+    let v = JOINT_SPEED;
     let mut t = 0.0;
     let mut target = 0usize;
     let mut target_t0 = 0.0;
-    let mut arm1_goal_i = 0usize;
-    let mut arm1_goal = match scenario.behaviour {
-        Behaviour::Still | Behaviour::Adversarial => q1.clone(),
-        Behaviour::Scripted => scenario
-            .arm1_targets
-            .first()
-            .cloned()
-            .unwrap_or_else(|| q1.clone()),
-        Behaviour::Random => scenario
-            .arm1_random
-            .first()
-            .cloned()
-            .unwrap_or_else(|| q1.clone()),
-    };
     let mut readings: Vec<Reading> = Vec::new();
     let mut lit: Vec<usize> = Vec::new();
     let mut trace = Vec::new();
-    let mut min_clear = f64::INFINITY;
+    let mut min_clear = (f64::INFINITY, 0.0);
     let mut step = 0usize;
     let settings = SweptSettings {
         tolerance_m: 1e-5,
         ..SweptSettings::default()
     };
     let mut paths: Vec<(f64, Vec<u32>)> = Vec::new();
+    // Ground truth for fault reports: arm_2's fastest joint rate over the last steps, and
+    // when a sensor last heard each of arm_1's links.
+    let window = (FAULT_WINDOW_S / dt).round().max(1.0) as usize;
+    let mut rates: std::collections::VecDeque<f64> = std::collections::VecDeque::new();
+    let mut heard_at = vec![f64::NEG_INFINITY; scene.arms[0].robot.links.len()];
     let (outcome, contact) = loop {
         // arm_1: toward its goal at the speed limit; behaviours pick the next goal.
-        let moved = move_toward(&mut q1, &arm1_goal, v * dt);
-        if !moved {
-            match scenario.behaviour {
-                Behaviour::Scripted => {
-                    if arm1_goal_i + 1 < scenario.arm1_targets.len() && target > arm1_goal_i {
-                        arm1_goal_i += 1;
-                        arm1_goal = scenario.arm1_targets[arm1_goal_i].clone();
-                    }
-                }
-                Behaviour::Random => {
-                    // Its own targets one after another, on its own schedule; then it stays.
-                    if arm1_goal_i + 1 < scenario.arm1_random.len() {
-                        arm1_goal_i += 1;
-                        arm1_goal = scenario.arm1_random[arm1_goal_i].clone();
-                    }
-                }
-                Behaviour::Adversarial | Behaviour::Still => {}
-            }
-        }
-        let reaim = (scenario.adversary_reaim_s / dt).round().max(1.0) as usize;
-        if scenario.behaviour == Behaviour::Adversarial && (step % reaim == 0 || !moved) {
-            // Aim at arm_2's end effector: on arrival, and every `adversary_reaim_s`.
-            ctx.set_configuration(&[&q1, &q2]);
-            let ee = ctx.link_poses(1)[arm2.end_link.0].translation.vector;
-            if let Some(q) = reach(scene, 0, &nalgebra::Point3::from(ee), &q1, rng.random()) {
-                arm1_goal = q;
-            }
-        }
+        arm1.step(&mut q1, step, target, Some((&mut ctx, &q2)));
         // Sensors at their rate, on the true world.
         ctx.set_configuration(&[&q1, &q2]);
         readings.clear();
         sensors.poll(t, &ctx, &mut readings);
-        for r in readings.iter().filter(|r| r.range_m.is_some()) {
-            if !lit.contains(&r.sensor) {
+        for r in &readings {
+            if r.range_m.is_some() && !lit.contains(&r.sensor) {
                 lit.push(r.sensor);
+            }
+            if let Some(sera_scene::Owner::Arm { arm: 0, link }) =
+                sensors.heard_body(r.sensor).map(|b| scene.bodies[b].owner)
+            {
+                heard_at[link.0] = t;
             }
         }
         let (goal_xyz, goal_q) = &scenario.arm2_targets[target];
@@ -189,30 +200,69 @@ pub fn run_episode(
             );
             *x = x.clamp(lo, hi);
         }
+        let rate = prev
+            .1
+            .iter()
+            .zip(&q2)
+            .map(|(a, b)| (b - a).abs() / dt)
+            .fold(0.0, f64::max);
+        rates.push_back(rate);
+        if rates.len() > window {
+            rates.pop_front();
+        }
+        let t_step = t;
         t += dt;
         step += 1;
         // Ground truth between the two states: arm–arm, and arm_2 against table/itself.
-        let mut contact = None;
-        if let sera_scene::SweptOutcome::Collision { a, b, .. } = ctx.swept_check(
+        let mut hit = None;
+        if let sera_scene::SweptOutcome::Collision { a, b, t: s, .. } = ctx.swept_check(
             &[&prev.0, &prev.1],
             &[&q1, &q2],
             PairMask::ARM_ARM,
             &settings,
         ) {
-            contact = Some(format!("{a} — {b}"));
-        } else if let Some(s) = &solo2 {
-            let mut c2 = QueryContext::new(s);
-            if let sera_scene::SweptOutcome::Collision { a, b, .. } =
+            hit = Some((a, b, s));
+        } else if let Some(so) = &solo2 {
+            let mut c2 = QueryContext::new(so);
+            if let sera_scene::SweptOutcome::Collision { a, b, t: s, .. } =
                 c2.swept_check(&[&prev.1], &[&q2], PairMask::ALL, &settings)
             {
-                contact = Some(format!("{a} — {b}"));
+                hit = Some((a, b, s));
             }
         }
+        let contact = hit.map(|(a, b, s)| {
+            let t_s = t_step + s * dt;
+            let speed = rates.iter().copied().fold(0.0, f64::max);
+            let arm1_name = &scene.arms[0].name;
+            let heard_before = [&a, &b]
+                .into_iter()
+                .find(|r| r.arm.as_deref() == Some(arm1_name.as_str()))
+                .map(|r| {
+                    scene.arms[0]
+                        .robot
+                        .link_id(&r.name)
+                        .is_ok_and(|l| heard_at[l.0] >= t_s - HEARD_WINDOW_S)
+                });
+            Contact {
+                t_s,
+                a,
+                b,
+                fault: if speed > MOVING_SHARE * v {
+                    Fault::Arm2Moving
+                } else {
+                    Fault::Arm1IntoStoppedArm2
+                },
+                arm2_joint_speed_rad_s: speed,
+                heard_before,
+            }
+        });
         if step % log_every.max(1) == 0 || contact.is_some() {
             let c = ctx
                 .clearance_with(&[&q1, &q2], PairMask::ARM_ARM)
                 .distance_m;
-            min_clear = min_clear.min(c);
+            if c < min_clear.0 {
+                min_clear = (c, t);
+            }
             trace.push(TraceRow {
                 t,
                 q1: q1.clone(),
@@ -226,14 +276,14 @@ pub fn run_episode(
                 telemetry: controller.telemetry(),
             });
         }
-        if contact.is_some() {
-            min_clear = min_clear.min(0.0);
-            break (Outcome::Collision, contact);
+        if let Some(c) = contact {
+            min_clear = (0.0, c.t_s);
+            break (Outcome::Collision, Some(c));
         }
         // Target reached?
         ctx.set_configuration(&[&q1, &q2]);
         let ee = ctx.link_poses(1)[arm2.end_link.0].translation.vector;
-        if (ee - nalgebra::Vector3::from(*goal_xyz)).norm() <= 0.010 {
+        if (ee - nalgebra::Vector3::from(*goal_xyz)).norm() <= REACHED_M {
             target += 1;
             target_t0 = t;
             if target == scenario.arm2_targets.len() {
@@ -252,13 +302,17 @@ pub fn run_episode(
         execution_s: t,
         compute_s: compute,
         total_s: t + compute,
-        min_clearance_m: min_clear,
+        min_clearance_m: min_clear.0,
+        min_clearance_t_s: min_clear.1,
         stats,
         trace,
         contact,
         paths,
     }
 }
+
+/// A target counts as reached when arm_2's end effector is this near its position (m).
+pub const REACHED_M: f64 = 0.010;
 
 /// Moves `q` toward `goal` by at most `step` per joint along the straight line; returns
 /// `false` when already there.
