@@ -174,24 +174,47 @@ pub fn reach(
     start: &[f64],
     seed: u64,
 ) -> Option<Vec<f64>> {
-    let a = &scene.arms[arm];
-    let local = a.world_from_base.inverse_transform_point(p);
-    let settings = IkSettings {
-        seed,
-        max_attempts: 12,
-        ..IkSettings::default()
-    };
-    let q = IkSolver::new(&a.robot, a.end_link)
-        .solve(
-            &IkTarget::position(local.x, local.y, local.z),
-            start,
-            &settings,
-        )
-        .ok()?
-        .q;
-    let solo = scene.only_arm(arm).ok()?;
-    let mut ctx = QueryContext::new(&solo);
-    (!ctx.in_collision_with(&[&q], PairMask::ALL)).then_some(q)
+    Reacher::new(scene).reach(arm, p, start, seed)
+}
+
+/// [`reach`] for many points: each arm alone with the table, assembled once.
+#[derive(Debug, Clone)]
+pub struct Reacher<'s> {
+    scene: &'s Scene,
+    solo: Vec<Option<Scene>>,
+}
+
+impl<'s> Reacher<'s> {
+    /// For the arms of `scene`.
+    pub fn new(scene: &'s Scene) -> Self {
+        let solo = (0..scene.arms.len())
+            .map(|a| scene.only_arm(a).ok())
+            .collect();
+        Self { scene, solo }
+    }
+
+    /// IK for `arm` to the world point `p`, from `start` (seeded restarts), free of the
+    /// table and itself; `None` when no such solution is found.
+    pub fn reach(&self, arm: usize, p: &Point3<f64>, start: &[f64], seed: u64) -> Option<Vec<f64>> {
+        let a = self.scene.arms.get(arm)?;
+        let local = a.world_from_base.inverse_transform_point(p);
+        let settings = IkSettings {
+            seed,
+            max_attempts: 12,
+            ..IkSettings::default()
+        };
+        let q = IkSolver::new(&a.robot, a.end_link)
+            .solve(
+                &IkTarget::position(local.x, local.y, local.z),
+                start,
+                &settings,
+            )
+            .ok()?
+            .q;
+        let solo = self.solo.get(arm)?.as_ref()?;
+        let mut ctx = QueryContext::new(solo);
+        (!ctx.in_collision_with(&[&q], PairMask::ALL)).then_some(q)
+    }
 }
 
 /// Smallest arm–arm clearance along arm_2's straight joint-space motion `a → b` with
@@ -309,6 +332,7 @@ fn draw(
     let mut prev = q2_start.clone();
     let mut prev1 = q1_start.clone();
     let mut ctx = QueryContext::new(scene);
+    let reacher = Reacher::new(scene);
     let solo2_scene = scene.only_arm(1).ok();
     let mut solo2 = QueryContext::new(solo2_scene.as_ref().unwrap_or(scene));
     let ee = |q: &[f64]| -> Point3<f64> {
@@ -323,7 +347,7 @@ fn draw(
     while arm2_targets.len() < n && tries < 400 {
         tries += 1;
         let p = touch_point(scene, &mut rng);
-        let Some(q) = reach(scene, 1, &p, &prev, rng.random()) else {
+        let Some(q) = reacher.reach(1, &p, &prev, rng.random()) else {
             continue;
         };
         // arm_2's straight leg itself is free of the table and of itself: only arm_1 is
@@ -354,7 +378,7 @@ fn draw(
                 m.y + rng.random_range(-0.03..0.03),
                 m.z.max(0.06) + rng.random_range(-0.03..0.03),
             );
-            let Some(q1) = reach(scene, 0, &near, &prev1, rng.random()) else {
+            let Some(q1) = reacher.reach(0, &near, &prev1, rng.random()) else {
                 continue;
             };
             let at_goal = clearance(&mut ctx, &q1, &q);
@@ -393,7 +417,7 @@ fn draw(
     while arm1_random.len() < arm2_targets.len() && tries < 400 {
         tries += 1;
         let p = touch_point(scene, &mut rng1);
-        let Some(q1) = reach(scene, 0, &p, &from1, rng1.random()) else {
+        let Some(q1) = reacher.reach(0, &p, &from1, rng1.random()) else {
             continue;
         };
         if arm2_targets

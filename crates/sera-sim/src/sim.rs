@@ -162,6 +162,7 @@ pub fn run_episode(
     let mut heard_at = vec![f64::NEG_INFINITY; scene.arms[0].robot.links.len()];
     let (outcome, contact) = loop {
         // arm_1: toward its goal at the speed limit; behaviours pick the next goal.
+        let q1_before = q1.clone();
         arm1.step(&mut q1, step, target, Some((&mut ctx, &q2)));
         // Sensors at their rate, on the true world.
         ctx.set_configuration(&[&q1, &q2]);
@@ -191,7 +192,9 @@ pub fn run_episode(
         if paths.last().is_none_or(|(_, p)| *p != path) {
             paths.push((t, path));
         }
-        let prev = (q1.clone(), q2.clone());
+        // The step's start: both arms where they were before either moved, so the swept
+        // check below covers arm_1's motion of this step as well as arm_2's.
+        let prev = (q1_before, q2.clone());
         move_toward(&mut q2, &setpoint, v * dt);
         for (k, x) in q2.iter_mut().enumerate() {
             let (lo, hi) = (
