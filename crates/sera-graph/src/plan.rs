@@ -609,7 +609,9 @@ pub struct Trajectory {
     pub max_accel: f64,
 }
 
-fn segment_time(d: f64, v: f64, a: f64) -> f64 {
+/// Duration of a rest-to-rest trapezoidal motion of length `d` (the largest joint change)
+/// at speed limit `v` and acceleration limit `a`.
+pub fn segment_time(d: f64, v: f64, a: f64) -> f64 {
     if d <= 0.0 {
         0.0
     } else if d >= v * v / a {
@@ -620,7 +622,7 @@ fn segment_time(d: f64, v: f64, a: f64) -> f64 {
 }
 
 /// Distance travelled along a rest-to-rest trapezoid of length `d` after `t`.
-fn segment_progress(d: f64, v: f64, a: f64, t: f64) -> f64 {
+pub fn segment_progress(d: f64, v: f64, a: f64, t: f64) -> f64 {
     let total = segment_time(d, v, a);
     if t <= 0.0 || d <= 0.0 {
         return 0.0;

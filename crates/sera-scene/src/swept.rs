@@ -34,7 +34,7 @@ pub struct SweptSettings {
     pub max_states: usize,
     /// Clearance every configuration of the segment must keep (default 0): the check then
     /// advances only as far as no pair can come nearer than this, and a state nearer than
-    /// `max(tolerance_m, margin_m)` is reported. A margin turns "free" into "free by at
+    /// `margin_m + tolerance_m` is reported. A margin turns "free" into "free by at
     /// least this much", as a planner that wants room to spare needs.
     pub margin_m: f64,
 }
@@ -127,7 +127,7 @@ impl QueryContext<'_> {
             .collect();
         let mut q: Vec<Vec<f64>> = qa.iter().map(|v| v.to_vec()).collect();
         let margin = settings.margin_m.max(0.0);
-        let near = settings.tolerance_m.max(margin);
+        let near = settings.tolerance_m + margin;
         let mut t = 0.0f64;
         let mut states = 0usize;
         loop {
