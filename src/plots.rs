@@ -4,46 +4,18 @@
 //! `fonts-dejavu-core`) or the file named by `SERA_FONT`.
 
 use std::path::Path;
-use std::sync::OnceLock;
 
 use anyhow::{anyhow, bail, Result};
 use plotters::prelude::*;
-use plotters::style::{register_font, FontStyle};
 use sera_scene::Scene;
 use sera_sensors::placement::FaceContacts;
 use sera_sensors::SensorSite;
 
 use crate::place_cmd::PlacementReport;
 
-const FONT_PATHS: &[&str] = &[
-    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
-    "/usr/share/fonts/TTF/DejaVuSans.ttf",
-    "/usr/share/fonts/dejavu/DejaVuSans.ttf",
-    "/Library/Fonts/Arial.ttf",
-];
-
-/// Registers a font for plot text once per process.
+/// Registers a font for plot text once per process (shared with `sera-bench`'s figures).
 pub fn ensure_font() -> Result<()> {
-    static DONE: OnceLock<std::result::Result<(), String>> = OnceLock::new();
-    DONE.get_or_init(|| {
-        let candidates: Vec<String> = std::env::var("SERA_FONT")
-            .into_iter()
-            .chain(FONT_PATHS.iter().map(|s| s.to_string()))
-            .collect();
-        for p in &candidates {
-            if let Ok(bytes) = std::fs::read(p) {
-                let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
-                return register_font("sans-serif", FontStyle::Normal, bytes)
-                    .map_err(|_| format!("{p} is not a usable TrueType font"));
-            }
-        }
-        Err(format!(
-            "no font for plot text (tried SERA_FONT and {}); install fonts-dejavu-core or set SERA_FONT",
-            FONT_PATHS.join(", ")
-        ))
-    })
-    .clone()
-    .map_err(|e| anyhow!(e))
+    Ok(sera_bench::plots::ensure_font()?)
 }
 
 fn err<E: std::fmt::Display>(e: E) -> anyhow::Error {
@@ -712,133 +684,6 @@ pub fn episode_clearance(out: &Path, result: &sera_sim::EpisodeResult) -> Result
                 RGBColor(230, 120, 0).stroke_width(2),
             )))
             .map_err(err)?;
-        }
-    }
-    root.present().map_err(err)?;
-    Ok(())
-}
-
-/// A chart with one slot per method along x (labelled by name) and `0..y_max` along y.
-fn method_chart<'a, 'b>(
-    root: &'a DrawingArea<BitMapBackend<'b>, plotters::coord::Shift>,
-    caption: &str,
-    methods: &[String],
-    y_max: f64,
-    y_desc: &str,
-) -> Result<Chart2d<'a, 'b>> {
-    let n = methods.len() as f64;
-    let mut c = ChartBuilder::on(root)
-        .margin(15)
-        .caption(caption, ("sans-serif", 16))
-        .x_label_area_size(40)
-        .y_label_area_size(50)
-        .build_cartesian_2d(-0.5..n - 0.5, 0.0..y_max)
-        .map_err(err)?;
-    c.configure_mesh()
-        .x_labels(methods.len())
-        .x_label_formatter(&|x| {
-            methods
-                .get(x.round().max(0.0) as usize)
-                .cloned()
-                .unwrap_or_default()
-        })
-        .y_desc(y_desc)
-        .draw()
-        .map_err(err)?;
-    Ok(c)
-}
-
-/// `sr.png` (success ratio per method and mode, Wilson 95% whiskers) and `t.png` (T of the
-/// successful episodes per method and mode, one dot each) of `sera bench table1`.
-pub fn table1(
-    dir: &Path,
-    cells: &[crate::table1::Cell],
-    rows: &[crate::table1::Row],
-    methods: &[String],
-) -> Result<()> {
-    ensure_font()?;
-    let colour = |mode: &str| {
-        if mode == "A" {
-            RGBColor(40, 90, 220)
-        } else {
-            RGBColor(240, 130, 0)
-        }
-    };
-    {
-        let out = dir.join("sr.png");
-        let root = BitMapBackend::new(&out, (900, 500)).into_drawing_area();
-        root.fill(&WHITE).map_err(err)?;
-        let mut c = method_chart(
-            &root,
-            "Success ratio per method: mode A (blue), mode B (orange), Wilson 95% interval",
-            methods,
-            100.0,
-            "SR (%)",
-        )?;
-        for (k, m) in methods.iter().enumerate() {
-            for (off, mode) in [(-0.15, "A"), (0.15, "B")] {
-                let Some(cell) = cells.iter().find(|c| &c.method == m && c.mode == mode) else {
-                    continue;
-                };
-                let x = k as f64 + off;
-                let col = colour(mode);
-                c.draw_series(std::iter::once(Rectangle::new(
-                    [(x - 0.12, 0.0), (x + 0.12, 100.0 * cell.success_ratio)],
-                    col.filled(),
-                )))
-                .map_err(err)?;
-                c.draw_series(std::iter::once(PathElement::new(
-                    vec![
-                        (x, 100.0 * cell.success_ci95.0),
-                        (x, 100.0 * cell.success_ci95.1),
-                    ],
-                    BLACK.stroke_width(2),
-                )))
-                .map_err(err)?;
-            }
-        }
-        root.present().map_err(err)?;
-    }
-    let t_max = rows
-        .iter()
-        .filter(|r| r.outcome == sera_sim::Outcome::Success)
-        .map(|r| r.total_s)
-        .fold(1.0, f64::max)
-        * 1.05;
-    let out = dir.join("t.png");
-    let root = BitMapBackend::new(&out, (900, 500)).into_drawing_area();
-    root.fill(&WHITE).map_err(err)?;
-    let mut c = method_chart(
-        &root,
-        "T of successful episodes: mode A (blue), mode B (orange); bar = mean",
-        methods,
-        t_max,
-        "T (s)",
-    )?;
-    for (k, m) in methods.iter().enumerate() {
-        for (off, mode) in [(-0.15, "A"), (0.15, "B")] {
-            let col = colour(mode);
-            let ts: Vec<f64> = rows
-                .iter()
-                .filter(|r| {
-                    &r.method == m && r.mode == mode && r.outcome == sera_sim::Outcome::Success
-                })
-                .map(|r| r.total_s)
-                .collect();
-            let x = k as f64 + off;
-            c.draw_series(ts.iter().enumerate().map(|(i, &t)| {
-                let jitter = ((i * 37) % 17) as f64 / 17.0 * 0.16 - 0.08;
-                Circle::new((x + jitter, t), 2, col.mix(0.6).filled())
-            }))
-            .map_err(err)?;
-            if !ts.is_empty() {
-                let mean = ts.iter().sum::<f64>() / ts.len() as f64;
-                c.draw_series(std::iter::once(PathElement::new(
-                    vec![(x - 0.12, mean), (x + 0.12, mean)],
-                    BLACK.stroke_width(3),
-                )))
-                .map_err(err)?;
-            }
         }
     }
     root.present().map_err(err)?;

@@ -1,13 +1,18 @@
-//! `sera run`: closed-loop episodes of SERA's controller against arm_1.
+//! `sera run`: closed-loop episodes of one method against arm_1, through `sera-bench`'s
+//! runner (the one `sera bench table1` uses: the same scenarios, certificates and
+//! records). This file parses arguments, loads the inputs and writes what it is asked to.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
 
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
+use sera_bench::table::Summary;
+use sera_bench::{Episode, Experiment, Inputs, Method, OmniscientSettings, Shard};
 use sera_graph::Roadmap;
 use sera_scene::Scene;
 use sera_sensors::{face_centre_sites, SensorSite, SiteRecord, UltrasonicModel};
-use sera_sim::{generate, run_episode, Behaviour, Mode, Outcome, SeraController, SeraSettings};
+use sera_sim::{Behaviour, EpisodeResult, Mode, Scenario, SeraSettings};
 
 /// Mode of operation (SPEC.md).
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -25,10 +30,21 @@ pub enum BehaviourArg {
     Scripted,
     /// Random targets in the overlap.
     Random,
-    /// Chases arm_2's end effector.
+    /// Chases arm_2 (per seed: start, re-aim period, aim, speed, delay).
     Adversarial,
     /// Does not move.
     Still,
+}
+
+impl From<BehaviourArg> for Behaviour {
+    fn from(b: BehaviourArg) -> Self {
+        match b {
+            BehaviourArg::Scripted => Behaviour::Scripted,
+            BehaviourArg::Random => Behaviour::Random,
+            BehaviourArg::Adversarial => Behaviour::Adversarial,
+            BehaviourArg::Still => Behaviour::Still,
+        }
+    }
 }
 
 /// `sera run`.
@@ -37,9 +53,10 @@ pub struct RunArgs {
     /// Model directory (for the scene).
     #[arg(long)]
     model: PathBuf,
-    /// Graph directory (from `sera build-graph`).
+    /// Graph directory (from `sera build-graph`); needed by the roadmap methods and the
+    /// latent plots.
     #[arg(long)]
-    graph: PathBuf,
+    graph: Option<PathBuf>,
     /// Sensors file (from `sera place-sensors`); default: one sensor at the centre of every
     /// face of arm_2's links.
     #[arg(long)]
@@ -60,12 +77,16 @@ pub struct RunArgs {
     /// Episodes (seeds seed, seed+1, …).
     #[arg(long, default_value_t = 1)]
     episodes: u64,
+    /// Time limit per arm_2 target (s of simulated time).
+    #[arg(long = "time-limit", default_value_t = 20.0)]
+    time_limit: f64,
     /// Planner of arm_2: `sera` (the latent roadmap), `drrt` (the Dynamic RRT* baseline,
-    /// same sensors and governor; `--graph` then only serves the latent plot), `mpnet` (the
-    /// MPNet baseline, with `--mpnet`) or `oracle` (SERA told arm_1's
-    /// true link boxes instead of its sensors: an upper bound, labelled as such).
-    #[arg(long, default_value = "sera")]
-    method: String,
+    /// same sensors and governor), `mpnet` (the MPNet baseline, with `--mpnet`),
+    /// `sera-joint` (SERA on a joint-space roadmap of the latent roadmap's size), `oracle`
+    /// (SERA told arm_1's true link boxes: an ablation, labelled as such) or `omniscient`
+    /// (the bound that knows arm_1's whole motion and plays its certificate).
+    #[arg(long, value_enum, default_value = "sera")]
+    method: Method,
     /// MPNet's networks (from `sera train-mpnet`), for `--method mpnet`.
     #[arg(long)]
     mpnet: Option<PathBuf>,
@@ -75,6 +96,9 @@ pub struct RunArgs {
     /// Controller settings (JSON object with any of `SeraSettings`' fields).
     #[arg(long)]
     settings: Option<PathBuf>,
+    /// Do not certify the scenarios (no omniscient planning; `certified` is then null).
+    #[arg(long)]
+    no_certify: bool,
     /// Write each episode's trace (JSON + CSV), plots and `summary.json` here.
     #[arg(long)]
     out: Option<PathBuf>,
@@ -107,56 +131,151 @@ pub fn load_sites(scene: &Scene, path: Option<&PathBuf>) -> Result<Vec<SensorSit
     }
 }
 
-/// Wilson score interval (95%) of `k` successes in `n`.
-pub fn wilson(k: usize, n: usize) -> (f64, f64) {
-    if n == 0 {
-        return (0.0, 1.0);
-    }
-    let (z, n, p) = (1.96f64, n as f64, k as f64 / n as f64);
-    let d = 1.0 + z * z / n;
-    let c = (p + z * z / (2.0 * n)) / d;
-    let h = z * ((p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt()) / d;
-    ((c - h).max(0.0), (c + h).min(1.0))
+/// Loads MPNet's networks from `dir` when given.
+pub fn load_mpnet(dir: Option<&PathBuf>) -> Result<Option<sera_mpnet::Mpnet>> {
+    dir.map(|d| {
+        sera_mpnet::io::load(d)
+            .map(|(net, _)| net)
+            .with_context(|| format!("loading MPNet model {}", d.display()))
+    })
+    .transpose()
 }
 
-/// The `p`-quantile (nearest rank) of `v`; 0 when empty.
-pub fn quantile(v: &[f64], p: f64) -> f64 {
-    let mut v = v.to_vec();
-    v.sort_by(f64::total_cmp);
-    if v.is_empty() {
-        0.0
-    } else {
-        v[((v.len() - 1) as f64 * p).round() as usize]
-    }
+/// What episodes run with, loaded once: the scene, sensors, settings and each method's
+/// inputs.
+#[derive(Debug)]
+pub struct Loaded {
+    /// The scene (from the model's card).
+    pub scene: Scene,
+    /// arm_2's sensors.
+    pub sites: Vec<SensorSite>,
+    /// Their model.
+    pub model: UltrasonicModel,
+    /// The separation model and SERA's settings.
+    pub settings: SeraSettings,
+    /// SERA's latent roadmap.
+    pub roadmap: Option<Roadmap>,
+    /// The ablation's joint-space roadmap (as many nodes as the latent one).
+    pub joint_roadmap: Option<Roadmap>,
+    /// MPNet's networks.
+    pub mpnet: Option<sera_mpnet::Mpnet>,
 }
 
-/// One episode's line of the summary.
-#[derive(Debug, Clone, serde::Serialize)]
-pub struct EpisodeRow {
-    /// Seed.
-    pub seed: u64,
-    /// Outcome.
-    pub outcome: Outcome,
-    /// Targets reached / of.
-    pub targets_reached: usize,
-    /// Targets.
-    pub targets: usize,
-    /// T (s).
-    pub total_s: f64,
-    /// Compute part (s).
-    pub compute_s: f64,
-    /// Execution part (s).
-    pub execution_s: f64,
-    /// Replans.
-    pub replans: usize,
-    /// Protective stops.
-    pub stops: usize,
-    /// Evasions.
-    pub evasions: usize,
-    /// Smallest true clearance (m).
-    pub min_clearance_m: f64,
-    /// Contact, for collisions.
-    pub contact: Option<String>,
+impl Loaded {
+    /// Loads what `methods` need: the model's scene, the roadmap of `graph`, MPNet's
+    /// networks, the default sensors (or `sites`), and for `sera-joint` a joint-space
+    /// roadmap of the latent roadmap's size (seeded by `seed`).
+    ///
+    /// # Errors
+    /// A file that cannot be read, or an input a method needs that is not given.
+    pub fn load(
+        model: &Path,
+        graph: Option<&PathBuf>,
+        mpnet: Option<&PathBuf>,
+        sites: Option<Vec<SensorSite>>,
+        methods: &[Method],
+        seed: u64,
+    ) -> Result<Self> {
+        let (_, card) =
+            sera_vae::load(model).with_context(|| format!("loading model {}", model.display()))?;
+        let scene = crate::graph_cmd::scene_of(&card)?;
+        let needs = |f: fn(sera_bench::Needs) -> bool| methods.iter().any(|m| f(m.needs()));
+        let roadmap = match graph {
+            Some(g) => Some(Roadmap::load(&g.join("roadmap.safetensors"))?),
+            None if needs(|n| n.roadmap || n.joint_roadmap) => {
+                anyhow::bail!("--graph DIR is needed by the methods sera, oracle and sera-joint (from `sera build-graph`)")
+            }
+            None => None,
+        };
+        let mpnet = load_mpnet(mpnet)?;
+        anyhow::ensure!(
+            mpnet.is_some() || !needs(|n| n.mpnet),
+            "method mpnet needs its networks: --mpnet DIR (from `sera train-mpnet`)"
+        );
+        let joint_roadmap = match (&roadmap, needs(|n| n.joint_roadmap)) {
+            (Some(r), true) => {
+                let map = sera_graph::roadmap::joint_space_roadmap_of_size(
+                    &scene,
+                    1,
+                    r.nodes.len(),
+                    8,
+                    seed,
+                )?;
+                eprintln!(
+                    "ablation roadmap: {} joint-space nodes, {} edges (latent roadmap: {} nodes, {} edges)",
+                    map.nodes.len(),
+                    map.edges.len(),
+                    r.nodes.len(),
+                    r.edges.len()
+                );
+                Some(map)
+            }
+            _ => None,
+        };
+        let sites = match sites {
+            Some(s) => s,
+            None => load_sites(&scene, None)?,
+        };
+        Ok(Self {
+            scene,
+            sites,
+            model: UltrasonicModel::default(),
+            settings: SeraSettings::default(),
+            roadmap,
+            joint_roadmap,
+            mpnet,
+        })
+    }
+
+    /// The runner's inputs.
+    pub fn inputs(&self) -> Inputs<'_> {
+        Inputs {
+            scene: &self.scene,
+            sites: &self.sites,
+            model: &self.model,
+            settings: &self.settings,
+            roadmap: self.roadmap.as_ref(),
+            joint_roadmap: self.joint_roadmap.as_ref(),
+            mpnet: self.mpnet.as_ref(),
+        }
+    }
+
+    /// Runs `exp` with a progress display on standard error; `on_episode` sees every
+    /// finished episode.
+    ///
+    /// # Errors
+    /// The runner's, or `on_episode`'s.
+    pub fn run(
+        &self,
+        exp: &Experiment,
+        on_episode: &(dyn Fn(&Scenario, &EpisodeResult, &Episode) -> Result<()> + Sync),
+    ) -> Result<Vec<Episode>> {
+        let bar: Mutex<Option<(String, crate::dataset_cmd::Progress)>> = Mutex::new(None);
+        let progress = |stage: &str, done: u64, total: u64| {
+            if let Ok(mut g) = bar.lock() {
+                if g.as_ref().is_none_or(|(s, _)| s != stage) {
+                    if let Some((_, p)) = g.take() {
+                        p.finish();
+                    }
+                    let label: &'static str = Box::leak(stage.to_string().into_boxed_str());
+                    *g = Some((stage.to_string(), crate::dataset_cmd::Progress::new(label)));
+                }
+                if let Some((_, p)) = g.as_ref() {
+                    p.update(done, total);
+                }
+            }
+        };
+        let callback = |sc: &Scenario, r: &EpisodeResult, e: &Episode| {
+            on_episode(sc, r, e).map_err(|err| sera_bench::BenchError::Invalid(format!("{err:#}")))
+        };
+        let out = sera_bench::run(&self.inputs(), exp, &progress, &callback);
+        if let Ok(mut g) = bar.lock() {
+            if let Some((_, p)) = g.take() {
+                p.finish();
+            }
+        }
+        Ok(out?)
+    }
 }
 
 /// Writes an episode's trace as CSV (one row per logged instant).
@@ -197,94 +316,11 @@ fn write_trace_csv(path: &std::path::Path, r: &sera_sim::EpisodeResult) -> Resul
     std::fs::write(path, s).with_context(|| format!("writing {}", path.display()))
 }
 
-/// The planners' models: the roadmap SERA plans on, MPNet's networks when loaded.
-#[derive(Debug, Clone, Copy)]
-pub struct Models<'a> {
-    /// SERA's roadmap.
-    pub roadmap: &'a Roadmap,
-    /// MPNet's networks (`--mpnet DIR`).
-    pub mpnet: Option<&'a sera_mpnet::Mpnet>,
-}
-
-/// Loads MPNet's networks from `dir` when given.
-pub fn load_mpnet(dir: Option<&PathBuf>) -> Result<Option<sera_mpnet::Mpnet>> {
-    dir.map(|d| {
-        sera_mpnet::io::load(d)
-            .map(|(net, _)| net)
-            .with_context(|| format!("loading MPNet model {}", d.display()))
-    })
-    .transpose()
-}
-
-/// A controller of arm_2 by name: `sera` (on the roadmap), `oracle` (SERA told arm_1's true
-/// geometry), `drrt` (the Dynamic RRT* baseline) or `mpnet` (the MPNet baseline; needs its
-/// networks); the baselines are seeded by the episode's `seed`.
-///
-/// # Errors
-/// An unknown name, `mpnet` without networks, or an arm the scene lacks.
-pub fn controller<'a>(
-    method: &str,
-    scene: &Scene,
-    models: Models<'a>,
-    sites: &[SensorSite],
-    model: &UltrasonicModel,
-    settings: &SeraSettings,
-    seed: u64,
-) -> Result<Box<dyn sera_sim::Controller + 'a>> {
-    let roadmap = models.roadmap;
-    Ok(match method {
-        "sera" | "oracle" => Box::new(SeraController::new(
-            scene,
-            roadmap,
-            sites.to_vec(),
-            model.clone(),
-            SeraSettings {
-                oracle: method == "oracle",
-                ..settings.clone()
-            },
-        )?),
-        "drrt" => Box::new(
-            sera_sim::DynamicRrtStar::new(
-                scene,
-                1,
-                sites.to_vec(),
-                model.clone(),
-                settings.clone(),
-                sera_sim::DrrtSettings {
-                    seed,
-                    ..Default::default()
-                },
-            )
-            .map_err(anyhow::Error::msg)?,
-        ),
-        "mpnet" => {
-            let net = models.mpnet.context(
-                "method mpnet needs its networks: --mpnet DIR (from `sera train-mpnet`)",
-            )?;
-            Box::new(
-                sera_sim::MpnetController::new(
-                    scene,
-                    net,
-                    sites.to_vec(),
-                    model.clone(),
-                    settings.clone(),
-                    seed,
-                )
-                .map_err(anyhow::Error::msg)?,
-            )
-        }
-        other => anyhow::bail!("--method {other}: unknown planner (sera, drrt, mpnet, oracle)"),
-    })
-}
-
 /// `sera run`.
 pub fn run(a: &RunArgs) -> Result<()> {
-    use rayon::prelude::*;
     let (vae, card) =
         sera_vae::load(&a.model).with_context(|| format!("loading model {}", a.model.display()))?;
     let scene = crate::graph_cmd::scene_of(&card)?;
-    let roadmap = Roadmap::load(&a.graph.join("roadmap.safetensors"))?;
-    let mpnet = load_mpnet(a.mpnet.as_ref())?;
     let sites = match (&a.sensors, a.layout.as_str()) {
         (Some(_), _) | (None, "faces") => load_sites(&scene, a.sensors.as_ref())?,
         (None, "grid2" | "grid3") => sera_sensors::placement::candidates(
@@ -300,144 +336,107 @@ pub fn run(a: &RunArgs) -> Result<()> {
             anyhow::bail!("--layout {other}: unknown sensor layout (faces, grid2, grid3)")
         }
     };
-    let model = UltrasonicModel::default();
+    let mut loaded = Loaded::load(
+        &a.model,
+        a.graph.as_ref(),
+        a.mpnet.as_ref(),
+        Some(sites),
+        &[a.method],
+        a.seed,
+    )?;
     let mode = match a.mode {
         ModeArg::A => Mode::A,
         ModeArg::B => Mode::B,
     };
-    let behaviour = match a.behaviour {
-        BehaviourArg::Scripted => Behaviour::Scripted,
-        BehaviourArg::Random => Behaviour::Random,
-        BehaviourArg::Adversarial => Behaviour::Adversarial,
-        BehaviourArg::Still => Behaviour::Still,
-    };
-    let mut settings: SeraSettings = match &a.settings {
-        Some(p) => serde_json::from_str(
+    let behaviour = Behaviour::from(a.behaviour);
+    if let Some(p) = &a.settings {
+        loaded.settings = serde_json::from_str(
             &std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
         )
-        .with_context(|| format!("{}: not a valid controller settings object", p.display()))?,
-        None => SeraSettings::default(),
-    };
-    settings.blind |= a.blind;
+        .with_context(|| format!("{}: not a valid controller settings object", p.display()))?;
+    }
+    loaded.settings.blind |= a.blind;
     if let Some(dir) = &a.out {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
+    let exp = Experiment {
+        methods: vec![a.method],
+        modes: vec![mode],
+        behaviours: vec![behaviour],
+        first_seed: a.seed,
+        trials: a.episodes,
+        time_limit_s: a.time_limit,
+        certify: !a.no_certify,
+        omniscient: OmniscientSettings::default(),
+        log_every: 10,
+        shard: Shard::ALL,
+    };
+    anyhow::ensure!(
+        a.method.runs_in(behaviour),
+        "--method omniscient cannot run an adversarial arm_1: it reacts to arm_2, so its motion cannot be known in advance"
+    );
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(a.threads.unwrap_or(0))
         .build()?;
-    let progress = crate::dataset_cmd::Progress::new("episodes");
-    let done = std::sync::atomic::AtomicU64::new(0);
-    let seeds: Vec<u64> = (a.seed..a.seed + a.episodes).collect();
-    let results: Vec<Result<(EpisodeRow, Vec<u64>)>> = pool.install(|| {
-        seeds
-            .par_iter()
-            .map(|&seed| -> Result<(EpisodeRow, Vec<u64>)> {
-                let scenario = generate(&scene, seed, mode, behaviour);
-                anyhow::ensure!(
-                    !scenario.arm2_targets.is_empty(),
-                    "seed {seed}: no reachable target for arm_2 was found"
-                );
-                let models = Models {
-                    roadmap: &roadmap,
-                    mpnet: mpnet.as_ref(),
-                };
-                let mut c = controller(&a.method, &scene, models, &sites, &model, &settings, seed)?;
-                let r = run_episode(&scene, &scenario, &sites, &model, c.as_mut(), 10);
-                if let Some(dir) = &a.out {
-                    let f = dir.join(format!("episode_{seed}.json"));
-                    std::fs::write(
-                        &f,
-                        serde_json::to_string(
-                            &serde_json::json!({"scenario": scenario, "result": r}),
-                        )?,
-                    )
-                    .with_context(|| format!("writing {}", f.display()))?;
-                    write_trace_csv(&dir.join(format!("episode_{seed}.csv")), &r)?;
-                    if seed < a.seed + a.plots {
-                        if let Some(bx) = card.latent_box {
-                            crate::plots::episode_latent(
-                                &dir.join(format!("episode_{seed}_latent.png")),
-                                &vae,
-                                &roadmap,
-                                bx,
-                                &r,
-                            )?;
-                        }
-                        crate::plots::episode_clearance(
-                            &dir.join(format!("episode_{seed}_clearance.png")),
-                            &r,
-                        )?;
-                    }
-                }
-                let row = EpisodeRow {
-                    seed,
-                    outcome: r.outcome,
-                    targets_reached: r.targets_reached,
-                    targets: scenario.arm2_targets.len(),
-                    total_s: r.total_s,
-                    compute_s: r.compute_s,
-                    execution_s: r.execution_s,
-                    replans: r.stats.replans,
-                    stops: r.stats.stops,
-                    evasions: r.stats.evasions,
-                    min_clearance_m: r.min_clearance_m,
-                    contact: r.contact.as_ref().map(|c| c.to_string()),
-                };
-                let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-                progress.update(n, seeds.len() as u64);
-                Ok((row, r.stats.replan_ns.clone()))
-            })
-            .collect()
-    });
-    progress.finish();
-    let mut rows = Vec::new();
-    let mut latencies = Vec::new();
-    for r in results {
-        let (row, lat) = r?;
-        rows.push(row);
-        latencies.extend(lat.into_iter().map(|ns| ns as f64 / 1e3));
-    }
-    let count = |o: Outcome| rows.iter().filter(|r| r.outcome == o).count();
-    let (ok, coll, timeout) = (
-        count(Outcome::Success),
-        count(Outcome::Collision),
-        count(Outcome::Timeout),
-    );
-    let n = rows.len();
-    let (lo, hi) = wilson(ok, n);
-    let succ: Vec<&EpisodeRow> = rows
-        .iter()
-        .filter(|r| r.outcome == Outcome::Success)
-        .collect();
-    let mean = |v: Vec<f64>| {
-        if v.is_empty() {
-            0.0
-        } else {
-            v.iter().sum::<f64>() / v.len() as f64
+    let write_files = |sc: &Scenario, r: &EpisodeResult, e: &Episode| -> Result<()> {
+        let Some(dir) = &a.out else { return Ok(()) };
+        let seed = sc.seed;
+        let f = dir.join(format!("episode_{seed}.json"));
+        std::fs::write(
+            &f,
+            serde_json::to_string(&serde_json::json!({"scenario": sc, "result": r, "record": e}))?,
+        )
+        .with_context(|| format!("writing {}", f.display()))?;
+        write_trace_csv(&dir.join(format!("episode_{seed}.csv")), r)?;
+        if seed < a.seed + a.plots {
+            if let (Some(bx), Some(map)) = (card.latent_box, loaded.roadmap.as_ref()) {
+                crate::plots::episode_latent(
+                    &dir.join(format!("episode_{seed}_latent.png")),
+                    &vae,
+                    map,
+                    bx,
+                    r,
+                )?;
+            }
+            crate::plots::episode_clearance(&dir.join(format!("episode_{seed}_clearance.png")), r)?;
         }
+        Ok(())
     };
+    let rows = pool.install(|| loaded.run(&exp, &write_files))?;
+    let all: Vec<&Episode> = rows.iter().collect();
+    let s = Summary::of(&all);
+    let latencies: Vec<f64> = rows
+        .iter()
+        .flat_map(|r| r.replan_us.iter().copied())
+        .collect();
+    let certified = rows.iter().filter(|r| r.certified == Some(true)).count();
     let summary = serde_json::json!({
-        "controller": if settings.blind { format!("{} (blind ablation)", a.method) } else { a.method.clone() },
-        "mode": format!("{mode:?}"),
-        "behaviour": format!("{behaviour:?}").to_lowercase(),
-        "episodes": n,
+        "controller": if loaded.settings.blind { format!("{} (blind ablation)", a.method.name()) } else { a.method.name().to_string() },
+        "mode": mode,
+        "behaviour": behaviour,
+        "episodes": rows.len(),
         "first_seed": a.seed,
-        "success": ok,
-        "collision": coll,
-        "timeout": timeout,
-        "success_ratio": ok as f64 / n.max(1) as f64,
-        "success_ratio_ci95": [lo, hi],
-        "total_s_mean_success": mean(succ.iter().map(|r| r.total_s).collect()),
-        "compute_s_mean_success": mean(succ.iter().map(|r| r.compute_s).collect()),
-        "execution_s_mean_success": mean(succ.iter().map(|r| r.execution_s).collect()),
-        "replans_per_episode": mean(rows.iter().map(|r| r.replans as f64).collect()),
-        "stops_per_episode": mean(rows.iter().map(|r| r.stops as f64).collect()),
-        "replan_latency_us_p50": quantile(&latencies, 0.5),
-        "replan_latency_us_p99": quantile(&latencies, 0.99),
+        "time_limit_s": a.time_limit,
+        "success": s.success,
+        "collision": s.collision,
+        "collision_arm2_moving": s.collision_arm2_moving,
+        "collision_arm1_into_stopped_arm2": s.collision_arm1_into_stopped_arm2,
+        "timeout": s.timeout,
+        "certified": if a.no_certify { None } else { Some(certified) },
+        "success_ratio": s.success_ratio,
+        "success_ratio_ci95": [s.success_ci95.0, s.success_ci95.1],
+        "total_s_mean_success": s.t_total_s,
+        "compute_s_mean_success": s.compute_s,
+        "execution_s_mean_success": s.execution_s,
+        "t_over_t_star_median": s.t_over_t_star,
+        "replans_per_episode": s.replans_per_episode,
+        "stops_per_episode": sera_bench::stats::mean(&rows.iter().map(|r| r.stops as f64).collect::<Vec<_>>()),
+        "replan_latency_us_p50": s.replan_us_p50,
+        "replan_latency_us_p99": s.replan_us_p99,
         "replans_timed": latencies.len(),
-        "roadmap": {"nodes": roadmap.nodes.len(), "edges": roadmap.edges.len()},
-        "sensors": sites.len(),
-        "settings": settings,
+        "roadmap": loaded.roadmap.as_ref().map(|m| serde_json::json!({"nodes": m.nodes.len(), "edges": m.edges.len()})),
+        "sensors": loaded.sites.len(),
+        "settings": loaded.settings,
         "episodes_detail": rows,
     });
     if let Some(dir) = &a.out {
@@ -450,31 +449,46 @@ pub fn run(a: &RunArgs) -> Result<()> {
         return Ok(());
     }
     for r in &rows {
+        let cert = match (r.certified, r.t_star_s) {
+            (Some(true), Some(t)) => format!(", certified (T* {t:.2} s)"),
+            (Some(false), _) => ", not certified".to_string(),
+            _ => String::new(),
+        };
         println!(
-            "seed {}: {:?} ({} of {} targets) T = {:.2} s (compute {:.4} s + execution {:.2} s), replans {}, stops {}, evasions {}, min clearance {:.3} m{}",
+            "seed {}: {:?} ({} of {} targets) T = {:.2} s (compute {:.4} s + execution {:.2} s), replans {}, stops {}, evasions {}, min clearance {:.3} m{}{cert}",
             r.seed,
             r.outcome,
             r.targets_reached,
             r.targets,
-            r.total_s,
+            r.t_total_s,
             r.compute_s,
             r.execution_s,
             r.replans,
             r.stops,
             r.evasions,
             r.min_clearance_m,
-            r.contact.as_ref().map(|c| format!(", contact {c}")).unwrap_or_default()
+            r.contact
+                .as_ref()
+                .map(|c| format!(", contact {c} at {:.3} s ({:?})", c.t_s, c.fault))
+                .unwrap_or_default()
         );
     }
+    let n = rows.len();
+    let opt = |x: Option<f64>, p: usize| x.map_or("—".to_string(), |v| format!("{v:.p$}"));
     println!(
-        "{n} episodes: {ok} success ({:.1}%, 95% CI {:.1}–{:.1}%), {coll} collision, {timeout} timeout; T {:.2} s mean over successes; replans {:.2}/episode, latency p50 {:.0} µs, p99 {:.0} µs",
-        100.0 * ok as f64 / n.max(1) as f64,
-        100.0 * lo,
-        100.0 * hi,
-        summary["total_s_mean_success"].as_f64().unwrap_or(0.0),
-        summary["replans_per_episode"].as_f64().unwrap_or(0.0),
-        summary["replan_latency_us_p50"].as_f64().unwrap_or(0.0),
-        summary["replan_latency_us_p99"].as_f64().unwrap_or(0.0),
+        "{n} episodes: {} success ({:.1}%, 95% CI {:.1}–{:.1}%), {} collision ({} with arm_2 moving), {} timeout{}; T {} s mean over successes; replans {:.2}/episode, latency p50 {} µs, p99 {} µs",
+        s.success,
+        100.0 * s.success_ratio,
+        100.0 * s.success_ci95.0,
+        100.0 * s.success_ci95.1,
+        s.collision,
+        s.collision_arm2_moving,
+        s.timeout,
+        if a.no_certify { String::new() } else { format!("; {certified} certified") },
+        opt(s.t_total_s, 2),
+        s.replans_per_episode,
+        opt(s.replan_us_p50, 0),
+        opt(s.replan_us_p99, 0),
     );
     Ok(())
 }

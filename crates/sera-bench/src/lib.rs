@@ -11,7 +11,19 @@
 //! `sera_sim::generate`, certificates from [`omniscient::certify`] once per scenario, and
 //! faults from the simulator's ground truth.
 
+pub mod method;
 pub mod omniscient;
+pub mod plots;
+pub mod runner;
+pub mod stats;
+pub mod table;
+
+pub use method::{Inputs, Method, Needs};
+pub use omniscient::{
+    certify, Certificate, OmniscientController, OmniscientSettings, SpaceTimeMap,
+};
+pub use runner::{run, Episode, Experiment, Shard};
+pub use table::Table1;
 
 /// Errors of the experiment layer.
 #[derive(Debug, thiserror::Error)]
