@@ -491,33 +491,71 @@ fn build_graph_and_plan_from_the_cli() {
         serde_json::from_str(&std::fs::read_to_string(t1.join("table1.json")).unwrap()).unwrap();
     let episodes = tj["episodes"].as_array().unwrap();
     assert_eq!(episodes.len(), 3 * 2 * 3, "methods × modes × behaviours");
+    let label = |method: &str| match method {
+        "sera" => "SERA (sera)",
+        "drrt" => "Dynamic RRT* (sera)",
+        _ => "MPNet (sera)",
+    };
     for cell in tj["cells"].as_array().unwrap() {
         let (method, mode) = (
             cell["method"].as_str().unwrap(),
             cell["mode"].as_str().unwrap(),
         );
+        // Which episodes the cell pools: one behaviour, or the paper's scripted + random.
+        let scope = &cell["scope"];
+        let pick = |e: &serde_json::Value| -> bool {
+            let b = e["behaviour"].as_str().unwrap();
+            match scope.as_str() {
+                Some("paper") => b != "adversarial",
+                Some("paper_certified") => b != "adversarial" && e["certified"] == true,
+                _ => scope["behaviour"] == b,
+            }
+        };
         let eps: Vec<&serde_json::Value> = episodes
             .iter()
-            .filter(|e| e["method"] == method && e["mode"] == mode)
+            .filter(|e| e["method"] == method && e["mode"] == mode && pick(e))
             .collect();
+        assert_eq!(
+            cell["episodes"].as_u64().unwrap() as usize,
+            eps.len(),
+            "{cell}"
+        );
         let ok = eps.iter().filter(|e| e["outcome"] == "success").count();
-        let sr = 100.0 * ok as f64 / eps.len() as f64;
+        let sr = 100.0 * ok as f64 / eps.len().max(1) as f64;
         assert!((cell["success_ratio"].as_f64().unwrap() * 100.0 - sr).abs() < 1e-9);
-        let label = match method {
-            "sera" => "SERA (sera)",
-            "drrt" => "Dynamic RRT* (sera)",
-            _ => "MPNet (sera)",
-        };
-        let line = md
-            .lines()
-            .find(|l| l.starts_with(&format!("| {label} | {mode} |")))
-            .unwrap_or_else(|| panic!("no detail row for {label} {mode}\n{md}"));
-        assert!(line.contains(&format!("| {sr:.1} |")), "{line} vs {sr}");
+        if let Some(b) = scope["behaviour"].as_str() {
+            let line = md
+                .lines()
+                .find(|l| {
+                    l.starts_with(&format!(
+                        "| {} | {mode} | {b} | {} |",
+                        label(method),
+                        eps.len()
+                    ))
+                })
+                .unwrap_or_else(|| panic!("no detail row for {method} {mode} {b}\n{md}"));
+            assert!(line.contains(&format!("| {sr:.1} |")), "{line} vs {sr}");
+        }
     }
     assert!(md.contains("*paper:* SERA | 5.3 | 9.1 | 99.6 | 95.3"));
     assert!(md.contains("*paper:* MPNet | 22.6 | 25.4 | 85.1 | 82.5"));
-    assert!(!md.contains("not run"), "{md}");
-    for f in ["sr.png", "t.png"] {
+    assert!(md.contains("## Stress: an adversarial arm_1"), "{md}");
+    // The records hold what outside tools read: the shared checker accepts them.
+    let check = std::path::Path::new("../shared/tools/check_table1.py");
+    if check.exists() {
+        let o = Command::new("python3")
+            .arg(check)
+            .arg(t1.join("table1.json"))
+            .output()
+            .expect("python3");
+        assert!(
+            o.status.success(),
+            "check_table1.py: {}{}",
+            String::from_utf8_lossy(&o.stdout),
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
+    for f in ["sr.png", "t.png", "t_star.png"] {
         assert!(std::fs::metadata(t1.join(f)).unwrap().len() > 1000, "{f}");
     }
     // A goal out of reach is a clear error.

@@ -580,10 +580,11 @@ impl<'a> Planner<'a> {
             if a > until.saturating_add(steps) {
                 break;
             }
+            let Some(by_deadline) = leg.deadline.checked_sub(steps) else {
+                return None; // the motion alone takes longer than the time left
+            };
             let mut t = arrive.max(a.saturating_sub(steps));
-            let latest = until
-                .min(e.saturating_sub(steps))
-                .min(leg.deadline.saturating_sub(steps));
+            let latest = until.min(e.saturating_sub(steps)).min(by_deadline);
             while t <= latest {
                 if self.edge_free(leg, u, v, t, steps) {
                     return Some((t, t + steps, e));
@@ -739,8 +740,10 @@ impl<'a> Planner<'a> {
                 };
                 // Never later than the search's own arrival at the goal.
                 let by = if last { e.min(depart_v) } else { depart_v };
+                let Some(latest) = by.checked_sub(steps).map(|l| l.min(until_u)) else {
+                    continue;
+                };
                 let mut t = arrive_u.max(a.saturating_sub(steps));
-                let latest = until_u.min(by.saturating_sub(steps));
                 while t <= latest {
                     if self.edge_free(leg, u, v, t, steps) {
                         taken = Some((j, t, t + steps));

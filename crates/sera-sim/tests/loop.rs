@@ -92,7 +92,10 @@ fn sera_replans_around_arm_1_parked_across_its_path_and_blind_it_collides() {
             replans += seeing.stats.replans;
         }
         if blind.outcome == Outcome::Collision {
-            assert!(blind.contact.as_deref().unwrap_or("").contains("arm_1"));
+            let c = blind.contact.as_ref().expect("a collision has its contact");
+            assert!(c.to_string().contains("arm_1"), "{c}");
+            // Blind, arm_2 drives into the parked arm_1: its fault, and no sensor was read.
+            assert_eq!(c.fault, sera_sim::Fault::Arm2Moving, "{c:?}");
             assert!(blind.min_clearance_m <= 0.0);
             assert_eq!(blind.stats.replans, 0);
             blind_hits += 1;
