@@ -39,11 +39,14 @@ fn every_certified_episode_succeeds_in_the_simulator_at_t_star() {
             }
         }
     }
+    // Built here, not inside the parallel loop: a rayon worker blocked on the OnceLock
+    // while another builds the map with rayon would deadlock.
+    let map = map();
     let results: Vec<(Mode, Behaviour, u64, bool)> = cases
         .par_iter()
         .map(|&(mode, b, seed)| {
             let sc = generate(scene, seed, mode, b);
-            let c = certify(scene, map(), &sc, &s);
+            let c = certify(scene, map, &sc, &s);
             let Some(true) = c.certified else {
                 return (mode, b, seed, false);
             };
