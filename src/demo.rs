@@ -282,7 +282,7 @@ pub fn run(a: &DemoArgs) -> Result<()> {
     st.run(
         "closed-loop episodes",
         &format!(
-            "run --model {} --graph {} --mode a|b --behaviour scripted|random|adversarial --episodes {} --out {}/MODE-BEHAVIOUR",
+            "run --model {} --graph {} --mode a|b --behaviour scripted|random|adversarial --episodes {} --no-certify --out {}/MODE-BEHAVIOUR",
             s(&model),
             s(&graph),
             a.episodes,
@@ -307,6 +307,7 @@ pub fn run(a: &DemoArgs) -> Result<()> {
                         &a.episodes.to_string(),
                         "--plots",
                         "1",
+                        "--no-certify",
                         "--out",
                         &s(&dir),
                     ]
@@ -329,7 +330,7 @@ pub fn run(a: &DemoArgs) -> Result<()> {
         "--mpnet",
         &s(&mpnet),
         "--methods",
-        "sera,drrt,mpnet",
+        "sera,drrt,mpnet,omniscient",
         "--trials",
         &a.trials.to_string(),
         "--seed",
@@ -499,13 +500,13 @@ fn report_parts(
     let md = std::fs::read_to_string(out.join("table1/table1.md")).unwrap_or_default();
     sections.push(Section {
         heading: "Table 1 (small)".into(),
-        paragraphs: vec![format!("SERA, Dynamic RRT* and MPNet on the same {} seed(s) per mode and behaviour; the paper's published numbers in their own rows. A small run: see `sera bench table1 --trials 100` for one with a few hundred episodes per cell.", a.trials)],
+        paragraphs: vec![format!("SERA, Dynamic RRT* and MPNet on the same {} seed(s) per mode and behaviour, beside the omniscient bound (told arm_1's whole motion, it certifies each scripted and random scenario and gives its reference time T*); the paper's published numbers in their own rows. A small run: see `sera bench table1 --trials 100` for one with a few hundred episodes per cell.", a.trials)],
         tables: md
             .split("\n\n")
             .filter(|b| b.trim_start().starts_with('|'))
             .map(String::from)
             .collect(),
-        figures: ["sr.png", "t.png"]
+        figures: ["sr.png", "t.png", "t_star.png"]
             .iter()
             .map(|f| (f.to_string(), out.join("table1").join(f)))
             .filter(|(_, p)| p.exists())
