@@ -343,3 +343,117 @@ fn unknown_toml_key_is_named() {
         &["/no/such/scene.toml"],
     );
 }
+
+#[test]
+fn table1_shards_merge_into_the_whole_table_and_bad_shards_are_refused() {
+    let model = "assets/demo/model";
+    let dirs: Vec<PathBuf> = (0..2).map(|i| temp_dir(&format!("shard{i}"))).collect();
+    for (i, d) in dirs.iter().enumerate() {
+        let shard = format!("{i}/2");
+        let o = sera(&[
+            "bench",
+            "table1",
+            "--model",
+            model,
+            "--methods",
+            "omniscient",
+            "--behaviours",
+            "scripted",
+            "--trials",
+            "3",
+            "--seed",
+            "1000",
+            "--time-limit",
+            "15",
+            "--shard",
+            &shard,
+            "--out",
+            &d.display().to_string(),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    let merged = temp_dir("merged");
+    let m = merged.display().to_string();
+    let (a, b) = (dirs[0].display().to_string(), dirs[1].display().to_string());
+    let o = sera(&["bench", "table1", "--merge", &a, &b, "--out", &m]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let t: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(merged.join("table1.json")).unwrap())
+            .unwrap();
+    let eps = t["episodes"].as_array().unwrap();
+    // 2 modes × 3 seeds, in canonical order (mode, then seed), each once.
+    let keys: Vec<(String, u64)> = eps
+        .iter()
+        .map(|e| {
+            (
+                e["mode"].as_str().unwrap().to_string(),
+                e["seed"].as_u64().unwrap(),
+            )
+        })
+        .collect();
+    let want: Vec<(String, u64)> = ["A", "B"]
+        .iter()
+        .flat_map(|m| (1000..1003).map(move |s| (m.to_string(), s)))
+        .collect();
+    assert_eq!(keys, want);
+    for e in eps {
+        assert_eq!(e["time_limit_s"], 15.0);
+        assert_eq!(e["method"], "omniscient");
+    }
+    assert_eq!(t["time_limit_s"], 15.0);
+    assert_eq!(t["merged_from"].as_array().unwrap().len(), 2);
+    // Each record is the shard's own, unchanged.
+    for d in &dirs {
+        let s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(d.join("table1.json")).unwrap()).unwrap();
+        for e in s["episodes"].as_array().unwrap() {
+            assert!(eps.contains(e), "{e}");
+        }
+    }
+    assert!(std::fs::read_to_string(merged.join("table1.md"))
+        .unwrap()
+        .contains("Merged from 2 shards"));
+    // One shard alone, the same shard twice, or a bad shard text: clear errors.
+    fails_with(
+        &["bench", "table1", "--merge", &a, "--out", &m],
+        &["shard 1/2 is missing"],
+    );
+    fails_with(
+        &["bench", "table1", "--merge", &a, &a, "--out", &m],
+        &["given twice"],
+    );
+    fails_with(
+        &[
+            "bench", "table1", "--model", model, "--shard", "2/2", "--out", &m,
+        ],
+        &["--shard 2/2"],
+    );
+    fails_with(
+        &[
+            "bench",
+            "table1",
+            "--model",
+            model,
+            "--methods",
+            "sera",
+            "--out",
+            &m,
+        ],
+        &["--graph"],
+    );
+    fails_with(
+        &[
+            "bench",
+            "table1",
+            "--model",
+            model,
+            "--time-limit",
+            "0",
+            "--methods",
+            "omniscient",
+            "--out",
+            &m,
+        ],
+        &["time limit"],
+    );
+}

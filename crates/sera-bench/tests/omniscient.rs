@@ -78,9 +78,9 @@ fn every_certified_episode_succeeds_in_the_simulator_at_t_star() {
                 .chain(r.trace.iter().map(|row| &row.q2))
                 .collect();
             for w in q.windows(3) {
-                for j in 0..6 {
-                    let v1 = (w[1][j] - w[0][j]) / dt;
-                    let v2 = (w[2][j] - w[1][j]) / dt;
+                for ((a, b), c) in w[0].iter().zip(w[1].iter()).zip(w[2].iter()) {
+                    let v1 = (b - a) / dt;
+                    let v2 = (c - b) / dt;
                     assert!(v2.abs() <= s.speed_rad_s + 1e-9, "speed {v2}");
                     // A sampled trapezoid's step-to-step change stays within a·dt (+ the
                     // rounding of sampling a corner).

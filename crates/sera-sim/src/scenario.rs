@@ -290,18 +290,16 @@ pub const MAX_DRAWS: u32 = 64;
 /// from it (`redraws` counts them; the first draw is the seed's own stream). The
 /// adversary's parameters come from a stream of their own, so they never change the rest.
 pub fn generate(scene: &Scene, seed: u64, mode: Mode, behaviour: Behaviour) -> Scenario {
-    let mut last = None;
     for redraw in 0..MAX_DRAWS {
-        match draw(scene, seed, redraw, mode, behaviour) {
-            Ok(sc) => return sc,
-            Err(partial) => last = Some(partial),
+        let (sc, complete) = draw(scene, seed, redraw, mode, behaviour);
+        if complete {
+            return sc;
         }
     }
-    last.unwrap_or_else(|| {
-        let mut sc = draw(scene, seed, 0, mode, behaviour).unwrap_or_else(|p| p);
-        sc.arm2_targets.clear();
-        sc
-    })
+    // Nothing met the rules: a scenario without targets, which callers report.
+    let (mut sc, _) = draw(scene, seed, 0, mode, behaviour);
+    sc.arm2_targets.clear();
+    sc
 }
 
 /// The RNG of draw `redraw` of `seed` (stream `salt`): the seed's own for the first draw.
@@ -315,14 +313,14 @@ fn stream(seed: u64, salt: u64, redraw: u32) -> ChaCha8Rng {
     }
 }
 
-/// One draw; `Err` with what was drawn when a rule could not be met.
+/// One draw, and whether it met every rule.
 fn draw(
     scene: &Scene,
     seed: u64,
     redraw: u32,
     mode: Mode,
     behaviour: Behaviour,
-) -> Result<Scenario, Scenario> {
+) -> (Scenario, bool) {
     let mut rng = stream(seed, 0, redraw);
     let n = Scenario::targets_of(mode);
     let q1_start = vec![-1.2, -0.3, 0.6, 0.0, 0.3, 0.0];
@@ -462,11 +460,7 @@ fn draw(
         adversary,
         redraws: redraw,
     };
-    if complete {
-        Ok(sc)
-    } else {
-        Err(sc)
-    }
+    (sc, complete)
 }
 
 /// True arm–arm clearance with arm_1 at `q1` and arm_2 at `q2` (m).
