@@ -7,6 +7,7 @@ use std::path::Path;
 
 use anyhow::{anyhow, bail, Result};
 use plotters::prelude::*;
+use sera_bench::plots::Chart2d;
 use sera_scene::Scene;
 use sera_sensors::placement::FaceContacts;
 use sera_sensors::SensorSite;
@@ -418,12 +419,6 @@ fn decoded_safe(vae: &sera_vae::Vae, latent_box: [f64; 4], g: usize) -> Vec<f32>
     vae.decode_batch(&z, &mut j, &mut p, &mut sera_vae::Scratch::default());
     p
 }
-
-type Chart2d<'a, 'b> = ChartContext<
-    'a,
-    BitMapBackend<'b>,
-    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
->;
 
 /// A chart over the latent box (axes z1, z2) with the decoded map `p` (a square grid from
 /// [`decoded_safe`]) drawn as cells: `colours[0]` where safe, `colours[1]` where colliding.

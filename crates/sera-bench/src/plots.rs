@@ -52,7 +52,8 @@ fn err<E: std::fmt::Display>(e: E) -> BenchError {
     BenchError::Invalid(format!("drawing a plot: {e}"))
 }
 
-type Chart2d<'a, 'b> = ChartContext<
+/// A 2-D chart on a bitmap with `f64` axes (the CLI's figures use it too).
+pub type Chart2d<'a, 'b> = ChartContext<
     'a,
     BitMapBackend<'b>,
     Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
