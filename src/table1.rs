@@ -105,13 +105,20 @@ pub fn run(a: &Table1Args) -> Result<()> {
         .map(Shard::parse)
         .transpose()?
         .unwrap_or(Shard::ALL);
-    let methods = a.methods.clone().unwrap_or_else(|| {
+    let mut methods = a.methods.clone().unwrap_or_else(|| {
         let mut m = vec![Method::Sera, Method::Drrt];
         if a.mpnet.is_some() {
             m.push(Method::Mpnet);
         }
         m.extend([Method::SeraJoint, Method::Omniscient]);
         m
+    });
+    // A method named twice runs once, where it was first named.
+    let mut seen = Vec::new();
+    methods.retain(|m| {
+        let first = !seen.contains(m);
+        seen.push(*m);
+        first
     });
     let exp = Experiment {
         methods,
