@@ -460,7 +460,14 @@ fn draw(
         adversary,
         redraws: redraw,
     };
-    (sc, complete)
+    // The rules themselves, checked on what was drawn (the checks above draw toward them).
+    let clear = complete
+        && sc.rests().iter().all(|r| {
+            sc.arm2_targets[r.targets.clone()]
+                .iter()
+                .all(|(_, q2)| clearance(&mut ctx, r.q1, q2) >= PARK_CLEARANCE_M)
+        });
+    (sc, clear)
 }
 
 /// True arm–arm clearance with arm_1 at `q1` and arm_2 at `q2` (m).
