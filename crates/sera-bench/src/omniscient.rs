@@ -372,7 +372,9 @@ impl<'a> Planner<'a> {
         id
     }
 
-    /// arm_1 from step `k0` on, arm_2's target index staying `target`.
+    /// arm_1 from step `k0` on, arm_2's target index staying `target`, predicted until it
+    /// stops or until `horizon`; arm_2 must reach `goal` by step `deadline`.
+    #[allow(clippy::too_many_arguments)]
     fn predict(
         &self,
         motion: &Arm1Motion,
@@ -380,6 +382,7 @@ impl<'a> Planner<'a> {
         k0: u32,
         target: usize,
         goal: u32,
+        horizon: u32,
         deadline: u32,
     ) -> Leg {
         let mut m = motion.clone();
@@ -387,7 +390,7 @@ impl<'a> Planner<'a> {
         let mut traj = vec![q.clone()];
         let mut k = k0;
         let mut b1 = 0.0f64;
-        while !m.settled(&q, target) && k < deadline {
+        while !m.settled(&q, target) && k < horizon {
             let before = q.clone();
             m.step(&mut q, k as usize, target, None);
             let dq: Vec<f64> = q.iter().zip(&before).map(|(a, b)| a - b).collect();
@@ -834,8 +837,7 @@ pub fn certify(
     let mut q2 = Vec::new();
     for (i, &goal) in goals.iter().enumerate() {
         let deadline = k0 + limit_steps;
-        let mut leg = planner.predict(&motion, &q1, k0, i, goal, deadline.max(at.1) + 1);
-        leg.deadline = deadline;
+        let mut leg = planner.predict(&motion, &q1, k0, i, goal, deadline.max(at.1) + 1, deadline);
         // The last millimetres of the previous leg, against this leg's arm_1.
         if at.1 > k0 {
             let tail = plan.clone();
