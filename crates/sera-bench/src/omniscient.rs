@@ -43,6 +43,7 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 use sera_graph::plan::{segment_progress, segment_time};
+use sera_graph::roadmap::max_joint_change;
 use sera_scene::{PairMask, QueryContext, Scene, SweptSettings};
 use sera_sim::sim::REACHED_M;
 use sera_sim::{Arm1Motion, Behaviour, Controller, ControllerStats, Observation, Scenario};
@@ -182,7 +183,7 @@ impl TimedPlan {
 
 /// Samples `s` at fractional step `m` after its departure (clamped to its ends).
 fn sample_segment(s: &Segment, m: f64, p: &TimedPlan, out: &mut Vec<f64>) {
-    let d = max_abs_diff(&s.from, &s.to);
+    let d = max_joint_change(&s.from, &s.to);
     let frac = |j: f64| -> f64 {
         if d <= 0.0 || j >= f64::from(s.steps) {
             1.0
@@ -199,13 +200,6 @@ fn sample_segment(s: &Segment, m: f64, p: &TimedPlan, out: &mut Vec<f64>) {
     let f = a + w * (b - a);
     out.clear();
     out.extend(s.from.iter().zip(&s.to).map(|(x, y)| x + f * (y - x)));
-}
-
-fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
-    a.iter()
-        .zip(b)
-        .map(|(x, y)| (x - y).abs())
-        .fold(0.0, f64::max)
 }
 
 /// What the omniscient planner found for one episode.
@@ -324,7 +318,11 @@ impl<'a> Planner<'a> {
     }
 
     fn steps_of(&self, a: &[f64], b: &[f64]) -> u32 {
-        let t = segment_time(max_abs_diff(a, b), self.s.speed_rad_s, self.s.accel_rad_s2);
+        let t = segment_time(
+            max_joint_change(a, b),
+            self.s.speed_rad_s,
+            self.s.accel_rad_s2,
+        );
         ((t / self.dt - 1e-9).ceil() as u32).max(1)
     }
 
@@ -394,7 +392,7 @@ impl<'a> Planner<'a> {
             let before = q.clone();
             m.step(&mut q, k as usize, target, None);
             let dq: Vec<f64> = q.iter().zip(&before).map(|(a, b)| a - b).collect();
-            let rate = max_abs_diff(&q, &before) / self.dt;
+            let rate = max_joint_change(&q, &before) / self.dt;
             b1 = b1.max(point_speed(&self.levers[0], &dq, rate));
             traj.push(q.clone());
             k += 1;
@@ -556,7 +554,7 @@ impl<'a> Planner<'a> {
             return d;
         }
         let (a, g) = (&self.nodes[u as usize], &self.nodes[leg.goal as usize]);
-        let ok = max_abs_diff(a, g) <= self.s.direct_radius_rad
+        let ok = max_joint_change(a, g) <= self.s.direct_radius_rad
             && solo
                 .swept_check(&[a], &[g], PairMask::ALL, &SweptSettings::default())
                 .is_free();
@@ -622,7 +620,7 @@ impl<'a> Planner<'a> {
             .ok_or_else(|| format!("arm_2 cannot stay at its start of the leg at step {arrive}"))?;
         let goal_q = self.nodes[leg.goal as usize].clone();
         let h = |p: &Self, n: u32| -> f64 {
-            let d = max_abs_diff(&p.nodes[n as usize], &goal_q);
+            let d = max_joint_change(&p.nodes[n as usize], &goal_q);
             segment_time(d, p.s.speed_rad_s, p.s.accel_rad_s2) / p.dt
         };
         let mut recs = vec![Rec {

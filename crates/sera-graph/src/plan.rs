@@ -650,11 +650,7 @@ impl Trajectory {
     pub fn new(waypoints: Vec<Vec<f64>>, max_speed: f64, max_accel: f64) -> Self {
         let mut times = vec![0.0];
         for w in waypoints.windows(2) {
-            let d = w[0]
-                .iter()
-                .zip(&w[1])
-                .map(|(a, b)| (b - a).abs())
-                .fold(0.0, f64::max);
+            let d = crate::roadmap::max_joint_change(&w[0], &w[1]);
             let last = *times.last().unwrap_or(&0.0);
             times.push(last + segment_time(d, max_speed, max_accel));
         }
@@ -686,11 +682,7 @@ impl Trajectory {
             .partition_point(|&x| x <= t)
             .clamp(1, self.waypoints.len() - 1);
         let (a, b) = (&self.waypoints[k - 1], &self.waypoints[k]);
-        let d = a
-            .iter()
-            .zip(b)
-            .map(|(x, y)| (y - x).abs())
-            .fold(0.0, f64::max);
+        let d = crate::roadmap::max_joint_change(a, b);
         let s = if d > 0.0 {
             segment_progress(d, self.max_speed, self.max_accel, t - self.times[k - 1]) / d
         } else {

@@ -679,6 +679,19 @@ fn nearest_in_joint_space(
     d.into_iter().map(|(_, j)| j).collect()
 }
 
+/// The largest joint change from `a` to `b` (rad): what sets the duration of a straight
+/// joint-space motion when every joint has the same speed limit.
+///
+/// ```
+/// assert_eq!(sera_graph::roadmap::max_joint_change(&[0.0, 1.0], &[0.5, -1.0]), 2.0);
+/// ```
+pub fn max_joint_change(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (y - x).abs())
+        .fold(0.0, f64::max)
+}
+
 /// Euclidean joint-space distance.
 pub fn distance(a: &[f64], b: &[f64]) -> f64 {
     a.iter()

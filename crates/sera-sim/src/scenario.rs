@@ -3,6 +3,7 @@
 use nalgebra::Point3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use sera_graph::roadmap::max_joint_change;
 use sera_robot::{IkSettings, IkSolver, IkTarget};
 use sera_scene::{PairMask, QueryContext, Scene, SweptSettings};
 use serde::{Deserialize, Serialize};
@@ -258,14 +259,6 @@ fn first_contact(
     })
 }
 
-/// The largest joint difference (rad): the duration of a straight motion at 1 rad/s.
-fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
-    a.iter()
-        .zip(b)
-        .map(|(x, y)| (x - y).abs())
-        .fold(0.0, f64::max)
-}
-
 /// Clearance a scripted park must leave at arm_2's start and goal of the leg (m).
 pub const PARK_CLEARANCE_M: f64 = 0.10;
 
@@ -392,8 +385,8 @@ fn draw(
             let Some(touch) = first_contact(&mut ctx, &q1, &prev, &q, 48) else {
                 continue;
             };
-            let leg_s = max_abs_diff(&prev, &q);
-            if max_abs_diff(&prev1, &q1) + 0.1 > touch * leg_s {
+            let leg_s = max_joint_change(&prev, &q);
+            if max_joint_change(&prev1, &q1) + 0.1 > touch * leg_s {
                 continue;
             }
             park = Some(q1);

@@ -320,11 +320,7 @@ pub const REACHED_M: f64 = 0.010;
 /// Moves `q` toward `goal` by at most `step` per joint along the straight line; returns
 /// `false` when already there.
 pub fn move_toward(q: &mut [f64], goal: &[f64], step: f64) -> bool {
-    let d = q
-        .iter()
-        .zip(goal)
-        .map(|(a, b)| (b - a).abs())
-        .fold(0.0, f64::max);
+    let d = sera_graph::roadmap::max_joint_change(q, goal);
     if d <= 1e-12 {
         return false;
     }
