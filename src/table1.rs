@@ -49,6 +49,14 @@ pub struct Table1Args {
     /// MPNet's networks (from `sera train-mpnet`).
     #[arg(long)]
     pub mpnet: Option<PathBuf>,
+    /// Turn off some of sera's changes to the paper's controller (an ablation),
+    /// comma-separated: memory, straight, directional, back-off (memory and directional are
+    /// perception and governor, shared by every sensed method but sera-paper).
+    #[arg(long, value_delimiter = ',')]
+    pub without: Vec<String>,
+    /// Turn on some that sera leaves off (same names as `--without`).
+    #[arg(long, value_delimiter = ',')]
+    pub with: Vec<String>,
     /// Worker threads (episodes run in parallel; default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
@@ -106,7 +114,7 @@ pub fn run(a: &Table1Args) -> Result<()> {
         .transpose()?
         .unwrap_or(Shard::ALL);
     let mut methods = a.methods.clone().unwrap_or_else(|| {
-        let mut m = vec![Method::Sera, Method::Drrt];
+        let mut m = vec![Method::Sera, Method::SeraPaper, Method::Drrt];
         if a.mpnet.is_some() {
             m.push(Method::Mpnet);
         }
@@ -136,7 +144,7 @@ pub fn run(a: &Table1Args) -> Result<()> {
         .model
         .as_ref()
         .context("--model is required to run the table")?;
-    let loaded = Loaded::load(
+    let mut loaded = Loaded::load(
         model,
         a.graph.as_ref(),
         a.mpnet.as_ref(),
@@ -144,6 +152,7 @@ pub fn run(a: &Table1Args) -> Result<()> {
         &exp.methods,
         a.seed,
     )?;
+    crate::run_cmd::features(&mut loaded.settings, &a.with, &a.without)?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(a.threads.unwrap_or(0))
         .build()?;

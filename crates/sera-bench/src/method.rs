@@ -24,8 +24,11 @@ use crate::BenchError;
 #[serde(rename_all = "kebab-case")]
 #[value(rename_all = "kebab-case")]
 pub enum Method {
-    /// SERA: the latent roadmap and sensor-driven replanning.
+    /// SERA: a learned roadmap and sensor-driven replanning, with sera's improvements
+    /// ([`sera_sim::Features`]).
     Sera,
+    /// The paper's SERA, faithfully: its controller on the latent roadmap, no improvements.
+    SeraPaper,
     /// The Dynamic RRT* baseline (Connell & La), same sensors and governor.
     Drrt,
     /// The MPNet baseline (Qureshi et al.), same sensors and governor; needs `--mpnet`.
@@ -53,8 +56,9 @@ pub struct Needs {
 
 impl Method {
     /// Every method, in the order tables list them.
-    pub const ALL: [Method; 6] = [
+    pub const ALL: [Method; 7] = [
         Method::Sera,
+        Method::SeraPaper,
         Method::Drrt,
         Method::Mpnet,
         Method::SeraJoint,
@@ -66,6 +70,7 @@ impl Method {
     pub fn name(self) -> &'static str {
         match self {
             Method::Sera => "sera",
+            Method::SeraPaper => "sera-paper",
             Method::Drrt => "drrt",
             Method::Mpnet => "mpnet",
             Method::SeraJoint => "sera-joint",
@@ -94,6 +99,7 @@ impl Method {
     pub fn label(self) -> &'static str {
         match self {
             Method::Sera => "SERA (sera)",
+            Method::SeraPaper => "SERA, the paper's controller (sera)",
             Method::Drrt => "Dynamic RRT* (sera)",
             Method::Mpnet => "MPNet (sera)",
             Method::SeraJoint => "ablation: SERA on a joint-space roadmap, no VAE",
@@ -105,7 +111,7 @@ impl Method {
     /// What it needs.
     pub fn needs(self) -> Needs {
         match self {
-            Method::Sera | Method::Oracle => Needs {
+            Method::Sera | Method::SeraPaper | Method::Oracle => Needs {
                 roadmap: true,
                 ..Needs::default()
             },
@@ -168,7 +174,7 @@ impl<'a> Inputs<'a> {
             |what: &str| BenchError::Invalid(format!("method {} needs {what}", method.name()));
         let invalid = |e: String| BenchError::Invalid(format!("method {}: {e}", method.name()));
         Ok(match method {
-            Method::Sera | Method::Oracle | Method::SeraJoint => {
+            Method::Sera | Method::SeraPaper | Method::Oracle | Method::SeraJoint => {
                 let map = if method == Method::SeraJoint {
                     self.joint_roadmap
                         .ok_or_else(|| missing("a joint-space roadmap"))?
@@ -183,6 +189,11 @@ impl<'a> Inputs<'a> {
                         self.model.clone(),
                         SeraSettings {
                             oracle: method == Method::Oracle,
+                            features: if method == Method::SeraPaper {
+                                sera_sim::Features::NONE
+                            } else {
+                                self.settings.features
+                            },
                             ..self.settings.clone()
                         },
                     )

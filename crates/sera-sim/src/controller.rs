@@ -131,10 +131,13 @@ pub trait Controller {
     }
 }
 
-/// Parameters of SERA's controller; `Default` = sera's values.
+/// Parameters of SERA's controller; `Default` = sera's values, [`SeraSettings::paper`] =
+/// the paper's controller (method `sera-paper`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SeraSettings {
+    /// sera's improvements over the paper's controller (each can be turned off alone).
+    pub features: Features,
     /// Approach speed `v_h` assumed for a point before its sensor has a rate (m/s).
     pub other_speed_m_s: f64,
     /// arm_2's joint speed limit (rad/s).
@@ -143,8 +146,11 @@ pub struct SeraSettings {
     pub joint_accel: f64,
     /// Control step (s).
     pub control_dt_s: f64,
-    /// How long an obstacle point is remembered (s).
+    /// How long an obstacle point is remembered (s) without `features.memory`; with it,
+    /// how long a point's approach speed `v_h` keeps growing its radius.
     pub memory_s: f64,
+    /// With `features.memory`: how long a point no sensor sees past is remembered (s).
+    pub memory_max_s: f64,
     /// `C`: extra separation (m).
     pub margin_m: f64,
     /// Extra room a path should keep beyond `S` (m): nodes inside it cost
@@ -174,9 +180,83 @@ pub struct SeraSettings {
     pub evade_min_speed_m_s: f64,
 }
 
+/// sera's changes to the paper's controller, one flag each so that each can be ablated
+/// alone. `memory` is perception and `directional` the separation governor, shared with
+/// the baselines (which use [`Perception`] too); the others are the roadmap controller's.
+/// `Default` = what sera runs: the flags that measured better than the paper's controller
+/// on the tuning seeds (see the README's ablation table); the others are kept, off, for
+/// the ablation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Features {
+    /// Memory that matches what is there: a standing point (approach speed ≤
+    /// [`crate::perception::STANDING_M_S`]) seen from near (≤
+    /// [`crate::perception::PERSIST_RANGE_M`]) stays until a sensor sees past it
+    /// (free-space evidence) or for `memory_max_s`, not `memory_s`; the same place seen
+    /// again refreshes it instead of adding a point.
+    pub memory: bool,
+    /// Paths that go straight: each control cycle the arm tries to skip the next node (every
+    /// tenth cycle the goal itself) by a straight motion that keeps `prefer_m` of room from
+    /// the remembered points (checked again whenever the memory changes). Off: it drives
+    /// arm_2's wrist into arm_1's unseen wrist (see the README).
+    pub straight: bool,
+    /// Separation with directed speeds along the braking motion
+    /// ([`Perception::govern`]). Off: faster near arm_1, it meets the parts no sensor saw.
+    pub directional: bool,
+    /// Held by the governor with nothing approaching for two sensor periods, back off to
+    /// the evasive node and plan on from there (else the arm may wait where an edge passes
+    /// nearer than its nodes). Off: it loses more than it frees.
+    pub back_off: bool,
+}
+
+impl Default for Features {
+    fn default() -> Self {
+        Self::SERA
+    }
+}
+
+impl Features {
+    /// What sera runs.
+    pub const SERA: Features = Features {
+        memory: true,
+        straight: false,
+        directional: false,
+        back_off: false,
+    };
+    /// Every flag on.
+    pub const ALL_ON: Features = Features {
+        memory: true,
+        straight: true,
+        directional: true,
+        back_off: true,
+    };
+    /// None (the paper's controller).
+    pub const NONE: Features = Features {
+        memory: false,
+        straight: false,
+        directional: false,
+        back_off: false,
+    };
+    /// The flags' names, in order (for `--without` and `--with`).
+    pub const NAMES: [&'static str; 4] = ["memory", "straight", "directional", "back-off"];
+
+    /// The flag called `name`, if one is.
+    pub fn flag(&mut self, name: &str) -> Option<&mut bool> {
+        Some(match name {
+            "memory" => &mut self.memory,
+            "straight" => &mut self.straight,
+            "directional" => &mut self.directional,
+            "back-off" => &mut self.back_off,
+            _ => return None,
+        })
+    }
+}
+
 impl Default for SeraSettings {
     fn default() -> Self {
         Self {
+            features: Features::SERA,
+            memory_max_s: 10.0,
             other_speed_m_s: 0.25,
             joint_speed: 1.0,
             joint_accel: 2.0,
@@ -197,6 +277,14 @@ impl Default for SeraSettings {
 }
 
 impl SeraSettings {
+    /// The paper's controller (method `sera-paper`): no [`Features`].
+    pub fn paper() -> Self {
+        Self {
+            features: Features::NONE,
+            ..Self::default()
+        }
+    }
+
     /// Reaction time `T_r` (s).
     pub fn reaction_s(&self, model: &UltrasonicModel) -> f64 {
         model.period_s + self.control_dt_s
@@ -311,6 +399,15 @@ pub struct SeraController<'a> {
     budget: usize,
     /// Time of the current step.
     now: f64,
+    /// The arm heads for `path[next]` on a straight motion that skipped nodes (features
+    /// `straight`): it is not on a roadmap edge, so `path[next - 1]` is no anchor.
+    skipped: bool,
+    /// Control cycles since the start.
+    cycle: u64,
+    /// The memory changed this cycle.
+    memory_changed: bool,
+    /// Since when the governor holds the arm with nothing approaching.
+    held_since: Option<f64>,
 }
 
 impl<'a> SeraController<'a> {
@@ -349,6 +446,10 @@ impl<'a> SeraController<'a> {
             refine: false,
             budget,
             now: 0.0,
+            skipped: false,
+            cycle: 0,
+            memory_changed: false,
+            held_since: None,
         })
     }
 
@@ -412,6 +513,7 @@ impl<'a> SeraController<'a> {
         if let Some(p) = found {
             self.path = p;
             self.next = 0;
+            self.skipped = false;
             self.refine = weight > 1.0;
         }
         if weight > 1.0 {
@@ -440,7 +542,7 @@ impl<'a> SeraController<'a> {
     /// The node the arm last passed on its path, while it is on the (checked) edge from it
     /// to the next: moving back to it needs no new check.
     fn anchor(&self) -> Option<u32> {
-        (self.next > 0 && !self.evading)
+        (self.next > 0 && !self.evading && !self.skipped)
             .then(|| self.path.get(self.next - 1).copied())
             .flatten()
     }
@@ -462,11 +564,11 @@ impl<'a> SeraController<'a> {
             n,
         );
         let ahead = self.path[self.next..].to_vec();
-        if !ahead.iter().any(|&i| must.blocked(i as usize)) {
+        let blocked = |i: usize| must.blocked(i);
+        if !ahead.iter().any(|&i| blocked(i as usize)) {
             return true;
         }
         let goal_node = *ahead.last().unwrap_or(&0);
-        let blocked = |i: usize| must.blocked(i);
         let penalty = self.settings.prefer_penalty_rad;
         let cost = |i: usize| if must.cramped(i) { penalty } else { 0.0 };
         let h = landmark_heuristic(&self.field, self.roadmap, goal_node);
@@ -505,6 +607,7 @@ impl<'a> SeraController<'a> {
             Some(p) => {
                 self.path = p;
                 self.next = 0;
+                self.skipped = false;
                 self.refine = self.settings.repair.weight > 1.0;
                 self.stats.replans += 1;
                 self.stats.replan_ns.push(dt);
@@ -535,7 +638,11 @@ impl<'a> SeraController<'a> {
         self.refine = false;
         // From the node the arm left (it is on the checked edge from it), so the exact path
         // may also change the first step.
-        let k = self.next.saturating_sub(1);
+        let k = if self.skipped {
+            self.next
+        } else {
+            self.next.saturating_sub(1)
+        };
         let (Some(&from), Some(&goal)) = (self.path.get(k), self.path.last()) else {
             return;
         };
@@ -584,6 +691,51 @@ impl<'a> SeraController<'a> {
         self.stats.plan_ns += t0.elapsed().as_nanos() as u64;
     }
 
+    /// Where the arm heads now: `path[next]`, or the goal past the last node.
+    fn heading(&self) -> &[f64] {
+        match self.path.get(self.next) {
+            Some(&i) => &self.roadmap.nodes[i as usize].q,
+            None => &self.goal,
+        }
+    }
+
+    /// Is the straight motion from `q` to `to` free of the known geometry and `radii` from
+    /// every remembered point?
+    fn straight_free(&self, q: &[f64], to: &[f64], radii: &[f64]) -> bool {
+        let known = self.perception.known();
+        let mut ctx = QueryContext::new(&known);
+        self.perception.motion_free(&mut ctx, q, to, radii)
+    }
+
+    /// Paths that go straight (feature `straight`): one straight-motion check per control
+    /// cycle, anytime — every tenth cycle the goal itself, else the node after the one the
+    /// arm heads for. A free one becomes the heading, keeping `prefer_m` of room.
+    fn skip_ahead(&mut self, q: &[f64], current: &[f64]) {
+        if self.next >= self.path.len() {
+            return;
+        }
+        let _ = current;
+        let radii =
+            self.perception
+                .radii_uncapped(&self.settings, self.settings.prefer_m, self.now);
+        if self.cycle % 10 == 0 {
+            let goal = self.goal.clone();
+            if self.straight_free(q, &goal, &radii) {
+                self.next = self.path.len();
+                self.skipped = true;
+                self.refine = false;
+                return;
+            }
+        }
+        if let Some(&after) = self.path.get(self.next + 1) {
+            let to = self.roadmap.nodes[after as usize].q.clone();
+            if self.straight_free(q, &to, &radii) {
+                self.next += 1;
+                self.skipped = true;
+            }
+        }
+    }
+
     /// A nearby node farther from the sensed points, reachable by a free straight motion.
     fn evasive_node(&self, q: &[f64], now: f64) -> Option<u32> {
         let points: Vec<Point3<f64>> = self.perception.points();
@@ -617,6 +769,8 @@ impl Controller for SeraController<'_> {
             "sera (oracle: true arm_1 geometry)".into()
         } else if self.settings.blind {
             "sera (blind ablation)".into()
+        } else if self.settings.features == Features::NONE {
+            "sera-paper".into()
         } else {
             "sera".into()
         }
@@ -642,6 +796,7 @@ impl Controller for SeraController<'_> {
             self.field.clear();
             self.path.clear();
             self.evading = false;
+            self.held_since = None;
             self.retry_at = if self.plan_from(obs.q, &current, 1.0) {
                 None
             } else {
@@ -660,6 +815,7 @@ impl Controller for SeraController<'_> {
             }
         }
         // Threats ahead on the path: repair it (only when the memory changed).
+        self.memory_changed = self.perception.dirty;
         if self.retry_at.is_none() && self.perception.dirty && !self.evading {
             self.perception.dirty = false;
             if !self.check_path(obs.q, &current) {
@@ -668,12 +824,31 @@ impl Controller for SeraController<'_> {
         } else if self.refine && self.retry_at.is_none() && !self.evading {
             self.refine_path(&current);
         }
+        // A straight motion that skipped nodes is not a roadmap edge: when the memory
+        // changed, check it again, and plan anew from here when it is no longer free.
+        if self.skipped && self.retry_at.is_none() && !self.evading && self.memory_changed {
+            let to = self.heading().to_vec();
+            let radii = self.perception.radii_uncapped(&self.settings, 0.0, obs.t);
+            if !self.straight_free(obs.q, &to, &radii) {
+                self.skipped = false;
+                self.retry_at = if self.plan_from(obs.q, &current, self.settings.repair.weight) {
+                    None
+                } else {
+                    Some(obs.t + self.perception.model().period_s)
+                };
+            }
+        }
+        if self.settings.features.straight && self.retry_at.is_none() && !self.evading {
+            self.skip_ahead(obs.q, &current);
+        }
+        self.cycle += 1;
         // Where to head: the evasive node, the next node, or the goal.
         let mut target = None;
         while self.next < self.path.len() {
             let nq = &self.roadmap.nodes[self.path[self.next] as usize].q;
             if distance(nq, obs.q) < 1e-3 {
                 self.next += 1;
+                self.skipped = false;
                 if self.evading {
                     // Arrived where it evaded to: plan on from here.
                     self.evading = false;
@@ -698,6 +873,26 @@ impl Controller for SeraController<'_> {
             self.stats.stops += 1;
         }
         let mut setpoint = g.setpoint;
+        // Held by the governor with nothing approaching, the planner's way is not one the
+        // arm can take (an edge passes nearer than its nodes): back off to room, then plan
+        // on from there.
+        if self.settings.features.back_off && stopped && !approached && !self.evading {
+            let since = *self.held_since.get_or_insert(obs.t);
+            if obs.t - since >= 2.0 * self.perception.model().period_s {
+                if let Some(e) = self.evasive_node(obs.q, min_d) {
+                    self.stats.evasions += 1;
+                    self.path = vec![e];
+                    self.next = 0;
+                    self.skipped = false;
+                    self.evading = true;
+                    self.retry_at = None;
+                    setpoint = self.roadmap.nodes[e as usize].q.clone();
+                }
+                self.held_since = None;
+            }
+        } else {
+            self.held_since = None;
+        }
         if stopped && approached && self.settings.evade && !self.evading {
             if let Some(e) = self.evasive_node(obs.q, min_d) {
                 self.stats.evasions += 1;

@@ -14,7 +14,7 @@ pub mod sim;
 
 pub use arm1::Arm1Motion;
 pub use controller::{
-    Controller, ControllerStats, Observation, SeraController, SeraSettings, Telemetry,
+    Controller, ControllerStats, Features, Observation, SeraController, SeraSettings, Telemetry,
 };
 pub use drrt::{DrrtSettings, DynamicRrtStar};
 pub use mpnet::{demonstration, Demo, DemoSettings, MpnetController};

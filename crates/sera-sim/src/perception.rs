@@ -35,6 +35,15 @@ pub struct Obstacle {
     pub v_h: f64,
 }
 
+/// The approach speed below which a remembered point is taken for something standing
+/// (m/s): the rate estimate's noise is ~0.02 m/s at rest.
+pub const STANDING_M_S: f64 = 0.05;
+
+/// The range up to which a standing point is remembered for long (m): nearer, the cone's
+/// lateral spread is small (≤ 2.6 cm) and what was seen is where it is; farther, a point
+/// stands for a wide patch and is seen again before it matters.
+pub const PERSIST_RANGE_M: f64 = 0.2;
+
 /// One echo of a sensor: time, range, sensor origin, sensor axis.
 type EchoRecord = (f64, f64, Point3<f64>, Vector3<f64>);
 
@@ -246,11 +255,31 @@ impl Perception {
         self.dirty = true;
     }
 
-    /// Forgets old points and turns this step's readings into remembered points.
+    /// How much nearer than where it was seen a point may be at `now`: its approach speed
+    /// over its age, the age counted up to `memory_s`. Beyond that a remembered point is what
+    /// it was, something standing there: what moves on is seen again, as a new point with
+    /// its own speed (without `features.memory` no point is older than `memory_s`).
+    pub fn growth(o: &Obstacle, s: &SeraSettings, now: f64) -> f64 {
+        o.v_h * (now - o.seen).clamp(0.0, s.memory_s)
+    }
+
+    /// Forgets old points and turns this step's readings into remembered points. With
+    /// `features.memory` a point is forgotten only when a sensor now sees past it — it lies
+    /// inside a reading's cone (1 cm inside its edge), nearer than the echo by 3σ + 2 cm or
+    /// within range of a reading without echo — or after `memory_max_s`; a new point within
+    /// 1 cm of a remembered one replaces it.
     pub fn sense(&mut self, obs: &Observation, s: &SeraSettings) {
         let t = obs.t;
         let before = self.memory.len();
-        self.memory.retain(|o| t - o.seen <= s.memory_s);
+        // What approaches moves on: only standing things are remembered for long.
+        let keep = |o: &Obstacle| {
+            if s.features.memory && o.v_h <= STANDING_M_S && o.range <= PERSIST_RANGE_M {
+                s.memory_max_s
+            } else {
+                s.memory_s
+            }
+        };
+        self.memory.retain(|o| t - o.seen <= keep(o));
         self.dirty |= self.memory.len() != before;
         if s.blind || obs.readings.is_empty() {
             return;
@@ -258,6 +287,9 @@ impl Perception {
         let known = self.known.clone();
         let mut ctx = QueryContext::new(&known);
         ctx.set_configuration(&[obs.q]);
+        if s.features.memory {
+            self.clear_seen_past(&ctx, obs);
+        }
         for r in obs.readings {
             // Something in the blind zone is an obstacle at the minimum range.
             let range = match (r.status, r.range_m) {
@@ -310,14 +342,54 @@ impl Perception {
             } else {
                 s.other_speed_m_s
             };
-            self.memory.push(Obstacle {
+            let o = Obstacle {
                 p,
                 seen: t,
                 range,
                 v_h,
-            });
-            self.dirty = true;
+            };
+            let same = s
+                .features
+                .memory
+                .then(|| self.memory.iter().position(|m| (m.p - p).norm() <= 0.01))
+                .flatten();
+            match same {
+                // The same place seen again: the memory says what it said.
+                Some(k) => self.memory[k] = o,
+                None => {
+                    self.memory.push(o);
+                    self.dirty = true;
+                }
+            }
         }
+    }
+
+    /// Free-space evidence: forgets the remembered points this step's readings see past.
+    fn clear_seen_past(&mut self, ctx: &QueryContext, obs: &Observation) {
+        let tan = self.model.half_angle_rad().tan();
+        let before = self.memory.len();
+        for r in obs.readings {
+            let limit = match (r.status, r.range_m) {
+                (Status::Echo, Some(range)) => range - 3.0 * self.model.noise_sigma_m - 0.02,
+                (Status::NoEcho, _) => self.model.max_range_m - 0.01,
+                _ => continue,
+            };
+            let Some(site) = self.sites.get(r.sensor) else {
+                continue;
+            };
+            let pose = ctx.link_poses(0)[site.link.0] * site.link_from_sensor;
+            let origin = Point3::from(pose.translation.vector);
+            let axis = pose.rotation * Vector3::x();
+            let min = self.model.min_range_m;
+            self.memory.retain(|o| {
+                let v = o.p - origin;
+                let along = v.dot(&axis);
+                let lateral = (v - axis * along).norm();
+                let seen_past = along > min && along < limit && lateral + 0.01 <= along * tan;
+                !seen_past
+            });
+        }
+        self.dirty |= self.memory.len() != before;
     }
 
     /// Distances from the arm's links at `q` to each remembered point.
@@ -417,14 +489,22 @@ impl Perception {
     /// how far the point may have come since it was seen, never beyond the arm's current
     /// distance `current` to it (so the arm can always move away).
     pub fn radii(&self, s: &SeraSettings, current: &[f64], extra: f64, now: f64) -> Vec<f64> {
+        self.radii_uncapped(s, extra, now)
+            .into_iter()
+            .zip(current)
+            .map(|(r, &d)| r.min(d - 1e-3).max(0.0))
+            .collect()
+    }
+
+    /// [`Self::radii`] without the cap at the arm's current distance: what a motion the arm
+    /// need not take (a shortcut) must keep.
+    pub fn radii_uncapped(&self, s: &SeraSettings, extra: f64, now: f64) -> Vec<f64> {
         self.memory
             .iter()
-            .zip(current)
-            .map(|(o, &d)| {
-                let r = s.safety_distance(&self.model, 0.0, 1.0, o.range, o.v_h)
-                    + o.v_h * (now - o.seen)
-                    + extra;
-                r.min(d - 1e-3).max(0.0)
+            .map(|o| {
+                s.safety_distance(&self.model, 0.0, 1.0, o.range, o.v_h)
+                    + Self::growth(o, s, now)
+                    + extra
             })
             .collect()
     }
@@ -447,9 +527,99 @@ impl Perception {
             .fold(0.0, f64::max)
     }
 
-    /// One step from `q` toward `target` at the largest speed the separation distance
-    /// allows (`current` = [`Self::distances`] at `q`).
-    pub fn govern(
+    /// Does moving from `q` along `u` (joint direction, fastest joint 1) at `omega` rad/s
+    /// keep the separation from every remembered point, *along the motion it would make*?
+    /// The motion checked is the worst the controller commits to: on at `omega` for the
+    /// reaction time `T_r`, then braking at `joint_accel` to rest, continued straight. At
+    /// samples every `STEP_RAD` (0.02 rad) of it the arm's links must keep
+    /// `v_h τ + growth + Z_d + C + gap` from point `k`, `τ` the time of the next sample
+    /// (`growth` = [`Self::growth`], `gap` = how far a link point moves between samples,
+    /// half the lever bound × the step): so at every instant, the point `Z_d` off where it
+    /// was seen and `v_h τ` nearer, is still `C` away.
+    ///
+    /// This is the ISO/TS 15066 separation with *directed* speeds: `v_r T_r + v_r T_s / 2`
+    /// becomes the distance arm_2's links actually close toward each point, so moving away
+    /// or sideways is not slowed; straight at a point it is the formula's own bound.
+    /// `active`: the points that can be reached at all (the others are skipped).
+    #[allow(clippy::too_many_arguments)]
+    fn braking_clear(
+        &self,
+        s: &SeraSettings,
+        ctx: &mut QueryContext,
+        q: &[f64],
+        u: &[f64],
+        omega: f64,
+        lever: f64,
+        active: &[usize],
+        t: f64,
+    ) -> bool {
+        const STEP_RAD: f64 = 0.02;
+        let t_r = s.reaction_s(&self.model);
+        let t_s = omega / s.joint_accel;
+        let theta_end = omega * t_r + omega * t_s / 2.0;
+        // Time at which the motion has travelled `theta` (rad of the fastest joint).
+        let time_at = |theta: f64| -> f64 {
+            if omega <= 0.0 {
+                0.0
+            } else if theta <= omega * t_r {
+                theta / omega
+            } else {
+                // θ = ω T_r + ω τ' − α τ'² / 2 for τ' after T_r.
+                let x = theta - omega * t_r;
+                let disc = (omega * omega - 2.0 * s.joint_accel * x).max(0.0);
+                t_r + (omega - disc.sqrt()) / s.joint_accel
+            }
+        };
+        let gap = lever * STEP_RAD / 2.0;
+        let n = (theta_end / STEP_RAD).ceil().max(1.0) as usize;
+        let mut qs = vec![0.0; q.len()];
+        for i in 0..=n {
+            let theta = theta_end * i as f64 / n as f64;
+            // The time of the next sample (the motion's end for the last: at rest there,
+            // the other still comes for `T_r + T_s`), so that every instant up to the next
+            // sample is covered.
+            let tau = if i + 1 >= n {
+                t_r + t_s
+            } else {
+                time_at(theta_end * (i + 1) as f64 / n as f64)
+            };
+            for (x, (a, d)) in qs.iter_mut().zip(q.iter().zip(u)) {
+                *x = a + d * theta;
+            }
+            ctx.set_configuration(&[&qs]);
+            for &k in active {
+                let o = &self.memory[k];
+                let need = o.v_h * tau
+                    + Self::growth(o, s, t)
+                    + s.uncertainty(&self.model, o.range)
+                    + s.margin_m
+                    + if omega > 0.0 { gap } else { 0.0 };
+                if self.point_distance(ctx, &o.p) < need {
+                    return false;
+                }
+            }
+        }
+        // Resting at the end, the other keeps coming until the next reading: covered by
+        // `τ = T_r + T_s` at the last sample.
+        true
+    }
+
+    /// Distance from the arm's links (at the context's configuration) to `p`.
+    fn point_distance(&self, ctx: &QueryContext, p: &Point3<f64>) -> f64 {
+        self.arm_boxes
+            .iter()
+            .map(|(i, h)| {
+                let local = ctx.body_pose(*i).inverse_transform_point(p);
+                (local.coords.abs() - h).map(|x| x.max(0.0)).norm()
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// [`Self::govern`] with directed speeds (feature `directional`): the largest speed
+    /// whose braking motion [`Self::braking_clear`] passes (full speed, else bisection in
+    /// six halvings), a protective stop when none does — unless the step moves away from
+    /// every point it would violate.
+    fn govern_directed(
         &self,
         s: &SeraSettings,
         ctx: &mut QueryContext,
@@ -459,6 +629,108 @@ impl Perception {
         t: f64,
     ) -> Governed {
         let dir: Vec<f64> = target.iter().zip(q).map(|(a, b)| a - b).collect();
+        let m = dir.iter().map(|x| x.abs()).fold(0.0, f64::max);
+        let min_d = current.iter().copied().fold(f64::INFINITY, f64::min);
+        let approached = self.memory.iter().zip(current).any(|(o, &d)| {
+            o.v_h > s.evade_min_speed_m_s
+                && t - o.seen <= self.model.period_s
+                && d - Self::growth(o, s, t)
+                    < s.safety_distance(&self.model, 0.0, 1.0, o.range, o.v_h)
+        });
+        if m <= 1e-12 {
+            return Governed {
+                setpoint: target.to_vec(),
+                scale: 1.0,
+                safety_m: 0.0,
+                stopped: false,
+                approached,
+                min_distance_m: min_d,
+            };
+        }
+        let u: Vec<f64> = dir.iter().map(|d| d / m).collect();
+        let lever = self.point_speed_per_rad(&dir);
+        let w_full = s.joint_speed;
+        // Only points the braking motion at full speed could come near.
+        let t_r = s.reaction_s(&self.model);
+        let reach_t = t_r + w_full / s.joint_accel;
+        let reach = lever * (w_full * t_r + w_full * w_full / (2.0 * s.joint_accel));
+        let active: Vec<usize> = self
+            .memory
+            .iter()
+            .zip(current)
+            .enumerate()
+            .filter(|(_, (o, &d))| {
+                d < reach
+                    + o.v_h * reach_t
+                    + Self::growth(o, s, t)
+                    + s.uncertainty(&self.model, o.range)
+                    + s.margin_m
+                    + lever * 0.01
+            })
+            .map(|(k, _)| k)
+            .collect();
+        let clear = |ctx: &mut QueryContext, w: f64| {
+            self.braking_clear(s, ctx, q, &u, w, lever, &active, t)
+        };
+        let mut scale = if active.is_empty() || clear(ctx, w_full) {
+            1.0
+        } else if !clear(ctx, 0.0) {
+            0.0
+        } else {
+            let (mut lo, mut hi) = (0.0, 1.0);
+            for _ in 0..6 {
+                let mid = 0.5 * (lo + hi);
+                if clear(ctx, mid * w_full) {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            lo
+        };
+        if scale <= 1e-3 {
+            // Moving away from every point within reach is never held.
+            let h = (s.joint_speed * s.control_dt_s).min(m);
+            let probe: Vec<f64> = q.iter().zip(&u).map(|(q, d)| q + d * h).collect();
+            let after = self.distances(ctx, &probe);
+            if active.iter().all(|&k| after[k] > current[k]) {
+                scale = 1.0;
+            }
+        }
+        let stopped = scale <= 1e-3;
+        let setpoint = if stopped {
+            q.to_vec()
+        } else {
+            let h = (scale * s.joint_speed * s.control_dt_s).min(m);
+            q.iter().zip(&u).map(|(q, d)| q + d * h).collect()
+        };
+        Governed {
+            setpoint,
+            scale: if stopped { 0.0 } else { scale },
+            safety_m: 0.0,
+            stopped,
+            approached,
+            min_distance_m: min_d,
+        }
+    }
+
+    /// One step from `q` toward `target` at the largest speed the separation distance
+    /// allows (`current` = [`Self::distances`] at `q`): with `features.directional` the
+    /// separation along the braking motion ([`Self::braking_clear`]), else the paper's
+    /// formula with arm_2's largest point speed toward every point.
+    pub fn govern(
+        &self,
+        s: &SeraSettings,
+        ctx: &mut QueryContext,
+        q: &[f64],
+        target: &[f64],
+        current: &[f64],
+        t: f64,
+    ) -> Governed {
+        if s.features.directional {
+            return self.govern_directed(s, ctx, q, target, current, t);
+        }
+        let dir: Vec<f64> = target.iter().zip(q).map(|(a, b)| a - b).collect();
         let lever = self.point_speed_per_rad(&dir);
         let full = s.joint_speed * lever;
         let mut scale: f64 = 1.0;
@@ -466,7 +738,7 @@ impl Perception {
         let mut constraining = Vec::new();
         for (k, (o, &d)) in self.memory.iter().zip(current).enumerate() {
             // A point seen `age` ago may have come `v_h · age` nearer since.
-            let d = d - o.v_h * (t - o.seen);
+            let d = d - Self::growth(o, s, t);
             let v = s.allowed_speed(&self.model, d, lever, o.range, o.v_h);
             if v < full {
                 constraining.push(k);
@@ -492,7 +764,7 @@ impl Perception {
         let approached = self.memory.iter().zip(current).any(|(o, &d)| {
             o.v_h > s.evade_min_speed_m_s
                 && t - o.seen <= self.model.period_s
-                && d - o.v_h * (t - o.seen)
+                && d - Self::growth(o, s, t)
                     < s.safety_distance(&self.model, 0.0, 1.0, o.range, o.v_h)
         });
         let setpoint = if stopped {

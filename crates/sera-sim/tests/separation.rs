@@ -114,3 +114,90 @@ fn sensed_points_lie_on_arm_1_within_their_uncertainty() {
     }
     assert!(seen > 20, "only {seen} points in 40 configurations");
 }
+
+/// The directed separation (feature `directional`) is conservative: at the speed it allows,
+/// along the braking motion it assumes (on for `T_r`, then braking at `joint_accel` to rest,
+/// sampled every 0.2 mrad here), the true obstacle — anywhere within `Z_d` of where it was
+/// seen and coming straight at the arm at `v_h` — stays at least `C` from arm_2's links.
+mod directed {
+    use super::*;
+    use nalgebra::{Point3, Vector3};
+    use sera_scene::{QueryContext, Scene};
+    use sera_sensors::face_centre_sites;
+    use sera_sim::perception::{Obstacle, Perception};
+    use sera_sim::Features;
+    use std::sync::OnceLock;
+
+    fn perception() -> &'static (Scene, Perception) {
+        static P: OnceLock<(Scene, Perception)> = OnceLock::new();
+        P.get_or_init(|| {
+            let scene = Scene::builtin("dual_manipulator_h").unwrap();
+            let sites = face_centre_sites(&scene, 1);
+            let p = Perception::new(&scene, 1, sites, UltrasonicModel::default()).unwrap();
+            (scene, p)
+        })
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(96))]
+        #[test]
+        fn the_allowed_speed_keeps_the_true_separation(
+            q in prop::collection::vec(-1.5f64..1.5, 6),
+            dir in prop::collection::vec(-1.0f64..1.0, 6),
+            offset in prop::array::uniform3(-0.6f64..0.6),
+            range in 0.05f64..1.0,
+            v_h in 0.0f64..1.0,
+        ) {
+            let (_, base) = perception();
+            let s = SeraSettings {
+                features: Features { directional: true, ..Features::SERA },
+                ..SeraSettings::default()
+            };
+            let model = base.model().clone();
+            let known = base.known();
+            let mut ctx = QueryContext::new(&known);
+            // A point somewhere near arm_2's wrist, far enough that standing still is safe.
+            ctx.set_configuration(&[&q]);
+            let wrist = ctx.link_poses(0).last().unwrap().translation.vector;
+            let p = Point3::from(wrist + Vector3::from(offset));
+            let mut per = Perception::new(&perception().0, 1, face_centre_sites(&perception().0, 1), model.clone()).unwrap();
+            per.remember([Obstacle { p, seen: 0.0, range, v_h }]);
+            let current = per.distances(&mut ctx, &q);
+            let t_r = s.reaction_s(&model);
+            let z_d = s.uncertainty(&model, range);
+            let t_max = t_r + s.joint_speed / s.joint_accel;
+            prop_assume!(current[0] > v_h * t_max + z_d + s.margin_m + 0.05);
+            let m = dir.iter().map(|x| x.abs()).fold(0.0, f64::max);
+            prop_assume!(m > 0.1);
+            let target: Vec<f64> = q.iter().zip(&dir).map(|(a, d)| a + d).collect();
+            let g = per.govern(&s, &mut ctx, &q, &target, &current, 0.0);
+            prop_assert!(!g.stopped, "standing still is safe here, moving slowly too");
+            let omega = g.scale * s.joint_speed;
+            let u: Vec<f64> = dir.iter().map(|d| d / m).collect();
+            let t_s = omega / s.joint_accel;
+            // Fine replay of the braking motion.
+            let steps = 4000;
+            let t_end = t_r + t_s;
+            let mut qs = q.clone();
+            for i in 0..=steps {
+                let tau = t_end * i as f64 / steps as f64;
+                let theta = if tau <= t_r {
+                    omega * tau
+                } else {
+                    let x = tau - t_r;
+                    omega * t_r + omega * x - s.joint_accel * x * x / 2.0
+                };
+                for (x, (a, d)) in qs.iter_mut().zip(q.iter().zip(&u)) {
+                    *x = a + d * theta;
+                }
+                let d = per.distances(&mut ctx, &qs)[0];
+                let true_sep = d - z_d - v_h * tau;
+                prop_assert!(
+                    true_sep >= s.margin_m - 1e-9,
+                    "at τ = {tau:.3} s (scale {:.3}) the true separation is {true_sep:.4} m",
+                    g.scale
+                );
+            }
+        }
+    }
+}
