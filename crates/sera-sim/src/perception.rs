@@ -716,8 +716,8 @@ impl Perception {
 
     /// One step from `q` toward `target` at the largest speed the separation distance
     /// allows (`current` = [`Self::distances`] at `q`): with `features.directional` the
-    /// separation along the braking motion ([`Self::braking_clear`]), else the paper's
-    /// formula with arm_2's largest point speed toward every point.
+    /// separation checked every 0.02 rad along the braking motion arm_2 would make, else
+    /// the paper's formula with arm_2's largest point speed toward every point.
     pub fn govern(
         &self,
         s: &SeraSettings,
