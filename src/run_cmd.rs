@@ -96,14 +96,9 @@ pub struct RunArgs {
     /// Controller settings (JSON object with any of `SeraSettings`' fields).
     #[arg(long)]
     settings: Option<PathBuf>,
-    /// Turn off some of sera's changes to the paper's controller (an ablation),
-    /// comma-separated: memory, straight, directional, back-off (memory and directional are
-    /// perception and governor, shared by every sensed method but sera-paper).
-    #[arg(long, value_delimiter = ',')]
-    without: Vec<String>,
-    /// Turn on some that sera leaves off (same names as `--without`).
-    #[arg(long, value_delimiter = ',')]
-    with: Vec<String>,
+    /// sera's changes to the paper's controller to turn on or off.
+    #[command(flatten)]
+    features: FeatureArgs,
     /// Do not certify the scenarios (no omniscient planning; `certified` is then null).
     #[arg(long)]
     no_certify: bool,
@@ -149,23 +144,42 @@ pub fn load_mpnet(dir: Option<&PathBuf>) -> Result<Option<sera_mpnet::Mpnet>> {
     .transpose()
 }
 
-/// Turns on the [`sera_sim::Features`] named in `with`, then off those in `without`.
-///
-/// # Errors
-/// A name that is not a feature's, naming the features.
-pub fn features(settings: &mut SeraSettings, with: &[String], without: &[String]) -> Result<()> {
-    for (names, on, arg) in [(with, true, "--with"), (without, false, "--without")] {
-        for n in names {
-            let flag = settings.features.flag(n).with_context(|| {
-                format!(
-                    "{arg}: unknown feature '{n}' (one of: {})",
-                    sera_sim::Features::NAMES.join(", ")
-                )
-            })?;
-            *flag = on;
+/// `--with` / `--without`: sera's [`sera_sim::Features`] to turn on or off (shared by
+/// `sera run` and `sera bench table1`).
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct FeatureArgs {
+    /// Turn off some of sera's changes to the paper's controller (an ablation),
+    /// comma-separated: memory, straight, directional, back-off (memory and directional are
+    /// perception and governor, shared by every sensed method but sera-paper).
+    #[arg(long, value_delimiter = ',')]
+    pub without: Vec<String>,
+    /// Turn on some that sera leaves off (same names as `--without`).
+    #[arg(long, value_delimiter = ',')]
+    pub with: Vec<String>,
+}
+
+impl FeatureArgs {
+    /// Turns on the features named in `with`, then off those in `without`.
+    ///
+    /// # Errors
+    /// A name that is not a feature's, naming the features.
+    pub fn apply(&self, settings: &mut SeraSettings) -> Result<()> {
+        for (names, on, arg) in [
+            (&self.with, true, "--with"),
+            (&self.without, false, "--without"),
+        ] {
+            for n in names {
+                let flag = settings.features.flag(n).with_context(|| {
+                    format!(
+                        "{arg}: unknown feature '{n}' (one of: {})",
+                        sera_sim::Features::NAMES.join(", ")
+                    )
+                })?;
+                *flag = on;
+            }
         }
+        Ok(())
     }
-    Ok(())
 }
 
 /// What episodes run with, loaded once: the scene, sensors, settings and each method's
@@ -383,7 +397,7 @@ pub fn run(a: &RunArgs) -> Result<()> {
         .with_context(|| format!("{}: not a valid controller settings object", p.display()))?;
     }
     loaded.settings.blind |= a.blind;
-    features(&mut loaded.settings, &a.with, &a.without)?;
+    a.features.apply(&mut loaded.settings)?;
     if let Some(dir) = &a.out {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }

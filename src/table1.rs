@@ -10,7 +10,7 @@ use sera_bench::table::Machine;
 use sera_bench::{Experiment, Method, OmniscientSettings, Shard, Table1};
 use sera_sim::{Behaviour, DrrtSettings, Mode};
 
-use crate::run_cmd::{BehaviourArg, Loaded};
+use crate::run_cmd::{BehaviourArg, FeatureArgs, Loaded};
 
 /// `sera bench table1`.
 #[derive(Debug, Args)]
@@ -49,14 +49,9 @@ pub struct Table1Args {
     /// MPNet's networks (from `sera train-mpnet`).
     #[arg(long)]
     pub mpnet: Option<PathBuf>,
-    /// Turn off some of sera's changes to the paper's controller (an ablation),
-    /// comma-separated: memory, straight, directional, back-off (memory and directional are
-    /// perception and governor, shared by every sensed method but sera-paper).
-    #[arg(long, value_delimiter = ',')]
-    pub without: Vec<String>,
-    /// Turn on some that sera leaves off (same names as `--without`).
-    #[arg(long, value_delimiter = ',')]
-    pub with: Vec<String>,
+    /// sera's changes to the paper's controller to turn on or off.
+    #[command(flatten)]
+    pub features: FeatureArgs,
     /// Worker threads (episodes run in parallel; default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
@@ -152,7 +147,7 @@ pub fn run(a: &Table1Args) -> Result<()> {
         &exp.methods,
         a.seed,
     )?;
-    crate::run_cmd::features(&mut loaded.settings, &a.with, &a.without)?;
+    a.features.apply(&mut loaded.settings)?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(a.threads.unwrap_or(0))
         .build()?;

@@ -223,13 +223,6 @@ impl Features {
         directional: false,
         back_off: false,
     };
-    /// Every flag on.
-    pub const ALL_ON: Features = Features {
-        memory: true,
-        straight: true,
-        directional: true,
-        back_off: true,
-    };
     /// None (the paper's controller).
     pub const NONE: Features = Features {
         memory: false,
@@ -530,6 +523,15 @@ impl<'a> SeraController<'a> {
         ok
     }
 
+    /// [`Self::plan_from`], and when it finds no path, a retry one sensor period after `t`.
+    fn plan_or_retry(&mut self, q: &[f64], current: &[f64], weight: f64, t: f64) {
+        self.retry_at = if self.plan_from(q, current, weight) {
+            None
+        } else {
+            Some(t + self.perception.model().period_s)
+        };
+    }
+
     /// Where a search from the arm at `q` starts: the node it last passed when that is free
     /// (no new check needed), else the nearest free node a straight motion reaches.
     fn start_node(&self, q: &[f64], blocked: &dyn Fn(usize) -> bool) -> Option<u32> {
@@ -700,27 +702,24 @@ impl<'a> SeraController<'a> {
     }
 
     /// Is the straight motion from `q` to `to` free of the known geometry and `radii` from
-    /// every remembered point?
-    fn straight_free(&self, q: &[f64], to: &[f64], radii: &[f64]) -> bool {
-        let known = self.perception.known();
-        let mut ctx = QueryContext::new(&known);
-        self.perception.motion_free(&mut ctx, q, to, radii)
+    /// every remembered point? `ctx` queries [`Perception::known`].
+    fn straight_free(&self, ctx: &mut QueryContext, q: &[f64], to: &[f64], radii: &[f64]) -> bool {
+        self.perception.motion_free(ctx, q, to, radii)
     }
 
     /// Paths that go straight (feature `straight`): one straight-motion check per control
     /// cycle, anytime — every tenth cycle the goal itself, else the node after the one the
     /// arm heads for. A free one becomes the heading, keeping `prefer_m` of room.
-    fn skip_ahead(&mut self, q: &[f64], current: &[f64]) {
+    fn skip_ahead(&mut self, ctx: &mut QueryContext, q: &[f64]) {
         if self.next >= self.path.len() {
             return;
         }
-        let _ = current;
         let radii =
             self.perception
                 .radii_uncapped(&self.settings, self.settings.prefer_m, self.now);
         if self.cycle % 10 == 0 {
             let goal = self.goal.clone();
-            if self.straight_free(q, &goal, &radii) {
+            if self.straight_free(ctx, q, &goal, &radii) {
                 self.next = self.path.len();
                 self.skipped = true;
                 self.refine = false;
@@ -729,7 +728,7 @@ impl<'a> SeraController<'a> {
         }
         if let Some(&after) = self.path.get(self.next + 1) {
             let to = self.roadmap.nodes[after as usize].q.clone();
-            if self.straight_free(q, &to, &radii) {
+            if self.straight_free(ctx, q, &to, &radii) {
                 self.next += 1;
                 self.skipped = true;
             }
@@ -797,20 +796,12 @@ impl Controller for SeraController<'_> {
             self.path.clear();
             self.evading = false;
             self.held_since = None;
-            self.retry_at = if self.plan_from(obs.q, &current, 1.0) {
-                None
-            } else {
-                Some(obs.t + self.perception.model().period_s)
-            };
+            self.plan_or_retry(obs.q, &current, 1.0, obs.t);
             self.perception.dirty = false;
         }
         if let Some(t) = self.retry_at {
             if obs.t + 1e-9 >= t {
-                self.retry_at = if self.plan_from(obs.q, &current, self.settings.repair.weight) {
-                    None
-                } else {
-                    Some(obs.t + self.perception.model().period_s)
-                };
+                self.plan_or_retry(obs.q, &current, self.settings.repair.weight, obs.t);
                 self.perception.dirty = false;
             }
         }
@@ -829,17 +820,13 @@ impl Controller for SeraController<'_> {
         if self.skipped && self.retry_at.is_none() && !self.evading && self.memory_changed {
             let to = self.heading().to_vec();
             let radii = self.perception.radii_uncapped(&self.settings, 0.0, obs.t);
-            if !self.straight_free(obs.q, &to, &radii) {
+            if !self.straight_free(&mut ctx, obs.q, &to, &radii) {
                 self.skipped = false;
-                self.retry_at = if self.plan_from(obs.q, &current, self.settings.repair.weight) {
-                    None
-                } else {
-                    Some(obs.t + self.perception.model().period_s)
-                };
+                self.plan_or_retry(obs.q, &current, self.settings.repair.weight, obs.t);
             }
         }
         if self.settings.features.straight && self.retry_at.is_none() && !self.evading {
-            self.skip_ahead(obs.q, &current);
+            self.skip_ahead(&mut ctx, obs.q);
         }
         self.cycle += 1;
         // Where to head: the evasive node, the next node, or the goal.

@@ -397,15 +397,7 @@ impl Perception {
         ctx.set_configuration(&[q]);
         self.memory
             .iter()
-            .map(|o| {
-                self.arm_boxes
-                    .iter()
-                    .map(|(i, h)| {
-                        let local = ctx.body_pose(*i).inverse_transform_point(&o.p);
-                        (local.coords.abs() - h).map(|x| x.max(0.0)).norm()
-                    })
-                    .fold(f64::INFINITY, f64::min)
-            })
+            .map(|o| self.point_distance(ctx, &o.p))
             .collect()
     }
 
@@ -615,6 +607,35 @@ impl Perception {
             .fold(f64::INFINITY, f64::min)
     }
 
+    /// Approached: a fresh echo, closing in faster than the rate estimate's noise
+    /// (`evade_min_speed_m_s`), within its standing `S` of the arm.
+    fn approached(&self, s: &SeraSettings, current: &[f64], t: f64) -> bool {
+        self.memory.iter().zip(current).any(|(o, &d)| {
+            o.v_h > s.evade_min_speed_m_s
+                && t - o.seen <= self.model.period_s
+                && d - Self::growth(o, s, t)
+                    < s.safety_distance(&self.model, 0.0, 1.0, o.range, o.v_h)
+        })
+    }
+
+    /// Does one full-speed control step from `q` along `dir` (not zero) take the arm
+    /// farther from every point `ks` than `current`?
+    fn moves_away(
+        &self,
+        s: &SeraSettings,
+        ctx: &mut QueryContext,
+        q: &[f64],
+        dir: &[f64],
+        ks: &[usize],
+        current: &[f64],
+    ) -> bool {
+        let m = dir.iter().map(|x| x.abs()).fold(0.0, f64::max);
+        let h = (s.joint_speed * s.control_dt_s).min(m);
+        let probe: Vec<f64> = q.iter().zip(dir).map(|(q, d)| q + d * h / m).collect();
+        let after = self.distances(ctx, &probe);
+        ks.iter().all(|&k| after[k] > current[k])
+    }
+
     /// [`Self::govern`] with directed speeds (feature `directional`): the largest speed
     /// whose braking motion [`Self::braking_clear`] passes (full speed, else bisection in
     /// six halvings), a protective stop when none does — unless the step moves away from
@@ -631,12 +652,7 @@ impl Perception {
         let dir: Vec<f64> = target.iter().zip(q).map(|(a, b)| a - b).collect();
         let m = dir.iter().map(|x| x.abs()).fold(0.0, f64::max);
         let min_d = current.iter().copied().fold(f64::INFINITY, f64::min);
-        let approached = self.memory.iter().zip(current).any(|(o, &d)| {
-            o.v_h > s.evade_min_speed_m_s
-                && t - o.seen <= self.model.period_s
-                && d - Self::growth(o, s, t)
-                    < s.safety_distance(&self.model, 0.0, 1.0, o.range, o.v_h)
-        });
+        let approached = self.approached(s, current, t);
         if m <= 1e-12 {
             return Governed {
                 setpoint: target.to_vec(),
@@ -688,14 +704,9 @@ impl Perception {
             }
             lo
         };
-        if scale <= 1e-3 {
-            // Moving away from every point within reach is never held.
-            let h = (s.joint_speed * s.control_dt_s).min(m);
-            let probe: Vec<f64> = q.iter().zip(&u).map(|(q, d)| q + d * h).collect();
-            let after = self.distances(ctx, &probe);
-            if active.iter().all(|&k| after[k] > current[k]) {
-                scale = 1.0;
-            }
+        // Moving away from every point within reach is never held.
+        if scale <= 1e-3 && self.moves_away(s, ctx, q, &u, &active, current) {
+            scale = 1.0;
         }
         let stopped = scale <= 1e-3;
         let setpoint = if stopped {
@@ -750,23 +761,16 @@ impl Perception {
             }
         }
         let m = dir.iter().map(|x| x.abs()).fold(0.0, f64::max);
-        if scale < 1.0 && !constraining.is_empty() && m > 0.0 {
-            // Moving away from every constraining point is never slowed.
-            let h = (s.joint_speed * s.control_dt_s).min(m);
-            let probe: Vec<f64> = q.iter().zip(&dir).map(|(q, d)| q + d * h / m).collect();
-            let after = self.distances(ctx, &probe);
-            if constraining.iter().all(|&k| after[k] > current[k]) {
-                scale = 1.0;
-            }
+        // Moving away from every constraining point is never slowed.
+        if scale < 1.0
+            && !constraining.is_empty()
+            && m > 0.0
+            && self.moves_away(s, ctx, q, &dir, &constraining, current)
+        {
+            scale = 1.0;
         }
         let stopped = scale <= 1e-3 && m > 1e-9;
-        // Approached: a fresh echo closing in faster than the rate estimate's noise.
-        let approached = self.memory.iter().zip(current).any(|(o, &d)| {
-            o.v_h > s.evade_min_speed_m_s
-                && t - o.seen <= self.model.period_s
-                && d - Self::growth(o, s, t)
-                    < s.safety_distance(&self.model, 0.0, 1.0, o.range, o.v_h)
-        });
+        let approached = self.approached(s, current, t);
         let setpoint = if stopped {
             q.to_vec()
         } else if m > 0.0 {
