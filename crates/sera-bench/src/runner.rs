@@ -210,6 +210,10 @@ pub struct Episode {
     pub evasions: usize,
     /// Replanning latencies (µs).
     pub replan_us: Vec<f64>,
+    /// The control cycles' wall-clock durations (absent from records written before they
+    /// were measured: zero cycles).
+    #[serde(default)]
+    pub cycles: sera_sim::CycleTimes,
     /// The contact, for collisions: when, which links, whether the touching link was heard.
     pub contact: Option<Contact>,
     /// Draws of the seed that were redrawn for breaking a rest-clearance rule.
@@ -258,6 +262,7 @@ impl Episode {
                 .iter()
                 .map(|&ns| ns as f64 / 1e3)
                 .collect(),
+            cycles: result.cycles,
             contact: result.contact.clone(),
             redraws: scenario.redraws,
             adversary: (scenario.behaviour == Behaviour::Adversarial)

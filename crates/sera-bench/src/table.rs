@@ -74,6 +74,18 @@ pub struct Summary {
     pub replan_us_p50: Option<f64>,
     /// Replanning latency p99 (µs).
     pub replan_us_p99: Option<f64>,
+    /// Median over episodes of their slowest control cycle (µs).
+    #[serde(default)]
+    pub cycle_max_us_p50: Option<f64>,
+    /// The slowest control cycle of any episode (µs).
+    #[serde(default)]
+    pub cycle_max_us: Option<f64>,
+    /// The 99th percentile of the episodes' 99th-percentile cycle (µs).
+    #[serde(default)]
+    pub cycle_p99_us_p99: Option<f64>,
+    /// Share of all control cycles that took longer than 1 ms.
+    #[serde(default)]
+    pub cycles_over_1ms: Option<f64>,
 }
 
 impl Summary {
@@ -98,6 +110,14 @@ impl Summary {
             .flat_map(|e| e.replan_us.iter().copied())
             .collect();
         let ok = count(Outcome::Success);
+        let timed: Vec<&sera_sim::CycleTimes> = eps
+            .iter()
+            .map(|e| &e.cycles)
+            .filter(|c| c.cycles > 0)
+            .collect();
+        let worst: Vec<f64> = timed.iter().map(|c| c.max_us).collect();
+        let p99s: Vec<f64> = timed.iter().map(|c| c.p99_us).collect();
+        let all_cycles: usize = timed.iter().map(|c| c.cycles).sum();
         Self {
             episodes: n,
             success: ok,
@@ -126,6 +146,12 @@ impl Summary {
                 / n.max(1) as f64,
             replan_us_p50: quantile(&lat, 0.5),
             replan_us_p99: quantile(&lat, 0.99),
+            cycle_max_us_p50: quantile(&worst, 0.5),
+            cycle_max_us: worst.iter().copied().reduce(f64::max),
+            cycle_p99_us_p99: quantile(&p99s, 0.99),
+            cycles_over_1ms: (all_cycles > 0).then(|| {
+                timed.iter().map(|c| c.over_1ms).sum::<usize>() as f64 / all_cycles as f64
+            }),
         }
     }
 }
@@ -515,6 +541,33 @@ impl Table1 {
                         );
                     }
                 }
+            }
+        }
+        let _ = writeln!(s, "\n## Control cycles (all behaviours)\n\nWall clock of each control cycle (perception, path checks and repairs, the governor; the simulator's own work excluded), per episode; the target is every cycle ≤ 1 ms. Measured with episodes running in parallel on a shared machine: an upper bound of what one core would see.\n");
+        let _ = writeln!(s, "| Method | mode | episodes | slowest cycle, median episode (µs) | slowest cycle, any episode (µs) | p99 cycle, p99 episode (µs) | cycles over 1 ms |");
+        let _ = writeln!(s, "|---|---|---|---|---|---|---|");
+        for &m in &self.methods {
+            for mode in modes {
+                let eps: Vec<&Episode> = self
+                    .episodes
+                    .iter()
+                    .filter(|x| x.method == m && x.mode == mode)
+                    .collect();
+                if eps.is_empty() {
+                    continue;
+                }
+                let c = Summary::of(&eps);
+                let _ = writeln!(
+                    s,
+                    "| {} | {mode:?} | {} | {} | {} | {} | {} |",
+                    m.label(),
+                    c.episodes,
+                    num(c.cycle_max_us_p50, 0),
+                    num(c.cycle_max_us, 0),
+                    num(c.cycle_p99_us_p99, 0),
+                    c.cycles_over_1ms
+                        .map_or("—".to_string(), |x| format!("{:.3}%", 100.0 * x))
+                );
             }
         }
         let _ = writeln!(s, "\n## Details by arm_1 behaviour\n");

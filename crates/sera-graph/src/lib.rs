@@ -36,5 +36,5 @@ pub mod queue;
 pub mod roadmap;
 pub mod threat;
 
-pub use plan::{PlanOutcome, Planner, Repair, Trajectory};
+pub use plan::{PlanOutcome, Planner, Progress, Repair, SearchJob, Trajectory};
 pub use roadmap::{BuildReport, BuildSettings, Builder, GraphError, Roadmap};

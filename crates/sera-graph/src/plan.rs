@@ -98,12 +98,49 @@ pub struct Planner<'a> {
 }
 
 /// Search state reused across searches: epoch stamps make a reset free.
-#[derive(Debug, Default)]
+#[derive(Debug, Default, Clone)]
 struct SearchBuffers {
     /// One record per node, so relaxing a neighbour touches one cache line.
     state: Vec<NodeState>,
     epoch: u32,
     heap: crate::queue::QuadHeap,
+}
+
+/// A search in progress ([`Planner::start_search`], [`Planner::resume`]): its own queue
+/// and node records, so other searches of the planner may run in between.
+#[derive(Debug, Clone)]
+pub struct SearchJob {
+    from: u32,
+    to: u32,
+    weight: f64,
+    buffers: SearchBuffers,
+    expansions: usize,
+}
+
+impl SearchJob {
+    /// Where it searches from.
+    pub fn from(&self) -> u32 {
+        self.from
+    }
+    /// Where it searches to.
+    pub fn to(&self) -> u32 {
+        self.to
+    }
+    /// Expansions so far.
+    pub fn expansions(&self) -> usize {
+        self.expansions
+    }
+}
+
+/// What a bounded run of a [`SearchJob`] came to.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Progress {
+    /// A path: its cost and nodes.
+    Found(f64, Vec<u32>),
+    /// The open set ran empty: no path avoids the blocked nodes.
+    NoPath,
+    /// The budget ran out first: resume to go on.
+    Paused,
 }
 
 /// A node's search record: `stamp` is `2·epoch` when it was reached in the current search,
@@ -113,21 +150,6 @@ struct NodeState {
     g: f64,
     parent: u32,
     stamp: u32,
-}
-
-/// A total order on finite f64 keys for the heap.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Key(f64);
-impl Eq for Key {}
-impl PartialOrd for Key {
-    fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
-        Some(self.cmp(o))
-    }
-}
-impl Ord for Key {
-    fn cmp(&self, o: &Self) -> std::cmp::Ordering {
-        self.0.total_cmp(&o.0)
-    }
 }
 
 /// A heap entry: the key's f32 bits (order-preserving for keys ≥ 0) above the node index,
@@ -326,23 +348,27 @@ impl<'a> Planner<'a> {
     /// nodes only lengthens paths, so it stays admissible and consistent, and A* then
     /// expands little more than the detour around the blocked nodes.
     pub fn distance_field(&self, goal: u32) -> Vec<f64> {
-        use std::cmp::Reverse;
+        // The search queue's packed keys (f32-rounded order): a node popped a little early
+        // and improved later is pushed and relaxed again, so the distances stay exact.
         let n = self.roadmap.nodes.len();
         let mut d = vec![f64::INFINITY; n];
-        let mut heap = std::collections::BinaryHeap::new();
+        let mut done = vec![f64::INFINITY; n];
+        let mut heap = crate::queue::QuadHeap::new();
         d[goal as usize] = 0.0;
-        heap.push(Reverse((Key(0.0), goal)));
-        while let Some(Reverse((Key(du), u))) = heap.pop() {
-            let ui = u as usize;
-            if du > d[ui] {
+        heap.push(pack(0.0, goal));
+        while let Some(entry) = heap.pop() {
+            let ui = entry as u32 as usize;
+            let du = d[ui];
+            if du >= done[ui] {
                 continue;
             }
+            done[ui] = du;
             for k in self.offsets[ui] as usize..self.offsets[ui + 1] as usize {
                 let v = self.targets[k] as usize;
                 let nd = du + self.weights[k];
                 if nd < d[v] {
                     d[v] = nd;
-                    heap.push(Reverse((Key(nd), v as u32)));
+                    heap.push(pack(nd, v as u32));
                 }
             }
         }
@@ -447,9 +473,24 @@ impl<'a> Planner<'a> {
         if blocked(from as usize) || blocked(to as usize) {
             return None;
         }
-        let n = self.roadmap.nodes.len();
         let mut guard = self.buffers.borrow_mut();
         let b = &mut *guard;
+        self.begin(b, from, weight, h);
+        match self
+            .expand(b, from, to, blocked, penalty, h, weight, max_expansions)
+            .0
+        {
+            Progress::Found(c, p) => Some((c, p)),
+            Progress::NoPath | Progress::Paused => None,
+        }
+    }
+
+    /// A fresh epoch of `b` (sized to the roadmap) with `from` open.
+    fn begin<H>(&self, b: &mut SearchBuffers, from: u32, weight: f64, h: &H)
+    where
+        H: Fn(usize) -> f64 + ?Sized,
+    {
+        let n = self.roadmap.nodes.len();
         if b.state.len() != n {
             b.state = vec![NodeState::default(); n];
             b.epoch = 0;
@@ -459,15 +500,37 @@ impl<'a> Planner<'a> {
             b.state.fill(NodeState::default());
             b.epoch = 1;
         }
-        let (open, closed) = (2 * b.epoch, 2 * b.epoch + 1);
-        let SearchBuffers { state, heap, .. } = b;
-        heap.clear();
-        state[from as usize] = NodeState {
+        b.heap.clear();
+        b.state[from as usize] = NodeState {
             g: 0.0,
             parent: from,
-            stamp: open,
+            stamp: 2 * b.epoch,
         };
-        heap.push(pack(weight * h(from as usize), from));
+        b.heap.push(pack(weight * h(from as usize), from));
+    }
+
+    /// The weighted A* loop of [`Planner::search_weighted`] on `b`'s open set, for at most
+    /// `budget` expansions: the node that would exceed it goes back on the queue, so the
+    /// search can go on where it stopped. Returns the outcome and the expansions made.
+    #[allow(clippy::too_many_arguments)]
+    fn expand<B, P, H>(
+        &self,
+        b: &mut SearchBuffers,
+        from: u32,
+        to: u32,
+        blocked: &B,
+        penalty: &P,
+        h: &H,
+        weight: f64,
+        budget: usize,
+    ) -> (Progress, usize)
+    where
+        B: Fn(usize) -> bool + ?Sized,
+        P: Fn(usize) -> f64 + ?Sized,
+        H: Fn(usize) -> f64 + ?Sized,
+    {
+        let (open, closed) = (2 * b.epoch, 2 * b.epoch + 1);
+        let SearchBuffers { state, heap, .. } = b;
         let mut expansions = 0usize;
         while let Some(entry) = heap.pop() {
             let u = entry as u32;
@@ -475,11 +538,12 @@ impl<'a> Planner<'a> {
             if state[ui].stamp == closed {
                 continue;
             }
+            if expansions >= budget {
+                heap.push(entry);
+                return (Progress::Paused, expansions);
+            }
             state[ui].stamp = closed;
             expansions += 1;
-            if expansions > max_expansions {
-                return None;
-            }
             let gu = state[ui].g;
             if u == to {
                 let mut path = vec![to];
@@ -489,7 +553,7 @@ impl<'a> Planner<'a> {
                     path.push(c);
                 }
                 path.reverse();
-                return Some((gu, path));
+                return (Progress::Found(gu, path), expansions);
             }
             let (lo, hi) = (self.offsets[ui] as usize, self.offsets[ui + 1] as usize);
             for (&v, &w) in self.targets[lo..hi].iter().zip(&self.weights[lo..hi]) {
@@ -511,7 +575,68 @@ impl<'a> Planner<'a> {
                 heap.push(pack(nd + weight * h(v), v as u32));
             }
         }
-        None
+        (Progress::NoPath, expansions)
+    }
+
+    /// Starts a [`Planner::search_weighted`] that runs a bounded number of expansions at a
+    /// time ([`Planner::resume`]): a search spread over several control cycles, so that no
+    /// cycle waits for a whole search. `None` when `from` or `to` is blocked.
+    pub fn start_search<B, H>(
+        &self,
+        from: u32,
+        to: u32,
+        blocked: &B,
+        h: &H,
+        weight: f64,
+    ) -> Option<SearchJob>
+    where
+        B: Fn(usize) -> bool + ?Sized,
+        H: Fn(usize) -> f64 + ?Sized,
+    {
+        if blocked(from as usize) || blocked(to as usize) {
+            return None;
+        }
+        let mut job = SearchJob {
+            from,
+            to,
+            weight,
+            buffers: SearchBuffers::default(),
+            expansions: 0,
+        };
+        self.begin(&mut job.buffers, from, weight, h);
+        Some(job)
+    }
+
+    /// Runs `job` on for at most `budget` expansions. `blocked`, `penalty` and `h` may
+    /// differ from the previous call's (new sensor readings): nodes already expanded keep
+    /// what they were, so a path found this way is to be checked again against the current
+    /// threats (as every path is whenever they change).
+    pub fn resume<B, P, H>(
+        &self,
+        job: &mut SearchJob,
+        blocked: &B,
+        penalty: &P,
+        h: &H,
+        budget: usize,
+    ) -> Progress
+    where
+        B: Fn(usize) -> bool + ?Sized,
+        P: Fn(usize) -> f64 + ?Sized,
+        H: Fn(usize) -> f64 + ?Sized,
+    {
+        let (from, to, weight) = (job.from, job.to, job.weight);
+        let (r, n) = self.expand(
+            &mut job.buffers,
+            from,
+            to,
+            blocked,
+            penalty,
+            h,
+            weight,
+            budget,
+        );
+        job.expansions += n;
+        r
     }
 
     /// Repairs `path` (roadmap nodes, the arm at `path[0]`) around `blocked` nodes the way

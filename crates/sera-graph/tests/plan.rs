@@ -4,7 +4,7 @@
 use proptest::prelude::*;
 use sera_graph::plan::PlanStatus;
 use sera_graph::roadmap::{components, Node};
-use sera_graph::{BuildSettings, Builder, Planner, Repair, Roadmap, Trajectory};
+use sera_graph::{BuildSettings, Builder, Planner, Progress, Repair, Roadmap, Trajectory};
 use sera_scene::{PairMask, QueryContext, Scene};
 
 /// A 9 × 5 grid over arm_2's joint1 × joint2 (other joints 0), 4-neighbour edges.
@@ -113,6 +113,48 @@ proptest! {
                 prop_assert!(map.edges.iter().any(|&(a, b, _)| a.min(b) == x && a.max(b) == y));
             }
         }
+    }
+}
+
+proptest! {
+    /// A search spread over bounded runs (any chunking of its expansions) is the search run
+    /// at once: the same path and cost, and "no path" exactly when there is none. And the
+    /// distance field is the exact (petgraph) distance to its node.
+    #[test]
+    fn a_search_resumed_in_chunks_is_the_search_at_once(
+        seed in 0u64..1000,
+        from in 0u32..45,
+        to in 0u32..45,
+        chunk in 1usize..12,
+        weight in 1.0f64..3.0,
+    ) {
+        let scene = Scene::builtin("dual_manipulator_h").unwrap();
+        let map = grid();
+        let p = Planner::new(&map, &scene).unwrap();
+        let blocked: Vec<bool> = (0..45u64).map(|i| (i.wrapping_mul(2654435761) ^ seed) % 4 == 0 && i as u32 != from && i as u32 != to).collect();
+        let field = p.distance_field(to);
+        let free = vec![false; 45];
+        let exact = p.search_petgraph(from, to, &free).map(|(c, _)| c);
+        prop_assert_eq!(exact.is_some(), field[from as usize].is_finite());
+        if let Some(c) = exact {
+            prop_assert!((c - field[from as usize]).abs() < 1e-9, "field {} vs petgraph {}", field[from as usize], c);
+        }
+        let pen = |i: usize| if i % 5 == 0 { 0.3 } else { 0.0 };
+        let at_once = p.search_weighted(from, to, &|i| blocked[i], &pen, &|i| field[i], weight, usize::MAX);
+        let mut job = p.start_search(from, to, &|i| blocked[i], &|i| field[i], weight).unwrap();
+        let mut runs = 0;
+        let resumed = loop {
+            runs += 1;
+            match p.resume(&mut job, &|i| blocked[i], &pen, &|i| field[i], chunk) {
+                Progress::Paused => prop_assert!(job.expansions() == runs * chunk),
+                Progress::NoPath => break None,
+                Progress::Found(c, path) => break Some((c, path)),
+            }
+            prop_assert!(runs <= 46, "a search of 45 nodes ends within 45 expansions");
+        };
+        prop_assert_eq!(at_once, resumed);
+        // Other searches of the planner may run between two runs of a job.
+        let _ = p.search(from, to, &blocked, true);
     }
 }
 

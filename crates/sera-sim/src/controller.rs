@@ -35,13 +35,19 @@
 //! - **evasion**: stopped while something approaches, the arm moves to the nearby roadmap
 //!   node (joint distance ≤ `evade_radius_rad`, straight motion free of table and itself)
 //!   that is farthest from the sensed points, then replans from there.
+//!
+//! **Bounded cycles** (feature `anytime`): a control cycle must fit the control period, so a
+//! plan's search is spread over cycles ([`SeraSettings::cycle_expansions`] A\* expansions
+//! each, resumed where it stopped) while the arm holds or follows its old path under the
+//! governor; the goal's attachment, its distance field and the start's attachment get one
+//! cycle each. Without it, a retry's budget doubles until one search takes what it needs.
 
 use std::time::Instant;
 
 use nalgebra::Point3;
 use sera_graph::roadmap::distance;
 use sera_graph::threat::{LazyClass, NodeSpheres};
-use sera_graph::{Planner, Repair, Roadmap};
+use sera_graph::{Planner, Progress, Repair, Roadmap, SearchJob};
 use sera_scene::{PairMask, QueryContext, Scene, SweptSettings};
 
 use crate::perception::Perception;
@@ -171,6 +177,8 @@ pub struct SeraSettings {
     /// control cycle near 1 ms while no path exists, instead of exhausting the roadmap every
     /// sensor period.
     pub search_budget: usize,
+    /// With `features.anytime`: the expansions a plan's search may spend per control cycle.
+    pub cycle_expansions: usize,
     /// Move away when stopped and approached.
     pub evade: bool,
     /// Joint-space radius searched for an evasive node (rad).
@@ -207,6 +215,11 @@ pub struct Features {
     /// the evasive node and plan on from there (else the arm may wait where an edge passes
     /// nearer than its nodes). Off: it loses more than it frees.
     pub back_off: bool,
+    /// Every control cycle bounded: a plan's search runs at most
+    /// [`SeraSettings::cycle_expansions`] expansions per cycle and goes on in the next
+    /// (the arm holds meanwhile), instead of a retry budget that doubles until a search
+    /// takes as long as it needs.
+    pub anytime: bool,
 }
 
 impl Default for Features {
@@ -222,6 +235,7 @@ impl Features {
         straight: false,
         directional: false,
         back_off: false,
+        anytime: true,
     };
     /// None (the paper's controller).
     pub const NONE: Features = Features {
@@ -229,9 +243,11 @@ impl Features {
         straight: false,
         directional: false,
         back_off: false,
+        anytime: false,
     };
     /// The flags' names, in order (for `--without` and `--with`).
-    pub const NAMES: [&'static str; 4] = ["memory", "straight", "directional", "back-off"];
+    pub const NAMES: [&'static str; 5] =
+        ["memory", "straight", "directional", "back-off", "anytime"];
 
     /// The flag called `name`, if one is.
     pub fn flag(&mut self, name: &str) -> Option<&mut bool> {
@@ -240,6 +256,7 @@ impl Features {
             "straight" => &mut self.straight,
             "directional" => &mut self.directional,
             "back-off" => &mut self.back_off,
+            "anytime" => &mut self.anytime,
             _ => return None,
         })
     }
@@ -262,6 +279,7 @@ impl Default for SeraSettings {
             oracle: false,
             repair: Repair::default(),
             search_budget: 300,
+            cycle_expansions: 1000,
             evade: true,
             evade_radius_rad: 0.8,
             evade_min_speed_m_s: 0.15,
@@ -401,6 +419,24 @@ pub struct SeraController<'a> {
     memory_changed: bool,
     /// Since when the governor holds the arm with nothing approaching.
     held_since: Option<f64>,
+    /// The next plan is the target's first (exact; its goal was prepared a cycle before).
+    first_plan: bool,
+    /// A search spread over control cycles (feature `anytime`), its weight and compute so
+    /// far (ns).
+    job: Option<SearchJob>,
+    job_weight: f64,
+    job_ns: u64,
+}
+
+/// What a plan came to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Planned {
+    /// A path.
+    Found,
+    /// None avoids the threats now.
+    NoPath,
+    /// Still searching (feature `anytime`): it goes on next cycle.
+    Pending,
 }
 
 impl<'a> SeraController<'a> {
@@ -443,6 +479,10 @@ impl<'a> SeraController<'a> {
             cycle: 0,
             memory_changed: false,
             held_since: None,
+            first_plan: false,
+            job: None,
+            job_weight: 1.0,
+            job_ns: 0,
         })
     }
 
@@ -457,11 +497,13 @@ impl<'a> SeraController<'a> {
     /// the node nearest to `q` reachable by a free straight motion, and A* between them
     /// guided by the field, every node tested lazily — first with `prefer_m` of extra room.
     /// A target's first plan is exact (`weight` 1); retries use the repair's weight.
-    fn plan_from(&mut self, q: &[f64], current: &[f64], weight: f64) -> bool {
+    fn plan_from(&mut self, q: &[f64], current: &[f64], weight: f64) -> Planned {
         let t0 = Instant::now();
+        self.job = None;
         let points: Vec<Point3<f64>> = self.perception.points();
         let n = self.roadmap.nodes.len();
         let mut found = None;
+        let mut pending = false;
         // Hard: within S. Soft: within S + prefer_m, a penalty per node.
         let class = LazyClass::new(
             &self.spheres,
@@ -472,36 +514,93 @@ impl<'a> SeraController<'a> {
         );
         let blocked = |i: usize| class.blocked(i);
         let cramped = |i: usize| class.cramped(i);
-        let goal_node = match self.goal_node {
-            Some(g) if !blocked(g as usize) => Some(g),
-            _ => self.planner.attach_with(&self.goal, &blocked),
-        };
-        if let Some(g) = goal_node {
-            if self.field.is_empty() {
-                self.field = self.planner.distance_field(g);
-            }
-            self.goal_node = Some(g);
+        let anytime = self.settings.features.anytime;
+        if let Some(g) = Self::goal_with(
+            &self.planner,
+            &self.goal,
+            &mut self.goal_node,
+            &mut self.field,
+            &blocked,
+        ) {
             if let Some(from) = self.start_node(q, &blocked) {
                 let h = landmark_heuristic(&self.field, self.roadmap, g);
                 let penalty = self.settings.prefer_penalty_rad;
-                found = self
-                    .planner
-                    .search_weighted(
-                        from,
-                        g,
-                        &blocked,
-                        &|i| if cramped(i) { penalty } else { 0.0 },
-                        &h,
-                        weight,
-                        if weight > 1.0 {
-                            self.budget
-                        } else {
-                            usize::MAX
-                        },
-                    )
-                    .map(|(_, p)| p);
+                let cost = |i: usize| if cramped(i) { penalty } else { 0.0 };
+                if anytime {
+                    // The attaching swept checks this cycle, the search from the next.
+                    self.job = self.planner.start_search(from, g, &blocked, &h, weight);
+                    pending = self.job.is_some();
+                } else {
+                    found = self
+                        .planner
+                        .search_weighted(
+                            from,
+                            g,
+                            &blocked,
+                            &cost,
+                            &h,
+                            weight,
+                            if weight > 1.0 {
+                                self.budget
+                            } else {
+                                usize::MAX
+                            },
+                        )
+                        .map(|(_, p)| p);
+                }
             }
         }
+        self.stats.plans += 1;
+        self.job_weight = weight;
+        self.job_ns = 0;
+        self.planned(found, pending, weight, t0)
+    }
+
+    /// A search spread over control cycles (feature `anytime`) goes on for one cycle's
+    /// budget, against the threats as they are now.
+    fn resume_job(&mut self, current: &[f64]) -> Planned {
+        let t0 = Instant::now();
+        let Some(mut job) = self.job.take() else {
+            return Planned::NoPath;
+        };
+        let points: Vec<Point3<f64>> = self.perception.points();
+        let class = LazyClass::new(
+            &self.spheres,
+            &points,
+            self.radii(current, 0.0),
+            self.radii(current, self.settings.prefer_m),
+            self.roadmap.nodes.len(),
+        );
+        let penalty = self.settings.prefer_penalty_rad;
+        let h = landmark_heuristic(&self.field, self.roadmap, job.to());
+        let r = self.planner.resume(
+            &mut job,
+            &|i| class.blocked(i),
+            &|i| if class.cramped(i) { penalty } else { 0.0 },
+            &h,
+            self.settings.cycle_expansions,
+        );
+        drop(h);
+        let (found, pending) = match r {
+            Progress::Found(_, p) => (Some(p), false),
+            Progress::NoPath => (None, false),
+            Progress::Paused => {
+                self.job = Some(job);
+                (None, true)
+            }
+        };
+        let weight = self.job_weight;
+        self.planned(found, pending, weight, t0)
+    }
+
+    /// Takes up a search's path (or none), counting its compute time from `t0`.
+    fn planned(
+        &mut self,
+        found: Option<Vec<u32>>,
+        pending: bool,
+        weight: f64,
+        t0: Instant,
+    ) -> Planned {
         let ok = found.is_some();
         if let Some(p) = found {
             self.path = p;
@@ -509,26 +608,78 @@ impl<'a> SeraController<'a> {
             self.skipped = false;
             self.refine = weight > 1.0;
         }
-        if weight > 1.0 {
+        if weight > 1.0 && !pending {
             self.spent(ok);
         }
-        self.stats.plans += 1;
         let dt = t0.elapsed().as_nanos() as u64;
         self.stats.plan_ns += dt;
+        self.job_ns += dt;
         if ok && self.stats.plans > self.target_index + 1 {
             // Not the first plan of this target: a replan from where the arm is.
             self.stats.replans += 1;
-            self.stats.replan_ns.push(dt);
+            self.stats.replan_ns.push(self.job_ns);
         }
-        ok
+        if ok {
+            Planned::Found
+        } else if pending {
+            Planned::Pending
+        } else {
+            Planned::NoPath
+        }
+    }
+
+    /// The goal's node: the one attached before while it is free, else the nearest free one
+    /// a straight motion reaches; and the target's distance field, from the first goal node
+    /// (a landmark: a re-attached goal needs none, see [`landmark_heuristic`]).
+    /// (Fields passed one by one: the caller's `blocked` borrows the spheres.)
+    fn goal_with(
+        planner: &Planner,
+        goal: &[f64],
+        goal_node: &mut Option<u32>,
+        field: &mut Vec<f64>,
+        blocked: &dyn Fn(usize) -> bool,
+    ) -> Option<u32> {
+        let g = match *goal_node {
+            Some(g) if !blocked(g as usize) => g,
+            _ => planner.attach_with(goal, blocked)?,
+        };
+        if field.is_empty() {
+            *field = planner.distance_field(g);
+        }
+        *goal_node = Some(g);
+        Some(g)
+    }
+
+    /// A new target's first control cycle (feature `anytime`): its goal node only. The
+    /// distance field (a Dijkstra over the whole roadmap) is the next cycle's work, the
+    /// start's attachment the one after, then the search: no two share a control cycle.
+    fn prepare_goal(&mut self, current: &[f64]) {
+        let t0 = Instant::now();
+        let points: Vec<Point3<f64>> = self.perception.points();
+        let class = LazyClass::new(
+            &self.spheres,
+            &points,
+            self.radii(current, 0.0),
+            self.radii(current, self.settings.prefer_m),
+            self.roadmap.nodes.len(),
+        );
+        self.goal_node = self.planner.attach_with(&self.goal, &|i| class.blocked(i));
+        self.stats.plan_ns += t0.elapsed().as_nanos() as u64;
     }
 
     /// [`Self::plan_from`], and when it finds no path, a retry one sensor period after `t`.
     fn plan_or_retry(&mut self, q: &[f64], current: &[f64], weight: f64, t: f64) {
-        self.retry_at = if self.plan_from(q, current, weight) {
-            None
-        } else {
-            Some(t + self.perception.model().period_s)
+        let r = self.plan_from(q, current, weight);
+        self.after_plan(r, t);
+    }
+
+    /// Where a plan leaves the retry time: none when it found a path, the next cycle while
+    /// it searches on, a sensor period on when no path exists.
+    fn after_plan(&mut self, r: Planned, t: f64) {
+        self.retry_at = match r {
+            Planned::Found => None,
+            Planned::Pending => Some(t),
+            Planned::NoPath => Some(t + self.perception.model().period_s),
         };
     }
 
@@ -623,7 +774,7 @@ impl<'a> SeraController<'a> {
     /// failure (unbounded from 64× the base on).
     fn spent(&mut self, found: bool) {
         let base = self.settings.search_budget;
-        self.budget = if found || base == 0 {
+        self.budget = if found || base == 0 || self.settings.features.anytime {
             base
         } else if self.budget >= base.saturating_mul(64) {
             usize::MAX
@@ -788,6 +939,8 @@ impl Controller for SeraController<'_> {
         let known = self.perception.known();
         let mut ctx = QueryContext::new(&known);
         let current = self.perception.distances(&mut ctx, obs.q);
+        // With `anytime`, at most one search (plan, retry or the goal's field) per cycle.
+        let mut searched = false;
         if obs.target_index != self.target_index {
             self.target_index = obs.target_index;
             self.goal = obs.target.to_vec();
@@ -796,23 +949,53 @@ impl Controller for SeraController<'_> {
             self.path.clear();
             self.evading = false;
             self.held_since = None;
-            self.plan_or_retry(obs.q, &current, 1.0, obs.t);
-            self.perception.dirty = false;
-        }
-        if let Some(t) = self.retry_at {
-            if obs.t + 1e-9 >= t {
-                self.plan_or_retry(obs.q, &current, self.settings.repair.weight, obs.t);
+            self.job = None;
+            if self.settings.features.anytime {
+                self.prepare_goal(&current);
+                // The first plan (exact) next cycle; the arm holds meanwhile.
+                self.first_plan = true;
+                self.retry_at = Some(obs.t);
+            } else {
+                self.plan_or_retry(obs.q, &current, 1.0, obs.t);
                 self.perception.dirty = false;
+            }
+            searched = self.settings.features.anytime;
+        } else if let Some(t) = self.retry_at {
+            if obs.t + 1e-9 >= t {
+                if !self.settings.features.anytime {
+                    self.plan_or_retry(obs.q, &current, self.settings.repair.weight, obs.t);
+                    self.perception.dirty = false;
+                } else if self.job.is_some() {
+                    let r = self.resume_job(&current);
+                    self.after_plan(r, obs.t);
+                    self.perception.dirty |= self.retry_at.is_none();
+                } else if self.field.is_empty() && self.goal_node.is_some() {
+                    let t0 = Instant::now();
+                    self.field = self.planner.distance_field(self.goal_node.unwrap_or(0));
+                    self.stats.plan_ns += t0.elapsed().as_nanos() as u64;
+                } else {
+                    let weight = if std::mem::take(&mut self.first_plan) {
+                        1.0
+                    } else {
+                        self.settings.repair.weight
+                    };
+                    self.plan_or_retry(obs.q, &current, weight, obs.t);
+                    // The path is checked against the memory as it is then (the search
+                    // may have seen older threats).
+                    self.perception.dirty |= self.retry_at.is_none();
+                }
+                searched = self.settings.features.anytime;
             }
         }
         // Threats ahead on the path: repair it (only when the memory changed).
         self.memory_changed = self.perception.dirty;
-        if self.retry_at.is_none() && self.perception.dirty && !self.evading {
+        if self.retry_at.is_none() && self.perception.dirty && !self.evading && !searched {
             self.perception.dirty = false;
             if !self.check_path(obs.q, &current) {
                 self.retry_at = Some(obs.t + self.perception.model().period_s);
             }
-        } else if self.refine && self.retry_at.is_none() && !self.evading {
+        } else if self.refine && self.retry_at.is_none() && !self.evading && !searched {
+            // A cycle after the weighted search, not in the same one.
             self.refine_path(&current);
         }
         // A straight motion that skipped nodes is not a roadmap edge: when the memory
@@ -873,6 +1056,7 @@ impl Controller for SeraController<'_> {
                     self.skipped = false;
                     self.evading = true;
                     self.retry_at = None;
+                    self.job = None;
                     setpoint = self.roadmap.nodes[e as usize].q.clone();
                 }
                 self.held_since = None;
@@ -887,6 +1071,7 @@ impl Controller for SeraController<'_> {
                 self.next = 0;
                 self.evading = true;
                 self.retry_at = None;
+                self.job = None;
                 setpoint = self.roadmap.nodes[e as usize].q.clone();
             }
         }

@@ -19,4 +19,4 @@ pub use controller::{
 pub use drrt::{DrrtSettings, DynamicRrtStar};
 pub use mpnet::{demonstration, Demo, DemoSettings, MpnetController};
 pub use scenario::{generate, Adversary, Aim, Behaviour, Mode, Scenario};
-pub use sim::{run_episode, Contact, EpisodeResult, Fault, Outcome, TraceRow};
+pub use sim::{run_episode, Contact, CycleTimes, EpisodeResult, Fault, Outcome, TraceRow};

@@ -122,6 +122,50 @@ pub struct EpisodeResult {
     /// Every path the controller took up, with the time it did (roadmap nodes; the first
     /// is the initial plan).
     pub paths: Vec<(f64, Vec<u32>)>,
+    /// How long the controller's control cycles took (wall clock).
+    pub cycles: CycleTimes,
+}
+
+/// Wall-clock durations of a controller's control cycles ([`Controller::step`]: perception,
+/// path checks and repairs, the governor): what must fit in the control period of a real
+/// loop. Measured, never part of T's simulated execution; noisy on a shared machine.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct CycleTimes {
+    /// Control cycles.
+    pub cycles: usize,
+    /// Median (µs).
+    pub p50_us: f64,
+    /// 99th percentile (µs).
+    pub p99_us: f64,
+    /// Slowest (µs).
+    pub max_us: f64,
+    /// Cycles that took longer than 1 ms.
+    pub over_1ms: usize,
+}
+
+impl CycleTimes {
+    /// The figures of `ns` (one duration per cycle, in ns; reordered).
+    ///
+    /// ```
+    /// let mut ns = vec![300_000, 100_000, 200_000, 1_500_000];
+    /// let c = sera_sim::CycleTimes::of(&mut ns);
+    /// assert_eq!((c.cycles, c.over_1ms), (4, 1));
+    /// assert_eq!((c.p50_us, c.max_us), (200.0, 1500.0));
+    /// ```
+    pub fn of(ns: &mut [u64]) -> Self {
+        if ns.is_empty() {
+            return Self::default();
+        }
+        ns.sort_unstable();
+        let at = |q: f64| ns[((ns.len() - 1) as f64 * q).floor() as usize] as f64 / 1e3;
+        Self {
+            cycles: ns.len(),
+            p50_us: at(0.5),
+            p99_us: at(0.99),
+            max_us: ns[ns.len() - 1] as f64 / 1e3,
+            over_1ms: ns.iter().filter(|&&d| d > 1_000_000).count(),
+        }
+    }
 }
 
 /// Runs one episode.
@@ -155,6 +199,7 @@ pub fn run_episode(
         ..SweptSettings::default()
     };
     let mut paths: Vec<(f64, Vec<u32>)> = Vec::new();
+    let mut cycle_ns: Vec<u64> = Vec::new();
     // Ground truth for fault reports: arm_2's fastest joint rate over the last steps, and
     // when a sensor last heard each of arm_1's links.
     let window = (FAULT_WINDOW_S / dt).round().max(1.0) as usize;
@@ -187,7 +232,9 @@ pub fn run_episode(
             readings: &readings,
             other_q: controller.oracle().then_some(q1.as_slice()),
         };
+        let t0 = std::time::Instant::now();
         let setpoint = controller.step(&obs);
+        cycle_ns.push(t0.elapsed().as_nanos() as u64);
         let path = controller.path();
         if paths.last().is_none_or(|(_, p)| *p != path) {
             paths.push((t, path));
@@ -311,6 +358,7 @@ pub fn run_episode(
         trace,
         contact,
         paths,
+        cycles: CycleTimes::of(&mut cycle_ns),
     }
 }
 
