@@ -149,8 +149,9 @@ pub fn load_mpnet(dir: Option<&PathBuf>) -> Result<Option<sera_mpnet::Mpnet>> {
 #[derive(Debug, Clone, Default, clap::Args)]
 pub struct FeatureArgs {
     /// Turn off some of sera's changes to the paper's controller (an ablation),
-    /// comma-separated: memory, straight, directional, back-off (memory and directional are
-    /// perception and governor, shared by every sensed method but sera-paper).
+    /// comma-separated: memory, straight, directional, back-off, anytime, wait (memory and
+    /// directional are perception and governor, shared by every sensed method but
+    /// sera-paper; the others are SERA's controller's, so sera and sera-joint).
     #[arg(long, value_delimiter = ',')]
     pub without: Vec<String>,
     /// Turn on some that sera leaves off (same names as `--without`).

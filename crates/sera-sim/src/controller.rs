@@ -81,6 +81,9 @@ pub struct ControllerStats {
     pub stops: usize,
     /// Evasive motions started.
     pub evasions: usize,
+    /// Waits for a blocked way to clear (feature `wait`).
+    #[serde(default)]
+    pub waits: usize,
     /// Initial plans (one per target, plus retries after a failed one).
     pub plans: usize,
     /// Compute time of plans and replans (ns).
@@ -179,6 +182,10 @@ pub struct SeraSettings {
     pub search_budget: usize,
     /// With `features.anytime`: the expansions a plan's search may spend per control cycle.
     pub cycle_expansions: usize,
+    /// With `features.wait`: the shortest wait worth holding for (s).
+    pub wait_min_s: f64,
+    /// With `features.wait`: the wait as a share of the time the detour adds.
+    pub wait_factor: f64,
     /// Move away when stopped and approached.
     pub evade: bool,
     /// Joint-space radius searched for an evasive node (rad).
@@ -220,6 +227,11 @@ pub struct Features {
     /// (the arm holds meanwhile), instead of a retry budget that doubles until a search
     /// takes as long as it needs.
     pub anytime: bool,
+    /// Waiting is a move: when a threat blocks the path ahead and the detour adds more than
+    /// [`SeraSettings::wait_min_s`] of travel, hold where the arm is for that extra time ×
+    /// [`SeraSettings::wait_factor`] (a ski-rental rule) and go on along the path if the way
+    /// clears, else take the way there is then (and no new wait for as long again).
+    pub wait: bool,
 }
 
 impl Default for Features {
@@ -236,6 +248,7 @@ impl Features {
         directional: false,
         back_off: false,
         anytime: true,
+        wait: true,
     };
     /// None (the paper's controller).
     pub const NONE: Features = Features {
@@ -244,10 +257,17 @@ impl Features {
         directional: false,
         back_off: false,
         anytime: false,
+        wait: false,
     };
     /// The flags' names, in order (for `--without` and `--with`).
-    pub const NAMES: [&'static str; 5] =
-        ["memory", "straight", "directional", "back-off", "anytime"];
+    pub const NAMES: [&'static str; 6] = [
+        "memory",
+        "straight",
+        "directional",
+        "back-off",
+        "anytime",
+        "wait",
+    ];
 
     /// The flag called `name`, if one is.
     pub fn flag(&mut self, name: &str) -> Option<&mut bool> {
@@ -257,6 +277,7 @@ impl Features {
             "directional" => &mut self.directional,
             "back-off" => &mut self.back_off,
             "anytime" => &mut self.anytime,
+            "wait" => &mut self.wait,
             _ => return None,
         })
     }
@@ -280,6 +301,8 @@ impl Default for SeraSettings {
             repair: Repair::default(),
             search_budget: 300,
             cycle_expansions: 1000,
+            wait_min_s: 0.2,
+            wait_factor: 0.5,
             evade: true,
             evade_radius_rad: 0.8,
             evade_min_speed_m_s: 0.15,
@@ -426,6 +449,11 @@ pub struct SeraController<'a> {
     job: Option<SearchJob>,
     job_weight: f64,
     job_ns: u64,
+    /// Waiting (feature `wait`) until this time, and since when.
+    wait_until: Option<f64>,
+    wait_from: f64,
+    /// No new wait before this time (a wait that ran out is not started again at once).
+    no_wait_until: f64,
 }
 
 /// What a plan came to.
@@ -483,6 +511,9 @@ impl<'a> SeraController<'a> {
             job: None,
             job_weight: 1.0,
             job_ns: 0,
+            wait_until: None,
+            wait_from: 0.0,
+            no_wait_until: 0.0,
         })
     }
 
@@ -758,6 +789,19 @@ impl<'a> SeraController<'a> {
         self.stats.plan_ns += dt;
         match found {
             Some(p) => {
+                if self.settings.features.wait && self.now >= self.no_wait_until {
+                    // Waiting is a move (ski rental): hold for as long as the detour would
+                    // add, then take the way there is then.
+                    let extra = (self.path_length(q, &p) - self.path_length(q, &ahead))
+                        / self.settings.joint_speed
+                        * self.settings.wait_factor;
+                    if extra > self.settings.wait_min_s {
+                        self.wait_until = Some(self.now + extra);
+                        self.wait_from = self.now;
+                        self.stats.waits += 1;
+                        return true;
+                    }
+                }
                 self.path = p;
                 self.next = 0;
                 self.skipped = false;
@@ -768,6 +812,31 @@ impl<'a> SeraController<'a> {
             }
             None => false,
         }
+    }
+
+    /// Joint-space length of moving from `q` along `path` (rad).
+    fn path_length(&self, q: &[f64], path: &[u32]) -> f64 {
+        let node = |i: u32| &self.roadmap.nodes[i as usize].q;
+        path.first().map_or(0.0, |&f| distance(q, node(f)))
+            + path
+                .windows(2)
+                .map(|w| distance(node(w[0]), node(w[1])))
+                .sum::<f64>()
+    }
+
+    /// While waiting (feature `wait`): is the path ahead free again?
+    fn ahead_free(&self, current: &[f64]) -> bool {
+        let points: Vec<Point3<f64>> = self.perception.points();
+        let class = LazyClass::new(
+            &self.spheres,
+            &points,
+            self.radii(current, 0.0),
+            self.radii(current, self.settings.prefer_m),
+            self.roadmap.nodes.len(),
+        );
+        self.path[self.next.min(self.path.len())..]
+            .iter()
+            .all(|&i| !class.blocked(i as usize))
     }
 
     /// Updates the reactive search budget after a search: reset on success, doubled on
@@ -950,6 +1019,8 @@ impl Controller for SeraController<'_> {
             self.evading = false;
             self.held_since = None;
             self.job = None;
+            self.wait_until = None;
+            self.no_wait_until = 0.0;
             if self.settings.features.anytime {
                 self.prepare_goal(&current);
                 // The first plan (exact) next cycle; the arm holds meanwhile.
@@ -985,6 +1056,22 @@ impl Controller for SeraController<'_> {
                     self.perception.dirty |= self.retry_at.is_none();
                 }
                 searched = self.settings.features.anytime;
+            }
+        }
+        // Waiting for the way ahead to clear (feature `wait`): go on when it is free, take
+        // the way there is when the wait is up.
+        if let Some(until) = self.wait_until {
+            if self.evading || self.retry_at.is_some() {
+                self.wait_until = None;
+            } else if self.perception.dirty && self.ahead_free(&current) {
+                self.wait_until = None;
+                self.perception.dirty = false;
+            } else if obs.t + 1e-9 >= until {
+                self.wait_until = None;
+                self.no_wait_until = obs.t + (until - self.wait_from).max(0.0);
+                self.perception.dirty = true;
+            } else {
+                self.perception.dirty = false;
             }
         }
         // Threats ahead on the path: repair it (only when the memory changed).
@@ -1030,6 +1117,7 @@ impl Controller for SeraController<'_> {
             }
         }
         let target = match (target, self.retry_at) {
+            _ if self.wait_until.is_some() => obs.q.to_vec(),
             (Some(t), _) => t,
             (None, None) => self.goal.clone(),
             (None, Some(_)) => obs.q.to_vec(),

@@ -86,6 +86,13 @@ fn sera_replans_around_arm_1_parked_across_its_path_and_blind_it_collides() {
             blind.outcome,
             blind.contact
         );
+        // It waits or goes round; it never touches the parked arm.
+        assert_ne!(
+            seeing.outcome,
+            Outcome::Collision,
+            "seed {seed}: {:?}",
+            seeing.contact
+        );
         if seeing.outcome == Outcome::Success {
             assert!(seeing.min_clearance_m > 0.0);
             seeing_ok += 1;
