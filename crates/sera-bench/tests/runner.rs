@@ -33,6 +33,11 @@ fn deterministic(e: &Episode) -> String {
     e.compute_s = 0.0;
     e.t_total_s = 0.0;
     e.replan_us.clear();
+    // Wall-clock cycle times vary; how many cycles ran does not.
+    e.cycles = sera_sim::CycleTimes {
+        cycles: e.cycles.cycles,
+        ..Default::default()
+    };
     serde_json::to_string(&e).unwrap()
 }
 

@@ -230,7 +230,9 @@ pub struct Features {
     /// Waiting is a move: when a threat blocks the path ahead and the detour adds more than
     /// [`SeraSettings::wait_min_s`] of travel, hold where the arm is for that extra time ×
     /// [`SeraSettings::wait_factor`] (a ski-rental rule) and go on along the path if the way
-    /// clears, else take the way there is then (and no new wait for as long again).
+    /// clears, else take the way there is then (and no new wait for as long again). Off: near
+    /// a parked arm_1 the wait ends with the arm so close that the radii capped at its own
+    /// distance call the blocked path free, and the governor holds it there (see the README).
     pub wait: bool,
 }
 
@@ -248,7 +250,7 @@ impl Features {
         directional: false,
         back_off: false,
         anytime: true,
-        wait: true,
+        wait: false,
     };
     /// None (the paper's controller).
     pub const NONE: Features = Features {
@@ -824,14 +826,17 @@ impl<'a> SeraController<'a> {
                 .sum::<f64>()
     }
 
-    /// While waiting (feature `wait`): is the path ahead free again?
-    fn ahead_free(&self, current: &[f64]) -> bool {
+    /// While waiting (feature `wait`): is the path ahead free again — clear of every point's
+    /// full `S`, not only of the capped radii that let an arm already too near move away?
+    fn ahead_free(&self) -> bool {
         let points: Vec<Point3<f64>> = self.perception.points();
         let class = LazyClass::new(
             &self.spheres,
             &points,
-            self.radii(current, 0.0),
-            self.radii(current, self.settings.prefer_m),
+            self.perception
+                .radii_uncapped(&self.settings, 0.0, self.now),
+            self.perception
+                .radii_uncapped(&self.settings, self.settings.prefer_m, self.now),
             self.roadmap.nodes.len(),
         );
         self.path[self.next.min(self.path.len())..]
@@ -1063,7 +1068,7 @@ impl Controller for SeraController<'_> {
         if let Some(until) = self.wait_until {
             if self.evading || self.retry_at.is_some() {
                 self.wait_until = None;
-            } else if self.perception.dirty && self.ahead_free(&current) {
+            } else if self.perception.dirty && self.ahead_free() {
                 self.wait_until = None;
                 self.perception.dirty = false;
             } else if obs.t + 1e-9 >= until {
