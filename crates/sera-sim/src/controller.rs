@@ -519,6 +519,18 @@ impl<'a> SeraController<'a> {
         })
     }
 
+    /// The roadmap's nodes classified lazily against `points`: hard within `S` (radii capped
+    /// at the arm's `current` distances), soft within `S + prefer_m`.
+    fn threats<'p>(&'p self, points: &'p [Point3<f64>], current: &[f64]) -> LazyClass<'p> {
+        LazyClass::new(
+            &self.spheres,
+            points,
+            self.radii(current, 0.0),
+            self.radii(current, self.settings.prefer_m),
+            self.roadmap.nodes.len(),
+        )
+    }
+
     /// Per-point node radii (see [`Perception::radii`]).
     fn radii(&self, current: &[f64], extra: f64) -> Vec<f64> {
         self.perception
@@ -538,6 +550,7 @@ impl<'a> SeraController<'a> {
         let mut found = None;
         let mut pending = false;
         // Hard: within S. Soft: within S + prefer_m, a penalty per node.
+        // (Not `self.threats`: the goal's fields are borrowed mutably below.)
         let class = LazyClass::new(
             &self.spheres,
             &points,
@@ -597,13 +610,7 @@ impl<'a> SeraController<'a> {
             return Planned::NoPath;
         };
         let points: Vec<Point3<f64>> = self.perception.points();
-        let class = LazyClass::new(
-            &self.spheres,
-            &points,
-            self.radii(current, 0.0),
-            self.radii(current, self.settings.prefer_m),
-            self.roadmap.nodes.len(),
-        );
+        let class = self.threats(&points, current);
         let penalty = self.settings.prefer_penalty_rad;
         let h = landmark_heuristic(&self.field, self.roadmap, job.to());
         let r = self.planner.resume(
@@ -689,13 +696,7 @@ impl<'a> SeraController<'a> {
     fn prepare_goal(&mut self, current: &[f64]) {
         let t0 = Instant::now();
         let points: Vec<Point3<f64>> = self.perception.points();
-        let class = LazyClass::new(
-            &self.spheres,
-            &points,
-            self.radii(current, 0.0),
-            self.radii(current, self.settings.prefer_m),
-            self.roadmap.nodes.len(),
-        );
+        let class = self.threats(&points, current);
         self.goal_node = self.planner.attach_with(&self.goal, &|i| class.blocked(i));
         self.stats.plan_ns += t0.elapsed().as_nanos() as u64;
     }
@@ -740,15 +741,8 @@ impl<'a> SeraController<'a> {
             return true;
         }
         let points: Vec<Point3<f64>> = self.perception.points();
-        let n = self.roadmap.nodes.len();
         let t0 = Instant::now();
-        let must = LazyClass::new(
-            &self.spheres,
-            &points,
-            self.radii(current, 0.0),
-            self.radii(current, self.settings.prefer_m),
-            n,
-        );
+        let must = self.threats(&points, current);
         let ahead = self.path[self.next..].to_vec();
         let blocked = |i: usize| must.blocked(i);
         if !ahead.iter().any(|&i| blocked(i as usize)) {
@@ -875,13 +869,7 @@ impl<'a> SeraController<'a> {
         };
         let t0 = Instant::now();
         let points: Vec<Point3<f64>> = self.perception.points();
-        let class = LazyClass::new(
-            &self.spheres,
-            &points,
-            self.radii(current, 0.0),
-            self.radii(current, self.settings.prefer_m),
-            self.roadmap.nodes.len(),
-        );
+        let class = self.threats(&points, current);
         let penalty = self.settings.prefer_penalty_rad;
         let cost = |i: usize| if class.cramped(i) { penalty } else { 0.0 };
         let blocked = |i: usize| class.blocked(i);
