@@ -126,6 +126,10 @@ impl SearchJob {
     pub fn to(&self) -> u32 {
         self.to
     }
+    /// Its heuristic weight.
+    pub fn weight(&self) -> f64 {
+        self.weight
+    }
     /// Expansions so far.
     pub fn expansions(&self) -> usize {
         self.expansions

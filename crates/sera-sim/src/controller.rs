@@ -446,10 +446,8 @@ pub struct SeraController<'a> {
     held_since: Option<f64>,
     /// The next plan is the target's first (exact; its goal was prepared a cycle before).
     first_plan: bool,
-    /// A search spread over control cycles (feature `anytime`), its weight and compute so
-    /// far (ns).
+    /// A search spread over control cycles (feature `anytime`), and its compute so far (ns).
     job: Option<SearchJob>,
-    job_weight: f64,
     job_ns: u64,
     /// Waiting (feature `wait`) until this time, and since when.
     wait_until: Option<f64>,
@@ -511,7 +509,6 @@ impl<'a> SeraController<'a> {
             held_since: None,
             first_plan: false,
             job: None,
-            job_weight: 1.0,
             job_ns: 0,
             wait_until: None,
             wait_from: 0.0,
@@ -597,7 +594,6 @@ impl<'a> SeraController<'a> {
             }
         }
         self.stats.plans += 1;
-        self.job_weight = weight;
         self.job_ns = 0;
         self.planned(found, pending, weight, t0)
     }
@@ -609,6 +605,7 @@ impl<'a> SeraController<'a> {
         let Some(mut job) = self.job.take() else {
             return Planned::NoPath;
         };
+        let weight = job.weight();
         let points: Vec<Point3<f64>> = self.perception.points();
         let class = self.threats(&points, current);
         let penalty = self.settings.prefer_penalty_rad;
@@ -629,7 +626,6 @@ impl<'a> SeraController<'a> {
                 (None, true)
             }
         };
-        let weight = self.job_weight;
         self.planned(found, pending, weight, t0)
     }
 
@@ -914,12 +910,6 @@ impl<'a> SeraController<'a> {
         }
     }
 
-    /// Is the straight motion from `q` to `to` free of the known geometry and `radii` from
-    /// every remembered point? `ctx` queries [`Perception::known`].
-    fn straight_free(&self, ctx: &mut QueryContext, q: &[f64], to: &[f64], radii: &[f64]) -> bool {
-        self.perception.motion_free(ctx, q, to, radii)
-    }
-
     /// Paths that go straight (feature `straight`): one straight-motion check per control
     /// cycle, anytime — every tenth cycle the goal itself, else the node after the one the
     /// arm heads for. A free one becomes the heading, keeping `prefer_m` of room.
@@ -932,7 +922,7 @@ impl<'a> SeraController<'a> {
                 .radii_uncapped(&self.settings, self.settings.prefer_m, self.now);
         if self.cycle % 10 == 0 {
             let goal = self.goal.clone();
-            if self.straight_free(ctx, q, &goal, &radii) {
+            if self.perception.motion_free(ctx, q, &goal, &radii) {
                 self.next = self.path.len();
                 self.skipped = true;
                 self.refine = false;
@@ -941,11 +931,24 @@ impl<'a> SeraController<'a> {
         }
         if let Some(&after) = self.path.get(self.next + 1) {
             let to = self.roadmap.nodes[after as usize].q.clone();
-            if self.straight_free(ctx, q, &to, &radii) {
+            if self.perception.motion_free(ctx, q, &to, &radii) {
                 self.next += 1;
                 self.skipped = true;
             }
         }
+    }
+
+    /// Starts an evasive motion to node `e` (a one-node path, no retry or search pending);
+    /// returns its configuration, the setpoint.
+    fn evade_to(&mut self, e: u32) -> Vec<f64> {
+        self.stats.evasions += 1;
+        self.path = vec![e];
+        self.next = 0;
+        self.skipped = false;
+        self.evading = true;
+        self.retry_at = None;
+        self.job = None;
+        self.roadmap.nodes[e as usize].q.clone()
     }
 
     /// A nearby node farther from the sensed points, reachable by a free straight motion.
@@ -1033,9 +1036,9 @@ impl Controller for SeraController<'_> {
                     let r = self.resume_job(&current);
                     self.after_plan(r, obs.t);
                     self.perception.dirty |= self.retry_at.is_none();
-                } else if self.field.is_empty() && self.goal_node.is_some() {
+                } else if let Some(g) = self.goal_node.filter(|_| self.field.is_empty()) {
                     let t0 = Instant::now();
-                    self.field = self.planner.distance_field(self.goal_node.unwrap_or(0));
+                    self.field = self.planner.distance_field(g);
                     self.stats.plan_ns += t0.elapsed().as_nanos() as u64;
                 } else {
                     let weight = if std::mem::take(&mut self.first_plan) {
@@ -1083,7 +1086,7 @@ impl Controller for SeraController<'_> {
         if self.skipped && self.retry_at.is_none() && !self.evading && self.memory_changed {
             let to = self.heading().to_vec();
             let radii = self.perception.radii_uncapped(&self.settings, 0.0, obs.t);
-            if !self.straight_free(&mut ctx, obs.q, &to, &radii) {
+            if !self.perception.motion_free(&mut ctx, obs.q, &to, &radii) {
                 self.skipped = false;
                 self.plan_or_retry(obs.q, &current, self.settings.repair.weight, obs.t);
             }
@@ -1131,14 +1134,7 @@ impl Controller for SeraController<'_> {
             let since = *self.held_since.get_or_insert(obs.t);
             if obs.t - since >= 2.0 * self.perception.model().period_s {
                 if let Some(e) = self.evasive_node(obs.q, min_d) {
-                    self.stats.evasions += 1;
-                    self.path = vec![e];
-                    self.next = 0;
-                    self.skipped = false;
-                    self.evading = true;
-                    self.retry_at = None;
-                    self.job = None;
-                    setpoint = self.roadmap.nodes[e as usize].q.clone();
+                    setpoint = self.evade_to(e);
                 }
                 self.held_since = None;
             }
@@ -1147,13 +1143,7 @@ impl Controller for SeraController<'_> {
         }
         if stopped && approached && self.settings.evade && !self.evading {
             if let Some(e) = self.evasive_node(obs.q, min_d) {
-                self.stats.evasions += 1;
-                self.path = vec![e];
-                self.next = 0;
-                self.evading = true;
-                self.retry_at = None;
-                self.job = None;
-                setpoint = self.roadmap.nodes[e as usize].q.clone();
+                setpoint = self.evade_to(e);
             }
         }
         self.telemetry = Telemetry {
