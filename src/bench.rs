@@ -26,7 +26,7 @@ pub enum BenchCommand {
     /// Replanning latency on a roadmap after a sensed obstacle blocks the path (one core).
     Replan(ReplanArgs),
     /// The paper's Table 1: every method on the same seeded episodes, modes A and B.
-    Table1(crate::table1::Table1Args),
+    Table1(Box<crate::table1::Table1Args>),
 }
 
 /// `sera bench replan`.

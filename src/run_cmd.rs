@@ -149,9 +149,9 @@ pub fn load_mpnet(dir: Option<&PathBuf>) -> Result<Option<sera_mpnet::Mpnet>> {
 #[derive(Debug, Clone, Default, clap::Args)]
 pub struct FeatureArgs {
     /// Turn off some of sera's changes to the paper's controller (an ablation),
-    /// comma-separated: memory, straight, directional, back-off, anytime, wait (memory and
-    /// directional are perception and governor, shared by every sensed method but
-    /// sera-paper; the others are SERA's controller's, so sera and sera-joint).
+    /// comma-separated: memory, straight, directional, back-off, anytime, wait, unseen
+    /// (memory, directional and unseen are perception and governor, shared by every sensed
+    /// method but sera-paper; the others are SERA's controller's, so sera and sera-joint).
     #[arg(long, value_delimiter = ',')]
     pub without: Vec<String>,
     /// Turn on some that sera leaves off (same names as `--without`).
@@ -181,6 +181,39 @@ impl FeatureArgs {
         }
         Ok(())
     }
+}
+
+/// arm_2's sensors: the file `sensors` (from `sera place-sensors`), else the `layout`
+/// (`faces`: one per face of arm_2's link boxes; `grid2` / `grid3`: a 2 × 2 / 3 × 3 grid on
+/// every face).
+///
+/// # Errors
+/// A sensors file that cannot be read, or an unknown layout.
+pub fn sites_of(scene: &Scene, sensors: Option<&PathBuf>, layout: &str) -> Result<Vec<SensorSite>> {
+    Ok(match (sensors, layout) {
+        (Some(_), _) | (None, "faces") => load_sites(scene, sensors)?,
+        (None, "grid2" | "grid3") => sera_sensors::placement::candidates(
+            scene,
+            1,
+            &sera_sensors::PlacementSettings {
+                grid: if layout == "grid2" { 2 } else { 3 },
+                tilt_deg: 0.0,
+                ..Default::default()
+            },
+        ),
+        (None, other) => {
+            anyhow::bail!("--layout {other}: unknown sensor layout (faces, grid2, grid3)")
+        }
+    })
+}
+
+/// A controller settings file: a JSON object with any of [`SeraSettings`]' fields (the
+/// others keep their defaults).
+pub fn read_settings(p: &std::path::Path) -> Result<SeraSettings> {
+    serde_json::from_str(
+        &std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
+    )
+    .with_context(|| format!("{}: not a valid controller settings object", p.display()))
 }
 
 /// What episodes run with, loaded once: the scene, sensors, settings and each method's
@@ -363,21 +396,7 @@ pub fn run(a: &RunArgs) -> Result<()> {
     let (vae, card) =
         sera_vae::load(&a.model).with_context(|| format!("loading model {}", a.model.display()))?;
     let scene = crate::graph_cmd::scene_of(&card)?;
-    let sites = match (&a.sensors, a.layout.as_str()) {
-        (Some(_), _) | (None, "faces") => load_sites(&scene, a.sensors.as_ref())?,
-        (None, "grid2" | "grid3") => sera_sensors::placement::candidates(
-            &scene,
-            1,
-            &sera_sensors::PlacementSettings {
-                grid: if a.layout == "grid2" { 2 } else { 3 },
-                tilt_deg: 0.0,
-                ..Default::default()
-            },
-        ),
-        (None, other) => {
-            anyhow::bail!("--layout {other}: unknown sensor layout (faces, grid2, grid3)")
-        }
-    };
+    let sites = sites_of(&scene, a.sensors.as_ref(), &a.layout)?;
     let mut loaded = Loaded::load(
         &a.model,
         a.graph.as_ref(),
@@ -392,10 +411,7 @@ pub fn run(a: &RunArgs) -> Result<()> {
     };
     let behaviour = Behaviour::from(a.behaviour);
     if let Some(p) = &a.settings {
-        loaded.settings = serde_json::from_str(
-            &std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
-        )
-        .with_context(|| format!("{}: not a valid controller settings object", p.display()))?;
+        loaded.settings = read_settings(p)?;
     }
     loaded.settings.blind |= a.blind;
     a.features.apply(&mut loaded.settings)?;

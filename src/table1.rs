@@ -49,6 +49,18 @@ pub struct Table1Args {
     /// MPNet's networks (from `sera train-mpnet`).
     #[arg(long)]
     pub mpnet: Option<PathBuf>,
+    /// Sensors file (from `sera place-sensors`) for every sensed method; default: the
+    /// `--layout`.
+    #[arg(long)]
+    pub sensors: Option<PathBuf>,
+    /// Sensor layout when no `--sensors` file is given: `faces` (one per face of arm_2's
+    /// link boxes, 42), `grid3` (a 3 × 3 grid on every face, 378), `grid2` (2 × 2, 168).
+    #[arg(long, default_value = "faces")]
+    pub layout: String,
+    /// Controller settings (JSON object with any of `SeraSettings`' fields; the separation
+    /// model in it applies to every sensed method).
+    #[arg(long)]
+    pub settings: Option<PathBuf>,
     /// sera's changes to the paper's controller to turn on or off.
     #[command(flatten)]
     pub features: FeatureArgs,
@@ -147,6 +159,10 @@ pub fn run(a: &Table1Args) -> Result<()> {
         &exp.methods,
         a.seed,
     )?;
+    loaded.sites = crate::run_cmd::sites_of(&loaded.scene, a.sensors.as_ref(), &a.layout)?;
+    if let Some(p) = &a.settings {
+        loaded.settings = crate::run_cmd::read_settings(p)?;
+    }
     a.features.apply(&mut loaded.settings)?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(a.threads.unwrap_or(0))

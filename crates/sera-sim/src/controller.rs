@@ -186,6 +186,9 @@ pub struct SeraSettings {
     pub wait_min_s: f64,
     /// With `features.wait`: the wait as a share of the time the detour adds.
     pub wait_factor: f64,
+    /// With `features.unseen`: how far from a sensed point an unseen part of arm_1 may be
+    /// (m): the extent of a link attached there.
+    pub unseen_m: f64,
     /// Move away when stopped and approached.
     pub evade: bool,
     /// Joint-space radius searched for an evasive node (rad).
@@ -196,8 +199,9 @@ pub struct SeraSettings {
 }
 
 /// sera's changes to the paper's controller, one flag each so that each can be ablated
-/// alone. `memory` is perception and `directional` the separation governor, shared with
-/// the baselines (which use [`Perception`] too); the others are the roadmap controller's.
+/// alone. `memory` and `unseen` are perception and `directional` the separation governor,
+/// shared with the baselines (which use [`Perception`] too); the others are the roadmap
+/// controller's.
 /// `Default` = what sera runs: the flags that measured better than the paper's controller
 /// on the tuning seeds (see the README's ablation table); the others are kept, off, for
 /// the ablation.
@@ -234,6 +238,13 @@ pub struct Features {
     /// a parked arm_1 the wait ends with the arm so close that the radii capped at its own
     /// distance call the blocked path free, and the governor holds it there (see the README).
     pub wait: bool,
+    /// Parts no sensor has seen: every standing remembered point stands for what a link of
+    /// arm_1 attached there can occupy, a ball of [`SeraSettings::unseen_m`] — the radius is kept
+    /// by paths and the governor alike (capped, like every radius, at the arm's own distance
+    /// so that it can always move away), for standing points (a parked arm_1). Off: even
+    /// 3 cm costs 3 (A) and 12 (B) points of SR on the tuning seeds and does not stop the
+    /// wrist contacts, whose nearest sensed point is farther (see the README).
+    pub unseen: bool,
 }
 
 impl Default for Features {
@@ -251,6 +262,7 @@ impl Features {
         back_off: false,
         anytime: true,
         wait: false,
+        unseen: false,
     };
     /// None (the paper's controller).
     pub const NONE: Features = Features {
@@ -260,15 +272,17 @@ impl Features {
         back_off: false,
         anytime: false,
         wait: false,
+        unseen: false,
     };
     /// The flags' names, in order (for `--without` and `--with`).
-    pub const NAMES: [&'static str; 6] = [
+    pub const NAMES: [&'static str; 7] = [
         "memory",
         "straight",
         "directional",
         "back-off",
         "anytime",
         "wait",
+        "unseen",
     ];
 
     /// The flag called `name`, if one is.
@@ -280,6 +294,7 @@ impl Features {
             "back-off" => &mut self.back_off,
             "anytime" => &mut self.anytime,
             "wait" => &mut self.wait,
+            "unseen" => &mut self.unseen,
             _ => return None,
         })
     }
@@ -305,6 +320,7 @@ impl Default for SeraSettings {
             cycle_expansions: 1000,
             wait_min_s: 0.2,
             wait_factor: 0.5,
+            unseen_m: 0.03,
             evade: true,
             evade_radius_rad: 0.8,
             evade_min_speed_m_s: 0.15,

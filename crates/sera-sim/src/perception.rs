@@ -263,6 +263,16 @@ impl Perception {
         o.v_h * (now - o.seen).clamp(0.0, s.memory_s)
     }
 
+    /// How far from a remembered point the parts of arm_1 no sensor has seen may reach (m):
+    /// `unseen_m` with `features.unseen` (not for the oracle, which samples the true boxes).
+    pub fn unseen(o: &Obstacle, s: &SeraSettings) -> f64 {
+        if s.features.unseen && !s.oracle && o.v_h <= STANDING_M_S {
+            s.unseen_m
+        } else {
+            0.0
+        }
+    }
+
     /// Forgets old points and turns this step's readings into remembered points. With
     /// `features.memory` a point is forgotten only when a sensor now sees past it — it lies
     /// inside a reading's cone (1 cm inside its edge), nearer than the echo by 3σ + 2 cm or
@@ -496,6 +506,7 @@ impl Perception {
             .map(|o| {
                 s.safety_distance(&self.model, 0.0, 1.0, o.range, o.v_h)
                     + Self::growth(o, s, now)
+                    + Self::unseen(o, s)
                     + extra
             })
             .collect()
@@ -583,6 +594,7 @@ impl Perception {
                 let o = &self.memory[k];
                 let need = o.v_h * tau
                     + Self::growth(o, s, t)
+                    + Self::unseen(o, s)
                     + s.uncertainty(&self.model, o.range)
                     + s.margin_m
                     + if omega > 0.0 { gap } else { 0.0 };
@@ -679,6 +691,7 @@ impl Perception {
                 d < reach
                     + o.v_h * reach_t
                     + Self::growth(o, s, t)
+                    + Self::unseen(o, s)
                     + s.uncertainty(&self.model, o.range)
                     + s.margin_m
                     + lever * 0.01
@@ -749,7 +762,7 @@ impl Perception {
         let mut constraining = Vec::new();
         for (k, (o, &d)) in self.memory.iter().zip(current).enumerate() {
             // A point seen `age` ago may have come `v_h · age` nearer since.
-            let d = d - Self::growth(o, s, t);
+            let d = d - Self::growth(o, s, t) - Self::unseen(o, s);
             let v = s.allowed_speed(&self.model, d, lever, o.range, o.v_h);
             if v < full {
                 constraining.push(k);

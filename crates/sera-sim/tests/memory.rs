@@ -161,3 +161,38 @@ fn what_moves_or_is_seen_from_far_is_forgotten_as_before() {
     r.read(1.0, &[silence((k + 1) % 42, 1.0)]);
     assert!(r.p.memory().is_empty(), "what approached has moved on");
 }
+
+#[test]
+fn with_unseen_a_standing_point_keeps_the_extent_of_a_link_and_an_approaching_one_does_not() {
+    let k = free_sensor(0.1);
+    let with = Features {
+        unseen: true,
+        ..Features::SERA
+    };
+    // Standing: three echoes at the same range.
+    let radii = |features: Features| {
+        let mut r = Rig::new(features);
+        see_standing(&mut r, k, 0.1);
+        r.p.radii_uncapped(&r.s, 0.0, 0.1)
+    };
+    let (off, on) = (radii(Features::SERA), radii(with));
+    assert_eq!(off.len(), 1);
+    let u = SeraSettings::default().unseen_m;
+    assert!(u > 0.0);
+    assert!((on[0] - off[0] - u).abs() < 1e-12, "{on:?} vs {off:?}");
+    // Approaching at 1 m/s: its growth already covers what it brings; no extra ball.
+    let approaching = |features: Features| {
+        let mut r = Rig::new(features);
+        for (i, range) in [0.2, 0.15, 0.1].into_iter().enumerate() {
+            let t = 0.05 * i as f64;
+            r.read(t, &[echo(k, t, range)]);
+        }
+        r.p.radii_uncapped(&r.s, 0.0, 0.1)
+    };
+    assert_eq!(approaching(Features::SERA), approaching(with));
+    // The cap at the arm's own distance still lets it move away.
+    let mut r = Rig::new(with);
+    see_standing(&mut r, k, 0.1);
+    let current = [0.05];
+    assert!(r.p.radii(&r.s, &current, 0.0, 0.1)[0] < 0.05);
+}
