@@ -58,6 +58,46 @@ pub struct BuildArgs {
     /// 3%), no VAE: the ablation of `sera bench table1` as a graph of its own.
     #[arg(long)]
     joint_space: bool,
+    /// Instead of the latent roadmap: this many samples of the decoder's prior N(0, I), in
+    /// any latent dimension, the safe valid ones joined by joint-space k-NN (`--k`) — the
+    /// latent dimension study.
+    #[arg(long, conflicts_with_all = ["joint_space", "enrich_data", "latent_box"])]
+    decoded: Option<usize>,
+}
+
+/// `sera build-graph --decoded N`: the decoder's prior as a joint-space roadmap.
+fn build_decoded(a: &BuildArgs, samples: usize) -> Result<()> {
+    let (vae, card) =
+        sera_vae::load(&a.model).with_context(|| format!("loading model {}", a.model.display()))?;
+    let scene = scene_of(&card)?;
+    let arm = scene.arms.len() - 1; // the adaptive arm: arm_2
+    let t0 = std::time::Instant::now();
+    let roadmap = Builder::new(&vae, &scene, arm)?.decoded(samples, a.k, a.seed)?;
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    roadmap.save(&a.out.join("roadmap.safetensors"))?;
+    let summary = serde_json::json!({
+        "model": a.model.display().to_string(),
+        "scene": scene.name,
+        "arm": scene.arms[arm].name,
+        "nodes": roadmap.nodes.len(),
+        "edges": roadmap.edges.len(),
+        "decoded": {"prior_samples": samples, "latent": vae.config.latent, "k": a.k, "seed": a.seed},
+        "components": 1,
+        "build_s": t0.elapsed().as_secs_f64(),
+        "file": "roadmap.safetensors",
+    });
+    let path = a.out.join("graph.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&summary)?)
+        .with_context(|| format!("writing {}", path.display()))?;
+    println!(
+        "{} nodes, {} edges from {samples} samples of the {}-D prior; {:.1} s\ngraph: {}",
+        roadmap.nodes.len(),
+        roadmap.edges.len(),
+        vae.config.latent,
+        t0.elapsed().as_secs_f64(),
+        a.out.display()
+    );
+    Ok(())
 }
 
 /// The scene a model was trained on (its dataset's provenance; the built-in scene if none).
@@ -70,6 +110,9 @@ pub fn scene_of(card: &sera_vae::ModelCard) -> Result<Scene> {
 
 /// `sera build-graph`.
 pub fn build(a: &BuildArgs) -> Result<()> {
+    if let Some(samples) = a.decoded {
+        return build_decoded(a, samples);
+    }
     let (vae, card) =
         sera_vae::load(&a.model).with_context(|| format!("loading model {}", a.model.display()))?;
     let scene = scene_of(&card)?;

@@ -100,6 +100,10 @@ pub struct TrainArgs {
     /// Hidden sizes of the encoder (the decoder mirrors them).
     #[arg(long, value_delimiter = ',', default_values_t = VaeConfig::default().hidden)]
     hidden: Vec<usize>,
+    /// Latent dimension (the paper: 2; the latent roadmap of `sera build-graph` needs 2, its
+    /// `--decoded` roadmap takes any).
+    #[arg(long, default_value_t = VaeConfig::default().latent)]
+    latent: usize,
     /// Seed of initialisation, split and shuffling.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -122,9 +126,9 @@ pub fn train(a: &TrainArgs) -> Result<()> {
     let vae = VaeConfig {
         joints: names.len(),
         hidden: a.hidden.clone(),
+        latent: a.latent,
         beta: a.beta,
         flag_weight: a.flag_weight,
-        ..VaeConfig::default()
     };
     let train = TrainConfig {
         learning_rate: a.learning_rate,

@@ -225,12 +225,6 @@ impl<'a> Builder<'a> {
                 vae.config.joints
             )));
         }
-        if vae.config.latent != 2 {
-            return Err(GraphError::Invalid(format!(
-                "the roadmap needs a 2-D latent, the model has {}",
-                vae.config.latent
-            )));
-        }
         let arm_scene = scene
             .only_arm(arm)
             .map_err(|e| GraphError::Invalid(e.to_string()))?;
@@ -244,20 +238,42 @@ impl<'a> Builder<'a> {
         })
     }
 
+    /// The latent roadmap needs a 2-D latent.
+    fn planar(&self) -> Result<()> {
+        if self.vae.config.latent != 2 {
+            return Err(GraphError::Invalid(format!(
+                "the latent roadmap needs a 2-D latent, the model has {} (the decoded roadmap takes any)",
+                self.vae.config.latent
+            )));
+        }
+        Ok(())
+    }
+
     /// Decodes latent points and returns the valid nodes (and how many were labelled safe).
     fn decode(&self, points: &[[f64; 2]]) -> (Vec<Node>, usize) {
-        let j = self.vae.config.joints;
         let z: Vec<f32> = points
             .iter()
             .flat_map(|p| [p[0] as f32, p[1] as f32])
             .collect();
-        let (mut joints, mut prob) = (vec![0f32; points.len() * j], vec![0f32; points.len()]);
+        self.decode_rows(&z, |i| points[i])
+    }
+
+    /// Decodes `z` (rows of the model's latent dimension) and returns the valid nodes (and
+    /// how many were labelled safe); `latent(i)` is what node `i` records as its latent.
+    fn decode_rows(
+        &self,
+        z: &[f32],
+        latent: impl Fn(usize) -> [f64; 2] + Sync,
+    ) -> (Vec<Node>, usize) {
+        let j = self.vae.config.joints;
+        let rows = z.len() / self.vae.config.latent.max(1);
+        let (mut joints, mut prob) = (vec![0f32; rows * j], vec![0f32; rows]);
         self.vae
-            .decode_batch(&z, &mut joints, &mut prob, &mut Scratch::default());
+            .decode_batch(z, &mut joints, &mut prob, &mut Scratch::default());
         let dof = self.scene.arms[self.arm].robot.dof();
         let robot = &self.scene.arms[self.arm].robot;
         let labelled = prob.iter().filter(|&&p| p > 0.5).count();
-        let nodes: Vec<Node> = (0..points.len())
+        let nodes: Vec<Node> = (0..rows)
             .into_par_iter()
             .map_init(
                 || QueryContext::new(&self.arm_scene),
@@ -282,7 +298,7 @@ impl<'a> Builder<'a> {
                         .map(|(_, &v)| v as f64)
                         .collect();
                     Some(Node {
-                        latent: points[i],
+                        latent: latent(i),
                         q,
                         q_other,
                         safe_prob: prob[i] as f64,
@@ -332,11 +348,53 @@ impl<'a> Builder<'a> {
         checked_edges(&self.arm_scene, nodes, candidates)
     }
 
+    /// A roadmap of what the decoder makes of its prior, in any latent dimension: `samples`
+    /// latent points drawn from N(0, I) (seeded), decoded in one batch, the configurations
+    /// labelled safe and valid (joint limits, no contact with the table or the arm itself)
+    /// joined to their `k` nearest neighbours in joint space by swept-checked edges, the
+    /// largest component kept. The latent dimension study: the nodes are the manifold's, the
+    /// edges the joint-space ablation's, so only where the nodes lie differs. Node latents are
+    /// the sample for a 2-D model, NaN otherwise.
+    ///
+    /// # Errors
+    /// [`GraphError::Invalid`] when no decoded configuration is valid.
+    pub fn decoded(&self, samples: usize, k: usize, seed: u64) -> Result<Roadmap> {
+        let l = self.vae.config.latent;
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        // Box–Muller: two uniforms, one standard normal.
+        let mut normal = || {
+            let u: f64 = rng.random_range(f64::EPSILON..1.0);
+            let v: f64 = rng.random_range(0.0..1.0);
+            (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+        };
+        let z: Vec<f32> = (0..samples * l).map(|_| normal() as f32).collect();
+        let (nodes, _) = self.decode_rows(&z, |i| {
+            if l == 2 {
+                [z[2 * i] as f64, z[2 * i + 1] as f64]
+            } else {
+                [f64::NAN, f64::NAN]
+            }
+        });
+        let mut map = Roadmap {
+            arm: self.arm,
+            nodes: Vec::new(),
+            edges: Vec::new(),
+        };
+        join_in_joint_space(self.scene, &mut map, &nodes, k)?;
+        if map.nodes.is_empty() {
+            return Err(GraphError::Invalid(format!(
+                "none of {samples} decoded prior samples is a valid safe configuration"
+            )));
+        }
+        Ok(map)
+    }
+
     /// Builds the roadmap.
     ///
     /// # Errors
     /// [`GraphError::Invalid`] when no valid node is found.
     pub fn build(&self, s: &BuildSettings, latent_box: [f64; 4]) -> Result<(Roadmap, BuildReport)> {
+        self.planar()?;
         let t0 = std::time::Instant::now();
         let mut rng = ChaCha8Rng::seed_from_u64(s.seed);
         let [x0, x1, y0, y1] = latent_box;

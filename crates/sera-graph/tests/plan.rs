@@ -215,12 +215,12 @@ fn roadmaps_round_trip_through_their_file() {
     assert_eq!(label[0], 0, "the largest component is 0");
 }
 
-#[test]
-fn a_roadmap_built_from_a_trained_vae_is_connected_valid_and_checked() {
+/// A small VAE of `latent` dimensions trained for `epochs` on 6,000 labelled samples of the
+/// default scene.
+fn small_vae(scene: &Scene, latent: usize, epochs: usize) -> sera_vae::FitOutcome {
     use sera_dataset::{DatasetSpec, Generator};
-    let scene = Scene::builtin("dual_manipulator_h").unwrap();
     let g = Generator::new(
-        &scene,
+        scene,
         DatasetSpec {
             samples: 6000,
             chunk_rows: 3000,
@@ -244,17 +244,18 @@ fn a_roadmap_built_from_a_trained_vae_is_connected_valid_and_checked() {
         rows.extend(names.iter().map(|n| t.f64s(n).unwrap()[r] as f32));
         rows.push(t.i32s("flag").unwrap()[r] as f32);
     }
-    let out = std::env::temp_dir().join(format!("sera-graph-vae-{}", std::process::id()));
+    let out = std::env::temp_dir().join(format!("sera-graph-vae-{}-{latent}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
-    let fit = sera_vae::fit(
+    sera_vae::fit(
         &sera_vae::FitRequest {
             rows: &rows,
             vae: sera_vae::VaeConfig {
                 hidden: vec![64, 32, 16],
+                latent,
                 ..Default::default()
             },
             train: sera_vae::TrainConfig {
-                epochs: 3,
+                epochs,
                 ..Default::default()
             },
             joint_columns: names,
@@ -264,7 +265,13 @@ fn a_roadmap_built_from_a_trained_vae_is_connected_valid_and_checked() {
         },
         &mut |_| {},
     )
-    .unwrap();
+    .unwrap()
+}
+
+#[test]
+fn a_roadmap_built_from_a_trained_vae_is_connected_valid_and_checked() {
+    let scene = Scene::builtin("dual_manipulator_h").unwrap();
+    let fit = small_vae(&scene, 2, 3);
     let bx = fit.card.latent_box.unwrap();
     // Sparse on purpose, so that the first round leaves several components.
     let settings = BuildSettings {
@@ -450,4 +457,33 @@ fn the_two_level_classification_agrees_with_the_single_threat_tests() {
         }
     }
     assert!(n_blocked > 0 && n_cramped > 0, "{n_blocked} {n_cramped}");
+}
+
+#[test]
+fn a_decoded_roadmap_takes_any_latent_dimension_and_the_latent_roadmap_only_two() {
+    let scene = Scene::builtin("dual_manipulator_h").unwrap();
+    let fit = small_vae(&scene, 3, 2);
+    let b = Builder::new(&fit.vae, &scene, 1).unwrap();
+    let err = b
+        .build(&BuildSettings::default(), [-1.0, 1.0, -1.0, 1.0])
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("2-D latent") && err.contains('3'), "{err}");
+    let map = b.decoded(400, 5, 7).unwrap();
+    assert!(map.nodes.len() > 50, "{} nodes", map.nodes.len());
+    assert_connected_valid_and_free(&scene, &map, 5, 50);
+    assert!(map
+        .nodes
+        .iter()
+        .all(|n| n.safe_prob > 0.5 && n.latent[0].is_nan()));
+    // Seeded: the same seed, the same roadmap; another seed, another (latents are NaN,
+    // so compare the configurations and edges).
+    let key = |m: &Roadmap| {
+        (
+            m.nodes.iter().map(|n| n.q.clone()).collect::<Vec<_>>(),
+            m.edges.clone(),
+        )
+    };
+    assert_eq!(key(&b.decoded(400, 5, 7).unwrap()), key(&map));
+    assert_ne!(key(&b.decoded(400, 5, 8).unwrap()), key(&map));
 }
