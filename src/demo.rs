@@ -53,7 +53,27 @@ pub struct DemoArgs {
 }
 
 /// The shipped models, embedded in the binary: (directory, file name, bytes).
-const SHIPPED: [(&str, &str, &[u8]); 6] = [
+const SHIPPED: [(&str, &str, &[u8]); 10] = [
+    (
+        "graph-6d",
+        "roadmap.safetensors",
+        include_bytes!("../assets/demo/graph-6d/roadmap.safetensors"),
+    ),
+    (
+        "graph-6d",
+        "graph.json",
+        include_bytes!("../assets/demo/graph-6d/graph.json"),
+    ),
+    (
+        "model-6d",
+        "model.safetensors",
+        include_bytes!("../assets/demo/model-6d/model.safetensors"),
+    ),
+    (
+        "model-6d",
+        "config.json",
+        include_bytes!("../assets/demo/model-6d/config.json"),
+    ),
     (
         "graph",
         "roadmap.safetensors",
@@ -86,7 +106,11 @@ const SHIPPED: [(&str, &str, &[u8]); 6] = [
     ),
 ];
 
-/// Writes the shipped `dir` (`model` or `mpnet`) to `to`.
+/// The prior samples of sera's 6-D decoded roadmap: as many nodes as the latent roadmap
+/// (7,083 against 7,089), so that the two compare at one size.
+const DECODED_SAMPLES: usize = 8360;
+
+/// Writes the shipped `dir` (`model`, `model-6d` or `mpnet`) to `to`.
 fn unpack(dir: &str, to: &Path) -> Result<()> {
     std::fs::create_dir_all(to).with_context(|| format!("creating {}", to.display()))?;
     for (d, name, bytes) in SHIPPED {
@@ -162,10 +186,11 @@ pub fn run(a: &DemoArgs) -> Result<()> {
         .unwrap_or_default();
     let mut st = Stages {
         n: 0,
-        total: if a.from_scratch { 9 } else { 7 },
+        total: if a.from_scratch { 11 } else { 8 },
         times: Vec::new(),
         t0: Instant::now(),
     };
+    let (model6, graph6) = (out.join("model-6d"), out.join("graph-6d"));
     let (data, sensors, model, graph, mpnet, runs, table) = (
         out.join("data"),
         out.join("sensors/sensors.json"),
@@ -221,8 +246,29 @@ pub fn run(a: &DemoArgs) -> Result<()> {
         st.run("VAE training", &format!("train {}", argv.join(" ")), || {
             crate::vae_cmd::train(&parse("train", &argv)?)
         })?;
+        let mut argv: Vec<String> = [
+            "--data",
+            &s(&data),
+            "--out",
+            &s(&model6),
+            "--latent",
+            "6",
+            "--epochs",
+            &a.epochs.to_string(),
+            "--seed",
+            &a.seed.to_string(),
+        ]
+        .map(String::from)
+        .to_vec();
+        argv.extend(threads.clone());
+        st.run(
+            "6-D VAE training (sera's roadmap)",
+            &format!("train {}", argv.join(" ")),
+            || crate::vae_cmd::train(&parse("train", &argv)?),
+        )?;
     } else {
         unpack("model", &model)?;
+        unpack("model-6d", &model6)?;
     }
     let argv: Vec<String> = ["--model", &s(&model), "--data", &s(&data)]
         .map(String::from)
@@ -249,6 +295,36 @@ pub fn run(a: &DemoArgs) -> Result<()> {
         });
         eprintln!(
             "   the roadmap {} the shipped assets/demo/graph",
+            if same {
+                "is identical to"
+            } else {
+                "DIFFERS from"
+            }
+        );
+    }
+    // sera's roadmap: the 6-D model's prior, decoded, joined in joint space.
+    let argv: Vec<String> = [
+        "--model",
+        &s(&model6),
+        "--out",
+        &s(&graph6),
+        "--decoded",
+        &DECODED_SAMPLES.to_string(),
+    ]
+    .map(String::from)
+    .to_vec();
+    st.run(
+        "sera's roadmap (6-D, decoded)",
+        &format!("build-graph {}", argv.join(" ")),
+        || crate::graph_cmd::build(&parse("build-graph", &argv)?),
+    )?;
+    if !a.from_scratch {
+        let built = std::fs::read(graph6.join("roadmap.safetensors"))?;
+        let same = SHIPPED.iter().any(|(d, n, b)| {
+            *d == "graph-6d" && *n == "roadmap.safetensors" && *b == built.as_slice()
+        });
+        eprintln!(
+            "   the roadmap {} the shipped assets/demo/graph-6d",
             if same {
                 "is identical to"
             } else {
@@ -327,6 +403,8 @@ pub fn run(a: &DemoArgs) -> Result<()> {
         &s(&model),
         "--graph",
         &s(&graph),
+        "--sera-graph",
+        &s(&graph6),
         "--mpnet",
         &s(&mpnet),
         "--methods",
@@ -453,6 +531,15 @@ fn report_parts(
             .map(|f| (f.to_string(), out.join("graph").join(f)))
             .filter(|(_, p)| p.exists())
             .collect(),
+        ..Section::default()
+    });
+    let g6 = json(&out.join("graph-6d/graph.json")).unwrap_or_default();
+    sections.push(Section {
+        heading: "sera's roadmap (6-D manifold)".into(),
+        paragraphs: vec![format!(
+            "{} nodes, {} edges: {} samples of the prior of a VAE with a 6-D latent, decoded, the configurations labelled safe joined to their nearest neighbours in joint space. sera plans on it in Table 1; the paper's controller (and the episodes below, with their latent-plane figures) on the 2-D latent roadmap.",
+            g6["nodes"], g6["edges"], g6["decoded"]["prior_samples"]
+        )],
         ..Section::default()
     });
     // Episodes.

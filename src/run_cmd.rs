@@ -230,6 +230,8 @@ pub struct Loaded {
     pub settings: SeraSettings,
     /// SERA's latent roadmap.
     pub roadmap: Option<Roadmap>,
+    /// The roadmap `sera` plans on when it is not the latent one (`--sera-graph`).
+    pub sera_roadmap: Option<Roadmap>,
     /// The ablation's joint-space roadmap (as many nodes as the latent one).
     pub joint_roadmap: Option<Roadmap>,
     /// MPNet's networks.
@@ -237,6 +239,24 @@ pub struct Loaded {
 }
 
 impl Loaded {
+    /// Makes `sera` (and `oracle`) plan on the roadmap of `graph` instead of the latent one.
+    ///
+    /// # Errors
+    /// A roadmap that cannot be read, or one of another arm or size of configuration.
+    pub fn with_sera_graph(&mut self, graph: &Path) -> Result<()> {
+        let map = Roadmap::load(&graph.join("roadmap.safetensors"))?;
+        let arm = &self.scene.arms[map.arm.min(self.scene.arms.len() - 1)];
+        anyhow::ensure!(
+            map.arm + 1 == self.scene.arms.len()
+                && map.nodes.iter().all(|n| n.q.len() == arm.robot.dof()),
+            "{}: the roadmap is not of arm_2 of scene {}",
+            graph.display(),
+            self.scene.name
+        );
+        self.sera_roadmap = Some(map);
+        Ok(())
+    }
+
     /// Loads what `methods` need: the model's scene, the roadmap of `graph`, MPNet's
     /// networks, the default sensors (or `sites`), and for `sera-joint` a joint-space
     /// roadmap of the latent roadmap's size (seeded by `seed`).
@@ -297,6 +317,7 @@ impl Loaded {
             model: UltrasonicModel::default(),
             settings: SeraSettings::default(),
             roadmap,
+            sera_roadmap: None,
             joint_roadmap,
             mpnet,
         })
@@ -310,6 +331,7 @@ impl Loaded {
             model: &self.model,
             settings: &self.settings,
             roadmap: self.roadmap.as_ref(),
+            sera_roadmap: self.sera_roadmap.as_ref(),
             joint_roadmap: self.joint_roadmap.as_ref(),
             mpnet: self.mpnet.as_ref(),
         }
@@ -448,7 +470,14 @@ pub fn run(a: &RunArgs) -> Result<()> {
         .with_context(|| format!("writing {}", f.display()))?;
         write_trace_csv(&dir.join(format!("episode_{seed}.csv")), r)?;
         if seed < a.seed + a.plots {
-            if let (Some(bx), Some(map)) = (card.latent_box, loaded.roadmap.as_ref()) {
+            // The episode on the latent plane, when the roadmap has one (a decoded or
+            // joint-space roadmap's latents are NaN).
+            let planar = loaded.roadmap.as_ref().filter(|m| {
+                m.nodes
+                    .iter()
+                    .all(|n| n.latent.iter().all(|x| x.is_finite()))
+            });
+            if let (Some(bx), Some(map)) = (card.latent_box, planar) {
                 crate::plots::episode_latent(
                     &dir.join(format!("episode_{seed}_latent.png")),
                     &vae,

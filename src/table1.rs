@@ -57,6 +57,10 @@ pub struct Table1Args {
     /// link boxes, 42), `grid3` (a 3 × 3 grid on every face, 378), `grid2` (2 × 2, 168).
     #[arg(long, default_value = "faces")]
     pub layout: String,
+    /// The roadmap `sera` (and `oracle`) plan on, when not `--graph` (which `sera-paper`
+    /// keeps): Table 1's sera runs on the 6-D decoded roadmap, `assets/demo/graph-6d`.
+    #[arg(long)]
+    pub sera_graph: Option<PathBuf>,
     /// Controller settings (JSON object with any of `SeraSettings`' fields; the separation
     /// model in it applies to every sensed method).
     #[arg(long)]
@@ -159,6 +163,9 @@ pub fn run(a: &Table1Args) -> Result<()> {
         &exp.methods,
         a.seed,
     )?;
+    if let Some(g) = &a.sera_graph {
+        loaded.with_sera_graph(g)?;
+    }
     loaded.sites = crate::run_cmd::sites_of(&loaded.scene, a.sensors.as_ref(), &a.layout)?;
     if let Some(p) = &a.settings {
         loaded.settings = crate::run_cmd::read_settings(p)?;
@@ -175,9 +182,11 @@ pub fn run(a: &Table1Args) -> Result<()> {
         "sensor_model": loaded.model,
         "sensors": loaded.sites.len(),
         "roadmap": loaded.roadmap.as_ref().map(|m| serde_json::json!({"nodes": m.nodes.len(), "edges": m.edges.len()})),
+        "sera_roadmap": loaded.sera_roadmap.as_ref().map(|m| serde_json::json!({"nodes": m.nodes.len(), "edges": m.edges.len()})),
         "joint_space_roadmap": loaded.joint_roadmap.as_ref().map(|m| serde_json::json!({"nodes": m.nodes.len(), "edges": m.edges.len()})),
         "model": a.model,
         "graph": a.graph,
+        "sera_graph": a.sera_graph,
         "mpnet": a.mpnet,
     });
     let t = Table1::new(

@@ -86,10 +86,14 @@ fn the_demo_writes_a_report_whose_replay_a_browser_plays() {
         "1",
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    // The roadmap built from the shipped model is the shipped roadmap.
+    // The roadmaps built from the shipped models are the shipped roadmaps.
     assert_eq!(
         std::fs::read(out.join("graph/roadmap.safetensors")).unwrap(),
         include_bytes!("../assets/demo/graph/roadmap.safetensors")
+    );
+    assert_eq!(
+        std::fs::read(out.join("graph-6d/roadmap.safetensors")).unwrap(),
+        include_bytes!("../assets/demo/graph-6d/roadmap.safetensors")
     );
     let stages = json(&out.join("stages.json"));
     let names: Vec<&str> = stages["stages"]
@@ -103,6 +107,7 @@ fn the_demo_writes_a_report_whose_replay_a_browser_plays() {
         "sensor placement",
         "VAE evaluation",
         "latent roadmap",
+        "sera's roadmap (6-D, decoded)",
         "closed-loop episodes",
         "Table 1 (small)",
         "report",
@@ -208,6 +213,11 @@ fn from_scratch_rebuilds_small_models_with_the_command_their_cards_record() {
         cmd.contains("demo") && cmd.contains("--from-scratch"),
         "{cmd}"
     );
+    let six = json(&out.join("model-6d/config.json"));
+    assert_eq!(six["vae"]["latent"], 6);
+    let cmd = six["provenance"]["dataset"]["command"].to_string();
+    assert!(cmd.contains("--from-scratch"), "{cmd}");
+    assert!(out.join("graph-6d/roadmap.safetensors").exists());
     let mp = json(&out.join("mpnet/mpnet.json"));
     let cmd = mp["provenance"]["command"].as_str().unwrap();
     assert!(

@@ -12,15 +12,16 @@ use std::process::Command;
 
 use serde_json::Value;
 
-/// (method, mode, arm_1 behaviour, seed).
-const CASES: &[(&str, &str, &str, u64)] = &[
-    ("sera", "a", "random", 1000),
-    ("sera", "b", "scripted", 1001),
-    ("sera", "b", "adversarial", 1002),
-    ("sera-paper", "b", "scripted", 1001),
-    ("sera-joint", "b", "random", 1003),
-    ("drrt", "a", "scripted", 1004),
-    ("omniscient", "b", "scripted", 1001),
+/// (method, roadmap, mode, arm_1 behaviour, seed).
+const CASES: &[(&str, &str, &str, &str, u64)] = &[
+    ("sera", "graph-6d", "a", "random", 1000),
+    ("sera", "graph-6d", "b", "scripted", 1001),
+    ("sera", "graph-6d", "b", "adversarial", 1002),
+    ("sera", "graph", "b", "scripted", 1001),
+    ("sera-paper", "graph", "b", "scripted", 1001),
+    ("sera-joint", "graph", "b", "random", 1003),
+    ("drrt", "graph", "a", "scripted", 1004),
+    ("omniscient", "graph", "b", "scripted", 1001),
 ];
 
 fn root() -> PathBuf {
@@ -59,8 +60,11 @@ fn strip_wall_clock(v: &mut Value) {
 }
 
 /// Runs one case and returns its line: case, digest, outcome, targets reached.
-fn run_case(out: &Path, (method, mode, behaviour, seed): (&str, &str, &str, u64)) -> String {
-    let dir = out.join(format!("{method}-{mode}-{behaviour}-{seed}"));
+fn run_case(
+    out: &Path,
+    (method, graph, mode, behaviour, seed): (&str, &str, &str, &str, u64),
+) -> String {
+    let dir = out.join(format!("{method}-{graph}-{mode}-{behaviour}-{seed}"));
     let r = Command::new(env!("CARGO_BIN_EXE_sera"))
         .current_dir(root())
         .args([
@@ -68,7 +72,7 @@ fn run_case(out: &Path, (method, mode, behaviour, seed): (&str, &str, &str, u64)
             "--model",
             "assets/demo/model",
             "--graph",
-            "assets/demo/graph",
+            &format!("assets/demo/{graph}"),
             "--method",
             method,
             "--mode",
@@ -103,7 +107,7 @@ fn run_case(out: &Path, (method, mode, behaviour, seed): (&str, &str, &str, u64)
     let outcome = v["record"]["outcome"].as_str().unwrap_or("?").to_string();
     let reached = &v["record"]["targets_reached"];
     format!(
-        "{method} {mode} {behaviour} {seed} {:016x} {outcome} {reached}",
+        "{method} {graph} {mode} {behaviour} {seed} {:016x} {outcome} {reached}",
         fnv1a(&bytes)
     )
 }

@@ -149,8 +149,12 @@ pub struct Inputs<'a> {
     pub model: &'a UltrasonicModel,
     /// The separation model and SERA's settings (shared by every sensed method).
     pub settings: &'a SeraSettings,
-    /// SERA's latent roadmap.
+    /// The latent roadmap (the paper's; `sera-paper` plans on it, and `sera` and `oracle`
+    /// when `sera_roadmap` is not given).
     pub roadmap: Option<&'a Roadmap>,
+    /// The roadmap `sera` and `oracle` plan on, when it is not the latent one (Table 1's
+    /// sera: the 6-D decoded roadmap, `sera build-graph --decoded`).
+    pub sera_roadmap: Option<&'a Roadmap>,
     /// The ablation's joint-space roadmap.
     pub joint_roadmap: Option<&'a Roadmap>,
     /// MPNet's networks.
@@ -178,8 +182,12 @@ impl<'a> Inputs<'a> {
                 let map = if method == Method::SeraJoint {
                     self.joint_roadmap
                         .ok_or_else(|| missing("a joint-space roadmap"))?
-                } else {
+                } else if method == Method::SeraPaper {
                     self.roadmap.ok_or_else(|| missing("a roadmap (--graph)"))?
+                } else {
+                    self.sera_roadmap
+                        .or(self.roadmap)
+                        .ok_or_else(|| missing("a roadmap (--graph)"))?
                 };
                 Box::new(
                     SeraController::new(

@@ -53,6 +53,7 @@ fn shards_merge_into_the_records_of_one_run() {
         model: &model,
         settings: &settings,
         roadmap: None,
+        sera_roadmap: None,
         joint_roadmap: None,
         mpnet: None,
     };
