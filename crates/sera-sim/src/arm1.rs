@@ -102,7 +102,7 @@ impl Arm1Motion {
         if t + 1e-12 < self.delay_s {
             return; // the adversary's start delay: arm_1 holds its start
         }
-        let moved = crate::sim::move_toward(q1, &self.goal, self.step_rad);
+        let moved = move_toward(q1, &self.goal, self.step_rad);
         if !moved {
             match self.behaviour {
                 Behaviour::Scripted => {
@@ -167,4 +167,18 @@ impl Arm1Motion {
                 .zip(&self.goal)
                 .all(|(a, b)| (b - a).abs() <= 1e-12)
     }
+}
+
+/// Moves `q` toward `goal` by at most `step` per joint along the straight line (how both
+/// arms move in the simulator); returns `false` when already there.
+pub fn move_toward(q: &mut [f64], goal: &[f64], step: f64) -> bool {
+    let d = sera_graph::roadmap::max_joint_change(q, goal);
+    if d <= 1e-12 {
+        return false;
+    }
+    let s = (step / d).min(1.0);
+    for (a, b) in q.iter_mut().zip(goal) {
+        *a += s * (b - *a);
+    }
+    true
 }

@@ -27,8 +27,9 @@ use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 use std::time::Instant;
 
-use crate::controller::{Controller, ControllerStats, Observation, SeraSettings, Telemetry};
+use crate::control::{Controller, ControllerStats, Observation, Telemetry};
 use crate::perception::{Follow, Perception};
+use crate::settings::SeraSettings;
 
 /// Parameters of the Dynamic RRT* baseline; `Default` = sera's values.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

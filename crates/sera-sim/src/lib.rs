@@ -5,18 +5,20 @@
 //! its current target; the simulator checks the ground truth exactly between steps.
 
 pub mod arm1;
+pub mod control;
 pub mod controller;
 pub mod drrt;
 pub mod mpnet;
 pub mod perception;
 pub mod scenario;
+pub mod settings;
 pub mod sim;
 
 pub use arm1::Arm1Motion;
-pub use controller::{
-    Controller, ControllerStats, Features, Observation, SeraController, SeraSettings, Telemetry,
-};
+pub use control::{Controller, ControllerStats, Observation, Telemetry};
+pub use controller::SeraController;
 pub use drrt::{DrrtSettings, DynamicRrtStar};
 pub use mpnet::{demonstration, Demo, DemoSettings, MpnetController};
 pub use scenario::{generate, Adversary, Aim, Behaviour, Mode, Scenario};
+pub use settings::{Features, SeraSettings};
 pub use sim::{run_episode, Contact, CycleTimes, EpisodeResult, Fault, Outcome, TraceRow};

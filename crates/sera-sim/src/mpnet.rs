@@ -26,9 +26,10 @@ use sera_scene::{PairMask, QueryContext, Scene, SweptSettings};
 use sera_sensors::{SensorArray, SensorSite, UltrasonicModel};
 use serde::{Deserialize, Serialize};
 
-use crate::controller::{Controller, ControllerStats, Observation, SeraSettings, Telemetry};
+use crate::control::{Controller, ControllerStats, Observation, Telemetry};
 use crate::perception::{Follow, Perception};
 use crate::scenario::{generate, Behaviour, Mode};
+use crate::settings::SeraSettings;
 
 /// How demonstrations are made.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -20,7 +20,8 @@ use sera_graph::roadmap::distance;
 use sera_scene::{Owner, PairMask, QueryContext, Scene, SweptSettings};
 use sera_sensors::{Echo, SensorSite, Status, TargetFilter, UltrasonicModel};
 
-use crate::controller::{Observation, SeraSettings};
+use crate::control::{ControllerStats, Observation, Telemetry};
+use crate::settings::SeraSettings;
 
 /// A remembered obstacle point.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -86,9 +87,9 @@ pub struct Follow<'a> {
     /// Since when the arm holds in a protective stop.
     pub stopped_since: &'a mut Option<f64>,
     /// Counters (stops).
-    pub stats: &'a mut crate::controller::ControllerStats,
+    pub stats: &'a mut ControllerStats,
     /// What the controller reports.
-    pub telemetry: &'a mut crate::controller::Telemetry,
+    pub telemetry: &'a mut Telemetry,
 }
 
 /// What [`Perception::govern`] decided for one control step.
@@ -477,7 +478,7 @@ impl Perception {
         } else {
             None
         };
-        *f.telemetry = crate::controller::Telemetry {
+        *f.telemetry = Telemetry {
             sensed_distance_m: g.min_distance_m,
             safety_m: g.safety_m,
             speed_scale: g.scale,

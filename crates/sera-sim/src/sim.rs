@@ -11,8 +11,9 @@ use sera_scene::{PairMask, QueryContext, Scene, SweptSettings};
 use sera_sensors::{Reading, SensorArray, SensorSite, UltrasonicModel};
 use serde::{Deserialize, Serialize};
 
+pub use crate::arm1::move_toward;
 use crate::arm1::{Arm1Motion, JOINT_SPEED};
-use crate::controller::{Controller, ControllerStats, Observation, Telemetry};
+use crate::control::{Controller, ControllerStats, Observation, Telemetry};
 use crate::scenario::Scenario;
 
 /// How an episode ended.
@@ -364,17 +365,3 @@ pub fn run_episode(
 
 /// A target counts as reached when arm_2's end effector is this near its position (m).
 pub const REACHED_M: f64 = 0.010;
-
-/// Moves `q` toward `goal` by at most `step` per joint along the straight line; returns
-/// `false` when already there.
-pub fn move_toward(q: &mut [f64], goal: &[f64], step: f64) -> bool {
-    let d = sera_graph::roadmap::max_joint_change(q, goal);
-    if d <= 1e-12 {
-        return false;
-    }
-    let s = (step / d).min(1.0);
-    for (a, b) in q.iter_mut().zip(goal) {
-        *a += s * (b - *a);
-    }
-    true
-}
