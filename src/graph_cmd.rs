@@ -9,9 +9,8 @@ use rand_chacha::ChaCha8Rng;
 use sera_graph::plan::PlanStatus;
 use sera_graph::{BuildSettings, Builder, Planner, Roadmap, Trajectory};
 use sera_robot::{IkSettings, IkSolver, IkTarget};
-use sera_scene::Scene;
 
-use crate::input::{parse3, parse_list, print_json};
+use crate::input::{parse3, parse_list, print_json, scene_of};
 
 /// `sera build-graph`.
 #[derive(Debug, Args)]
@@ -98,14 +97,6 @@ fn build_decoded(a: &BuildArgs, samples: usize) -> Result<()> {
         a.out.display()
     );
     Ok(())
-}
-
-/// The scene a model was trained on (its dataset's provenance; the built-in scene if none).
-pub fn scene_of(card: &sera_vae::ModelCard) -> Result<Scene> {
-    let spec = card.provenance["dataset"]["scene"]
-        .as_str()
-        .unwrap_or("builtin:dual_manipulator_h");
-    Scene::load(spec).with_context(|| format!("loading scene {spec}"))
 }
 
 /// `sera build-graph`.

@@ -1,6 +1,7 @@
 //! Parsing user input from the command line, with messages that name the flag and value.
 
 use anyhow::{bail, Context, Result};
+use sera_scene::Scene;
 
 /// Parses `"0.1,0.2,-0.3"`; every element must be a number (NaN and inf are parsed and
 /// then rejected by the joint checks, which name the joint).
@@ -47,4 +48,12 @@ pub fn xyzw(q: &nalgebra::UnitQuaternion<f64>) -> [f64; 4] {
     let c = q.coords;
     let s = if c.w < 0.0 { -1.0 } else { 1.0 };
     [s * c.x, s * c.y, s * c.z, s * c.w]
+}
+
+/// The scene a model was trained on (its dataset's provenance; the built-in scene if none).
+pub fn scene_of(card: &sera_vae::ModelCard) -> Result<Scene> {
+    let spec = card.provenance["dataset"]["scene"]
+        .as_str()
+        .unwrap_or("builtin:dual_manipulator_h");
+    Scene::load(spec).with_context(|| format!("loading scene {spec}"))
 }

@@ -12,7 +12,7 @@ use sera_scene::Scene;
 use sera_sensors::placement::FaceContacts;
 use sera_sensors::SensorSite;
 
-use crate::place_cmd::PlacementReport;
+use crate::sensors_file::PlacementReport;
 
 /// Registers a font for plot text once per process (shared with `sera-bench`'s figures).
 pub fn ensure_font() -> Result<()> {

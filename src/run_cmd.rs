@@ -273,7 +273,7 @@ impl Loaded {
     ) -> Result<Self> {
         let (_, card) =
             sera_vae::load(model).with_context(|| format!("loading model {}", model.display()))?;
-        let scene = crate::graph_cmd::scene_of(&card)?;
+        let scene = crate::input::scene_of(&card)?;
         let needs = |f: fn(sera_bench::Needs) -> bool| methods.iter().any(|m| f(m.needs()));
         let roadmap = match graph {
             Some(g) => Some(Roadmap::load(&g.join("roadmap.safetensors"))?),
@@ -417,7 +417,7 @@ fn write_trace_csv(path: &std::path::Path, r: &sera_sim::EpisodeResult) -> Resul
 pub fn run(a: &RunArgs) -> Result<()> {
     let (vae, card) =
         sera_vae::load(&a.model).with_context(|| format!("loading model {}", a.model.display()))?;
-    let scene = crate::graph_cmd::scene_of(&card)?;
+    let scene = crate::input::scene_of(&card)?;
     let sites = sites_of(&scene, a.sensors.as_ref(), &a.layout)?;
     let mut loaded = Loaded::load(
         &a.model,

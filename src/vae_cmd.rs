@@ -339,7 +339,7 @@ fn decoded_geometry_check(
     card: &sera_vae::ModelCard,
     report: &sera_vae::eval::EvalReport,
 ) -> Result<GeometryCheck> {
-    let scene = crate::graph_cmd::scene_of(card)?;
+    let scene = crate::input::scene_of(card)?;
     let g = report.grid.clamp(2, 100);
     let z = sera_vae::eval::latent_grid(report.latent_box, g, vae.config.latent);
     let j = vae.config.joints;

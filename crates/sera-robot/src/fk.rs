@@ -4,51 +4,13 @@
 //! the caller owns, no allocation and no checks beyond `debug_assert!`. [`RobotModel::fk`] is
 //! the checked form for user input.
 
-use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 
 use crate::error::Result;
-use crate::model::{Joint, JointKind, RobotModel};
-
-/// Where a joint's value comes from in the DoF vector.
-#[derive(Debug, Clone, Copy)]
-pub(crate) enum Source {
-    /// `q[i]`.
-    Dof(usize),
-    /// `multiplier * q[i] + offset`.
-    Mimic(usize, f64, f64),
-}
-
-impl Source {
-    #[inline]
-    fn value(self, q: &[f64]) -> f64 {
-        match self {
-            Source::Dof(i) => q[i],
-            Source::Mimic(i, m, o) => m * q[i] + o,
-        }
-    }
-}
-
-/// The motion a joint adds after its origin.
-#[derive(Debug, Clone, Copy)]
-pub(crate) enum Motion {
-    Fixed,
-    Rotate { axis: Vector3<f64>, source: Source },
-    Slide { axis: Vector3<f64>, source: Source },
-}
-
-/// One joint of the FK plan, flattened for the hot loop (link indices, origin split into
-/// translation and an optional rotation, the value source resolved).
-#[derive(Debug, Clone)]
-pub(crate) struct FkStep {
-    pub(crate) parent: usize,
-    pub(crate) child: usize,
-    pub(crate) origin_translation: Vector3<f64>,
-    pub(crate) origin_rotation: Option<UnitQuaternion<f64>>,
-    pub(crate) motion: Motion,
-}
+use crate::model::{FkStep, Joint, JointId, JointKind, Motion, RobotModel, Source};
 
 /// Builds the FK plan from joints in topological order.
-pub(crate) fn plan(model: &RobotModel, topo: &[crate::model::JointId]) -> Vec<FkStep> {
+pub(crate) fn plan(model: &RobotModel, topo: &[JointId]) -> Vec<FkStep> {
     topo.iter()
         .map(|jid| {
             let j = &model.joints[jid.0];

@@ -7,7 +7,7 @@
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use nalgebra::{Isometry3, Unit, Vector3};
+use nalgebra::{Isometry3, Unit, UnitQuaternion, Vector3};
 
 use crate::error::{Result, RobotError};
 use crate::mesh::TriangleMesh;
@@ -182,7 +182,7 @@ pub struct RobotModel {
     pub dof_joints: Vec<JointId>,
     /// Joints in an order where every joint comes after the joint of its parent link,
     /// flattened for [`RobotModel::fk_into`].
-    pub(crate) fk_plan: Vec<crate::fk::FkStep>,
+    pub(crate) fk_plan: Vec<FkStep>,
 }
 
 impl RobotModel {
@@ -395,4 +395,45 @@ impl RobotModel {
             _ => 0.0,
         }
     }
+}
+
+// The FK plan: the joints flattened in evaluation order (built by `crate::fk::plan` when
+// the model is loaded, evaluated by `crate::fk`).
+
+/// Where a joint's value comes from in the DoF vector.
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum Source {
+    /// `q[i]`.
+    Dof(usize),
+    /// `multiplier * q[i] + offset`.
+    Mimic(usize, f64, f64),
+}
+
+impl Source {
+    #[inline]
+    pub(crate) fn value(self, q: &[f64]) -> f64 {
+        match self {
+            Source::Dof(i) => q[i],
+            Source::Mimic(i, m, o) => m * q[i] + o,
+        }
+    }
+}
+
+/// The motion a joint adds after its origin.
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum Motion {
+    Fixed,
+    Rotate { axis: Vector3<f64>, source: Source },
+    Slide { axis: Vector3<f64>, source: Source },
+}
+
+/// One joint of the FK plan, flattened for the hot loop (link indices, origin split into
+/// translation and an optional rotation, the value source resolved).
+#[derive(Debug, Clone)]
+pub(crate) struct FkStep {
+    pub(crate) parent: usize,
+    pub(crate) child: usize,
+    pub(crate) origin_translation: Vector3<f64>,
+    pub(crate) origin_rotation: Option<UnitQuaternion<f64>>,
+    pub(crate) motion: Motion,
 }
