@@ -71,11 +71,21 @@ pub fn run(a: &ReplayArgs) -> Result<()> {
             .map(|s| s.to_string_lossy().to_string())
             .unwrap_or_default();
         let r = &v["result"];
+        // T has a wall-clock part (compute), kept beside the episode in its timing file.
+        let timing: serde_json::Value = std::fs::read_to_string(f.with_extension("timing.json"))
+            .ok()
+            .and_then(|t| serde_json::from_str(&t).ok())
+            .unwrap_or_default();
+        let total = &timing["result"]["total_s"];
         rows.push(format!(
             "| {name} | {} | {} | {} | {} | {} |",
             r["controller"].as_str().unwrap_or("?"),
             r["outcome"].as_str().unwrap_or("?"),
-            r["total_s"],
+            if total.is_null() {
+                "—".to_string()
+            } else {
+                total.to_string()
+            },
             r["stats"]["replans"],
             r["min_clearance_m"]
         ));

@@ -207,6 +207,47 @@ pub fn sites_of(scene: &Scene, sensors: Option<&PathBuf>, layout: &str) -> Resul
     })
 }
 
+/// Moves what the wall clock measured out of an episode file's JSON (`{"scenario",
+/// "result", "record"}`) and returns it in the same shape: compute time and T (`compute_s`,
+/// `total_s`, `t_total_s`), replanning latencies (`replan_us`, `stats.plan_ns`,
+/// `stats.replan_ns`) and control-cycle times (`cycles` but its count). What stays is what
+/// the seed decides, so two runs of one episode write the same `episode_SEED.json` bytes;
+/// the rest goes to `episode_SEED.timing.json`.
+pub fn split_wall_clock(episode: &mut serde_json::Value) -> serde_json::Value {
+    let mut timing = serde_json::Map::new();
+    for part in ["result", "record"] {
+        let Some(o) = episode.get_mut(part).and_then(|v| v.as_object_mut()) else {
+            continue;
+        };
+        let mut t = serde_json::Map::new();
+        for k in ["compute_s", "total_s", "t_total_s", "replan_us"] {
+            if let Some(v) = o.remove(k) {
+                t.insert(k.into(), v);
+            }
+        }
+        if let Some(c) = o.get_mut("cycles").and_then(|v| v.as_object_mut()) {
+            let times: serde_json::Map<String, serde_json::Value> = c
+                .iter()
+                .filter(|(k, _)| k.as_str() != "cycles")
+                .map(|(k, v)| (k.clone(), v.clone()))
+                .collect();
+            c.retain(|k, _| k == "cycles");
+            t.insert("cycles".into(), serde_json::Value::Object(times));
+        }
+        if let Some(st) = o.get_mut("stats").and_then(|v| v.as_object_mut()) {
+            let mut times = serde_json::Map::new();
+            for k in ["plan_ns", "replan_ns"] {
+                if let Some(v) = st.remove(k) {
+                    times.insert(k.into(), v);
+                }
+            }
+            t.insert("stats".into(), serde_json::Value::Object(times));
+        }
+        timing.insert(part.into(), serde_json::Value::Object(t));
+    }
+    serde_json::Value::Object(timing)
+}
+
 /// A controller settings file: a JSON object with any of [`SeraSettings`]' fields (the
 /// others keep their defaults).
 pub fn read_settings(p: &std::path::Path) -> Result<SeraSettings> {
@@ -462,12 +503,15 @@ pub fn run(a: &RunArgs) -> Result<()> {
     let write_files = |sc: &Scenario, r: &EpisodeResult, e: &Episode| -> Result<()> {
         let Some(dir) = &a.out else { return Ok(()) };
         let seed = sc.seed;
-        let f = dir.join(format!("episode_{seed}.json"));
-        std::fs::write(
-            &f,
-            serde_json::to_string(&serde_json::json!({"scenario": sc, "result": r, "record": e}))?,
-        )
-        .with_context(|| format!("writing {}", f.display()))?;
+        let mut episode = serde_json::json!({"scenario": sc, "result": r, "record": e});
+        let timing = split_wall_clock(&mut episode);
+        for (f, v) in [
+            (dir.join(format!("episode_{seed}.json")), &episode),
+            (dir.join(format!("episode_{seed}.timing.json")), &timing),
+        ] {
+            std::fs::write(&f, serde_json::to_string(v)?)
+                .with_context(|| format!("writing {}", f.display()))?;
+        }
         write_trace_csv(&dir.join(format!("episode_{seed}.csv")), r)?;
         if seed < a.seed + a.plots {
             // The episode on the latent plane, when the roadmap has one (a decoded or

@@ -1,6 +1,6 @@
 //! Golden episodes: for fixed seeds, what every deterministic method does — its whole
-//! episode file (scenario, trace, paths, outcome) with the wall-clock fields taken out — is
-//! what `tests/golden/episodes.txt` recorded. A refactor that is meant to change nothing
+//! episode file (scenario, trace, paths, outcome; the wall-clock measurements are in the
+//! timing file beside it) — is, byte for byte, what `tests/golden/episodes.txt` recorded. A refactor that is meant to change nothing
 //! must leave these digests alone; a change of behaviour is re-recorded on purpose with
 //! `SERA_BLESS=1 cargo test --release --test golden` and shows in the diff.
 //!
@@ -101,14 +101,25 @@ fn run_case(
         String::from_utf8_lossy(&r.stderr)
     );
     let text = std::fs::read_to_string(dir.join(format!("episode_{seed}.json"))).unwrap();
-    let mut v: Value = serde_json::from_str(&text).unwrap();
-    strip_wall_clock(&mut v);
-    let bytes = serde_json::to_vec(&v).unwrap();
+    let v: Value = serde_json::from_str(&text).unwrap();
+    // The episode file holds nothing the wall clock measured (that is in its timing file).
+    let mut stripped = v.clone();
+    strip_wall_clock(&mut stripped);
+    assert_eq!(
+        stripped, v,
+        "{method} {seed}: wall-clock fields in the episode file"
+    );
+    let timing: Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.join(format!("episode_{seed}.timing.json"))).unwrap(),
+    )
+    .unwrap();
+    assert!(timing["result"]["compute_s"].is_number(), "{timing}");
+    let bytes = text.as_bytes();
     let outcome = v["record"]["outcome"].as_str().unwrap_or("?").to_string();
     let reached = &v["record"]["targets_reached"];
     format!(
         "{method} {graph} {mode} {behaviour} {seed} {:016x} {outcome} {reached}",
-        fnv1a(&bytes)
+        fnv1a(bytes)
     )
 }
 
