@@ -230,42 +230,31 @@ pub fn run(a: &DemoArgs) -> Result<()> {
     )?;
     // 3. VAE.
     if a.from_scratch {
-        let mut argv: Vec<String> = [
-            "--data",
-            &s(&data),
-            "--out",
-            &s(&model),
-            "--epochs",
-            &a.epochs.to_string(),
-            "--seed",
-            &a.seed.to_string(),
-        ]
-        .map(String::from)
-        .to_vec();
-        argv.extend(threads.clone());
-        st.run("VAE training", &format!("train {}", argv.join(" ")), || {
-            crate::vae_cmd::train(&parse("train", &argv)?)
-        })?;
-        let mut argv: Vec<String> = [
-            "--data",
-            &s(&data),
-            "--out",
-            &s(&model6),
-            "--latent",
-            "6",
-            "--epochs",
-            &a.epochs.to_string(),
-            "--seed",
-            &a.seed.to_string(),
-        ]
-        .map(String::from)
-        .to_vec();
-        argv.extend(threads.clone());
-        st.run(
-            "6-D VAE training (sera's roadmap)",
-            &format!("train {}", argv.join(" ")),
-            || crate::vae_cmd::train(&parse("train", &argv)?),
-        )?;
+        // The paper's 2-D VAE, then the 6-D one of sera's roadmap.
+        for (stage, out, latent) in [
+            ("VAE training", &model, "2"),
+            ("6-D VAE training (sera's roadmap)", &model6, "6"),
+        ] {
+            let mut argv: Vec<String> = [
+                "--data",
+                &s(&data),
+                "--out",
+                &s(out),
+                "--epochs",
+                &a.epochs.to_string(),
+                "--seed",
+                &a.seed.to_string(),
+            ]
+            .map(String::from)
+            .to_vec();
+            if latent != "2" {
+                argv.extend(["--latent".to_string(), latent.to_string()]);
+            }
+            argv.extend(threads.clone());
+            st.run(stage, &format!("train {}", argv.join(" ")), || {
+                crate::vae_cmd::train(&parse("train", &argv)?)
+            })?;
+        }
     } else {
         unpack("model", &model)?;
         unpack("model-6d", &model6)?;
@@ -278,59 +267,41 @@ pub fn run(a: &DemoArgs) -> Result<()> {
         &format!("evaluate-vae {}", argv.join(" ")),
         || crate::vae_cmd::evaluate_vae(&parse("evaluate-vae", &argv)?),
     )?;
-    // 4. Latent roadmap.
-    let argv: Vec<String> = ["--model", &s(&model), "--out", &s(&graph)]
-        .map(String::from)
-        .to_vec();
-    st.run(
-        "latent roadmap",
-        &format!("build-graph {}", argv.join(" ")),
-        || crate::graph_cmd::build(&parse("build-graph", &argv)?),
-    )?;
-    if !a.from_scratch {
-        // Built from the shipped model, the roadmap is the shipped one, byte for byte.
-        let built = std::fs::read(graph.join("roadmap.safetensors"))?;
-        let same = SHIPPED.iter().any(|(d, n, b)| {
-            *d == "graph" && *n == "roadmap.safetensors" && *b == built.as_slice()
-        });
-        eprintln!(
-            "   the roadmap {} the shipped assets/demo/graph",
-            if same {
-                "is identical to"
-            } else {
-                "DIFFERS from"
-            }
-        );
-    }
-    // sera's roadmap: the 6-D model's prior, decoded, joined in joint space.
-    let argv: Vec<String> = [
-        "--model",
-        &s(&model6),
-        "--out",
-        &s(&graph6),
-        "--decoded",
-        &DECODED_SAMPLES.to_string(),
-    ]
-    .map(String::from)
-    .to_vec();
-    st.run(
-        "sera's roadmap (6-D, decoded)",
-        &format!("build-graph {}", argv.join(" ")),
-        || crate::graph_cmd::build(&parse("build-graph", &argv)?),
-    )?;
-    if !a.from_scratch {
-        let built = std::fs::read(graph6.join("roadmap.safetensors"))?;
-        let same = SHIPPED.iter().any(|(d, n, b)| {
-            *d == "graph-6d" && *n == "roadmap.safetensors" && *b == built.as_slice()
-        });
-        eprintln!(
-            "   the roadmap {} the shipped assets/demo/graph-6d",
-            if same {
-                "is identical to"
-            } else {
-                "DIFFERS from"
-            }
-        );
+    // 4. The roadmaps: the paper's latent one, and sera's (the 6-D model's prior, decoded,
+    // joined in joint space).
+    let decoded = DECODED_SAMPLES.to_string();
+    for (stage, m, g, shipped, extra) in [
+        ("latent roadmap", &model, &graph, "graph", &[][..]),
+        (
+            "sera's roadmap (6-D, decoded)",
+            &model6,
+            &graph6,
+            "graph-6d",
+            &["--decoded", decoded.as_str()][..],
+        ),
+    ] {
+        let mut argv: Vec<String> = ["--model", &s(m), "--out", &s(g)]
+            .map(String::from)
+            .to_vec();
+        argv.extend(extra.iter().map(|x| x.to_string()));
+        st.run(stage, &format!("build-graph {}", argv.join(" ")), || {
+            crate::graph_cmd::build(&parse("build-graph", &argv)?)
+        })?;
+        if !a.from_scratch {
+            // Built from the shipped model, the roadmap is the shipped one, byte for byte.
+            let built = std::fs::read(g.join("roadmap.safetensors"))?;
+            let same = SHIPPED.iter().any(|(d, n, b)| {
+                *d == shipped && *n == "roadmap.safetensors" && *b == built.as_slice()
+            });
+            eprintln!(
+                "   the roadmap {} the shipped assets/demo/{shipped}",
+                if same {
+                    "is identical to"
+                } else {
+                    "DIFFERS from"
+                }
+            );
+        }
     }
     // 5. MPNet.
     if a.from_scratch {

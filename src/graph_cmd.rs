@@ -64,6 +64,33 @@ pub struct BuildArgs {
     decoded: Option<usize>,
 }
 
+/// Writes `roadmap.safetensors` and `graph.json` (what was built from what, and `extra`)
+/// to `--out`.
+fn save_graph(
+    a: &BuildArgs,
+    scene: &sera_scene::Scene,
+    roadmap: &sera_graph::Roadmap,
+    extra: serde_json::Value,
+) -> Result<()> {
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    roadmap.save(&a.out.join("roadmap.safetensors"))?;
+    let mut summary = serde_json::json!({
+        "model": a.model.display().to_string(),
+        "scene": scene.name,
+        "arm": scene.arms[roadmap.arm].name,
+        "nodes": roadmap.nodes.len(),
+        "edges": roadmap.edges.len(),
+        "components": 1,
+        "file": "roadmap.safetensors",
+    });
+    if let (Some(o), serde_json::Value::Object(e)) = (summary.as_object_mut(), extra) {
+        o.extend(e);
+    }
+    let path = a.out.join("graph.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&summary)?)
+        .with_context(|| format!("writing {}", path.display()))
+}
+
 /// `sera build-graph --decoded N`: the decoder's prior as a joint-space roadmap.
 fn build_decoded(a: &BuildArgs, samples: usize) -> Result<()> {
     let (vae, card) =
@@ -72,22 +99,15 @@ fn build_decoded(a: &BuildArgs, samples: usize) -> Result<()> {
     let arm = scene.arms.len() - 1; // the adaptive arm: arm_2
     let t0 = std::time::Instant::now();
     let roadmap = Builder::new(&vae, &scene, arm)?.decoded(samples, a.k, a.seed)?;
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    roadmap.save(&a.out.join("roadmap.safetensors"))?;
-    let summary = serde_json::json!({
-        "model": a.model.display().to_string(),
-        "scene": scene.name,
-        "arm": scene.arms[arm].name,
-        "nodes": roadmap.nodes.len(),
-        "edges": roadmap.edges.len(),
-        "decoded": {"prior_samples": samples, "latent": vae.config.latent, "k": a.k, "seed": a.seed},
-        "components": 1,
-        "build_s": t0.elapsed().as_secs_f64(),
-        "file": "roadmap.safetensors",
-    });
-    let path = a.out.join("graph.json");
-    std::fs::write(&path, serde_json::to_string_pretty(&summary)?)
-        .with_context(|| format!("writing {}", path.display()))?;
+    save_graph(
+        a,
+        &scene,
+        &roadmap,
+        serde_json::json!({
+            "decoded": {"prior_samples": samples, "latent": vae.config.latent, "k": a.k, "seed": a.seed},
+            "build_s": t0.elapsed().as_secs_f64(),
+        }),
+    )?;
     println!(
         "{} nodes, {} edges from {samples} samples of the {}-D prior; {:.1} s\ngraph: {}",
         roadmap.nodes.len(),
@@ -214,26 +234,17 @@ pub fn build(a: &BuildArgs) -> Result<()> {
         println!("added {nodes_added} random joint-space nodes and {edges_added} edges");
         enriched = serde_json::json!({"previous": enriched, "joint_nodes_added": nodes_added, "joint_edges_added": edges_added});
     }
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    roadmap.save(&a.out.join("roadmap.safetensors"))?;
-    let summary = serde_json::json!({
-        "model": a.model.display().to_string(),
-        "scene": scene.name,
-        "arm": scene.arms[arm].name,
-        "nodes": roadmap.nodes.len(),
-        "edges": roadmap.edges.len(),
-        "enriched": enriched,
-        "components": 1,
-        "build_s": report.build_s,
-        "report": report,
-        "file": "roadmap.safetensors",
-        "format": "safetensors: latent [N,2] F64, q [N,dof] F64 (planning arm), q_other [N,other] F64, safe_prob [N] F64, edges [E,2] U32, weights [E] F64 (joint-space length); metadata arm",
-    });
-    std::fs::write(
-        a.out.join("graph.json"),
-        serde_json::to_string_pretty(&summary)?,
-    )
-    .with_context(|| format!("writing {}", a.out.join("graph.json").display()))?;
+    save_graph(
+        a,
+        &scene,
+        &roadmap,
+        serde_json::json!({
+            "enriched": enriched,
+            "build_s": report.build_s,
+            "report": report,
+            "format": "safetensors: latent [N,2] F64, q [N,dof] F64 (planning arm), q_other [N,other] F64, safe_prob [N] F64, edges [E,2] U32, weights [E] F64 (joint-space length); metadata arm",
+        }),
+    )?;
     println!(
         "{} nodes, {} edges (of {} tested) from {} decoded points ({} labelled safe, {} valid); {} initial components, {} densification rounds, {} components dropped ({} nodes); {:.1} s",
         report.nodes,
