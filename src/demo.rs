@@ -231,9 +231,13 @@ pub fn run(a: &DemoArgs) -> Result<()> {
     // 3. VAE.
     if a.from_scratch {
         // The paper's 2-D VAE, then the 6-D one of sera's roadmap.
-        for (stage, out, latent) in [
-            ("VAE training", &model, "2"),
-            ("6-D VAE training (sera's roadmap)", &model6, "6"),
+        for (stage, out, extra) in [
+            ("VAE training", &model, &[][..]),
+            (
+                "6-D VAE training (sera's roadmap)",
+                &model6,
+                &["--latent", "6"][..],
+            ),
         ] {
             let mut argv: Vec<String> = [
                 "--data",
@@ -247,9 +251,7 @@ pub fn run(a: &DemoArgs) -> Result<()> {
             ]
             .map(String::from)
             .to_vec();
-            if latent != "2" {
-                argv.extend(["--latent".to_string(), latent.to_string()]);
-            }
+            argv.extend(extra.iter().map(|x| x.to_string()));
             argv.extend(threads.clone());
             st.run(stage, &format!("train {}", argv.join(" ")), || {
                 crate::vae_cmd::train(&parse("train", &argv)?)

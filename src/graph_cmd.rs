@@ -59,8 +59,14 @@ pub struct BuildArgs {
     joint_space: bool,
     /// Instead of the latent roadmap: this many samples of the decoder's prior N(0, I), in
     /// any latent dimension, the safe valid ones joined by joint-space k-NN (`--k`) — the
-    /// latent dimension study.
-    #[arg(long, conflicts_with_all = ["joint_space", "enrich_data", "latent_box"])]
+    /// latent dimension study. The latent roadmap's own options do not apply to it.
+    #[arg(
+        long,
+        conflicts_with_all = [
+            "joint_space", "enrich_data", "latent_box", "joint_nodes", "joint_k", "samples",
+            "max_rounds",
+        ]
+    )]
     decoded: Option<usize>,
 }
 
@@ -99,21 +105,21 @@ fn build_decoded(a: &BuildArgs, samples: usize) -> Result<()> {
     let arm = scene.arms.len() - 1; // the adaptive arm: arm_2
     let t0 = std::time::Instant::now();
     let roadmap = Builder::new(&vae, &scene, arm)?.decoded(samples, a.k, a.seed)?;
+    let build_s = t0.elapsed().as_secs_f64();
     save_graph(
         a,
         &scene,
         &roadmap,
         serde_json::json!({
             "decoded": {"prior_samples": samples, "latent": vae.config.latent, "k": a.k, "seed": a.seed},
-            "build_s": t0.elapsed().as_secs_f64(),
+            "build_s": build_s,
         }),
     )?;
     println!(
-        "{} nodes, {} edges from {samples} samples of the {}-D prior; {:.1} s\ngraph: {}",
+        "{} nodes, {} edges from {samples} samples of the {}-D prior; {build_s:.1} s\ngraph: {}",
         roadmap.nodes.len(),
         roadmap.edges.len(),
         vae.config.latent,
-        t0.elapsed().as_secs_f64(),
         a.out.display()
     );
     Ok(())

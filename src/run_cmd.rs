@@ -248,6 +248,29 @@ pub fn split_wall_clock(episode: &mut serde_json::Value) -> serde_json::Value {
     serde_json::Value::Object(timing)
 }
 
+/// The roadmap in `dir` (`roadmap.safetensors`), checked to be one of arm_2 of `scene`: a
+/// roadmap of another arm or of configurations of another size is refused, naming the
+/// directory, instead of planning the wrong arm.
+///
+/// # Errors
+/// A file that cannot be read, or a roadmap of another arm.
+pub fn load_roadmap(scene: &Scene, dir: &Path) -> Result<Roadmap> {
+    let map = Roadmap::load(&dir.join("roadmap.safetensors"))?;
+    let n = scene.arms.len();
+    anyhow::ensure!(
+        n > 0
+            && map.arm + 1 == n
+            && map
+                .nodes
+                .iter()
+                .all(|x| x.q.len() == scene.arms[n - 1].robot.dof()),
+        "{}: the roadmap is not of arm_2 of scene {}",
+        dir.display(),
+        scene.name
+    );
+    Ok(map)
+}
+
 /// A controller settings file: a JSON object with any of [`SeraSettings`]' fields (the
 /// others keep their defaults).
 pub fn read_settings(p: &std::path::Path) -> Result<SeraSettings> {
@@ -285,22 +308,14 @@ impl Loaded {
     /// # Errors
     /// A roadmap that cannot be read, or one of another arm or size of configuration.
     pub fn with_sera_graph(&mut self, graph: &Path) -> Result<()> {
-        let map = Roadmap::load(&graph.join("roadmap.safetensors"))?;
-        let arm = &self.scene.arms[map.arm.min(self.scene.arms.len() - 1)];
-        anyhow::ensure!(
-            map.arm + 1 == self.scene.arms.len()
-                && map.nodes.iter().all(|n| n.q.len() == arm.robot.dof()),
-            "{}: the roadmap is not of arm_2 of scene {}",
-            graph.display(),
-            self.scene.name
-        );
-        self.sera_roadmap = Some(map);
+        self.sera_roadmap = Some(load_roadmap(&self.scene, graph)?);
         Ok(())
     }
 
     /// Loads what `methods` need: the model's scene, the roadmap of `graph`, MPNet's
-    /// networks, the default sensors (or `sites`), and for `sera-joint` a joint-space
-    /// roadmap of the latent roadmap's size (seeded by `seed`).
+    /// networks, arm_2's sensors (the file `sensors`, else the `layout`, see [`sites_of`]),
+    /// and for `sera-joint` a joint-space roadmap of the latent roadmap's size (seeded by
+    /// `seed`).
     ///
     /// # Errors
     /// A file that cannot be read, or an input a method needs that is not given.
@@ -308,7 +323,8 @@ impl Loaded {
         model: &Path,
         graph: Option<&PathBuf>,
         mpnet: Option<&PathBuf>,
-        sites: Option<Vec<SensorSite>>,
+        sensors: Option<&PathBuf>,
+        layout: &str,
         methods: &[Method],
         seed: u64,
     ) -> Result<Self> {
@@ -317,7 +333,7 @@ impl Loaded {
         let scene = crate::input::scene_of(&card)?;
         let needs = |f: fn(sera_bench::Needs) -> bool| methods.iter().any(|m| f(m.needs()));
         let roadmap = match graph {
-            Some(g) => Some(Roadmap::load(&g.join("roadmap.safetensors"))?),
+            Some(g) => Some(load_roadmap(&scene, g)?),
             None if needs(|n| n.roadmap || n.joint_roadmap) => {
                 anyhow::bail!("--graph DIR is needed by the methods sera, oracle and sera-joint (from `sera build-graph`)")
             }
@@ -348,10 +364,7 @@ impl Loaded {
             }
             _ => None,
         };
-        let sites = match sites {
-            Some(s) => s,
-            None => load_sites(&scene, None)?,
-        };
+        let sites = sites_of(&scene, sensors, layout)?;
         Ok(Self {
             scene,
             sites,
@@ -458,13 +471,12 @@ fn write_trace_csv(path: &std::path::Path, r: &sera_sim::EpisodeResult) -> Resul
 pub fn run(a: &RunArgs) -> Result<()> {
     let (vae, card) =
         sera_vae::load(&a.model).with_context(|| format!("loading model {}", a.model.display()))?;
-    let scene = crate::input::scene_of(&card)?;
-    let sites = sites_of(&scene, a.sensors.as_ref(), &a.layout)?;
     let mut loaded = Loaded::load(
         &a.model,
         a.graph.as_ref(),
         a.mpnet.as_ref(),
-        Some(sites),
+        a.sensors.as_ref(),
+        &a.layout,
         &[a.method],
         a.seed,
     )?;

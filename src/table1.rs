@@ -159,14 +159,14 @@ pub fn run(a: &Table1Args) -> Result<()> {
         model,
         a.graph.as_ref(),
         a.mpnet.as_ref(),
-        None,
+        a.sensors.as_ref(),
+        &a.layout,
         &exp.methods,
         a.seed,
     )?;
     if let Some(g) = &a.sera_graph {
         loaded.with_sera_graph(g)?;
     }
-    loaded.sites = crate::run_cmd::sites_of(&loaded.scene, a.sensors.as_ref(), &a.layout)?;
     if let Some(p) = &a.settings {
         loaded.settings = crate::run_cmd::read_settings(p)?;
     }

@@ -1,8 +1,9 @@
 //! Golden episodes: for fixed seeds, what every deterministic method does — its whole
 //! episode file (scenario, trace, paths, outcome; the wall-clock measurements are in the
-//! timing file beside it) — is, byte for byte, what `tests/golden/episodes.txt` recorded. A refactor that is meant to change nothing
-//! must leave these digests alone; a change of behaviour is re-recorded on purpose with
-//! `SERA_BLESS=1 cargo test --release --test golden` and shows in the diff.
+//! timing file beside it) — is, byte for byte, what `tests/golden/episodes.txt` recorded.
+//! A refactor that is meant to change nothing must leave these digests alone; a change of
+//! behaviour is re-recorded on purpose with `SERA_BLESS=1 cargo test --release --test
+//! golden` and shows in the diff.
 //!
 //! MPNet is left out: its networks run on `gemm`, whose kernels are chosen by the CPU's
 //! features at run time, so its last bits may differ from one machine to another.
