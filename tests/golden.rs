@@ -170,3 +170,145 @@ fn the_digest_sees_every_byte_and_only_wall_clock_fields_are_stripped() {
         })
     );
 }
+
+/// Keys whose values the wall clock decides, wherever they sit in a JSON file the demo
+/// writes: stage and build times, compute time and the total runtime that includes it (and
+/// what is derived from it), replanning latencies, control-cycle times, the machine.
+const WALL_CLOCK_KEYS: &[&str] = &[
+    "s",
+    "elapsed_s",
+    "build_s",
+    "wall_s",
+    "machine",
+    "compute_s",
+    "compute_s_mean_success",
+    "t_total_s",
+    "t_total_s_mean_success",
+    "total_s",
+    "total_s_mean_success",
+    "replan_latency_us_p50",
+    "replan_latency_us_p99",
+    "t_over_t_star",
+    "beats_t_star",
+    "replan_us",
+    "replan_us_p50",
+    "replan_us_p99",
+    "cycles",
+    "cycle_max_us_p50",
+    "cycle_max_us",
+    "cycle_p99_us_p99",
+    "cycles_over_1ms",
+    "plan_ns",
+    "replan_ns",
+];
+
+/// A demo JSON file as the seed decides it: wall-clock keys removed, the output directory
+/// written as `<out>`, and MPNet's cells and episodes left out (see the module doc).
+fn seed_decided(v: &mut Value, out: &str) {
+    match v {
+        Value::Object(o) => {
+            o.retain(|k, _| !WALL_CLOCK_KEYS.contains(&k.as_str()));
+            o.values_mut().for_each(|x| seed_decided(x, out));
+        }
+        Value::Array(a) => {
+            a.retain(|x| x.get("method").and_then(Value::as_str) != Some("mpnet"));
+            a.iter_mut().for_each(|x| seed_decided(x, out));
+        }
+        Value::String(s) if s.contains(out) => *s = s.replace(out, "<out>"),
+        _ => {}
+    }
+}
+
+/// Every file under `dir`, as paths relative to it, sorted.
+fn files_under(dir: &Path) -> Vec<PathBuf> {
+    let mut all = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                all.push(p.strip_prefix(dir).unwrap().to_path_buf());
+            }
+        }
+    }
+    all.sort();
+    all
+}
+
+#[test]
+fn the_demo_repeats_its_recorded_files() {
+    let out = std::env::temp_dir().join(format!("sera-golden-demo-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let r = Command::new(env!("CARGO_BIN_EXE_sera"))
+        .current_dir(root())
+        .args(["demo", "--episodes", "1", "--trials", "1", "--out"])
+        .arg(&out)
+        .output()
+        .expect("run sera demo");
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let out_s = out.display().to_string();
+    let mut lines = Vec::new();
+    for rel in files_under(&out) {
+        let name = rel.display().to_string();
+        // Wall-clock through and through: timing files, the report page, the Markdown
+        // table and the runtime charts (T includes compute time).
+        let skip = name.ends_with(".timing.json")
+            || name.ends_with(".html")
+            || name.ends_with(".md")
+            || name == "table1/t.png"
+            || name == "table1/t_star.png";
+        if skip {
+            continue;
+        }
+        let bytes = std::fs::read(out.join(&rel)).unwrap();
+        let digest = if name.ends_with(".json") {
+            let mut v: Value = serde_json::from_slice(&bytes).unwrap();
+            seed_decided(&mut v, &out_s);
+            fnv1a(serde_json::to_string(&v).unwrap().as_bytes())
+        } else {
+            fnv1a(&bytes)
+        };
+        lines.push(format!("{name} {digest:016x}"));
+    }
+    let _ = std::fs::remove_dir_all(&out);
+    let now = lines.join("\n") + "\n";
+    let golden = root().join("tests/golden/demo.txt");
+    if std::env::var_os("SERA_BLESS").is_some() {
+        std::fs::write(&golden, &now).unwrap();
+        return;
+    }
+    let recorded = std::fs::read_to_string(&golden)
+        .expect("tests/golden/demo.txt (record it with SERA_BLESS=1)");
+    let rec: std::collections::BTreeMap<&str, &str> =
+        recorded.lines().filter_map(|l| l.split_once(' ')).collect();
+    let cur: std::collections::BTreeMap<&str, &str> =
+        now.lines().filter_map(|l| l.split_once(' ')).collect();
+    let differ: Vec<String> = rec
+        .keys()
+        .chain(cur.keys())
+        .collect::<std::collections::BTreeSet<_>>()
+        .into_iter()
+        .filter(|k| rec.get(*k) != cur.get(*k))
+        .map(|k| format!("{k}: recorded {:?}, now {:?}", rec.get(k), cur.get(k)))
+        .collect();
+    assert!(
+        differ.is_empty(),
+        "demo files changed (re-record on purpose with SERA_BLESS=1):\n{}",
+        differ.join("\n")
+    );
+}
+
+#[test]
+fn seed_decided_drops_wall_clock_keys_mpnet_and_the_output_directory() {
+    let mut v = serde_json::json!({
+        "wall_s": 3.0, "model": "/tmp/x/model",
+        "cells": [{"method": "mpnet", "success": 1}, {"method": "sera", "success": 2, "compute_s": 0.1}],
+    });
+    seed_decided(&mut v, "/tmp/x");
+    assert_eq!(
+        v,
+        serde_json::json!({"model": "<out>/model", "cells": [{"method": "sera", "success": 2}]})
+    );
+}
