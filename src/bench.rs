@@ -269,7 +269,8 @@ pub fn replan(a: &ReplanArgs) -> Result<ReplanReport> {
         };
         // The closed loop, every control cycle timed.
         let sites = sera_sensors::face_centre_sites(&scene, 1);
-        let model = sera_sensors::UltrasonicModel::default();
+        let model: sera_sensors::Sensor =
+            std::sync::Arc::new(sera_sensors::UltrasonicModel::default());
         let (mut cycles, mut with_readings, mut loop_replans) =
             (Vec::new(), Vec::new(), Vec::new());
         let mut reactive_max = 0.0f64;
@@ -576,7 +577,11 @@ pub fn sensors(a: &SensorsArgs) -> Result<SensorsReport> {
     anyhow::ensure!(scene.arms.len() == 2, "bench sensors needs a two-arm scene");
     let sites: Vec<SensorSite> = face_centre_sites(&scene, 1);
     let n_sensors = sites.len();
-    let mut array = SensorArray::new(sites, UltrasonicModel::default(), a.seed);
+    let mut array = SensorArray::new(
+        sites,
+        std::sync::Arc::new(UltrasonicModel::default()),
+        a.seed,
+    );
     let mut rng = ChaCha8Rng::seed_from_u64(a.seed);
     let (arm1, arm2) = (&scene.arms[0].robot, &scene.arms[1].robot);
     let pool: Vec<(Vec<f64>, Vec<f64>)> = (0..256)

@@ -61,7 +61,7 @@ pub fn train(a: &TrainMpnetArgs) -> Result<()> {
         scene.arms.len()
     );
     let sites = crate::run_cmd::load_sites(&scene, a.sensors.as_ref())?;
-    let model = UltrasonicModel::default();
+    let model: sera_sensors::Sensor = std::sync::Arc::new(UltrasonicModel::default());
     let settings = DemoSettings::default();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(a.threads.unwrap_or(0))

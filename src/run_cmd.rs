@@ -65,6 +65,10 @@ pub struct RunArgs {
     /// link boxes, 42), `grid3` (a 3 × 3 grid on every face, 378), `grid2` (2 × 2, 168).
     #[arg(long, default_value = "faces")]
     layout: String,
+    /// What each sensor is: the paper's ultrasonic sensor (15° cone, 20 Hz, σ 3 mm) or a
+    /// time-of-flight one (25° field, 4 cm – 4 m, 30 Hz, σ 5 mm).
+    #[arg(long, value_enum, default_value = "ultrasonic")]
+    sensor_model: SensorModelArg,
     /// Mode A or B.
     #[arg(long, value_enum, default_value = "a")]
     mode: ModeArg,
@@ -144,7 +148,7 @@ pub fn load_mpnet(dir: Option<&PathBuf>) -> Result<Option<sera_mpnet::Mpnet>> {
     .transpose()
 }
 
-/// `--with` / `--without`: sera's [`sera_sim::Features`] to turn on or off (shared by
+/// `--with` / `--without`: sera's flags ([`SeraSettings::FLAGS`]) to turn on or off (shared by
 /// `sera run` and `sera bench table1`).
 #[derive(Debug, Clone, Default, clap::Args)]
 pub struct FeatureArgs {
@@ -170,16 +174,35 @@ impl FeatureArgs {
             (&self.without, false, "--without"),
         ] {
             for n in names {
-                let flag = settings.features.flag(n).with_context(|| {
+                let flag = settings.flag(n).with_context(|| {
                     format!(
                         "{arg}: unknown feature '{n}' (one of: {})",
-                        sera_sim::Features::NAMES.join(", ")
+                        SeraSettings::FLAGS.join(", ")
                     )
                 })?;
                 *flag = on;
             }
         }
         Ok(())
+    }
+}
+
+/// `--sensor-model`: the kind of range sensor on arm_2's sites.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum SensorModelArg {
+    /// The paper's ultrasonic sensor ([`UltrasonicModel`]).
+    Ultrasonic,
+    /// A time-of-flight sensor ([`sera_sensors::TofModel`]).
+    Tof,
+}
+
+impl SensorModelArg {
+    /// The sensor model, with its default parameters.
+    pub fn sensor(self) -> sera_sensors::Sensor {
+        match self {
+            Self::Ultrasonic => std::sync::Arc::new(UltrasonicModel::default()),
+            Self::Tof => std::sync::Arc::new(sera_sensors::TofModel::default()),
+        }
     }
 }
 
@@ -289,7 +312,7 @@ pub struct Loaded {
     /// arm_2's sensors.
     pub sites: Vec<SensorSite>,
     /// Their model.
-    pub model: UltrasonicModel,
+    pub model: sera_sensors::Sensor,
     /// The separation model and SERA's settings.
     pub settings: SeraSettings,
     /// SERA's latent roadmap.
@@ -368,7 +391,7 @@ impl Loaded {
         Ok(Self {
             scene,
             sites,
-            model: UltrasonicModel::default(),
+            model: std::sync::Arc::new(UltrasonicModel::default()),
             settings: SeraSettings::default(),
             roadmap,
             sera_roadmap: None,
@@ -488,7 +511,8 @@ pub fn run(a: &RunArgs) -> Result<()> {
     if let Some(p) = &a.settings {
         loaded.settings = read_settings(p)?;
     }
-    loaded.settings.blind |= a.blind;
+    loaded.settings.separation.blind |= a.blind;
+    loaded.model = a.sensor_model.sensor();
     a.features.apply(&mut loaded.settings)?;
     if let Some(dir) = &a.out {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
@@ -555,7 +579,7 @@ pub fn run(a: &RunArgs) -> Result<()> {
         .collect();
     let certified = rows.iter().filter(|r| r.certified == Some(true)).count();
     let summary = serde_json::json!({
-        "controller": if loaded.settings.blind { format!("{} (blind ablation)", a.method.name()) } else { a.method.name().to_string() },
+        "controller": if loaded.settings.separation.blind { format!("{} (blind ablation)", a.method.name()) } else { a.method.name().to_string() },
         "mode": mode,
         "behaviour": behaviour,
         "episodes": rows.len(),

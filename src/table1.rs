@@ -57,6 +57,10 @@ pub struct Table1Args {
     /// link boxes, 42), `grid3` (a 3 × 3 grid on every face, 378), `grid2` (2 × 2, 168).
     #[arg(long, default_value = "faces")]
     pub layout: String,
+    /// What each sensor is, for every sensed method: the paper's ultrasonic sensor or a
+    /// time-of-flight one (25° field, 4 cm – 4 m, 30 Hz, σ 5 mm).
+    #[arg(long, value_enum, default_value = "ultrasonic")]
+    pub sensor_model: crate::run_cmd::SensorModelArg,
     /// The roadmap `sera` (and `oracle`) plan on, when not `--graph` (which `sera-paper`
     /// keeps): Table 1's sera runs on the 6-D decoded roadmap, `assets/demo/graph-6d`.
     #[arg(long)]
@@ -171,6 +175,7 @@ pub fn run(a: &Table1Args) -> Result<()> {
         loaded.settings = crate::run_cmd::read_settings(p)?;
     }
     a.features.apply(&mut loaded.settings)?;
+    loaded.model = a.sensor_model.sensor();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(a.threads.unwrap_or(0))
         .build()?;
@@ -179,7 +184,7 @@ pub fn run(a: &Table1Args) -> Result<()> {
     let configuration = serde_json::json!({
         "controller": loaded.settings,
         "drrt": DrrtSettings::default(),
-        "sensor_model": loaded.model,
+        "sensor_model": loaded.model.record(),
         "sensors": loaded.sites.len(),
         "roadmap": loaded.roadmap.as_ref().map(|m| serde_json::json!({"nodes": m.nodes.len(), "edges": m.edges.len()})),
         "sera_roadmap": loaded.sera_roadmap.as_ref().map(|m| serde_json::json!({"nodes": m.nodes.len(), "edges": m.edges.len()})),

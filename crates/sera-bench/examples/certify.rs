@@ -29,7 +29,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         t.elapsed().as_secs_f64()
     );
     let sites = face_centre_sites(&scene, 1);
-    let model = UltrasonicModel::default();
+    let model: sera_sensors::Sensor = std::sync::Arc::new(UltrasonicModel::default());
     for mode in [Mode::A, Mode::B] {
         for b in [Behaviour::Scripted, Behaviour::Random] {
             let (mut certified, mut played, mut t_star, mut compute) = (0, 0, 0.0, 0.0);

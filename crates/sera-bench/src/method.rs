@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use sera_graph::Roadmap;
 use sera_scene::Scene;
-use sera_sensors::{SensorSite, UltrasonicModel};
+use sera_sensors::{Sensor, SensorSite};
 use sera_sim::{
     Controller, DrrtSettings, DynamicRrtStar, MpnetController, SeraController, SeraSettings,
 };
@@ -146,7 +146,7 @@ pub struct Inputs<'a> {
     /// arm_2's sensors.
     pub sites: &'a [SensorSite],
     /// Their model.
-    pub model: &'a UltrasonicModel,
+    pub model: &'a Sensor,
     /// The separation model and SERA's settings (shared by every sensed method).
     pub settings: &'a SeraSettings,
     /// The latent roadmap (the paper's; `sera-paper` plans on it, and `sera` and `oracle`
@@ -195,14 +195,14 @@ impl<'a> Inputs<'a> {
                         map,
                         self.sites.to_vec(),
                         self.model.clone(),
-                        SeraSettings {
-                            oracle: method == Method::Oracle,
-                            features: if method == Method::SeraPaper {
-                                sera_sim::Features::NONE
+                        {
+                            let mut s = if method == Method::SeraPaper {
+                                self.settings.without_flags()
                             } else {
-                                self.settings.features
-                            },
-                            ..self.settings.clone()
+                                self.settings.clone()
+                            };
+                            s.separation.oracle = method == Method::Oracle;
+                            s
                         },
                     )
                     .map_err(|e| invalid(e.to_string()))?,
@@ -214,7 +214,7 @@ impl<'a> Inputs<'a> {
                     1,
                     self.sites.to_vec(),
                     self.model.clone(),
-                    self.settings.clone(),
+                    self.settings.separation.clone(),
                     DrrtSettings {
                         seed,
                         ..DrrtSettings::default()
@@ -230,7 +230,7 @@ impl<'a> Inputs<'a> {
                     })?,
                     self.sites.to_vec(),
                     self.model.clone(),
-                    self.settings.clone(),
+                    self.settings.separation.clone(),
                     seed,
                 )
                 .map_err(invalid)?,

@@ -30,7 +30,7 @@ fn every_certified_episode_succeeds_in_the_simulator_at_t_star() {
     let scene = scene();
     let s = OmniscientSettings::default();
     let sites = face_centre_sites(scene, 1);
-    let model = UltrasonicModel::default();
+    let model: sera_sensors::Sensor = std::sync::Arc::new(UltrasonicModel::default());
     let mut cases = Vec::new();
     for mode in [Mode::A, Mode::B] {
         for b in [Behaviour::Scripted, Behaviour::Random, Behaviour::Still] {
@@ -127,7 +127,7 @@ fn the_certified_trajectory_keeps_the_margin_between_the_simulators_steps_too() 
     let scene = scene();
     let s = OmniscientSettings::default();
     let sites = face_centre_sites(scene, 1);
-    let model = UltrasonicModel::default();
+    let model: sera_sensors::Sensor = std::sync::Arc::new(UltrasonicModel::default());
     let mut ctx = QueryContext::new(scene);
     for seed in 0..4u64 {
         let sc = generate(scene, seed, Mode::B, Behaviour::Scripted);

@@ -45,7 +45,7 @@ fn deterministic(e: &Episode) -> String {
 fn shards_merge_into_the_records_of_one_run() {
     let scene = Scene::builtin("dual_manipulator_h").unwrap();
     let sites = face_centre_sites(&scene, 1);
-    let model = UltrasonicModel::default();
+    let model: sera_sensors::Sensor = std::sync::Arc::new(UltrasonicModel::default());
     let settings = SeraSettings::default();
     let inputs = Inputs {
         scene: &scene,

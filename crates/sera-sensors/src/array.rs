@@ -11,8 +11,9 @@ use rand_distr::{Distribution, Normal};
 use sera_scene::QueryContext;
 use serde::{Deserialize, Serialize};
 
+use crate::sensor::Sensor;
 use crate::site::SensorSite;
-use crate::ultrasonic::{Echo, TargetFilter, UltrasonicModel};
+use crate::ultrasonic::{Echo, TargetFilter};
 
 /// Faults of one sensor, for reliability tests. `Default` = a healthy sensor.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
@@ -73,7 +74,7 @@ pub struct SensorArray {
     /// The sites.
     pub sites: Vec<SensorSite>,
     /// The model shared by all sensors.
-    pub model: UltrasonicModel,
+    pub model: Sensor,
     /// Which bodies the sensors hear.
     pub filter: TargetFilter,
     /// Faults per sensor (same length as `sites`).
@@ -88,7 +89,7 @@ pub struct SensorArray {
 
 impl SensorArray {
     /// An array of healthy sensors, all due at t = 0.
-    pub fn new(sites: Vec<SensorSite>, model: UltrasonicModel, seed: u64) -> Self {
+    pub fn new(sites: Vec<SensorSite>, model: Sensor, seed: u64) -> Self {
         let n = sites.len();
         let bundle = model.bundle();
         Self {
@@ -116,9 +117,9 @@ impl SensorArray {
     pub fn poll(&mut self, t_s: f64, ctx: &QueryContext, out: &mut Vec<Reading>) {
         for i in 0..self.sites.len() {
             if t_s + 1e-12 >= self.next_due_s[i] {
-                self.next_due_s[i] += self.model.period_s;
+                self.next_due_s[i] += self.model.period_s();
                 if self.next_due_s[i] <= t_s {
-                    self.next_due_s[i] = t_s + self.model.period_s;
+                    self.next_due_s[i] = t_s + self.model.period_s();
                 }
                 out.push(self.read_one(i, t_s, ctx));
             }
@@ -151,7 +152,7 @@ impl SensorArray {
         }
         let sigma = match &faults.noise_burst {
             Some(b) if t_s >= b.from_s && t_s < b.to_s => b.sigma_m,
-            _ => self.model.noise_sigma_m,
+            _ => self.model.noise_sigma_m(),
         };
         let (echo, body) = self
             .model
@@ -162,11 +163,11 @@ impl SensorArray {
                     Ok(n) if sigma > 0.0 => d + n.sample(&mut self.rng),
                     _ => d,
                 };
-                if noisy > self.model.max_range_m {
+                if noisy > self.model.max_range_m() {
                     reading(None, Status::NoEcho)
                 } else {
                     self.heard[i] = body;
-                    reading(Some(noisy.max(self.model.min_range_m)), Status::Echo)
+                    reading(Some(noisy.max(self.model.min_range_m())), Status::Echo)
                 }
             }
             Echo::NoEcho => reading(None, Status::NoEcho),

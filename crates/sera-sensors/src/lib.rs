@@ -1,16 +1,21 @@
 //! # sera-sensors: proximity sensing on arm_2
 //!
 //! The third step of sera's data flow. arm_2 sees arm_1 only through ultrasonic range
-//! sensors mounted on the faces of its links ([`site`]). The [`ultrasonic`] model answers
-//! "how far is the nearest surface inside this sensor's cone?" on the exact geometry of a
-//! [`sera_scene::Scene`]; a [`SensorArray`] adds the update period, noise and faults.
+//! sensors mounted on the faces of its links ([`site`]). A [`RangeSensor`] answers "how far
+//! is the nearest surface inside this sensor's field?" on the exact geometry of a
+//! [`sera_scene::Scene`] — the [`ultrasonic`] model (the paper's) or the [`tof`] one; a
+//! [`SensorArray`] adds the update period, noise and faults.
 
 pub mod array;
 pub mod placement;
+pub mod sensor;
 pub mod site;
+pub mod tof;
 pub mod ultrasonic;
 
 pub use array::{Faults, NoiseBurst, Reading, SensorArray, Status};
 pub use placement::{CollisionEvent, LinkContact, PlacementSettings};
+pub use sensor::{RangeSensor, Sensor};
 pub use site::{face_centre_sites, link_faces, Face, SensorSite, SiteRecord};
+pub use tof::TofModel;
 pub use ultrasonic::{Echo, TargetFilter, UltrasonicModel};

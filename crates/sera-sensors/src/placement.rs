@@ -23,8 +23,9 @@ use sera_robot::LinkId;
 use sera_scene::{QueryContext, Scene};
 use serde::{Deserialize, Serialize};
 
+use crate::sensor::RangeSensor;
 use crate::site::{link_faces, Face, SensorSite};
-use crate::ultrasonic::{Echo, TargetFilter, UltrasonicModel};
+use crate::ultrasonic::{Echo, TargetFilter};
 
 /// Settings of the coverage method; `Default` = sera's values.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -204,7 +205,7 @@ pub fn candidates(scene: &Scene, arm: usize, s: &PlacementSettings) -> Vec<Senso
 /// `progress(events_done, events)` is called from worker threads.
 pub fn coverage_matrix(
     scene: &Scene,
-    model: &UltrasonicModel,
+    model: &dyn RangeSensor,
     sites: &[SensorSite],
     events: &[CollisionEvent],
     s: &PlacementSettings,

@@ -13,11 +13,11 @@
 //! edge — is cast against the exact shape; the nearest hit is the reading. The bundle's
 //! angular spacing bounds the error of that second case; the analytic tests pin both.
 
-use nalgebra::{Point3, Unit, UnitQuaternion, Vector3};
-use parry3d_f64::query::Ray;
-use sera_scene::{Owner, QueryContext};
+use nalgebra::{UnitQuaternion, Vector3};
+use sera_scene::QueryContext;
 use serde::{Deserialize, Serialize};
 
+use crate::sensor::RangeSensor;
 use crate::site::SensorSite;
 
 /// Parameters of the sensor model; `Default` = SPEC.md.
@@ -97,115 +97,49 @@ impl UltrasonicModel {
     pub fn half_angle_rad(&self) -> f64 {
         0.5 * self.fov_deg.to_radians()
     }
+}
 
-    /// Unit ray directions of the bundle in the sensor frame (+x first).
-    pub fn bundle(&self) -> Vec<Vector3<f64>> {
-        let mut dirs = vec![Vector3::x()];
-        let alpha = self.half_angle_rad();
-        for ring in 1..=self.rings {
-            let theta = alpha * ring as f64 / self.rings as f64;
-            let n = self.rays_per_ring.max(1);
-            for k in 0..n {
-                let phi = std::f64::consts::TAU * (k as f64 + 0.5 * (ring % 2) as f64) / n as f64;
-                dirs.push(Vector3::new(
-                    theta.cos(),
-                    theta.sin() * phi.cos(),
-                    theta.sin() * phi.sin(),
-                ));
-            }
-        }
-        dirs
+impl RangeSensor for UltrasonicModel {
+    fn kind(&self) -> &'static str {
+        "ultrasonic"
     }
-
-    /// The geometric (noise-free) echo of `site` at the context's current configuration
-    /// (call `ctx.set_configuration` first), hearing the bodies selected by `filter`.
-    pub fn echo(
-        &self,
-        ctx: &QueryContext,
-        site: &SensorSite,
-        filter: TargetFilter,
-        bundle: &[Vector3<f64>],
-    ) -> Echo {
-        self.echo_body(ctx, site, filter, bundle).0
+    fn period_s(&self) -> f64 {
+        self.period_s
     }
-
-    /// [`UltrasonicModel::echo`] and the index of the scene body that returned it (the
-    /// nearest one in the cone; `None` for no echo). Ground truth for the simulator's
-    /// reports — which part of the other arm was heard — never for a controller.
-    pub fn echo_body(
+    fn half_angle_rad(&self) -> f64 {
+        UltrasonicModel::half_angle_rad(self)
+    }
+    fn min_range_m(&self) -> f64 {
+        self.min_range_m
+    }
+    fn max_range_m(&self) -> f64 {
+        self.max_range_m
+    }
+    fn noise_sigma_m(&self) -> f64 {
+        self.noise_sigma_m
+    }
+    fn bundle(&self) -> Vec<Vector3<f64>> {
+        crate::sensor::cone_bundle(self.half_angle_rad(), self.rings, self.rays_per_ring)
+    }
+    fn echo_body(
         &self,
         ctx: &QueryContext,
         site: &SensorSite,
         filter: TargetFilter,
         bundle: &[Vector3<f64>],
     ) -> (Echo, Option<usize>) {
-        let scene = ctx.scene();
-        let world_from_sensor = ctx.link_poses(site.arm)[site.link.0] * site.link_from_sensor;
-        let apex = Point3::from(world_from_sensor.translation.vector);
-        let axis: Unit<Vector3<f64>> =
-            Unit::new_normalize(world_from_sensor.rotation * Vector3::x());
-        let alpha = self.half_angle_rad();
-        let cos_alpha = alpha.cos();
-        let mut best = f64::INFINITY;
-        let mut best_body = None;
-        for (i, body) in scene.bodies.iter().enumerate() {
-            let keep = match body.owner {
-                Owner::Arm { arm, link } if arm == site.arm => filter.own_arm && link != site.link,
-                Owner::Arm { .. } => filter.other_arms,
-                Owner::Static { .. } => filter.statics,
-            };
-            if !keep {
-                continue;
-            }
-            let pose = ctx.body_pose(i);
-            // Cull: the body's bounding sphere must reach into the cone and the range.
-            let c = pose * body.sphere_center;
-            let to_c = c - apex;
-            let dist_c = to_c.norm();
-            let r = body.sphere_radius;
-            if dist_c - r > self.max_range_m.min(best) {
-                continue;
-            }
-            if dist_c > r {
-                let angle = (to_c.dot(&axis) / dist_c).clamp(-1.0, 1.0).acos();
-                if angle - (r / dist_c).asin() > alpha {
-                    continue;
-                }
-            }
-            let proj = body.shape.project_point(pose, &apex, true);
-            if proj.is_inside {
-                return (Echo::BelowMinRange, Some(i));
-            }
-            let to_p = proj.point - apex;
-            let d = to_p.norm();
-            if d >= best {
-                continue;
-            }
-            if d > 0.0 && to_p.dot(&axis) >= d * cos_alpha {
-                best = d;
-                best_body = Some(i);
-                continue;
-            }
-            for dir in bundle {
-                let ray = Ray::new(apex, world_from_sensor.rotation * dir);
-                if let Some(toi) = body
-                    .shape
-                    .cast_ray(pose, &ray, self.max_range_m.min(best), true)
-                {
-                    if toi < best {
-                        best = toi;
-                        best_body = Some(i);
-                    }
-                }
-            }
-        }
-        if best < self.min_range_m {
-            (Echo::BelowMinRange, best_body)
-        } else if best <= self.max_range_m {
-            (Echo::Range(best), best_body)
-        } else {
-            (Echo::NoEcho, None)
-        }
+        crate::sensor::nearest_in_cone(
+            ctx,
+            site,
+            filter,
+            bundle,
+            self.half_angle_rad(),
+            self.min_range_m,
+            self.max_range_m,
+        )
+    }
+    fn record(&self) -> serde_json::Value {
+        serde_json::to_value(self).unwrap_or_default()
     }
 }
 

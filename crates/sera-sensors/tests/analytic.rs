@@ -7,7 +7,8 @@ use std::path::PathBuf;
 
 use sera_scene::{QueryContext, Scene};
 use sera_sensors::{
-    link_faces, Echo, NoiseBurst, SensorArray, SensorSite, Status, TargetFilter, UltrasonicModel,
+    link_faces, Echo, NoiseBurst, RangeSensor, SensorArray, SensorSite, Status, TargetFilter,
+    UltrasonicModel,
 };
 
 /// A probe arm: a 0.1 m cube on an x slider (centre at x = q, z = 0.5); its +x face is at
@@ -142,7 +143,11 @@ fn the_array_reads_at_its_period_with_noise_and_faults() {
     let mut ctx = QueryContext::new(&s);
     ctx.set_configuration(&[&[0.0]]);
     let model = UltrasonicModel::default();
-    let mut array = SensorArray::new(vec![site.clone(); 3], model.clone(), 42);
+    let mut array = SensorArray::new(
+        vec![site.clone(); 3],
+        std::sync::Arc::new(model.clone()),
+        42,
+    );
     array.faults[1].dropout_probability = 1.0;
     array.faults[2].stuck_from_s = Some(0.5);
     array.faults[0].noise_burst = Some(NoiseBurst {
@@ -181,7 +186,7 @@ fn the_array_reads_at_its_period_with_noise_and_faults() {
         .iter()
         .all(|r| r.status == Status::Stuck && r.range_m == stuck[0].range_m));
     // Same seed, same readings.
-    let mut again = SensorArray::new(vec![site; 3], model, 42);
+    let mut again = SensorArray::new(vec![site; 3], std::sync::Arc::new(model), 42);
     again.faults = array.faults.clone();
     let mut out2 = Vec::new();
     for k in 0..=2000 {

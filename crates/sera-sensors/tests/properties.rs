@@ -5,7 +5,7 @@
 use nalgebra::Point3;
 use proptest::prelude::*;
 use sera_scene::{Owner, QueryContext, Scene};
-use sera_sensors::{link_faces, Echo, SensorSite, TargetFilter, UltrasonicModel};
+use sera_sensors::{link_faces, Echo, RangeSensor, SensorSite, TargetFilter, UltrasonicModel};
 
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(200))]

@@ -53,7 +53,7 @@ use sera_scene::{PairMask, QueryContext, Scene, SweptSettings};
 use crate::control::{Controller, ControllerStats, Observation, Telemetry};
 use crate::perception::Perception;
 use crate::settings::{Features, SeraSettings};
-use sera_sensors::{SensorSite, UltrasonicModel};
+use sera_sensors::{Sensor, SensorSite};
 
 /// An admissible, consistent A* heuristic toward node `g` from the exact distance field of
 /// a landmark node (the target's first goal node): by the triangle inequality the distance
@@ -144,7 +144,7 @@ impl<'a> SeraController<'a> {
         scene: &Scene,
         roadmap: &'a Roadmap,
         sites: Vec<SensorSite>,
-        model: UltrasonicModel,
+        model: Sensor,
         settings: SeraSettings,
     ) -> Result<Self, sera_graph::GraphError> {
         let planner = Planner::new(roadmap, scene)?;
@@ -199,7 +199,7 @@ impl<'a> SeraController<'a> {
     /// Per-point node radii (see [`Perception::radii`]).
     fn radii(&self, current: &[f64], extra: f64) -> Vec<f64> {
         self.perception
-            .radii(&self.settings, current, extra, self.now)
+            .radii(&self.settings.separation, current, extra, self.now)
     }
 
     /// Plans from `q` to the current goal around the remembered points: the goal's node
@@ -377,7 +377,7 @@ impl<'a> SeraController<'a> {
         self.retry_at = match r {
             Planned::Found => None,
             Planned::Pending => Some(t),
-            Planned::NoPath => Some(t + self.perception.model().period_s),
+            Planned::NoPath => Some(t + self.perception.model().period_s()),
         };
     }
 
@@ -453,7 +453,7 @@ impl<'a> SeraController<'a> {
                     // Waiting is a move (ski rental): hold for as long as the detour would
                     // add, then take the way there is then.
                     let extra = (self.path_length(q, &p) - self.path_length(q, &ahead))
-                        / self.settings.joint_speed
+                        / self.settings.separation.joint_speed
                         * self.settings.wait_factor;
                     if extra > self.settings.wait_min_s {
                         self.wait_until = Some(self.now + extra);
@@ -492,9 +492,12 @@ impl<'a> SeraController<'a> {
             &self.spheres,
             &points,
             self.perception
-                .radii_uncapped(&self.settings, 0.0, self.now),
-            self.perception
-                .radii_uncapped(&self.settings, self.settings.prefer_m, self.now),
+                .radii_uncapped(&self.settings.separation, 0.0, self.now),
+            self.perception.radii_uncapped(
+                &self.settings.separation,
+                self.settings.prefer_m,
+                self.now,
+            ),
             self.roadmap.nodes.len(),
         );
         self.path[self.next.min(self.path.len())..]
@@ -585,9 +588,11 @@ impl<'a> SeraController<'a> {
         if self.next >= self.path.len() {
             return;
         }
-        let radii =
-            self.perception
-                .radii_uncapped(&self.settings, self.settings.prefer_m, self.now);
+        let radii = self.perception.radii_uncapped(
+            &self.settings.separation,
+            self.settings.prefer_m,
+            self.now,
+        );
         if self.cycle % 10 == 0 {
             let goal = self.goal.clone();
             if self.perception.motion_free(ctx, q, &goal, &radii) {
@@ -648,9 +653,9 @@ impl<'a> SeraController<'a> {
 
 impl Controller for SeraController<'_> {
     fn name(&self) -> String {
-        if self.settings.oracle {
+        if self.settings.separation.oracle {
             "sera (oracle: true arm_1 geometry)".into()
-        } else if self.settings.blind {
+        } else if self.settings.separation.blind {
             "sera (blind ablation)".into()
         } else if self.settings.features == Features::NONE {
             "sera-paper".into()
@@ -660,14 +665,14 @@ impl Controller for SeraController<'_> {
     }
 
     fn oracle(&self) -> bool {
-        self.settings.oracle
+        self.settings.separation.oracle
     }
 
     fn step(&mut self, obs: &Observation) -> Vec<f64> {
         self.now = obs.t;
-        match (self.settings.oracle, obs.other_q) {
+        match (self.settings.separation.oracle, obs.other_q) {
             (true, Some(q1)) => self.perception.see_truth(q1, obs.t),
-            _ => self.perception.sense(obs, &self.settings),
+            _ => self.perception.sense(obs, &self.settings.separation),
         }
         let known = self.perception.known();
         let mut ctx = QueryContext::new(&known);
@@ -743,7 +748,7 @@ impl Controller for SeraController<'_> {
         if self.retry_at.is_none() && self.perception.dirty && !self.evading && !searched {
             self.perception.dirty = false;
             if !self.check_path(obs.q, &current) {
-                self.retry_at = Some(obs.t + self.perception.model().period_s);
+                self.retry_at = Some(obs.t + self.perception.model().period_s());
             }
         } else if self.refine && self.retry_at.is_none() && !self.evading && !searched {
             // A cycle after the weighted search, not in the same one.
@@ -753,7 +758,9 @@ impl Controller for SeraController<'_> {
         // changed, check it again, and plan anew from here when it is no longer free.
         if self.skipped && self.retry_at.is_none() && !self.evading && self.memory_changed {
             let to = self.heading().to_vec();
-            let radii = self.perception.radii_uncapped(&self.settings, 0.0, obs.t);
+            let radii = self
+                .perception
+                .radii_uncapped(&self.settings.separation, 0.0, obs.t);
             if !self.perception.motion_free(&mut ctx, obs.q, &to, &radii) {
                 self.skipped = false;
                 self.plan_or_retry(obs.q, &current, self.settings.repair.weight, obs.t);
@@ -787,9 +794,14 @@ impl Controller for SeraController<'_> {
             (None, Some(_)) => obs.q.to_vec(),
         };
         // Speed and separation: the largest point speed every remembered point allows.
-        let g = self
-            .perception
-            .govern(&self.settings, &mut ctx, obs.q, &target, &current, obs.t);
+        let g = self.perception.govern(
+            &self.settings.separation,
+            &mut ctx,
+            obs.q,
+            &target,
+            &current,
+            obs.t,
+        );
         let (stopped, approached, min_d) = (g.stopped, g.approached, g.min_distance_m);
         if stopped && !self.telemetry.stopped {
             self.stats.stops += 1;
@@ -800,7 +812,7 @@ impl Controller for SeraController<'_> {
         // on from there.
         if self.settings.features.back_off && stopped && !approached && !self.evading {
             let since = *self.held_since.get_or_insert(obs.t);
-            if obs.t - since >= 2.0 * self.perception.model().period_s {
+            if obs.t - since >= 2.0 * self.perception.model().period_s() {
                 if let Some(e) = self.evasive_node(obs.q, min_d) {
                     setpoint = self.evade_to(e);
                 }

@@ -22,14 +22,14 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use sera_graph::roadmap::distance;
 use sera_scene::{QueryContext, Scene};
-use sera_sensors::{SensorSite, UltrasonicModel};
+use sera_sensors::{Sensor, SensorSite};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 use std::time::Instant;
 
 use crate::control::{Controller, ControllerStats, Observation, Telemetry};
 use crate::perception::{Follow, Perception};
-use crate::settings::SeraSettings;
+use crate::separation::Separation;
 
 /// Parameters of the Dynamic RRT* baseline; `Default` = sera's values.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -85,7 +85,7 @@ struct TreeNode {
 #[derive(Debug)]
 pub struct DynamicRrtStar {
     perception: Perception,
-    settings: SeraSettings,
+    settings: Separation,
     rrt: DrrtSettings,
     limits: Vec<(f64, f64)>,
     known: Arc<Scene>,
@@ -120,8 +120,8 @@ impl DynamicRrtStar {
         scene: &Scene,
         arm: usize,
         sites: Vec<SensorSite>,
-        model: UltrasonicModel,
-        settings: SeraSettings,
+        model: Sensor,
+        settings: Separation,
         rrt: DrrtSettings,
     ) -> Result<Self, String> {
         let a = scene

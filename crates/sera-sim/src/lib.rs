@@ -11,6 +11,7 @@ pub mod drrt;
 pub mod mpnet;
 pub mod perception;
 pub mod scenario;
+pub mod separation;
 pub mod settings;
 pub mod sim;
 
@@ -20,5 +21,6 @@ pub use controller::SeraController;
 pub use drrt::{DrrtSettings, DynamicRrtStar};
 pub use mpnet::{demonstration, Demo, DemoSettings, MpnetController};
 pub use scenario::{generate, Adversary, Aim, Behaviour, Mode, Scenario};
+pub use separation::Separation;
 pub use settings::{Features, SeraSettings};
 pub use sim::{run_episode, Contact, CycleTimes, EpisodeResult, Fault, Outcome, TraceRow};

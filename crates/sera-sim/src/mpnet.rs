@@ -23,13 +23,13 @@ use sera_graph::roadmap::distance;
 use sera_mpnet::classical::{contract, resample, rrt_connect, shortcut};
 use sera_mpnet::{Mpnet, NeuralPlanner, PlanSettings, RrtSettings, Validity};
 use sera_scene::{PairMask, QueryContext, Scene, SweptSettings};
-use sera_sensors::{SensorArray, SensorSite, UltrasonicModel};
+use sera_sensors::{Sensor, SensorArray, SensorSite};
 use serde::{Deserialize, Serialize};
 
 use crate::control::{Controller, ControllerStats, Observation, Telemetry};
 use crate::perception::{Follow, Perception};
 use crate::scenario::{generate, Behaviour, Mode};
-use crate::settings::SeraSettings;
+use crate::separation::Separation;
 
 /// How demonstrations are made.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -183,7 +183,7 @@ impl Validity for Known<'_, '_> {
 pub fn demonstration(
     scene: &Scene,
     sites: &[SensorSite],
-    model: &UltrasonicModel,
+    model: &Sensor,
     seed: u64,
     s: &DemoSettings,
 ) -> Option<Demo> {
@@ -222,9 +222,9 @@ pub fn demonstration(
     let mut array = SensorArray::new(sites.to_vec(), model.clone(), seed);
     ctx.set_configuration(&[&q1, &start]);
     let mut readings = Vec::new();
-    let settings = SeraSettings::default();
+    let settings = Separation::default();
     for k in 0..2 {
-        let t = k as f64 * model.period_s;
+        let t = k as f64 * model.period_s();
         readings.clear();
         array.read_all(t, &ctx, &mut readings);
         let obs = Observation {
@@ -256,7 +256,7 @@ pub struct MpnetController<'a> {
     net: &'a Mpnet,
     plan_settings: PlanSettings,
     perception: Perception,
-    settings: SeraSettings,
+    settings: Separation,
     known: Arc<Scene>,
     limits: Vec<(f64, f64)>,
     rng: ChaCha8Rng,
@@ -293,8 +293,8 @@ impl<'a> MpnetController<'a> {
         scene: &Scene,
         net: &'a Mpnet,
         sites: Vec<SensorSite>,
-        model: UltrasonicModel,
-        settings: SeraSettings,
+        model: Sensor,
+        settings: Separation,
         seed: u64,
     ) -> Result<Self, String> {
         let arm = scene.arms.get(1).ok_or("the scene has no arm_2")?;

@@ -9,7 +9,7 @@
 //! count as obstacles at the minimum range.
 //!
 //! [`Perception::govern`] enforces the separation distance `S` of
-//! [`SeraSettings::safety_distance`] by scaling the step toward the next waypoint to the
+//! [`Separation::safety_distance`] by scaling the step toward the next waypoint to the
 //! largest speed every remembered point allows (motions that increase the distance to every
 //! constraining point are not slowed), or by a protective stop.
 
@@ -18,10 +18,10 @@ use std::sync::Arc;
 use nalgebra::{Point3, Vector3};
 use sera_graph::roadmap::distance;
 use sera_scene::{Owner, PairMask, QueryContext, Scene, SweptSettings};
-use sera_sensors::{Echo, SensorSite, Status, TargetFilter, UltrasonicModel};
+use sera_sensors::{Echo, Sensor, SensorSite, Status, TargetFilter};
 
 use crate::control::{ControllerStats, Observation, Telemetry};
-use crate::settings::SeraSettings;
+use crate::separation::Separation;
 
 /// A remembered obstacle point.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -52,7 +52,7 @@ type EchoRecord = (f64, f64, Point3<f64>, Vector3<f64>);
 #[derive(Debug)]
 pub struct Perception {
     sites: Vec<SensorSite>,
-    model: UltrasonicModel,
+    model: Sensor,
     /// The arm alone with the table: the known geometry.
     known: Arc<Scene>,
     /// The known geometry's arm bodies (index, half extents) for point distances.
@@ -75,7 +75,7 @@ pub struct Perception {
 #[derive(Debug)]
 pub struct Follow<'a> {
     /// The controller's settings (the separation distance).
-    pub settings: &'a SeraSettings,
+    pub settings: &'a Separation,
     /// This step's observation.
     pub obs: &'a Observation<'a>,
     /// Waypoints.
@@ -119,7 +119,7 @@ impl Perception {
         scene: &Scene,
         arm: usize,
         sites: Vec<SensorSite>,
-        model: UltrasonicModel,
+        model: Sensor,
     ) -> Result<Self, String> {
         let known = Arc::new(scene.only_arm(arm).map_err(|e| e.to_string())?);
         let arm_boxes = known
@@ -151,7 +151,7 @@ impl Perception {
     }
 
     /// The sensor model.
-    pub fn model(&self) -> &UltrasonicModel {
+    pub fn model(&self) -> &Sensor {
         &self.model
     }
 
@@ -192,7 +192,7 @@ impl Perception {
         if self
             .other_last
             .as_ref()
-            .is_some_and(|(t0, _)| t - t0 < self.model.period_s - 1e-9)
+            .is_some_and(|(t0, _)| t - t0 < self.model.period_s() - 1e-9)
         {
             return;
         }
@@ -259,15 +259,15 @@ impl Perception {
     /// How much nearer than where it was seen a point may be at `now`: its approach speed
     /// over its age, the age counted up to `memory_s`. Beyond that a remembered point is what
     /// it was, something standing there: what moves on is seen again, as a new point with
-    /// its own speed (without `features.memory` no point is older than `memory_s`).
-    pub fn growth(o: &Obstacle, s: &SeraSettings, now: f64) -> f64 {
+    /// its own speed (without `memory` no point is older than `memory_s`).
+    pub fn growth(o: &Obstacle, s: &Separation, now: f64) -> f64 {
         o.v_h * (now - o.seen).clamp(0.0, s.memory_s)
     }
 
     /// How far from a remembered point the parts of arm_1 no sensor has seen may reach (m):
-    /// `unseen_m` with `features.unseen` (not for the oracle, which samples the true boxes).
-    pub fn unseen(o: &Obstacle, s: &SeraSettings) -> f64 {
-        if s.features.unseen && !s.oracle && o.v_h <= STANDING_M_S {
+    /// `unseen_m` with `unseen` (not for the oracle, which samples the true boxes).
+    pub fn unseen(o: &Obstacle, s: &Separation) -> f64 {
+        if s.unseen && !s.oracle && o.v_h <= STANDING_M_S {
             s.unseen_m
         } else {
             0.0
@@ -275,16 +275,16 @@ impl Perception {
     }
 
     /// Forgets old points and turns this step's readings into remembered points. With
-    /// `features.memory` a point is forgotten only when a sensor now sees past it — it lies
+    /// `memory` a point is forgotten only when a sensor now sees past it — it lies
     /// inside a reading's cone (1 cm inside its edge), nearer than the echo by 3σ + 2 cm or
     /// within range of a reading without echo — or after `memory_max_s`; a new point within
     /// 1 cm of a remembered one replaces it.
-    pub fn sense(&mut self, obs: &Observation, s: &SeraSettings) {
+    pub fn sense(&mut self, obs: &Observation, s: &Separation) {
         let t = obs.t;
         let before = self.memory.len();
         // What approaches moves on: only standing things are remembered for long.
         let keep = |o: &Obstacle| {
-            if s.features.memory && o.v_h <= STANDING_M_S && o.range <= PERSIST_RANGE_M {
+            if s.memory && o.v_h <= STANDING_M_S && o.range <= PERSIST_RANGE_M {
                 s.memory_max_s
             } else {
                 s.memory_s
@@ -298,14 +298,14 @@ impl Perception {
         let known = self.known.clone();
         let mut ctx = QueryContext::new(&known);
         ctx.set_configuration(&[obs.q]);
-        if s.features.memory {
+        if s.memory {
             self.clear_seen_past(&ctx, obs);
         }
         for r in obs.readings {
             // Something in the blind zone is an obstacle at the minimum range.
             let range = match (r.status, r.range_m) {
                 (Status::Echo, Some(range)) => range,
-                (Status::BelowMinRange, _) => self.model.min_range_m,
+                (Status::BelowMinRange, _) => self.model.min_range_m(),
                 _ => continue,
             };
             let Some(site) = self.sites.get(r.sensor) else {
@@ -321,7 +321,7 @@ impl Perception {
                     .model
                     .echo(&ctx, &known_site, TargetFilter::ALL, &self.bundle)
                 {
-                    Echo::Range(e) => (e - range).abs() <= 3.0 * self.model.noise_sigma_m + 0.01,
+                    Echo::Range(e) => (e - range).abs() <= 3.0 * self.model.noise_sigma_m() + 0.01,
                     Echo::BelowMinRange => r.status == Status::BelowMinRange,
                     Echo::NoEcho => false,
                 };
@@ -360,7 +360,6 @@ impl Perception {
                 v_h,
             };
             let same = s
-                .features
                 .memory
                 .then(|| self.memory.iter().position(|m| (m.p - p).norm() <= 0.01))
                 .flatten();
@@ -381,8 +380,8 @@ impl Perception {
         let before = self.memory.len();
         for r in obs.readings {
             let limit = match (r.status, r.range_m) {
-                (Status::Echo, Some(range)) => range - 3.0 * self.model.noise_sigma_m - 0.02,
-                (Status::NoEcho, _) => self.model.max_range_m - 0.01,
+                (Status::Echo, Some(range)) => range - 3.0 * self.model.noise_sigma_m() - 0.02,
+                (Status::NoEcho, _) => self.model.max_range_m() - 0.01,
                 _ => continue,
             };
             let Some(site) = self.sites.get(r.sensor) else {
@@ -391,7 +390,7 @@ impl Perception {
             let pose = ctx.link_poses(0)[site.link.0] * site.link_from_sensor;
             let origin = Point3::from(pose.translation.vector);
             let axis = pose.rotation * Vector3::x();
-            let min = self.model.min_range_m;
+            let min = self.model.min_range_m();
             self.memory.retain(|o| {
                 let v = o.p - origin;
                 let along = v.dot(&axis);
@@ -491,7 +490,7 @@ impl Perception {
     /// Per-point radii a waypoint must keep at time `now`: `S(v_r = 0)` (+ `extra`) plus
     /// how far the point may have come since it was seen, never beyond the arm's current
     /// distance `current` to it (so the arm can always move away).
-    pub fn radii(&self, s: &SeraSettings, current: &[f64], extra: f64, now: f64) -> Vec<f64> {
+    pub fn radii(&self, s: &Separation, current: &[f64], extra: f64, now: f64) -> Vec<f64> {
         self.radii_uncapped(s, extra, now)
             .into_iter()
             .zip(current)
@@ -501,11 +500,11 @@ impl Perception {
 
     /// [`Self::radii`] without the cap at the arm's current distance: what a motion the arm
     /// need not take (a shortcut) must keep.
-    pub fn radii_uncapped(&self, s: &SeraSettings, extra: f64, now: f64) -> Vec<f64> {
+    pub fn radii_uncapped(&self, s: &Separation, extra: f64, now: f64) -> Vec<f64> {
         self.memory
             .iter()
             .map(|o| {
-                s.safety_distance(&self.model, 0.0, 1.0, o.range, o.v_h)
+                s.safety_distance(&*self.model, 0.0, 1.0, o.range, o.v_h)
                     + Self::growth(o, s, now)
                     + Self::unseen(o, s)
                     + extra
@@ -548,7 +547,7 @@ impl Perception {
     #[allow(clippy::too_many_arguments)]
     fn braking_clear(
         &self,
-        s: &SeraSettings,
+        s: &Separation,
         ctx: &mut QueryContext,
         q: &[f64],
         u: &[f64],
@@ -558,7 +557,7 @@ impl Perception {
         t: f64,
     ) -> bool {
         const STEP_RAD: f64 = 0.02;
-        let t_r = s.reaction_s(&self.model);
+        let t_r = s.reaction_s(&*self.model);
         let t_s = omega / s.joint_accel;
         let theta_end = omega * t_r + omega * t_s / 2.0;
         // Time at which the motion has travelled `theta` (rad of the fastest joint).
@@ -596,7 +595,7 @@ impl Perception {
                 let need = o.v_h * tau
                     + Self::growth(o, s, t)
                     + Self::unseen(o, s)
-                    + s.uncertainty(&self.model, o.range)
+                    + s.uncertainty(&*self.model, o.range)
                     + s.margin_m
                     + if omega > 0.0 { gap } else { 0.0 };
                 if self.point_distance(ctx, &o.p) < need {
@@ -622,12 +621,12 @@ impl Perception {
 
     /// Approached: a fresh echo, closing in faster than the rate estimate's noise
     /// (`evade_min_speed_m_s`), within its standing `S` of the arm.
-    fn approached(&self, s: &SeraSettings, current: &[f64], t: f64) -> bool {
+    fn approached(&self, s: &Separation, current: &[f64], t: f64) -> bool {
         self.memory.iter().zip(current).any(|(o, &d)| {
             o.v_h > s.evade_min_speed_m_s
-                && t - o.seen <= self.model.period_s
+                && t - o.seen <= self.model.period_s()
                 && d - Self::growth(o, s, t)
-                    < s.safety_distance(&self.model, 0.0, 1.0, o.range, o.v_h)
+                    < s.safety_distance(&*self.model, 0.0, 1.0, o.range, o.v_h)
         })
     }
 
@@ -635,7 +634,7 @@ impl Perception {
     /// farther from every point `ks` than `current`?
     fn moves_away(
         &self,
-        s: &SeraSettings,
+        s: &Separation,
         ctx: &mut QueryContext,
         q: &[f64],
         dir: &[f64],
@@ -655,7 +654,7 @@ impl Perception {
     /// every point it would violate.
     fn govern_directed(
         &self,
-        s: &SeraSettings,
+        s: &Separation,
         ctx: &mut QueryContext,
         q: &[f64],
         target: &[f64],
@@ -680,7 +679,7 @@ impl Perception {
         let lever = self.point_speed_per_rad(&dir);
         let w_full = s.joint_speed;
         // Only points the braking motion at full speed could come near.
-        let t_r = s.reaction_s(&self.model);
+        let t_r = s.reaction_s(&*self.model);
         let reach_t = t_r + w_full / s.joint_accel;
         let reach = lever * (w_full * t_r + w_full * w_full / (2.0 * s.joint_accel));
         let active: Vec<usize> = self
@@ -693,7 +692,7 @@ impl Perception {
                     + o.v_h * reach_t
                     + Self::growth(o, s, t)
                     + Self::unseen(o, s)
-                    + s.uncertainty(&self.model, o.range)
+                    + s.uncertainty(&*self.model, o.range)
                     + s.margin_m
                     + lever * 0.01
             })
@@ -740,19 +739,19 @@ impl Perception {
     }
 
     /// One step from `q` toward `target` at the largest speed the separation distance
-    /// allows (`current` = [`Self::distances`] at `q`): with `features.directional` the
+    /// allows (`current` = [`Self::distances`] at `q`): with `directional` the
     /// separation checked every 0.02 rad along the braking motion arm_2 would make, else
     /// the paper's formula with arm_2's largest point speed toward every point.
     pub fn govern(
         &self,
-        s: &SeraSettings,
+        s: &Separation,
         ctx: &mut QueryContext,
         q: &[f64],
         target: &[f64],
         current: &[f64],
         t: f64,
     ) -> Governed {
-        if s.features.directional {
+        if s.directional {
             return self.govern_directed(s, ctx, q, target, current, t);
         }
         let dir: Vec<f64> = target.iter().zip(q).map(|(a, b)| a - b).collect();
@@ -764,13 +763,13 @@ impl Perception {
         for (k, (o, &d)) in self.memory.iter().zip(current).enumerate() {
             // A point seen `age` ago may have come `v_h · age` nearer since.
             let d = d - Self::growth(o, s, t) - Self::unseen(o, s);
-            let v = s.allowed_speed(&self.model, d, lever, o.range, o.v_h);
+            let v = s.allowed_speed(&*self.model, d, lever, o.range, o.v_h);
             if v < full {
                 constraining.push(k);
                 let sc = if full > 0.0 { (v / full).max(0.0) } else { 1.0 };
                 if sc < scale {
                     scale = sc;
-                    safety = s.safety_distance(&self.model, v.max(0.0), lever, o.range, o.v_h);
+                    safety = s.safety_distance(&*self.model, v.max(0.0), lever, o.range, o.v_h);
                 }
             }
         }

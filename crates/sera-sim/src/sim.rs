@@ -8,7 +8,7 @@
 //! **T** = compute time of plans and replans (wall clock) + simulated execution time.
 
 use sera_scene::{PairMask, QueryContext, Scene, SweptSettings};
-use sera_sensors::{Reading, SensorArray, SensorSite, UltrasonicModel};
+use sera_sensors::{Reading, Sensor, SensorArray, SensorSite};
 use serde::{Deserialize, Serialize};
 
 pub use crate::arm1::move_toward;
@@ -174,7 +174,7 @@ pub fn run_episode(
     scene: &Scene,
     scenario: &Scenario,
     sites: &[SensorSite],
-    model: &UltrasonicModel,
+    model: &Sensor,
     controller: &mut dyn Controller,
     log_every: usize,
 ) -> EpisodeResult {

@@ -40,12 +40,10 @@ fn roadmap_for(scene: &Scene, base: &Roadmap, sc: &Scenario) -> Roadmap {
 }
 
 fn run(scene: &Scene, map: &Roadmap, sc: &Scenario, blind: bool) -> EpisodeResult {
-    let model = UltrasonicModel::default();
+    let model: sera_sensors::Sensor = std::sync::Arc::new(UltrasonicModel::default());
     let sites = face_centre_sites(scene, 1);
-    let settings = SeraSettings {
-        blind,
-        ..SeraSettings::default()
-    };
+    let mut settings = SeraSettings::default();
+    settings.separation.blind = blind;
     let mut c = SeraController::new(scene, map, sites.clone(), model.clone(), settings).unwrap();
     run_episode(scene, sc, &sites, &model, &mut c, 10)
 }
@@ -150,14 +148,14 @@ fn mode_b_runs_three_targets_without_contact_and_a_seed_repeats_its_trace() {
 }
 
 fn run_drrt(scene: &Scene, sc: &Scenario) -> EpisodeResult {
-    let model = UltrasonicModel::default();
+    let model: sera_sensors::Sensor = std::sync::Arc::new(UltrasonicModel::default());
     let sites = face_centre_sites(scene, 1);
     let mut c = sera_sim::DynamicRrtStar::new(
         scene,
         1,
         sites.clone(),
         model.clone(),
-        SeraSettings::default(),
+        sera_sim::Separation::default(),
         sera_sim::DrrtSettings {
             seed: sc.seed,
             ..Default::default()

@@ -5,26 +5,29 @@
 use sera_scene::Scene;
 use sera_sensors::{face_centre_sites, Reading, Status, UltrasonicModel};
 use sera_sim::perception::Perception;
-use sera_sim::{Features, Observation, SeraSettings};
+use sera_sim::{Observation, Separation};
 
 struct Rig {
     p: Perception,
     q: Vec<f64>,
-    s: SeraSettings,
+    s: Separation,
 }
 
 impl Rig {
-    fn new(features: Features) -> Self {
+    fn new(s: Separation) -> Self {
         let scene = Scene::builtin("dual_manipulator_h").unwrap();
         let sites = face_centre_sites(&scene, 1);
-        let p = Perception::new(&scene, 1, sites, UltrasonicModel::default()).unwrap();
+        let p = Perception::new(
+            &scene,
+            1,
+            sites,
+            std::sync::Arc::new(UltrasonicModel::default()),
+        )
+        .unwrap();
         Self {
             p,
             q: vec![1.2, -0.3, 0.6, 0.0, 0.3, 0.0],
-            s: SeraSettings {
-                features,
-                ..SeraSettings::default()
-            },
+            s,
         }
     }
 
@@ -63,7 +66,7 @@ fn silence(sensor: usize, t: f64) -> Reading {
 fn free_sensor(range: f64) -> usize {
     (0..42)
         .find(|&k| {
-            let mut r = Rig::new(Features::NONE);
+            let mut r = Rig::new(Separation::paper());
             r.read(0.0, &[echo(k, 0.0, range)]);
             r.p.memory().len() == 1
         })
@@ -81,7 +84,7 @@ fn see_standing(r: &mut Rig, k: usize, range: f64) {
 #[test]
 fn a_standing_point_seen_near_stays_beyond_the_papers_memory() {
     let k = free_sensor(0.1);
-    let mut sera = Rig::new(Features::SERA);
+    let mut sera = Rig::new(Separation::default());
     see_standing(&mut sera, k, 0.1);
     // The same place seen three times is one point, not three.
     assert_eq!(sera.p.memory().len(), 1);
@@ -96,7 +99,7 @@ fn a_standing_point_seen_near_stays_beyond_the_papers_memory() {
     );
     assert!(sera.p.memory().is_empty());
 
-    let mut paper = Rig::new(Features::NONE);
+    let mut paper = Rig::new(Separation::paper());
     see_standing(&mut paper, k, 0.1);
     assert_eq!(
         paper.p.memory().len(),
@@ -111,7 +114,7 @@ fn a_standing_point_seen_near_stays_beyond_the_papers_memory() {
 fn a_sensor_that_sees_past_a_point_clears_it() {
     let k = free_sensor(0.1);
     for clearing in [echo(k, 1.0, 0.35), silence(k, 1.0)] {
-        let mut r = Rig::new(Features::SERA);
+        let mut r = Rig::new(Separation::default());
         see_standing(&mut r, k, 0.1);
         let old = r.p.memory()[0].p;
         r.read(1.0, &[clearing]);
@@ -124,7 +127,7 @@ fn a_sensor_that_sees_past_a_point_clears_it() {
         assert!(r.p.memory().len() <= 1);
     }
     // An echo at the point itself (or nearer) is no evidence against it.
-    let mut r = Rig::new(Features::SERA);
+    let mut r = Rig::new(Separation::default());
     see_standing(&mut r, k, 0.1);
     r.read(1.0, &[echo(k, 1.0, 0.1)]);
     assert_eq!(r.p.memory().len(), 1);
@@ -145,14 +148,14 @@ fn a_sensor_that_sees_past_a_point_clears_it() {
 fn what_moves_or_is_seen_from_far_is_forgotten_as_before() {
     // Far: the cone's spread makes a point stand for a wide patch.
     let k = free_sensor(0.5);
-    let mut r = Rig::new(Features::SERA);
+    let mut r = Rig::new(Separation::default());
     see_standing(&mut r, k, 0.5);
     assert_eq!(r.p.memory().len(), 1);
     r.read(1.0, &[silence((k + 1) % 42, 1.0)]);
     assert!(r.p.memory().is_empty());
     // Approaching: 0.3 → 0.2 → 0.1 m in 0.1 s, 1 m/s.
     let k = free_sensor(0.1);
-    let mut r = Rig::new(Features::SERA);
+    let mut r = Rig::new(Separation::default());
     for (i, range) in [0.2, 0.15, 0.1].into_iter().enumerate() {
         let t = 0.05 * i as f64;
         r.read(t, &[echo(k, t, range)]);
@@ -165,23 +168,23 @@ fn what_moves_or_is_seen_from_far_is_forgotten_as_before() {
 #[test]
 fn with_unseen_a_standing_point_keeps_the_extent_of_a_link_and_an_approaching_one_does_not() {
     let k = free_sensor(0.1);
-    let with = Features {
+    let with = Separation {
         unseen: true,
-        ..Features::SERA
+        ..Separation::default()
     };
     // Standing: three echoes at the same range.
-    let radii = |features: Features| {
+    let radii = |features: Separation| {
         let mut r = Rig::new(features);
         see_standing(&mut r, k, 0.1);
         r.p.radii_uncapped(&r.s, 0.0, 0.1)
     };
-    let (off, on) = (radii(Features::SERA), radii(with));
+    let (off, on) = (radii(Separation::default()), radii(with.clone()));
     assert_eq!(off.len(), 1);
-    let u = SeraSettings::default().unseen_m;
+    let u = Separation::default().unseen_m;
     assert!(u > 0.0);
     assert!((on[0] - off[0] - u).abs() < 1e-12, "{on:?} vs {off:?}");
     // Approaching at 1 m/s: its growth already covers what it brings; no extra ball.
-    let approaching = |features: Features| {
+    let approaching = |features: Separation| {
         let mut r = Rig::new(features);
         for (i, range) in [0.2, 0.15, 0.1].into_iter().enumerate() {
             let t = 0.05 * i as f64;
@@ -189,7 +192,10 @@ fn with_unseen_a_standing_point_keeps_the_extent_of_a_link_and_an_approaching_on
         }
         r.p.radii_uncapped(&r.s, 0.0, 0.1)
     };
-    assert_eq!(approaching(Features::SERA), approaching(with));
+    assert_eq!(
+        approaching(Separation::default()),
+        approaching(with.clone())
+    );
     // The cap at the arm's own distance still lets it move away.
     let mut r = Rig::new(with);
     see_standing(&mut r, k, 0.1);

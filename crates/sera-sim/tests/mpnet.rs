@@ -9,12 +9,12 @@ use sera_scene::{PairMask, QueryContext, Scene, SweptSettings};
 use sera_sensors::{face_centre_sites, UltrasonicModel};
 use sera_sim::{
     demonstration, generate, run_episode, Behaviour, DemoSettings, EpisodeResult, Mode,
-    MpnetController, Outcome, Scenario, SeraSettings,
+    MpnetController, Outcome, Scenario, Separation,
 };
 
 fn trained(scene: &Scene) -> (Mpnet, usize, usize) {
     let sites = face_centre_sites(scene, 1);
-    let model = UltrasonicModel::default();
+    let model: sera_sensors::Sensor = std::sync::Arc::new(UltrasonicModel::default());
     let settings = DemoSettings::default();
     let demos: Vec<_> = (1000..1100)
         .filter_map(|s| demonstration(scene, &sites, &model, s, &settings))
@@ -49,7 +49,7 @@ fn trained(scene: &Scene) -> (Mpnet, usize, usize) {
 fn demonstrations_are_free_in_the_true_scene_and_reach_the_target() {
     let scene = Scene::builtin("dual_manipulator_h").unwrap();
     let sites = face_centre_sites(&scene, 1);
-    let model = UltrasonicModel::default();
+    let model: sera_sensors::Sensor = std::sync::Arc::new(UltrasonicModel::default());
     let s = DemoSettings::default();
     let mut ctx = QueryContext::new(&scene);
     let mut made = 0;
@@ -90,14 +90,14 @@ fn d_behaviour(seed: u64) -> Behaviour {
 }
 
 fn run(scene: &Scene, net: &Mpnet, sc: &Scenario) -> EpisodeResult {
-    let model = UltrasonicModel::default();
+    let model: sera_sensors::Sensor = std::sync::Arc::new(UltrasonicModel::default());
     let sites = face_centre_sites(scene, 1);
     let mut c = MpnetController::new(
         scene,
         net,
         sites.clone(),
         model.clone(),
-        SeraSettings::default(),
+        Separation::default(),
         sc.seed,
     )
     .unwrap();

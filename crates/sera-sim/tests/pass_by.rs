@@ -8,7 +8,7 @@ use nalgebra::Point3;
 use sera_scene::{QueryContext, Scene};
 use sera_sensors::{face_centre_sites, UltrasonicModel};
 use sera_sim::perception::{Obstacle, Perception};
-use sera_sim::{Features, SeraSettings};
+use sera_sim::Separation;
 
 /// arm_2's pose, the point and the twelve signed unit joint directions ranked by how much a
 /// small step along each changes the distance to the point (most away first).
@@ -21,7 +21,13 @@ struct PassBy {
 fn pass_by() -> PassBy {
     let scene = Scene::builtin("dual_manipulator_h").unwrap();
     let sites = face_centre_sites(&scene, 1);
-    let mut perception = Perception::new(&scene, 1, sites, UltrasonicModel::default()).unwrap();
+    let mut perception = Perception::new(
+        &scene,
+        1,
+        sites,
+        std::sync::Arc::new(UltrasonicModel::default()),
+    )
+    .unwrap();
     let q = vec![1.2, -0.3, 0.6, 0.0, 0.3, 0.0];
     let mut ctx = QueryContext::new(&scene);
     ctx.set_configuration(&[&[0.0; 6], &q]);
@@ -56,17 +62,13 @@ fn pass_by() -> PassBy {
     }
 }
 
-fn governed(rig: &PassBy, features: Features, u: &[f64]) -> sera_sim::perception::Governed {
-    let s = SeraSettings {
-        features,
-        ..SeraSettings::default()
-    };
+fn governed(rig: &PassBy, s: &Separation, u: &[f64]) -> sera_sim::perception::Governed {
     let known = rig.perception.known();
     let mut ctx = QueryContext::new(&known);
     let current = rig.perception.distances(&mut ctx, &rig.q);
     let target: Vec<f64> = rig.q.iter().zip(u).map(|(a, b)| a + 0.5 * b).collect();
     rig.perception
-        .govern(&s, &mut ctx, &rig.q, &target, &current, 0.0)
+        .govern(s, &mut ctx, &rig.q, &target, &current, 0.0)
 }
 
 #[test]
@@ -77,16 +79,16 @@ fn moving_away_from_arm_1_passing_by_is_not_slowed_moving_toward_it_is() {
     assert!(*gain > 0.0 && *loss < 0.0, "gain {gain}, loss {loss}");
     println!("away {away:?} gains {} m/s at full speed", gain / 0.005);
     for (name, features) in [
-        ("paper", Features::NONE),
+        ("paper", Separation::paper()),
         (
             "directional",
-            Features {
+            Separation {
                 directional: true,
-                ..Features::SERA
+                ..Separation::default()
             },
         ),
     ] {
-        let g = governed(&rig, features, away);
+        let g = governed(&rig, &features, away);
         assert!(
             !g.stopped && (g.scale - 1.0).abs() < 1e-9,
             "{name}: moving away runs at {} of full speed (stopped {})",
@@ -100,12 +102,12 @@ fn moving_away_from_arm_1_passing_by_is_not_slowed_moving_toward_it_is() {
             .zip(&rig.q)
             .map(|(a, b)| (a - b).abs())
             .fold(0.0, f64::max);
-        let s = SeraSettings::default();
+        let s = Separation::default();
         assert!(
             (step - s.joint_speed * s.control_dt_s).abs() < 1e-9,
             "{name}: step {step}"
         );
-        let g = governed(&rig, features, toward);
+        let g = governed(&rig, &features, toward);
         assert!(
             g.stopped || g.scale < 0.5,
             "{name}: moving toward a point closing in 12 cm away runs at {} of full speed",

@@ -144,7 +144,7 @@ impl Controller for Straight {
 fn a_hundred_adversarial_seeds_are_a_hundred_different_scenarios() {
     let scene = Scene::builtin("dual_manipulator_h").unwrap();
     let sites = face_centre_sites(&scene, 1);
-    let model = UltrasonicModel::default();
+    let model: sera_sensors::Sensor = std::sync::Arc::new(UltrasonicModel::default());
     let times: Vec<(u64, f64, bool)> = (1000..1100u64)
         .into_par_iter()
         .map(|seed| {

@@ -2,7 +2,7 @@
 
 use proptest::prelude::*;
 use sera_sensors::UltrasonicModel;
-use sera_sim::SeraSettings;
+use sera_sim::Separation;
 
 proptest! {
     #[test]
@@ -12,7 +12,7 @@ proptest! {
         r in 0.02f64..2.0,
         v_h in 0.0f64..1.5,
     ) {
-        let s = SeraSettings::default();
+        let s = Separation::default();
         let m = UltrasonicModel::default();
         let v = s.allowed_speed(&m, d, k, r, v_h);
         let s0 = s.safety_distance(&m, 0.0, k, r, v_h);
@@ -35,7 +35,7 @@ proptest! {
         r in 0.02f64..2.0,
         v_h in 0.0f64..1.5,
     ) {
-        let s = SeraSettings::default();
+        let s = Separation::default();
         let m = UltrasonicModel::default();
         let t_r = m.period_s + s.control_dt_s;
         let t_s = v_r / k / s.joint_accel;
@@ -57,8 +57,9 @@ fn sensed_points_lie_on_arm_1_within_their_uncertainty() {
     use sera_sim::Observation;
     let scene = Scene::builtin("dual_manipulator_h").unwrap();
     let model = UltrasonicModel::default();
+    let sensor: sera_sensors::Sensor = std::sync::Arc::new(model.clone());
     let sites = face_centre_sites(&scene, 1);
-    let s = SeraSettings::default();
+    let s = Separation::default();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
     let mut ctx = QueryContext::new(&scene);
     let (mut seen, mut configs) = (0, 0);
@@ -69,11 +70,11 @@ fn sensed_points_lie_on_arm_1_within_their_uncertainty() {
             continue;
         }
         configs += 1;
-        let mut array = SensorArray::new(sites.clone(), model.clone(), configs);
+        let mut array = SensorArray::new(sites.clone(), sensor.clone(), configs);
         let mut readings: Vec<Reading> = Vec::new();
         ctx.set_configuration(&[&q1, &q2]);
         array.poll(0.0, &ctx, &mut readings);
-        let mut p = Perception::new(&scene, 1, sites.clone(), model.clone()).unwrap();
+        let mut p = Perception::new(&scene, 1, sites.clone(), sensor.clone()).unwrap();
         p.sense(
             &Observation {
                 t: 0.0,
@@ -125,7 +126,6 @@ mod directed {
     use sera_scene::{QueryContext, Scene};
     use sera_sensors::face_centre_sites;
     use sera_sim::perception::{Obstacle, Perception};
-    use sera_sim::Features;
     use std::sync::OnceLock;
 
     fn perception() -> &'static (Scene, Perception) {
@@ -133,7 +133,13 @@ mod directed {
         P.get_or_init(|| {
             let scene = Scene::builtin("dual_manipulator_h").unwrap();
             let sites = face_centre_sites(&scene, 1);
-            let p = Perception::new(&scene, 1, sites, UltrasonicModel::default()).unwrap();
+            let p = Perception::new(
+                &scene,
+                1,
+                sites,
+                std::sync::Arc::new(UltrasonicModel::default()),
+            )
+            .unwrap();
             (scene, p)
         })
     }
@@ -149,10 +155,7 @@ mod directed {
             v_h in 0.0f64..1.0,
         ) {
             let (_, base) = perception();
-            let s = SeraSettings {
-                features: Features { directional: true, ..Features::SERA },
-                ..SeraSettings::default()
-            };
+            let s = Separation { directional: true, ..Separation::default() };
             let model = base.model().clone();
             let known = base.known();
             let mut ctx = QueryContext::new(&known);
@@ -163,8 +166,8 @@ mod directed {
             let mut per = Perception::new(&perception().0, 1, face_centre_sites(&perception().0, 1), model.clone()).unwrap();
             per.remember([Obstacle { p, seen: 0.0, range, v_h }]);
             let current = per.distances(&mut ctx, &q);
-            let t_r = s.reaction_s(&model);
-            let z_d = s.uncertainty(&model, range);
+            let t_r = s.reaction_s(&*model);
+            let z_d = s.uncertainty(&*model, range);
             let t_max = t_r + s.joint_speed / s.joint_accel;
             prop_assume!(current[0] > v_h * t_max + z_d + s.margin_m + 0.05);
             let m = dir.iter().map(|x| x.abs()).fold(0.0, f64::max);
