@@ -6,10 +6,10 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use sera_mpnet::{Mpnet, MpnetConfig, ObstacleGrid, Samples, TrainSettings};
+use sera_baselines::mpnet::{Mpnet, MpnetConfig, ObstacleGrid, Samples, TrainSettings};
+use sera_baselines::DemonstrationSettings;
 use sera_scene::Scene;
 use sera_sensors::UltrasonicModel;
-use sera_sim::DemoSettings;
 
 /// `sera train-mpnet`.
 #[derive(Debug, Args)]
@@ -62,7 +62,7 @@ pub fn train(a: &TrainMpnetArgs) -> Result<()> {
     );
     let sites = crate::run_cmd::load_sites(&scene, a.sensors.as_ref())?;
     let model: sera_sensors::Sensor = std::sync::Arc::new(UltrasonicModel::default());
-    let settings = DemoSettings::default();
+    let settings = DemonstrationSettings::default();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(a.threads.unwrap_or(0))
         .build()?;
@@ -71,11 +71,11 @@ pub fn train(a: &TrainMpnetArgs) -> Result<()> {
         a.demos,
         "demos [{elapsed_precise}] {wide_bar} {pos}/{len} ({eta})",
     );
-    let demos: Vec<sera_sim::Demo> = pool.install(|| {
+    let demos: Vec<sera_baselines::Demonstration> = pool.install(|| {
         (a.seed..a.seed + a.demos)
             .into_par_iter()
             .filter_map(|s| {
-                let d = sera_sim::demonstration(&scene, &sites, &model, s, &settings);
+                let d = sera_baselines::demonstration(&scene, &sites, &model, s, &settings);
                 if let Some(b) = &pb {
                     b.inc(1);
                 }
@@ -123,17 +123,18 @@ pub fn train(a: &TrainMpnetArgs) -> Result<()> {
         a.epochs as u64,
         "epochs [{elapsed_precise}] {wide_bar} {pos}/{len} {msg}",
     );
-    let (net, report) = sera_mpnet::net::train(net, &samples, &training, &mut |e, tl, vl| {
-        if let Some(b) = &pb {
-            b.set_position(e as u64 + 1);
-            b.set_message(format!("loss {tl:.5} / validation {vl:.5}"));
-        }
-    });
+    let (net, report) =
+        sera_baselines::mpnet::net::train(net, &samples, &training, &mut |e, tl, vl| {
+            if let Some(b) = &pb {
+                b.set_position(e as u64 + 1);
+                b.set_message(format!("loss {tl:.5} / validation {vl:.5}"));
+            }
+        });
     if let Some(b) = pb {
         b.finish_and_clear();
     }
     let train_s = t1.elapsed().as_secs_f64();
-    let card = sera_mpnet::io::MpnetCard {
+    let card = sera_baselines::mpnet::io::MpnetCard {
         config: net.config.clone(),
         training,
         report: report.clone(),
@@ -154,7 +155,7 @@ pub fn train(a: &TrainMpnetArgs) -> Result<()> {
             "train_s": train_s,
         }),
     };
-    sera_mpnet::io::save(&a.out, &net, &card)
+    sera_baselines::mpnet::io::save(&a.out, &net, &card)
         .with_context(|| format!("saving {}", a.out.display()))?;
     println!(
         "{}",

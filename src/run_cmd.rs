@@ -139,9 +139,9 @@ pub fn load_sites(scene: &Scene, path: Option<&PathBuf>) -> Result<Vec<SensorSit
 }
 
 /// Loads MPNet's networks from `dir` when given.
-pub fn load_mpnet(dir: Option<&PathBuf>) -> Result<Option<sera_mpnet::Mpnet>> {
+pub fn load_mpnet(dir: Option<&PathBuf>) -> Result<Option<sera_baselines::mpnet::Mpnet>> {
     dir.map(|d| {
-        sera_mpnet::io::load(d)
+        sera_baselines::mpnet::io::load(d)
             .map(|(net, _)| net)
             .with_context(|| format!("loading MPNet model {}", d.display()))
     })
@@ -322,7 +322,7 @@ pub struct Loaded {
     /// The ablation's joint-space roadmap (as many nodes as the latent one).
     pub joint_roadmap: Option<Roadmap>,
     /// MPNet's networks.
-    pub mpnet: Option<sera_mpnet::Mpnet>,
+    pub mpnet: Option<sera_baselines::mpnet::Mpnet>,
 }
 
 impl Loaded {

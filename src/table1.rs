@@ -6,9 +6,10 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::Args;
+use sera_baselines::DrrtSettings;
 use sera_bench::table::Machine;
 use sera_bench::{Experiment, Method, OmniscientSettings, Shard, Table1};
-use sera_sim::{Behaviour, DrrtSettings, Mode};
+use sera_sim::{Behaviour, Mode};
 
 use crate::run_cmd::{BehaviourArg, FeatureArgs, Loaded};
 

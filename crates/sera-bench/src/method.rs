@@ -7,12 +7,11 @@
 use clap::ValueEnum;
 use serde::{Deserialize, Serialize};
 
+use sera_baselines::{DrrtSettings, DynamicRrtStar, MpnetController};
 use sera_graph::Roadmap;
 use sera_scene::Scene;
 use sera_sensors::{Sensor, SensorSite};
-use sera_sim::{
-    Controller, DrrtSettings, DynamicRrtStar, MpnetController, SeraController, SeraSettings,
-};
+use sera_sim::{Controller, SeraController, SeraSettings};
 
 use crate::omniscient::{Certificate, OmniscientController};
 use crate::BenchError;
@@ -158,7 +157,7 @@ pub struct Inputs<'a> {
     /// The ablation's joint-space roadmap.
     pub joint_roadmap: Option<&'a Roadmap>,
     /// MPNet's networks.
-    pub mpnet: Option<&'a sera_mpnet::Mpnet>,
+    pub mpnet: Option<&'a sera_baselines::mpnet::Mpnet>,
 }
 
 impl<'a> Inputs<'a> {

@@ -12,8 +12,8 @@ use sera_scene::QueryContext;
 use serde::{Deserialize, Serialize};
 
 use crate::sensor::Sensor;
+use crate::sensor::{Echo, TargetFilter};
 use crate::site::SensorSite;
-use crate::ultrasonic::{Echo, TargetFilter};
 
 /// Faults of one sensor, for reliability tests. `Default` = a healthy sensor.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]

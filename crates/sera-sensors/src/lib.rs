@@ -15,7 +15,7 @@ pub mod ultrasonic;
 
 pub use array::{Faults, NoiseBurst, Reading, SensorArray, Status};
 pub use placement::{CollisionEvent, LinkContact, PlacementSettings};
-pub use sensor::{RangeSensor, Sensor};
+pub use sensor::{Echo, RangeSensor, Sensor, TargetFilter};
 pub use site::{face_centre_sites, link_faces, Face, SensorSite, SiteRecord};
 pub use tof::TofModel;
-pub use ultrasonic::{Echo, TargetFilter, UltrasonicModel};
+pub use ultrasonic::UltrasonicModel;

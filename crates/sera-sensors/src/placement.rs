@@ -24,8 +24,8 @@ use sera_scene::{QueryContext, Scene};
 use serde::{Deserialize, Serialize};
 
 use crate::sensor::RangeSensor;
+use crate::sensor::{Echo, TargetFilter};
 use crate::site::{link_faces, Face, SensorSite};
-use crate::ultrasonic::{Echo, TargetFilter};
 
 /// Settings of the coverage method; `Default` = sera's values.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

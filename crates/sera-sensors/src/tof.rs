@@ -8,9 +8,8 @@ use nalgebra::Vector3;
 use sera_scene::QueryContext;
 use serde::{Deserialize, Serialize};
 
-use crate::sensor::{cone_bundle, nearest_in_cone, RangeSensor};
+use crate::sensor::{cone_bundle, nearest_in_cone, Echo, RangeSensor, TargetFilter};
 use crate::site::SensorSite;
-use crate::ultrasonic::{Echo, TargetFilter};
 
 /// Parameters of the time-of-flight sensor; `Default` = the datasheet's.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -17,7 +17,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 use sera_scene::QueryContext;
 use serde::{Deserialize, Serialize};
 
-use crate::sensor::RangeSensor;
+use crate::sensor::{Echo, RangeSensor, TargetFilter};
 use crate::site::SensorSite;
 
 /// Parameters of the sensor model; `Default` = SPEC.md.
@@ -52,44 +52,6 @@ impl Default for UltrasonicModel {
             rings: 3,
         }
     }
-}
-
-/// Which bodies a sensor can hear.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-pub struct TargetFilter {
-    /// Links of the arm carrying the sensor (its own link is never a target).
-    pub own_arm: bool,
-    /// Links of other arms.
-    pub other_arms: bool,
-    /// Static boxes (the table).
-    pub statics: bool,
-}
-
-impl TargetFilter {
-    /// Everything but the sensor's own link: what a real sensor hears.
-    pub const ALL: Self = Self {
-        own_arm: true,
-        other_arms: true,
-        statics: true,
-    };
-    /// Only the other arms: "does the sensor see arm_1?".
-    pub const OTHER_ARMS: Self = Self {
-        own_arm: false,
-        other_arms: true,
-        statics: false,
-    };
-}
-
-/// The noise-free geometric answer of a sensor.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Echo {
-    /// Nearest surface in the cone at this range (m).
-    Range(f64),
-    /// Nothing within `max_range_m` in the cone.
-    NoEcho,
-    /// Something is nearer than `min_range_m` (inside the blind zone).
-    BelowMinRange,
 }
 
 impl UltrasonicModel {

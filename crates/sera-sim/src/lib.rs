@@ -7,8 +7,6 @@
 pub mod arm1;
 pub mod control;
 pub mod controller;
-pub mod drrt;
-pub mod mpnet;
 pub mod perception;
 pub mod scenario;
 pub mod separation;
@@ -18,8 +16,6 @@ pub mod sim;
 pub use arm1::Arm1Motion;
 pub use control::{Controller, ControllerStats, Observation, Telemetry};
 pub use controller::SeraController;
-pub use drrt::{DrrtSettings, DynamicRrtStar};
-pub use mpnet::{demonstration, Demo, DemoSettings, MpnetController};
 pub use scenario::{generate, Adversary, Aim, Behaviour, Mode, Scenario};
 pub use separation::Separation;
 pub use settings::{Features, SeraSettings};

@@ -20,7 +20,7 @@ use sera_graph::roadmap::distance;
 use sera_scene::{Owner, PairMask, QueryContext, Scene, SweptSettings};
 use sera_sensors::{Echo, Sensor, SensorSite, Status, TargetFilter};
 
-use crate::control::{ControllerStats, Observation, Telemetry};
+use crate::control::Observation;
 use crate::separation::Separation;
 
 /// A remembered obstacle point.
@@ -69,27 +69,6 @@ pub struct Perception {
     other: usize,
     /// The other arm's last configuration and time (oracle speed estimate).
     other_last: Option<(f64, Vec<f64>)>,
-}
-
-/// A waypoint follower's state, lent to [`Perception::follow`] for one step.
-#[derive(Debug)]
-pub struct Follow<'a> {
-    /// The controller's settings (the separation distance).
-    pub settings: &'a Separation,
-    /// This step's observation.
-    pub obs: &'a Observation<'a>,
-    /// Waypoints.
-    pub path: &'a [Vec<f64>],
-    /// The waypoint ahead (advanced past those reached).
-    pub next: &'a mut usize,
-    /// Where to go after the last waypoint.
-    pub goal: &'a [f64],
-    /// Since when the arm holds in a protective stop.
-    pub stopped_since: &'a mut Option<f64>,
-    /// Counters (stops).
-    pub stats: &'a mut ControllerStats,
-    /// What the controller reports.
-    pub telemetry: &'a mut Telemetry,
 }
 
 /// What [`Perception::govern`] decided for one control step.
@@ -449,42 +428,6 @@ impl Perception {
         }
         ctx.swept_check(&[a], &[b], PairMask::ALL, &SweptSettings::default())
             .is_free()
-    }
-
-    /// One step of a waypoint follower (the sampling baselines): past the waypoints of
-    /// `path` within 1 mm of the arm, toward the next one (`goal` after the last, the arm's
-    /// own configuration without a path), through [`Perception::govern`]. Keeps the
-    /// follower's stop count, the start of its protective stop and its telemetry; returns
-    /// the setpoint.
-    pub fn follow(&self, f: Follow<'_>, ctx: &mut QueryContext, current: &[f64]) -> Vec<f64> {
-        let q = f.obs.q;
-        while *f.next < f.path.len() && distance(&f.path[*f.next], q) < 1e-3 {
-            *f.next += 1;
-        }
-        let target = if f.path.is_empty() {
-            q.to_vec()
-        } else if *f.next < f.path.len() {
-            f.path[*f.next].clone()
-        } else {
-            f.goal.to_vec()
-        };
-        let g = self.govern(f.settings, ctx, q, &target, current, f.obs.t);
-        if g.stopped && !f.telemetry.stopped {
-            f.stats.stops += 1;
-        }
-        *f.stopped_since = if g.stopped {
-            f.stopped_since.or(Some(f.obs.t))
-        } else {
-            None
-        };
-        *f.telemetry = Telemetry {
-            sensed_distance_m: g.min_distance_m,
-            safety_m: g.safety_m,
-            speed_scale: g.scale,
-            stopped: g.stopped,
-            evading: false,
-        };
-        g.setpoint
     }
 
     /// Per-point radii a waypoint must keep at time `now`: `S(v_r = 0)` (+ `extra`) plus

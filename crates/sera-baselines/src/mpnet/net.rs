@@ -12,7 +12,7 @@ use sera_vae::net::{relu_backward, Dense};
 use sera_vae::train::Moments;
 use serde::{Deserialize, Serialize};
 
-use crate::grid::ObstacleGrid;
+use super::grid::ObstacleGrid;
 
 /// `(inputs, outputs)` of each layer.
 pub type Shapes = Vec<(usize, usize)>;

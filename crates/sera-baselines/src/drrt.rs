@@ -27,9 +27,10 @@ use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 use std::time::Instant;
 
-use crate::control::{Controller, ControllerStats, Observation, Telemetry};
-use crate::perception::{Follow, Perception};
-use crate::separation::Separation;
+use sera_sim::perception::Perception;
+use sera_sim::{Controller, ControllerStats, Observation, Separation, Telemetry};
+
+use crate::follower::WaypointFollower;
 
 /// Parameters of the Dynamic RRT* baseline; `Default` = sera's values.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -91,22 +92,18 @@ pub struct DynamicRrtStar {
     known: Arc<Scene>,
     nodes: Vec<TreeNode>,
     rng: ChaCha8Rng,
-    goal: Vec<f64>,
     target_index: usize,
     /// The node the arm connects to, and the connection's total cost.
     attach: Option<(u32, f64)>,
-    path: Vec<Vec<f64>>,
     /// The tree node of each path waypoint after the first (the arm's configuration).
     path_ids: Vec<u32>,
-    next: usize,
     /// Iterations since the first connection.
     since_connect: usize,
     stats: ControllerStats,
-    telemetry: Telemetry,
+    /// The path being followed.
+    follow: WaypointFollower,
     now: f64,
     repairing: Option<Instant>,
-    /// Since when the governor holds the arm still.
-    stopped_since: Option<f64>,
     /// Removed nodes.
     dead: usize,
 }
@@ -140,18 +137,14 @@ impl DynamicRrtStar {
             known,
             nodes: Vec::new(),
             rng,
-            goal: Vec::new(),
             target_index: usize::MAX,
             attach: None,
-            path: Vec::new(),
             path_ids: Vec::new(),
-            next: 0,
             since_connect: 0,
             stats: ControllerStats::default(),
-            telemetry: Telemetry::default(),
+            follow: WaypointFollower::default(),
             now: 0.0,
             repairing: None,
-            stopped_since: None,
             dead: 0,
         })
     }
@@ -181,7 +174,7 @@ impl DynamicRrtStar {
     }
 
     fn reset(&mut self, goal: &[f64], index: usize) {
-        self.goal = goal.to_vec();
+        self.follow.goal = goal.to_vec();
         self.nodes = vec![TreeNode {
             q: goal.to_vec(),
             parent: None,
@@ -191,9 +184,9 @@ impl DynamicRrtStar {
         }];
         self.rng = ChaCha8Rng::seed_from_u64(self.rrt.seed ^ (index as u64).wrapping_mul(0x9e37));
         self.attach = None;
-        self.path.clear();
+        self.follow.path.clear();
         self.path_ids.clear();
-        self.next = 0;
+        self.follow.next = 0;
         self.since_connect = 0;
         self.dead = 0;
     }
@@ -509,27 +502,31 @@ impl Controller for DynamicRrtStar {
             let q_from = obs.q.to_vec();
             let rest: Vec<u32> = self
                 .path_ids
-                .get(self.next.saturating_sub(1)..)
+                .get(self.follow.next.saturating_sub(1)..)
                 .unwrap_or_default()
                 .to_vec();
             if !rest.is_empty() && !self.validate(&mut ctx, &q_from, &rest, &radii) {
                 self.repairing = Some(t0);
-                self.path.clear();
+                self.follow.path.clear();
                 self.path_ids.clear();
             }
             grew = true;
         }
         // Held still in front of what it senses for 0.5 s: the node it heads for is
         // blocked in effect (it keeps the current distance but allows no progress).
-        if self.stopped_since.is_some_and(|t| obs.t - t >= STUCK_S) {
-            self.stopped_since = None;
-            if let Some(&i) = self.path_ids.get(self.next.saturating_sub(1)) {
+        if self
+            .follow
+            .stopped_since
+            .is_some_and(|t| obs.t - t >= STUCK_S)
+        {
+            self.follow.stopped_since = None;
+            if let Some(&i) = self.path_ids.get(self.follow.next.saturating_sub(1)) {
                 if i != 0 {
                     self.kill(i);
                 }
             }
             self.attach = None;
-            self.path.clear();
+            self.follow.path.clear();
             self.path_ids.clear();
             self.repairing = Some(t0);
         }
@@ -548,14 +545,14 @@ impl Controller for DynamicRrtStar {
             }
             grew = true;
         }
-        if self.path.is_empty() {
+        if self.follow.path.is_empty() {
             if let Some((p, ids)) = self.extract(obs.q) {
                 // The new path must be free now (its older nodes were checked earlier).
                 let q_from = obs.q.to_vec();
                 if self.validate(&mut ctx, &q_from, &ids, &radii) {
-                    self.path = p;
+                    self.follow.path = p;
                     self.path_ids = ids;
-                    self.next = 1;
+                    self.follow.next = 1;
                     if let Some(t) = self.repairing.take() {
                         self.stats.replans += 1;
                         self.stats.replan_ns.push(t.elapsed().as_nanos() as u64);
@@ -567,17 +564,14 @@ impl Controller for DynamicRrtStar {
             self.stats.plan_ns += t0.elapsed().as_nanos() as u64;
         }
         // Follow the path through the governor.
-        let follow = Follow {
-            settings: &self.settings,
+        self.follow.step(
+            &self.perception,
+            &self.settings,
             obs,
-            path: &self.path,
-            next: &mut self.next,
-            goal: &self.goal,
-            stopped_since: &mut self.stopped_since,
-            stats: &mut self.stats,
-            telemetry: &mut self.telemetry,
-        };
-        self.perception.follow(follow, &mut ctx, &current)
+            &mut ctx,
+            &current,
+            &mut self.stats,
+        )
     }
 
     fn stats(&self) -> ControllerStats {
@@ -591,6 +585,6 @@ impl Controller for DynamicRrtStar {
     }
 
     fn telemetry(&self) -> Telemetry {
-        self.telemetry.clone()
+        self.follow.telemetry.clone()
     }
 }

@@ -1,7 +1,5 @@
-//! # sera-mpnet: the MPNet baseline
-//!
-//! A planner step of sera's data flow, beside SERA's latent roadmap: Motion Planning
-//! Networks (Qureshi, Miao, Bency & Yip, 2019), rebuilt for arm_2 and its sensors.
+//! The MPNet baseline: Motion Planning Networks (Qureshi, Miao, Bency & Yip, 2019),
+//! rebuilt for arm_2 and its sensors.
 //!
 //! - [`grid`]: sensed points → occupancy grid (the obstacle encoder's input);
 //! - [`net`]: the obstacle encoder and planning network, trained end to end on expert
@@ -9,14 +7,13 @@
 //! - [`plan`]: bidirectional neural planning, lazy state contraction, replanning of invalid
 //!   segments and the classical fallback;
 //! - [`classical`]: the validity seam, RRT-Connect (expert and fallback), shortcutting;
-//! - [`io`]: `mpnet.safetensors` + `mpnet.json`.
-//!
-//! The demonstrations (what the expert solves, what the sensors show) and the controller
-//! that runs MPNet in the closed loop live in `sera-sim`, which owns scenes and sensors.
+//! - [`io`]: `mpnet.safetensors` + `mpnet.json`;
+//! - [`controller`]: the demonstrations (what the expert solves, what the sensors show) and
+//!   the controller that runs MPNet in the closed loop.
 //!
 //! ```
 //! use rand::SeedableRng;
-//! use sera_mpnet::{Mpnet, MpnetConfig, NeuralPlanner, ObstacleGrid, PlanSettings, Validity};
+//! use sera_baselines::mpnet::{Mpnet, MpnetConfig, NeuralPlanner, ObstacleGrid, PlanSettings, Validity};
 //!
 //! // A 2-joint toy arm in free space (every state and motion valid), an untrained network:
 //! // the planner still returns a checked path (neural steps, contraction, fallback).
@@ -35,12 +32,14 @@
 //! ```
 
 pub mod classical;
+pub mod controller;
 pub mod grid;
 pub mod io;
 pub mod net;
 pub mod plan;
 
 pub use classical::{RrtSettings, Validity};
+pub use controller::{demonstration, Demonstration, DemonstrationSettings, MpnetController};
 pub use grid::ObstacleGrid;
 pub use net::{Mpnet, MpnetConfig, Samples, TrainReport, TrainSettings};
 pub use plan::{NeuralPlanner, PlanInfo, PlanSettings};

@@ -4,18 +4,18 @@
 //! across its path without contact; the same seed gives the same trace.
 
 use rand::SeedableRng;
-use sera_mpnet::{Mpnet, MpnetConfig, ObstacleGrid, Samples, TrainSettings};
+use sera_baselines::mpnet::{Mpnet, MpnetConfig, ObstacleGrid, Samples, TrainSettings};
+use sera_baselines::{demonstration, DemonstrationSettings, MpnetController};
 use sera_scene::{PairMask, QueryContext, Scene, SweptSettings};
 use sera_sensors::{face_centre_sites, UltrasonicModel};
 use sera_sim::{
-    demonstration, generate, run_episode, Behaviour, DemoSettings, EpisodeResult, Mode,
-    MpnetController, Outcome, Scenario, Separation,
+    generate, run_episode, Behaviour, EpisodeResult, Mode, Outcome, Scenario, Separation,
 };
 
 fn trained(scene: &Scene) -> (Mpnet, usize, usize) {
     let sites = face_centre_sites(scene, 1);
     let model: sera_sensors::Sensor = std::sync::Arc::new(UltrasonicModel::default());
-    let settings = DemoSettings::default();
+    let settings = DemonstrationSettings::default();
     let demos: Vec<_> = (1000..1100)
         .filter_map(|s| demonstration(scene, &sites, &model, s, &settings))
         .collect();
@@ -36,7 +36,7 @@ fn trained(scene: &Scene) -> (Mpnet, usize, usize) {
         epochs: 20,
         ..TrainSettings::default()
     };
-    let (net, report) = sera_mpnet::net::train(net, &samples, &t, &mut |_, _, _| {});
+    let (net, report) = sera_baselines::mpnet::net::train(net, &samples, &t, &mut |_, _, _| {});
     assert!(
         report.validation_rms_rad < report.baseline_rms_rad,
         "the network learned nothing: {report:?}"
@@ -50,7 +50,7 @@ fn demonstrations_are_free_in_the_true_scene_and_reach_the_target() {
     let scene = Scene::builtin("dual_manipulator_h").unwrap();
     let sites = face_centre_sites(&scene, 1);
     let model: sera_sensors::Sensor = std::sync::Arc::new(UltrasonicModel::default());
-    let s = DemoSettings::default();
+    let s = DemonstrationSettings::default();
     let mut ctx = QueryContext::new(&scene);
     let mut made = 0;
     for seed in 0..12u64 {

@@ -17,24 +17,26 @@
 use std::sync::Arc;
 use std::time::Instant;
 
+use super::classical::{contract, resample, rrt_connect, shortcut};
+use super::{Mpnet, NeuralPlanner, PlanSettings, RrtSettings, Validity};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use sera_graph::roadmap::distance;
-use sera_mpnet::classical::{contract, resample, rrt_connect, shortcut};
-use sera_mpnet::{Mpnet, NeuralPlanner, PlanSettings, RrtSettings, Validity};
 use sera_scene::{PairMask, QueryContext, Scene, SweptSettings};
 use sera_sensors::{Sensor, SensorArray, SensorSite};
 use serde::{Deserialize, Serialize};
 
-use crate::control::{Controller, ControllerStats, Observation, Telemetry};
-use crate::perception::{Follow, Perception};
-use crate::scenario::{generate, Behaviour, Mode};
-use crate::separation::Separation;
+use sera_sim::perception::Perception;
+use sera_sim::{
+    generate, Behaviour, Controller, ControllerStats, Mode, Observation, Separation, Telemetry,
+};
+
+use crate::follower::WaypointFollower;
 
 /// How demonstrations are made.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
-pub struct DemoSettings {
+pub struct DemonstrationSettings {
     /// Step between consecutive states of a demonstration (rad).
     pub step_rad: f64,
     /// Shortcut attempts on the expert's path.
@@ -43,7 +45,7 @@ pub struct DemoSettings {
     pub expert: RrtSettings,
 }
 
-impl Default for DemoSettings {
+impl Default for DemonstrationSettings {
     fn default() -> Self {
         Self {
             step_rad: 0.3,
@@ -58,7 +60,7 @@ impl Default for DemoSettings {
 
 /// One demonstration: what arm_2 sensed, and the expert's path from there to its target.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Demo {
+pub struct Demonstration {
     /// Scenario seed.
     pub seed: u64,
     /// Remembered obstacle points (world).
@@ -185,8 +187,8 @@ pub fn demonstration(
     sites: &[SensorSite],
     model: &Sensor,
     seed: u64,
-    s: &DemoSettings,
-) -> Option<Demo> {
+    s: &DemonstrationSettings,
+) -> Option<Demonstration> {
     let behaviour = if seed % 2 == 0 {
         Behaviour::Scripted
     } else {
@@ -242,7 +244,7 @@ pub fn demonstration(
     let raw = rrt_connect(&start, &goal, &limits, &mut truth, &s.expert, &mut rng)?;
     let short = shortcut(&raw, &mut truth, s.shortcut_tries, &mut rng);
     let path = resample(&contract(&short, &mut truth), s.step_rad);
-    Some(Demo {
+    Some(Demonstration {
         seed,
         points,
         q_other: q1,
@@ -261,14 +263,11 @@ pub struct MpnetController<'a> {
     limits: Vec<(f64, f64)>,
     rng: ChaCha8Rng,
     seed: u64,
-    path: Vec<Vec<f64>>,
-    next: usize,
-    goal: Vec<f64>,
     target_index: usize,
     retry_at: Option<f64>,
-    stopped_since: Option<f64>,
     stats: ControllerStats,
-    telemetry: Telemetry,
+    /// The path being followed.
+    follow: WaypointFollower,
 }
 
 /// The last stretch into the target that keeps no radii (rad): as SERA's final segment from
@@ -308,14 +307,10 @@ impl<'a> MpnetController<'a> {
             settings,
             rng: ChaCha8Rng::seed_from_u64(seed),
             seed,
-            path: Vec::new(),
-            next: 0,
-            goal: Vec::new(),
             target_index: usize::MAX,
             retry_at: None,
-            stopped_since: None,
             stats: ControllerStats::default(),
-            telemetry: Telemetry::default(),
+            follow: WaypointFollower::default(),
         })
     }
 
@@ -335,16 +330,16 @@ impl<'a> MpnetController<'a> {
             settings,
         };
         let known = self.known.clone();
-        let mut v = Known::new(&self.perception, &known, q, &self.goal, capped, full);
-        let found = planner.plan(&code, q, &self.goal, &mut v, &mut self.rng);
+        let mut v = Known::new(&self.perception, &known, q, &self.follow.goal, capped, full);
+        let found = planner.plan(&code, q, &self.follow.goal, &mut v, &mut self.rng);
         match found {
             Some((p, _)) => {
-                self.path = p;
-                self.next = 1;
+                self.follow.path = p;
+                self.follow.next = 1;
                 true
             }
             None => {
-                self.path.clear();
+                self.follow.path.clear();
                 false
             }
         }
@@ -353,9 +348,9 @@ impl<'a> MpnetController<'a> {
     /// Is the rest of the path (from the arm at `q`) free of what the arm knows now?
     fn path_free(&self, q: &[f64], capped: &[f64], full: &[f64]) -> bool {
         let known = self.known.clone();
-        let mut v = Known::new(&self.perception, &known, q, &self.goal, capped, full);
+        let mut v = Known::new(&self.perception, &known, q, &self.follow.goal, capped, full);
         let mut prev = q.to_vec();
-        for w in &self.path[self.next.min(self.path.len())..] {
+        for w in &self.follow.path[self.follow.next.min(self.follow.path.len())..] {
             if !v.state(w) || !v.motion(&prev, w) {
                 return false;
             }
@@ -382,21 +377,24 @@ impl Controller for MpnetController<'_> {
         let mut planned = false;
         if obs.target_index != self.target_index {
             self.target_index = obs.target_index;
-            self.goal = obs.target.to_vec();
+            self.follow.goal = obs.target.to_vec();
             self.rng = ChaCha8Rng::seed_from_u64(self.seed ^ (obs.target_index as u64) << 20);
             self.stats.plans += 1;
             self.retry_at = (!self.plan_from(obs.q, &radii, &full, true)).then_some(obs.t + 0.1);
             self.perception.dirty = false;
             planned = true;
         } else {
-            let stuck = self.stopped_since.is_some_and(|t| obs.t - t >= STUCK_S);
+            let stuck = self
+                .follow
+                .stopped_since
+                .is_some_and(|t| obs.t - t >= STUCK_S);
             let blocked = self.perception.dirty
-                && !self.path.is_empty()
+                && !self.follow.path.is_empty()
                 && !self.path_free(obs.q, &radii, &full);
             self.perception.dirty = false;
             let retry = self.retry_at.is_some_and(|t| obs.t + 1e-9 >= t);
             if blocked || stuck || retry {
-                self.stopped_since = None;
+                self.follow.stopped_since = None;
                 let ok = self.plan_from(obs.q, &radii, &full, false);
                 self.stats.plans += 1;
                 if ok {
@@ -412,17 +410,14 @@ impl Controller for MpnetController<'_> {
         if planned {
             self.stats.plan_ns += t0.elapsed().as_nanos() as u64;
         }
-        let follow = Follow {
-            settings: &self.settings,
+        self.follow.step(
+            &self.perception,
+            &self.settings,
             obs,
-            path: &self.path,
-            next: &mut self.next,
-            goal: &self.goal,
-            stopped_since: &mut self.stopped_since,
-            stats: &mut self.stats,
-            telemetry: &mut self.telemetry,
-        };
-        self.perception.follow(follow, &mut ctx, &current)
+            &mut ctx,
+            &current,
+            &mut self.stats,
+        )
     }
 
     fn stats(&self) -> ControllerStats {
@@ -434,6 +429,6 @@ impl Controller for MpnetController<'_> {
     }
 
     fn telemetry(&self) -> Telemetry {
-        self.telemetry.clone()
+        self.follow.telemetry.clone()
     }
 }

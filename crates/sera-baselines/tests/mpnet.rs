@@ -3,9 +3,11 @@
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use sera_mpnet::classical::{contract, distance, feasible, resample, rrt_connect, shortcut};
-use sera_mpnet::net::{train, Trainer};
-use sera_mpnet::{
+use sera_baselines::mpnet::classical::{
+    contract, distance, feasible, resample, rrt_connect, shortcut,
+};
+use sera_baselines::mpnet::net::{train, Trainer};
+use sera_baselines::mpnet::{
     Mpnet, MpnetConfig, NeuralPlanner, ObstacleGrid, PlanSettings, RrtSettings, Samples,
     TrainSettings, Validity,
 };
@@ -211,14 +213,14 @@ fn the_neural_planner_returns_only_checked_paths() {
 fn model_files_round_trip_and_name_a_wrong_tensor() {
     let net = small(2, 0.1);
     let dir = std::env::temp_dir().join(format!("sera-mpnet-io-{}", std::process::id()));
-    let card = sera_mpnet::io::MpnetCard {
+    let card = sera_baselines::mpnet::io::MpnetCard {
         config: net.config.clone(),
         training: TrainSettings::default(),
         report: Default::default(),
         provenance: serde_json::json!({"test": true}),
     };
-    sera_mpnet::io::save(&dir, &net, &card).unwrap();
-    let (back, card_back) = sera_mpnet::io::load(&dir).unwrap();
+    sera_baselines::mpnet::io::save(&dir, &net, &card).unwrap();
+    let (back, card_back) = sera_baselines::mpnet::io::load(&dir).unwrap();
     assert_eq!(back, net);
     assert_eq!(card_back.provenance, card.provenance);
     let code = net.encode(&[1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]);
@@ -230,8 +232,10 @@ fn model_files_round_trip_and_name_a_wrong_tensor() {
     let mut wrong = card.clone();
     wrong.config.planner = vec![12, 8];
     let text = serde_json::to_string(&wrong).unwrap();
-    std::fs::write(dir.join(sera_mpnet::io::CARD_FILE), text).unwrap();
-    let err = sera_mpnet::io::load(&dir).unwrap_err().to_string();
+    std::fs::write(dir.join(sera_baselines::mpnet::io::CARD_FILE), text).unwrap();
+    let err = sera_baselines::mpnet::io::load(&dir)
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("planner.0.weight"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -15,8 +15,8 @@
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::classical::{contract, feasible, rrt_connect, RrtSettings, Validity};
-use crate::net::Mpnet;
+use super::classical::{contract, feasible, rrt_connect, RrtSettings, Validity};
+use super::net::Mpnet;
 
 /// Settings of the neural planner.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -11,7 +11,7 @@ use safetensors::SafeTensors;
 use sera_vae::net::Dense;
 use serde::{Deserialize, Serialize};
 
-use crate::net::{Mpnet, MpnetConfig, TrainReport, TrainSettings};
+use super::net::{Mpnet, MpnetConfig, TrainReport, TrainSettings};
 
 /// Weights file name.
 pub const WEIGHTS_FILE: &str = "mpnet.safetensors";
