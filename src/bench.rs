@@ -162,7 +162,7 @@ pub fn replan(a: &ReplanArgs) -> Result<ReplanReport> {
     use sera_graph::threat::{LazyClass, NodeSpheres};
     use sera_graph::{Planner, Roadmap, Trajectory};
     let (_, card) = sera_vae::load(&a.model)?;
-    let scene = crate::input::scene_of(&card)?;
+    let scene = crate::input::scene_of(&card, &a.model)?;
     let roadmap = Roadmap::load(&a.graph.join("roadmap.safetensors"))?;
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
     pool.install(|| {

@@ -101,7 +101,7 @@ fn save_graph(
 fn build_decoded(a: &BuildArgs, samples: usize) -> Result<()> {
     let (vae, card) =
         sera_vae::load(&a.model).with_context(|| format!("loading model {}", a.model.display()))?;
-    let scene = scene_of(&card)?;
+    let scene = scene_of(&card, &a.model)?;
     let arm = scene.arms.len() - 1; // the adaptive arm: arm_2
     let t0 = std::time::Instant::now();
     let roadmap = Builder::new(&vae, &scene, arm)?.decoded(samples, a.k, a.seed)?;
@@ -132,7 +132,7 @@ pub fn build(a: &BuildArgs) -> Result<()> {
     }
     let (vae, card) =
         sera_vae::load(&a.model).with_context(|| format!("loading model {}", a.model.display()))?;
-    let scene = scene_of(&card)?;
+    let scene = scene_of(&card, &a.model)?;
     let latent_box = match &a.latent_box {
         Some(t) => {
             let v = parse_list("--latent-box", t)?;
@@ -325,7 +325,7 @@ pub struct PlanArgs {
 pub fn plan(a: &PlanArgs) -> Result<()> {
     let (_, card) =
         sera_vae::load(&a.model).with_context(|| format!("loading model {}", a.model.display()))?;
-    let scene = scene_of(&card)?;
+    let scene = scene_of(&card, &a.model)?;
     let roadmap = Roadmap::load(&a.graph.join("roadmap.safetensors"))?;
     let arm = &scene.arms[roadmap.arm];
     let start = match &a.start {

@@ -50,10 +50,8 @@ pub fn xyzw(q: &nalgebra::UnitQuaternion<f64>) -> [f64; 4] {
     [s * c.x, s * c.y, s * c.z, s * c.w]
 }
 
-/// The scene a model was trained on (its dataset's provenance; the built-in scene if none).
-pub fn scene_of(card: &sera_vae::ModelCard) -> Result<Scene> {
-    let spec = card.provenance["dataset"]["scene"]
-        .as_str()
-        .unwrap_or("builtin:dual_manipulator_h");
+/// The scene a model (in `dir`) was trained on: [`sera_vae::ModelCard::scene_spec`].
+pub fn scene_of(card: &sera_vae::ModelCard, dir: &std::path::Path) -> Result<Scene> {
+    let spec = card.scene_spec(dir)?;
     Scene::load(spec).with_context(|| format!("loading scene {spec}"))
 }

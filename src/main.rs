@@ -21,7 +21,6 @@ mod rerun_log;
 mod robot_cmd;
 mod run_cmd;
 mod scene_cmd;
-mod sensors_file;
 mod table1;
 mod vae_cmd;
 

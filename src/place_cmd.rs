@@ -13,7 +13,7 @@ use sera_scene::Scene;
 use sera_sensors::placement::{self, CollisionEvent, FaceContacts, LinkContact, PlacementSettings};
 use sera_sensors::{SensorSite, UltrasonicModel};
 
-use crate::sensors_file::{MethodReport, PlacementReport};
+use sera_sensors::{MethodReport, SensorsFile};
 
 /// `sera place-sensors`.
 #[derive(Debug, Args)]
@@ -210,7 +210,7 @@ pub fn run(a: &PlaceArgs) -> Result<()> {
         &paper_order,
     );
     let records = |v: &[SensorSite]| v.iter().map(|s| s.record(&scene)).collect::<Vec<_>>();
-    let report = PlacementReport {
+    let report = SensorsFile {
         data: a.data.display().to_string(),
         model,
         settings,
@@ -245,7 +245,7 @@ fn face_summary(scene: &Scene, f: &FaceContacts) -> (String, usize, f64, f64) {
     (f.face.name(scene), n, su / d, sv / d)
 }
 
-fn print_summary(r: &PlacementReport) {
+fn print_summary(r: &SensorsFile) {
     println!(
         "collision events: {} training, {} held-out",
         r.events[0], r.events[1]
@@ -274,15 +274,12 @@ fn print_summary(r: &PlacementReport) {
 fn write_outputs(
     scene: &Scene,
     a: &PlaceArgs,
-    report: &PlacementReport,
+    report: &SensorsFile,
     tagged: &[FaceContacts],
     paper: &[SensorSite],
     chosen: &[SensorSite],
 ) -> Result<()> {
-    let json = serde_json::to_string_pretty(report)?;
-    let tmp = a.out.with_extension("json.tmp");
-    std::fs::write(&tmp, json).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, &a.out).with_context(|| format!("writing {}", a.out.display()))?;
+    report.write(&a.out)?;
     println!("sensors: {}", a.out.display());
     if a.no_plots {
         return Ok(());

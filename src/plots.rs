@@ -12,7 +12,7 @@ use sera_scene::Scene;
 use sera_sensors::placement::FaceContacts;
 use sera_sensors::SensorSite;
 
-use crate::sensors_file::PlacementReport;
+use sera_sensors::SensorsFile;
 
 /// Registers a font for plot text once per process (shared with `sera-bench`'s figures).
 pub fn ensure_font() -> Result<()> {
@@ -154,7 +154,7 @@ fn face_plot(
 }
 
 /// Coverage (share of held-out and training events detected) against the number of sensors.
-fn coverage_plot(path: &Path, report: &PlacementReport) -> Result<()> {
+fn coverage_plot(path: &Path, report: &SensorsFile) -> Result<()> {
     let root = BitMapBackend::new(path, (900, 600)).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
     let n = report
@@ -225,7 +225,7 @@ fn coverage_plot(path: &Path, report: &PlacementReport) -> Result<()> {
 pub fn placement(
     scene: &Scene,
     dir: &Path,
-    report: &PlacementReport,
+    report: &SensorsFile,
     tagged: &[FaceContacts],
     paper: &[SensorSite],
     chosen: &[SensorSite],

@@ -11,7 +11,7 @@ use sera_bench::table::Summary;
 use sera_bench::{Episode, Experiment, Inputs, Method, OmniscientSettings, Shard};
 use sera_graph::Roadmap;
 use sera_scene::Scene;
-use sera_sensors::{face_centre_sites, SensorSite, SiteRecord, UltrasonicModel};
+use sera_sensors::{face_centre_sites, SensorSite, UltrasonicModel};
 use sera_sim::{Behaviour, EpisodeResult, Mode, Scenario, SeraSettings};
 
 /// Mode of operation (SPEC.md).
@@ -124,15 +124,10 @@ pub struct RunArgs {
 pub fn load_sites(scene: &Scene, path: Option<&PathBuf>) -> Result<Vec<SensorSite>> {
     match path {
         Some(p) => {
-            let v: serde_json::Value = serde_json::from_str(
-                &std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
-            )
-            .with_context(|| format!("parsing {}", p.display()))?;
-            let recs: Vec<SiteRecord> = serde_json::from_value(v["sensors"].clone())
-                .with_context(|| format!("{}: field 'sensors'", p.display()))?;
-            recs.iter()
-                .map(|r| SensorSite::from_record(scene, r).map_err(anyhow::Error::msg))
-                .collect()
+            let file = sera_sensors::SensorsFile::read(p)?;
+            Ok(file
+                .sites(scene)
+                .with_context(|| format!("{}: field 'sensors'", p.display()))?)
         }
         None => Ok(face_centre_sites(scene, 1)),
     }
@@ -353,7 +348,7 @@ impl Loaded {
     ) -> Result<Self> {
         let (_, card) =
             sera_vae::load(model).with_context(|| format!("loading model {}", model.display()))?;
-        let scene = crate::input::scene_of(&card)?;
+        let scene = crate::input::scene_of(&card, model)?;
         let needs = |f: fn(sera_bench::Needs) -> bool| methods.iter().any(|m| f(m.needs()));
         let roadmap = match graph {
             Some(g) => Some(load_roadmap(&scene, g)?),

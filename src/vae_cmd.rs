@@ -265,7 +265,7 @@ pub fn evaluate_vae(a: &EvaluateArgs) -> Result<()> {
     let (_, val) = split(n, card.train.validation_share, card.train.seed);
     let held_out = gather(&rows, w, &val);
     let (report, data) = evaluate(&vae, &held_out, &arms, a.grid);
-    let geometry = decoded_geometry_check(&vae, &card, &report)?;
+    let geometry = decoded_geometry_check(&vae, &card, &a.model, &report)?;
     let mut json_value = serde_json::to_value(&report)?;
     json_value["decoded_grid_geometry"] = serde_json::to_value(&geometry)?;
     let json = serde_json::to_string_pretty(&json_value)?;
@@ -337,9 +337,10 @@ pub struct GeometryCheck {
 fn decoded_geometry_check(
     vae: &sera_vae::Vae,
     card: &sera_vae::ModelCard,
+    dir: &Path,
     report: &sera_vae::eval::EvalReport,
 ) -> Result<GeometryCheck> {
-    let scene = crate::input::scene_of(card)?;
+    let scene = crate::input::scene_of(card, dir)?;
     let g = report.grid.clamp(2, 100);
     let z = sera_vae::eval::latent_grid(report.latent_box, g, vae.config.latent);
     let j = vae.config.joints;

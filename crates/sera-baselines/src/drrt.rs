@@ -28,7 +28,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use sera_sim::perception::Perception;
-use sera_sim::{Controller, ControllerStats, Observation, Separation, Telemetry};
+use sera_sim::{Controller, ControllerStats, Observation, Separation, SimError, Telemetry};
 
 use crate::follower::WaypointFollower;
 
@@ -120,11 +120,11 @@ impl DynamicRrtStar {
         model: Sensor,
         settings: Separation,
         rrt: DrrtSettings,
-    ) -> Result<Self, String> {
-        let a = scene
-            .arms
-            .get(arm)
-            .ok_or_else(|| format!("the scene has no arm {arm}"))?;
+    ) -> Result<Self, SimError> {
+        let a = scene.arms.get(arm).ok_or(SimError::NoArm {
+            arm,
+            arms: scene.arms.len(),
+        })?;
         let limits = a.robot.dof_limits();
         let perception = Perception::new(scene, arm, sites, model)?;
         let known = perception.known();

@@ -175,7 +175,8 @@ impl<'a> Inputs<'a> {
     ) -> Result<Box<dyn Controller + 'a>, BenchError> {
         let missing =
             |what: &str| BenchError::Invalid(format!("method {} needs {what}", method.name()));
-        let invalid = |e: String| BenchError::Invalid(format!("method {}: {e}", method.name()));
+        let invalid =
+            |e: sera_sim::SimError| BenchError::Invalid(format!("method {}: {e}", method.name()));
         Ok(match method {
             Method::Sera | Method::SeraPaper | Method::Oracle | Method::SeraJoint => {
                 let map = if method == Method::SeraJoint {
@@ -204,7 +205,7 @@ impl<'a> Inputs<'a> {
                             s
                         },
                     )
-                    .map_err(|e| invalid(e.to_string()))?,
+                    .map_err(invalid)?,
                 )
             }
             Method::Drrt => Box::new(

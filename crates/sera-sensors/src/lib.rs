@@ -7,6 +7,8 @@
 //! [`SensorArray`] adds the update period, noise and faults.
 
 pub mod array;
+pub mod error;
+pub mod file;
 pub mod placement;
 pub mod sensor;
 pub mod site;
@@ -14,6 +16,8 @@ pub mod tof;
 pub mod ultrasonic;
 
 pub use array::{Faults, NoiseBurst, Reading, SensorArray, Status};
+pub use error::SensorError;
+pub use file::{MethodReport, SensorsFile};
 pub use placement::{CollisionEvent, LinkContact, PlacementSettings};
 pub use sensor::{Echo, RangeSensor, Sensor, TargetFilter};
 pub use site::{face_centre_sites, link_faces, Face, SensorSite, SiteRecord};

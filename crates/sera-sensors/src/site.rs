@@ -11,6 +11,8 @@ use sera_robot::LinkId;
 use sera_scene::{Owner, Scene};
 use serde::{Deserialize, Serialize};
 
+use crate::error::SensorError;
+
 /// One face of a link's collision cuboid.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Face {
@@ -218,23 +220,37 @@ impl SensorSite {
     /// Rebuilds a site from its record.
     ///
     /// # Errors
-    /// A message naming the unknown arm or link.
-    pub fn from_record(scene: &Scene, r: &SiteRecord) -> Result<Self, String> {
+    /// [`SensorError`] naming the sensor and its unknown arm or link, or its bad pose.
+    pub fn from_record(scene: &Scene, r: &SiteRecord) -> Result<Self, SensorError> {
         let arm = scene
             .arms
             .iter()
             .position(|a| a.name == r.arm)
-            .ok_or_else(|| format!("sensor '{}': unknown arm '{}'", r.name, r.arm))?;
-        let link = scene.arms[arm]
-            .robot
-            .link_id(&r.link)
-            .map_err(|e| format!("sensor '{}': {e}", r.name))?;
+            .ok_or_else(|| SensorError::UnknownArm {
+                sensor: r.name.clone(),
+                arm: r.arm.clone(),
+                arms: scene
+                    .arms
+                    .iter()
+                    .map(|a| a.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            })?;
+        let link =
+            scene.arms[arm]
+                .robot
+                .link_id(&r.link)
+                .map_err(|source| SensorError::UnknownLink {
+                    sensor: r.name.clone(),
+                    source: Box::new(source),
+                })?;
         let q = nalgebra::Quaternion::new(r.xyzw[3], r.xyzw[0], r.xyzw[1], r.xyzw[2]);
         if !(q.norm() > 0.5 && r.xyz.iter().chain(&r.xyzw).all(|v| v.is_finite())) {
-            return Err(format!(
-                "sensor '{}': pose is not finite / quaternion is not unit",
-                r.name
-            ));
+            return Err(SensorError::BadPose {
+                sensor: r.name.clone(),
+                xyz: r.xyz,
+                xyzw: r.xyzw,
+            });
         }
         Ok(Self {
             name: r.name.clone(),

@@ -137,5 +137,64 @@ fn site_records_round_trip() {
     bad.link = "link9".into();
     assert!(sera_sensors::SensorSite::from_record(&scene, &bad)
         .unwrap_err()
+        .to_string()
         .contains("link9"));
+}
+
+/// `sensors.json` through its typed reader and writer: a written file reads back equal; a
+/// file holding only `sensors` is enough; a bad file is refused naming the file and line,
+/// an unknown arm naming the sensor and the arms there are, an empty list as such.
+#[test]
+fn sensors_files_round_trip_and_bad_ones_are_named() {
+    use sera_sensors::{SensorError, SensorsFile};
+    let scene = Scene::builtin("dual_manipulator_h").unwrap();
+    let dir = std::env::temp_dir().join(format!("sera-sensors-file-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let sites = candidates(&scene, 1, &PlacementSettings::default());
+    let file = SensorsFile {
+        data: "d".into(),
+        events: [3, 1],
+        sensors: sites.iter().step_by(50).map(|s| s.record(&scene)).collect(),
+        ..SensorsFile::default()
+    };
+    let p = dir.join("sensors.json");
+    file.write(&p).unwrap();
+    assert!(!dir.join("sensors.json.tmp").exists());
+    let back = SensorsFile::read(&p).unwrap();
+    // serde_json parses floats to within an ulp, not always to the same bits.
+    assert_eq!((back.data.as_str(), back.events), ("d", [3, 1]));
+    assert_eq!(back.sensors.len(), file.sensors.len());
+    for (a, b) in back.sensors.iter().zip(&file.sensors) {
+        assert_eq!((&a.name, &a.arm, &a.link), (&b.name, &b.arm, &b.link));
+        let close = |x: &[f64], y: &[f64]| x.iter().zip(y).all(|(p, q)| (p - q).abs() < 1e-15);
+        assert!(
+            close(&a.xyz, &b.xyz) && close(&a.xyzw, &b.xyzw),
+            "{a:?} vs {b:?}"
+        );
+    }
+    assert_eq!(back.sites(&scene).unwrap().len(), file.sensors.len());
+    // Only the sensors.
+    let only = serde_json::json!({ "sensors": file.sensors });
+    std::fs::write(&p, only.to_string()).unwrap();
+    assert_eq!(SensorsFile::read(&p).unwrap().sensors, back.sensors);
+    // Broken JSON: the file and the line.
+    std::fs::write(&p, "{\n  \"sensors\": [\n  oops\n]}").unwrap();
+    let e = SensorsFile::read(&p).unwrap_err();
+    assert!(matches!(e, SensorError::Json { .. }), "{e}");
+    assert!(
+        e.to_string().contains("sensors.json") && e.to_string().contains("line 3"),
+        "{e}"
+    );
+    // An arm the scene does not have.
+    let mut wrong = file.clone();
+    wrong.sensors[0].arm = "arm_9".into();
+    let e = wrong.sites(&scene).unwrap_err().to_string();
+    assert!(e.contains("arm_9") && e.contains("arm_1, arm_2"), "{e}");
+    // No sensor.
+    std::fs::write(&p, r#"{"sensors": []}"#).unwrap();
+    assert!(matches!(
+        SensorsFile::read(&p),
+        Err(SensorError::NoSensors { .. })
+    ));
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -146,11 +146,10 @@ impl<'a> SeraController<'a> {
         sites: Vec<SensorSite>,
         model: Sensor,
         settings: SeraSettings,
-    ) -> Result<Self, sera_graph::GraphError> {
+    ) -> Result<Self, crate::SimError> {
         let planner = Planner::new(roadmap, scene)?;
         let spheres = NodeSpheres::new(scene, roadmap);
-        let perception = Perception::new(scene, roadmap.arm, sites, model)
-            .map_err(sera_graph::GraphError::Invalid)?;
+        let perception = Perception::new(scene, roadmap.arm, sites, model)?;
         let budget = settings.search_budget;
         Ok(Self {
             planner,

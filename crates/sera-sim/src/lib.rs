@@ -7,6 +7,7 @@
 pub mod arm1;
 pub mod control;
 pub mod controller;
+pub mod error;
 pub mod perception;
 pub mod scenario;
 pub mod separation;
@@ -16,6 +17,7 @@ pub mod sim;
 pub use arm1::Arm1Motion;
 pub use control::{Controller, ControllerStats, Observation, Telemetry};
 pub use controller::SeraController;
+pub use error::SimError;
 pub use scenario::{generate, Adversary, Aim, Behaviour, Mode, Scenario};
 pub use separation::Separation;
 pub use settings::{Features, SeraSettings};

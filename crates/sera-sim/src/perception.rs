@@ -21,6 +21,7 @@ use sera_scene::{Owner, PairMask, QueryContext, Scene, SweptSettings};
 use sera_sensors::{Echo, Sensor, SensorSite, Status, TargetFilter};
 
 use crate::control::Observation;
+use crate::error::SimError;
 use crate::separation::Separation;
 
 /// A remembered obstacle point.
@@ -99,8 +100,14 @@ impl Perception {
         arm: usize,
         sites: Vec<SensorSite>,
         model: Sensor,
-    ) -> Result<Self, String> {
-        let known = Arc::new(scene.only_arm(arm).map_err(|e| e.to_string())?);
+    ) -> Result<Self, SimError> {
+        if arm >= scene.arms.len() {
+            return Err(SimError::NoArm {
+                arm,
+                arms: scene.arms.len(),
+            });
+        }
+        let known = Arc::new(scene.only_arm(arm)?);
         let arm_boxes = known
             .bodies
             .iter()

@@ -87,6 +87,29 @@ pub struct ModelCard {
     pub latent_box: Option<[f64; 4]>,
 }
 
+/// The scene a card names when its dataset recorded none (cards from before scenes had
+/// names, and models trained on rows from elsewhere).
+pub const DEFAULT_SCENE: &str = "builtin:dual_manipulator_h";
+
+impl ModelCard {
+    /// The scene the model's dataset was generated in: `provenance.dataset.scene` (a
+    /// `sera_scene::Scene::load` spec), [`DEFAULT_SCENE`] when the card records none.
+    ///
+    /// # Errors
+    /// [`VaeError::Format`] when the field is there but not a string (`dir`: the model's
+    /// directory, for the message).
+    pub fn scene_spec(&self, dir: &Path) -> Result<&str> {
+        match self.provenance.get("dataset").and_then(|d| d.get("scene")) {
+            None | Some(serde_json::Value::Null) => Ok(DEFAULT_SCENE),
+            Some(serde_json::Value::String(s)) => Ok(s),
+            Some(other) => Err(VaeError::Format {
+                path: dir.join(CONFIG_FILE),
+                message: format!("provenance.dataset.scene is {other}, not a scene spec string"),
+            }),
+        }
+    }
+}
+
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> VaeError + '_ {
     move |source| VaeError::Io {
         path: path.to_owned(),
@@ -393,4 +416,28 @@ pub fn load_checkpoint(dir: &Path) -> Result<(Vae, Vec<Moments>, Vae, Checkpoint
         });
     }
     Ok((current, moments, best, state))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_scene_spec_is_read_typed_with_a_default_and_a_named_error() {
+        let text = std::fs::read_to_string(
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/demo/model/config.json"),
+        )
+        .unwrap();
+        let mut card: ModelCard = serde_json::from_str(&text).unwrap();
+        let dir = Path::new("m");
+        assert_eq!(
+            card.scene_spec(dir).unwrap(),
+            card.provenance["dataset"]["scene"].as_str().unwrap()
+        );
+        card.provenance["dataset"]["scene"] = serde_json::json!(7);
+        let e = card.scene_spec(dir).unwrap_err().to_string();
+        assert!(e.contains("m/config.json") && e.contains("7"), "{e}");
+        card.provenance = serde_json::json!({});
+        assert_eq!(card.scene_spec(dir).unwrap(), DEFAULT_SCENE);
+    }
 }

@@ -28,7 +28,8 @@ use serde::{Deserialize, Serialize};
 
 use sera_sim::perception::Perception;
 use sera_sim::{
-    generate, Behaviour, Controller, ControllerStats, Mode, Observation, Separation, Telemetry,
+    generate, Behaviour, Controller, ControllerStats, Mode, Observation, Separation, SimError,
+    Telemetry,
 };
 
 use crate::follower::WaypointFollower;
@@ -295,8 +296,11 @@ impl<'a> MpnetController<'a> {
         model: Sensor,
         settings: Separation,
         seed: u64,
-    ) -> Result<Self, String> {
-        let arm = scene.arms.get(1).ok_or("the scene has no arm_2")?;
+    ) -> Result<Self, SimError> {
+        let arm = scene.arms.get(1).ok_or(SimError::NoArm {
+            arm: 1,
+            arms: scene.arms.len(),
+        })?;
         let perception = Perception::new(scene, 1, sites, model)?;
         Ok(Self {
             net,
