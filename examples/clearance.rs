@@ -9,7 +9,7 @@ use sera_scene::{PairMask, QueryContext, Scene, SweptSettings};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let scene = Scene::builtin("dual_manipulator_h")?;
-    let arm2 = &scene.arms[1];
+    let arm2 = &scene.arms[sera_scene::ADAPTIVE];
 
     // A target 0.2 m above the table, 0.25 m in front of arm_2's base (world frame).
     let target_in_world = nalgebra::Point3::new(0.45, 0.10, 0.20);

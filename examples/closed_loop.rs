@@ -75,7 +75,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
 
     // One closed-loop episode: arm_1 parks across arm_2's way, seen only by arm_2's sensors.
-    let sites = face_centre_sites(&scene, 1);
+    let sites = face_centre_sites(&scene, sera_scene::ADAPTIVE);
     let model: sera_sensors::Sensor = std::sync::Arc::new(UltrasonicModel::default());
     let scenario = generate(&scene, 3, Mode::A, Behaviour::Scripted);
     let mut controller = SeraController::new(

@@ -268,7 +268,7 @@ pub fn replan(a: &ReplanArgs) -> Result<ReplanReport> {
             }
         };
         // The closed loop, every control cycle timed.
-        let sites = sera_sensors::face_centre_sites(&scene, 1);
+        let sites = sera_sensors::face_centre_sites(&scene, sera_scene::ADAPTIVE);
         let model: sera_sensors::Sensor =
             std::sync::Arc::new(sera_sensors::UltrasonicModel::default());
         let (mut cycles, mut with_readings, mut loop_replans) =
@@ -508,7 +508,7 @@ pub fn generate(a: &GenerateBenchArgs) -> Result<GenerateReport> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(a.threads.unwrap_or(0))
         .build()?;
-    let generator = Generator::new(&scene, spec.clone());
+    let generator = Generator::new(&scene, spec.clone())?;
     let mut rates = Vec::new();
     let mut counts = Counts::default();
     for _ in 0..a.runs.max(1) {
@@ -575,7 +575,7 @@ pub fn sensors(a: &SensorsArgs) -> Result<SensorsReport> {
     use sera_sensors::{face_centre_sites, SensorArray, SensorSite, Status, UltrasonicModel};
     let scene = Scene::load(&a.scene)?;
     anyhow::ensure!(scene.arms.len() == 2, "bench sensors needs a two-arm scene");
-    let sites: Vec<SensorSite> = face_centre_sites(&scene, 1);
+    let sites: Vec<SensorSite> = face_centre_sites(&scene, sera_scene::ADAPTIVE);
     let n_sensors = sites.len();
     let mut array = SensorArray::new(
         sites,
@@ -583,7 +583,10 @@ pub fn sensors(a: &SensorsArgs) -> Result<SensorsReport> {
         a.seed,
     );
     let mut rng = ChaCha8Rng::seed_from_u64(a.seed);
-    let (arm1, arm2) = (&scene.arms[0].robot, &scene.arms[1].robot);
+    let (arm1, arm2) = (
+        &scene.arms[sera_scene::OTHER].robot,
+        &scene.arms[sera_scene::ADAPTIVE].robot,
+    );
     let pool: Vec<(Vec<f64>, Vec<f64>)> = (0..256)
         .map(|_| {
             (
@@ -695,7 +698,10 @@ pub fn geometry(a: &GeometryArgs) -> Result<GeometryReport> {
     );
     anyhow::ensure!(a.pool > 0, "--pool must be positive");
     let mut rng = ChaCha8Rng::seed_from_u64(a.seed);
-    let (arm1, arm2) = (&scene.arms[0].robot, &scene.arms[1].robot);
+    let (arm1, arm2) = (
+        &scene.arms[sera_scene::OTHER].robot,
+        &scene.arms[sera_scene::ADAPTIVE].robot,
+    );
     let pool: Vec<(Vec<f64>, Vec<f64>)> = (0..a.pool)
         .map(|_| {
             (
@@ -704,7 +710,7 @@ pub fn geometry(a: &GeometryArgs) -> Result<GeometryReport> {
             )
         })
         .collect();
-    let robot = &scene.arms[0].robot;
+    let robot = &scene.arms[sera_scene::OTHER].robot;
     let mut poses = vec![nalgebra::Isometry3::identity(); robot.links.len()];
     let n = pool.len();
     let fk_ns = time_ns(a.batches, 20_000, |i| {

@@ -516,7 +516,7 @@ fn report_parts(
         ..Section::default()
     });
     // Episodes.
-    let sites = sera_sensors::face_centre_sites(&scene, 1);
+    let sites = sera_sensors::face_centre_sites(&scene, sera_scene::ADAPTIVE);
     let mut replays = Vec::new();
     let mut rows = vec![
         "| mode | arm_1 | success | collision | timeout | T s (successes) | replans/episode |"

@@ -101,7 +101,7 @@ pub fn train(a: &TrainMpnetArgs) -> Result<()> {
         with_points
     );
     let grid = ObstacleGrid::over_statics(&scene, 1.0, [8, 6, 5]);
-    let dof = scene.arms[1].robot.dof();
+    let dof = scene.arms[sera_scene::ADAPTIVE].robot.dof();
     let mut samples = Samples {
         cells: grid.cells(),
         dof,

@@ -84,7 +84,7 @@ pub fn events(scene: &Scene, t: &Table, s: &PlacementSettings) -> Result<Events>
                 .collect::<Result<Vec<_>>>()
         })
         .collect::<Result<_>>()?;
-    let arm2 = &scene.arms[1].robot;
+    let arm2 = &scene.arms[sera_scene::ADAPTIVE].robot;
     let contact = |r: usize| -> Result<LinkContact> {
         Ok(LinkContact {
             link: arm2
@@ -176,10 +176,10 @@ pub fn run(a: &PlaceArgs) -> Result<()> {
         ev.train_contacts.len()
     );
     let model = UltrasonicModel::default();
-    let tagged = placement::tag_faces(&scene, 1, &ev.train_contacts);
-    let paper = placement::paper_sites(&scene, 1, &tagged, 3);
+    let tagged = placement::tag_faces(&scene, sera_scene::ADAPTIVE, &ev.train_contacts);
+    let paper = placement::paper_sites(&scene, sera_scene::ADAPTIVE, &tagged, 3);
     let paper_sites: Vec<SensorSite> = paper.iter().map(|(s, _)| s.clone()).collect();
-    let cands = placement::candidates(&scene, 1, &settings);
+    let cands = placement::candidates(&scene, sera_scene::ADAPTIVE, &settings);
     eprintln!(
         "scoring {} candidate sites and {} paper sites …",
         cands.len(),

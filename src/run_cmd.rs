@@ -129,7 +129,7 @@ pub fn load_sites(scene: &Scene, path: Option<&PathBuf>) -> Result<Vec<SensorSit
                 .sites(scene)
                 .with_context(|| format!("{}: field 'sensors'", p.display()))?)
         }
-        None => Ok(face_centre_sites(scene, 1)),
+        None => Ok(face_centre_sites(scene, sera_scene::ADAPTIVE)),
     }
 }
 
@@ -212,7 +212,7 @@ pub fn sites_of(scene: &Scene, sensors: Option<&PathBuf>, layout: &str) -> Resul
         (Some(_), _) | (None, "faces") => load_sites(scene, sensors)?,
         (None, "grid2" | "grid3") => sera_sensors::placement::candidates(
             scene,
-            1,
+            sera_scene::ADAPTIVE,
             &sera_sensors::PlacementSettings {
                 grid: if layout == "grid2" { 2 } else { 3 },
                 tilt_deg: 0.0,
@@ -274,14 +274,10 @@ pub fn split_wall_clock(episode: &mut serde_json::Value) -> serde_json::Value {
 /// A file that cannot be read, or a roadmap of another arm.
 pub fn load_roadmap(scene: &Scene, dir: &Path) -> Result<Roadmap> {
     let map = Roadmap::load(&dir.join("roadmap.safetensors"))?;
-    let n = scene.arms.len();
+    let adaptive = scene.arms.get(sera_scene::ADAPTIVE);
     anyhow::ensure!(
-        n > 0
-            && map.arm + 1 == n
-            && map
-                .nodes
-                .iter()
-                .all(|x| x.q.len() == scene.arms[n - 1].robot.dof()),
+        map.arm == sera_scene::ADAPTIVE
+            && adaptive.is_some_and(|a| map.nodes.iter().all(|x| x.q.len() == a.robot.dof())),
         "{}: the roadmap is not of arm_2 of scene {}",
         dir.display(),
         scene.name
@@ -366,7 +362,7 @@ impl Loaded {
             (Some(r), true) => {
                 let map = sera_graph::roadmap::joint_space_roadmap_of_size(
                     &scene,
-                    1,
+                    sera_scene::ADAPTIVE,
                     r.nodes.len(),
                     8,
                     seed,

@@ -354,7 +354,7 @@ fn decoded_geometry_check(
     let mut ctx = sera_scene::QueryContext::new(&scene);
     let (mut safe_n, mut safe_ok, mut coll_n, mut coll_ok, mut inside) =
         (0usize, 0usize, 0usize, 0usize, 0usize);
-    let split = scene.arms[0].robot.dof();
+    let split = scene.arms[sera_scene::OTHER].robot.dof();
     for k in 0..g * g {
         let q: Vec<f64> = joints[k * j..(k + 1) * j]
             .iter()

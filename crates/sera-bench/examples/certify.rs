@@ -28,7 +28,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         map.edges(),
         t.elapsed().as_secs_f64()
     );
-    let sites = face_centre_sites(&scene, 1);
+    let sites = face_centre_sites(&scene, sera_scene::ADAPTIVE);
     let model: sera_sensors::Sensor = std::sync::Arc::new(UltrasonicModel::default());
     for mode in [Mode::A, Mode::B] {
         for b in [Behaviour::Scripted, Behaviour::Random] {

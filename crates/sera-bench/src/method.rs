@@ -211,7 +211,7 @@ impl<'a> Inputs<'a> {
             Method::Drrt => Box::new(
                 DynamicRrtStar::new(
                     self.scene,
-                    1,
+                    sera_scene::ADAPTIVE,
                     self.sites.to_vec(),
                     self.model.clone(),
                     self.settings.separation.clone(),

@@ -44,7 +44,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 use sera_graph::plan::{segment_progress, segment_time};
 use sera_graph::roadmap::max_joint_change;
-use sera_scene::{PairMask, QueryContext, Scene, SweptSettings};
+use sera_scene::{PairMask, QueryContext, Scene, SweptSettings, ADAPTIVE};
 use sera_sim::sim::REACHED_M;
 use sera_sim::{Arm1Motion, Behaviour, Controller, ControllerStats, Observation, Scenario};
 use serde::{Deserialize, Serialize};
@@ -116,7 +116,7 @@ impl SpaceTimeMap {
     /// # Errors
     /// [`BenchError::Invalid`] when the scene has no arm_2 or no valid configuration.
     pub fn build(scene: &Scene, s: &OmniscientSettings) -> Result<Self, BenchError> {
-        let map = sera_graph::roadmap::joint_space_roadmap(scene, 1, s.samples, s.k, s.seed)
+        let map = sera_graph::roadmap::joint_space_roadmap(scene, ADAPTIVE, s.samples, s.k, s.seed)
             .map_err(|e| BenchError::Invalid(format!("omniscient roadmap: {e}")))?;
         let nodes: Vec<Vec<f64>> = map.nodes.into_iter().map(|n| n.q).collect();
         let mut adjacency = vec![Vec::new(); nodes.len()];
@@ -804,7 +804,7 @@ pub fn certify(
     if scenario.behaviour == Behaviour::Adversarial {
         return done(plan, 0, None, None, Some("arm_1 reacts to arm_2".into()), 0);
     }
-    let Ok(solo_scene) = scene.only_arm(1) else {
+    let Ok(solo_scene) = scene.only_arm(ADAPTIVE) else {
         return done(
             plan,
             0,
@@ -898,7 +898,7 @@ pub fn certify(
         for k in k0..=arrive {
             plan.at(f64::from(k + 1), &mut q2);
             ee_ctx.set_configuration(&[&q1, &q2]);
-            let ee = ee_ctx.link_poses(1)[scene.arms[1].end_link.0]
+            let ee = ee_ctx.link_poses(ADAPTIVE)[scene.arms[ADAPTIVE].end_link.0]
                 .translation
                 .vector;
             if (ee - goal_xyz).norm() <= REACHED_M {

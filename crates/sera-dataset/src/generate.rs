@@ -37,8 +37,9 @@ use nalgebra::{Point3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use sera_robot::{IkSettings, IkSolver, IkTarget};
-use sera_scene::{PairMask, QueryContext, Scene};
+use sera_scene::{PairMask, QueryContext, Scene, TaskRegion, ADAPTIVE, OTHER};
 
+use crate::error::DatasetError;
 use crate::spec::DatasetSpec;
 use crate::table::{Column, ColumnData, ColumnType, Table};
 
@@ -123,34 +124,33 @@ pub struct Generator<'s> {
     scene: &'s Scene,
     spec: DatasetSpec,
     iks: Vec<IkSolver<'s>>,
-}
-
-/// The touch frame of SPEC.md in world coordinates: x, y ranges between the bases and the
-/// target heights above the table.
-fn touch_frame(scene: &Scene) -> ([f64; 2], [f64; 2], [f64; 2]) {
-    let a = scene.arms[0].world_from_base.translation.vector;
-    let b = scene.arms[1].world_from_base.translation.vector;
-    let c = (a + b) * 0.5;
-    (
-        [c.x - 0.20, c.x + 0.20],
-        [c.y - 0.30, c.y + 0.30],
-        [0.05, 0.30],
-    )
+    /// The scene's touch frame.
+    region: TaskRegion,
 }
 
 impl<'s> Generator<'s> {
     /// A generator for a two-arm scene.
     ///
-    /// # Panics
-    /// When the scene does not have two arms (checked by [`crate::run`] first).
-    pub fn new(scene: &'s Scene, spec: DatasetSpec) -> Self {
-        assert_eq!(scene.arms.len(), 2, "datasets need a two-arm scene");
+    /// # Errors
+    /// [`DatasetError::Setting`] when the scene is not a two-arm scene (it has no touch
+    /// frame to draw conflicting targets from).
+    pub fn new(scene: &'s Scene, spec: DatasetSpec) -> Result<Self, DatasetError> {
+        let region = scene.task_region().map_err(|e| DatasetError::Setting {
+            field: "scene",
+            value: scene.name.clone(),
+            message: e.to_string(),
+        })?;
         let iks = scene
             .arms
             .iter()
             .map(|a| IkSolver::new(&a.robot, a.end_link))
             .collect();
-        Self { scene, spec, iks }
+        Ok(Self {
+            scene,
+            spec,
+            iks,
+            region,
+        })
     }
 
     /// The settings.
@@ -162,8 +162,8 @@ impl<'s> Generator<'s> {
         let arms = &self.scene.arms;
         let mut last = [Vec::new(), Vec::new()];
         for _ in 0..200 {
-            let q1 = arms[0].robot.random_configuration(rng);
-            let q2 = arms[1].robot.random_configuration(rng);
+            let q1 = arms[OTHER].robot.random_configuration(rng);
+            let q2 = arms[ADAPTIVE].robot.random_configuration(rng);
             if !ctx.in_collision_with(&[&q1, &q2], PairMask::ALL) {
                 return [q1, q2];
             }
@@ -206,7 +206,7 @@ impl<'s> Generator<'s> {
             joints: vec![Vec::with_capacity(rows_wanted); n_joint_cols],
             ..Rows::default()
         };
-        let (fx, fy, fz) = touch_frame(scene);
+        let (fx, fy, fz) = self.region.ranges();
         let mut local_motion: i64 = 0;
         let mut count = 0usize;
         while count < rows_wanted {
@@ -218,7 +218,7 @@ impl<'s> Generator<'s> {
                     rng.random_range(fy[0]..=fy[1]),
                     rng.random_range(fz[0]..=fz[1]),
                 );
-                for (arm, start) in [(0, &s1), (1, &s2)] {
+                for (arm, start) in [(OTHER, &s1), (ADAPTIVE, &s2)] {
                     let r = spec.conflict_spread_m * 0.5;
                     let offset = Vector3::new(
                         rng.random_range(-r..=r),
@@ -230,8 +230,9 @@ impl<'s> Generator<'s> {
                 }
             }
             let [t1, t2] = targets;
-            let t1 = t1.unwrap_or_else(|| scene.arms[0].robot.random_configuration(&mut rng));
-            let t2 = t2.unwrap_or_else(|| scene.arms[1].robot.random_configuration(&mut rng));
+            let t1 = t1.unwrap_or_else(|| scene.arms[OTHER].robot.random_configuration(&mut rng));
+            let t2 =
+                t2.unwrap_or_else(|| scene.arms[ADAPTIVE].robot.random_configuration(&mut rng));
             let dur = |a: &[f64], b: &[f64]| {
                 a.iter()
                     .zip(b)

@@ -227,7 +227,7 @@ pub fn generate(
             .sum(),
     );
     progress(done.load(Ordering::Relaxed), total_rows);
-    let generator = Generator::new(scene, spec.clone());
+    let generator = Generator::new(scene, spec.clone())?;
     let columns = schema(scene);
     (c0..c1).into_par_iter().try_for_each(|k| -> Result<()> {
         let path = part_path(k);

@@ -52,7 +52,7 @@ fn run_with_threads(threads: usize, out: &Path, spec: &DatasetSpec, format: Form
 fn samples_are_what_the_docs_say() {
     let scene = Scene::builtin("dual_manipulator_h").unwrap();
     let s = spec(3000);
-    let g = Generator::new(&scene, s.clone());
+    let g = Generator::new(&scene, s.clone()).unwrap();
     let mut t = g.chunk(0);
     t.append(&g.chunk(1));
     assert_eq!(t.rows(), 1000);
@@ -177,7 +177,7 @@ fn an_interrupted_run_resumes_to_the_same_bytes() {
     let out = tmp("resume");
     let parts = out.join(".parts");
     std::fs::create_dir_all(&parts).unwrap();
-    let g = Generator::new(&scene, s.clone());
+    let g = Generator::new(&scene, s.clone()).unwrap();
     let cols = schema(&scene);
     for k in [0u64, 3] {
         let mut w = TableWriter::create(
@@ -226,4 +226,30 @@ fn an_interrupted_run_resumes_to_the_same_bytes() {
         .unwrap_err()
         .to_string()
         .contains("other settings"));
+}
+
+/// The dataset follows roles, not the file's order: the built-in scene with its two arms
+/// swapped in the file (roles kept) generates the same rows, arm_1 (role `other`) first.
+#[test]
+fn a_scene_file_with_its_arms_swapped_generates_the_same_rows() {
+    let builtin = Scene::builtin("dual_manipulator_h").unwrap();
+    let t = sera_scene::DUAL_MANIPULATOR_H_TOML;
+    let a1 = t.find("[[arm]]\nname = \"arm_1\"").unwrap();
+    let a2 = t.find("[[arm]]\nname = \"arm_2\"").unwrap();
+    let end = t.find("# Table top").unwrap();
+    let text = format!("{}{}{}{}", &t[..a1], &t[a2..end], &t[a1..a2], &t[end..]);
+    let swapped = Scene::from_toml_str(&text, "swapped.toml", None).unwrap();
+    let s = spec(600);
+    let a = Generator::new(&builtin, s.clone()).unwrap().chunk(0);
+    let b = Generator::new(&swapped, s).unwrap().chunk(0);
+    assert_eq!(a.rows(), b.rows());
+    for name in [
+        "arm_1_joint1",
+        "arm_2_joint6",
+        "clearance_m",
+        "contact_link_x",
+    ] {
+        assert_eq!(a.f64s(name).unwrap(), b.f64s(name).unwrap(), "{name}");
+    }
+    assert_eq!(a.i32s("flag").unwrap(), b.i32s("flag").unwrap());
 }

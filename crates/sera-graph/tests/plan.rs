@@ -226,7 +226,8 @@ fn small_vae(scene: &Scene, latent: usize, epochs: usize) -> sera_vae::FitOutcom
             chunk_rows: 3000,
             ..DatasetSpec::default()
         },
-    );
+    )
+    .unwrap();
     let mut t = g.chunk(0);
     t.append(&g.chunk(1));
     let names: Vec<String> = scene

@@ -38,7 +38,8 @@ pub use error::{Result, SceneError};
 pub use export::{export_shapes, ShapeExport};
 pub use query::{Clearance, ClosestPair, QueryContext};
 pub use scene::{
-    Arm, ArmEntry, BoxEntry, CollisionEntry, LinkRef, Pair, PairKind, PairMask, Scene, SceneFile,
-    StaticBox, BUILTIN_SCENES, DUAL_MANIPULATOR_H_TOML,
+    Arm, ArmEntry, BoxEntry, CollisionEntry, LinkRef, Pair, PairKind, PairMask, Role, Scene,
+    SceneFile, StaticBox, TaskEntry, TaskRegion, ADAPTIVE, BUILTIN_SCENES, DUAL_MANIPULATOR_H_TOML,
+    OTHER,
 };
 pub use swept::{SweptOutcome, SweptSettings};

@@ -152,6 +152,70 @@ pub struct SceneFile {
     /// Collision settings.
     #[serde(default)]
     pub collision: CollisionEntry,
+    /// The shared task: where targets and touches are drawn (two-arm scenes).
+    #[serde(default)]
+    pub task: Option<TaskEntry>,
+}
+
+/// What an arm does in a two-arm scene: `other` moves on its own (the paper's arm_1, which
+/// sera never drives), `adaptive` is the arm sera drives around it (arm_2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Role {
+    /// Moves on its own, oblivious of the other arm.
+    Other,
+    /// Driven by sera: senses the other arm and keeps away from it.
+    Adaptive,
+}
+
+/// Index in [`Scene::arms`] of the arm whose [`Role`] is `other` in a two-arm scene: the
+/// loader orders the arms by role, so that code can name the role instead of counting.
+pub const OTHER: usize = 0;
+/// Index in [`Scene::arms`] of the arm whose [`Role`] is `adaptive` in a two-arm scene.
+pub const ADAPTIVE: usize = 1;
+
+/// The `[task]` table: the touch frame (SPEC.md) — a box of half sizes `region_half` (m)
+/// around `region_centre` in x, y, between heights `region_z` above the table.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TaskEntry {
+    /// Centre of the frame in x, y (m); default: midway between the two arms' bases.
+    #[serde(default)]
+    pub region_centre: Option<[f64; 2]>,
+    /// Half sizes in x, y (m); default 0.20 × 0.30.
+    #[serde(default = "TaskRegion::default_half")]
+    pub region_half: [f64; 2],
+    /// Heights (m); default 0.05–0.30.
+    #[serde(default = "TaskRegion::default_z")]
+    pub region_z: [f64; 2],
+}
+
+/// Where the task happens: the touch frame both dataset generation and scenarios draw
+/// their target and touch points from.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TaskRegion {
+    /// Centre in x, y (m).
+    pub centre: [f64; 2],
+    /// Half sizes in x, y (m).
+    pub half: [f64; 2],
+    /// Lowest and highest height (m).
+    pub z: [f64; 2],
+}
+
+impl TaskRegion {
+    fn default_half() -> [f64; 2] {
+        [0.20, 0.30]
+    }
+    fn default_z() -> [f64; 2] {
+        [0.05, 0.30]
+    }
+
+    /// The x, y and z ranges.
+    pub fn ranges(&self) -> ([f64; 2], [f64; 2], [f64; 2]) {
+        let [cx, cy] = self.centre;
+        let [hx, hy] = self.half;
+        ([cx - hx, cx + hx], [cy - hy, cy + hy], self.z)
+    }
 }
 
 /// One `[[arm]]` of a scene file.
@@ -171,6 +235,10 @@ pub struct ArmEntry {
     /// End-effector link (default: the deepest link).
     #[serde(default)]
     pub end_link: Option<String>,
+    /// What the arm does in a two-arm scene (default: the first `other`, the second
+    /// `adaptive`; one given, the other arm takes the other role).
+    #[serde(default)]
+    pub role: Option<Role>,
 }
 
 /// One `[[box]]` of a scene file.
@@ -219,6 +287,8 @@ pub struct Scene {
     pub pairs: Vec<Pair>,
     /// Pairs excluded from checking, with the reason (`adjacent`, `base`, `allowed`).
     pub excluded: Vec<(LinkRef, LinkRef, &'static str)>,
+    /// The touch frame of a two-arm scene (arms ordered by role: [`OTHER`], [`ADAPTIVE`]).
+    pub task: Option<TaskRegion>,
 }
 
 fn isometry(xyz: [f64; 3], rpy: [f64; 3]) -> Isometry3<f64> {
@@ -305,10 +375,12 @@ impl Scene {
                 .map(|p| resolve(p))
                 .collect(),
         };
+        let order = Self::role_order(f, file)?;
         let mut names = HashSet::new();
         let mut loaded: Vec<(String, Arc<RobotModel>)> = Vec::new();
         let mut arms = Vec::new();
-        for (i, a) in f.arms.iter().enumerate() {
+        for i in order {
+            let a = &f.arms[i];
             if !names.insert(a.name.clone()) {
                 return Err(invalid(
                     format!("arm[{i}].name"),
@@ -383,6 +455,7 @@ impl Scene {
                 world_from_box: isometry(b.xyz, b.rpy),
             });
         }
+        let task = Self::task_of(f, &arms, file)?;
         Self::assemble(
             f.name.clone(),
             arms,
@@ -390,7 +463,105 @@ impl Scene {
             &f.collision.allowed,
             f.collision.mesh_mode,
             file,
+            task,
         )
+    }
+
+    /// The order the file's arms are built in: by [`Role`] in a two-arm scene.
+    fn role_order(f: &SceneFile, file: &str) -> Result<Vec<usize>> {
+        let invalid = |field: String, message: String| SceneError::Invalid {
+            scene: file.to_owned(),
+            field,
+            message,
+        };
+        let roles: Vec<Option<Role>> = f.arms.iter().map(|a| a.role).collect();
+        if f.arms.len() != 2 {
+            if let Some(i) = roles.iter().position(Option::is_some) {
+                return Err(invalid(
+                    format!("arm[{i}].role"),
+                    format!("roles need a two-arm scene (this one has {})", f.arms.len()),
+                ));
+            }
+            return Ok((0..f.arms.len()).collect());
+        }
+        match (roles[0], roles[1]) {
+            (Some(a), Some(b)) if a == b => Err(invalid(
+                "arm[1].role".into(),
+                format!("both arms are '{a:?}': one must be other, one adaptive"),
+            )),
+            (Some(Role::Adaptive), _) | (_, Some(Role::Other)) => Ok(vec![1, 0]),
+            _ => Ok(vec![0, 1]),
+        }
+    }
+
+    /// The touch frame of a two-arm scene (`arms` ordered by role).
+    fn task_of(f: &SceneFile, arms: &[Arm], file: &str) -> Result<Option<TaskRegion>> {
+        let invalid = |field: &str, message: String| SceneError::Invalid {
+            scene: file.to_owned(),
+            field: field.into(),
+            message,
+        };
+        if arms.len() != 2 {
+            return match f.task {
+                Some(_) => Err(invalid(
+                    "task",
+                    format!("a task needs a two-arm scene (this one has {})", arms.len()),
+                )),
+                None => Ok(None),
+            };
+        }
+        let a = arms[OTHER].world_from_base.translation.vector;
+        let b = arms[ADAPTIVE].world_from_base.translation.vector;
+        let c = (a + b) * 0.5;
+        let region = match &f.task {
+            None => TaskRegion {
+                centre: [c.x, c.y],
+                half: TaskRegion::default_half(),
+                z: TaskRegion::default_z(),
+            },
+            Some(t) => TaskRegion {
+                centre: t.region_centre.unwrap_or([c.x, c.y]),
+                half: t.region_half,
+                z: t.region_z,
+            },
+        };
+        let [cx, cy] = region.centre;
+        if ![cx, cy]
+            .iter()
+            .chain(&region.half)
+            .chain(&region.z)
+            .all(|v| v.is_finite())
+        {
+            return Err(invalid(
+                "task",
+                format!("{region:?}: values must be finite"),
+            ));
+        }
+        if region.half.iter().any(|&h| h < 0.0) || region.z[0] > region.z[1] {
+            return Err(invalid(
+                "task",
+                format!(
+                    "region_half {:?} must not be negative and region_z {:?} must rise",
+                    region.half, region.z
+                ),
+            ));
+        }
+        Ok(Some(region))
+    }
+
+    /// The touch frame.
+    ///
+    /// # Errors
+    /// [`SceneError::Invalid`] when the scene is not a two-arm scene (which has none).
+    pub fn task_region(&self) -> Result<TaskRegion> {
+        self.task.ok_or_else(|| SceneError::Invalid {
+            scene: self.name.clone(),
+            field: "task".into(),
+            message: format!(
+                "a task (roles, touch frame) needs a two-arm scene; this one has {} arm(s)",
+                self.arms.len()
+            ),
+        })
     }
 
     fn assemble(
@@ -400,6 +571,7 @@ impl Scene {
         allowed: &[[String; 2]],
         mesh_mode: MeshMode,
         file: &str,
+        task: Option<TaskRegion>,
     ) -> Result<Self> {
         let mut bodies = Vec::new();
         for (ai, arm) in arms.iter_mut().enumerate() {
@@ -449,6 +621,7 @@ impl Scene {
             bodies,
             pairs: Vec::new(),
             excluded: Vec::new(),
+            task,
         };
         let mut allowed_set = HashSet::new();
         for (i, [a, b]) in allowed.iter().enumerate() {
@@ -620,6 +793,7 @@ impl Scene {
             &allowed,
             MeshMode::ConvexHull,
             &self.name,
+            None,
         )
     }
 

@@ -11,7 +11,7 @@
 use nalgebra::{Point3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use sera_scene::{QueryContext, Scene};
+use sera_scene::{QueryContext, Scene, ADAPTIVE, OTHER};
 
 use crate::scenario::{reach, Aim, Behaviour, Scenario};
 
@@ -130,8 +130,8 @@ impl Arm1Motion {
         };
         ctx.set_configuration(&[q1, q2]);
         let scene = ctx.scene();
-        let arm2 = &scene.arms[1];
-        let ee = ctx.link_poses(1)[arm2.end_link.0].translation.vector;
+        let arm2 = &scene.arms[ADAPTIVE];
+        let ee = ctx.link_poses(ADAPTIVE)[arm2.end_link.0].translation.vector;
         let velocity = self
             .last_ee
             .map_or(Vector3::zeros(), |e| (ee - e) / self.dt);
@@ -142,10 +142,10 @@ impl Arm1Motion {
                 Aim::Ahead { lead_s } => ee + velocity * *lead_s,
                 Aim::Link { .. } => self
                     .aim_link
-                    .map_or(ee, |l| ctx.link_poses(1)[l].translation.vector),
+                    .map_or(ee, |l| ctx.link_poses(ADAPTIVE)[l].translation.vector),
             };
             let p = Point3::new(aim.x, aim.y, aim.z.max(0.03));
-            if let Some(q) = reach(scene, 0, &p, q1, self.rng.random()) {
+            if let Some(q) = reach(scene, OTHER, &p, q1, self.rng.random()) {
                 self.goal = q;
             }
         }

@@ -5,7 +5,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use sera_graph::roadmap::max_joint_change;
 use sera_robot::{IkSettings, IkSolver, IkTarget};
-use sera_scene::{PairMask, QueryContext, Scene, SweptSettings};
+use sera_scene::{PairMask, QueryContext, Scene, SweptSettings, TaskRegion, ADAPTIVE, OTHER};
 use serde::{Deserialize, Serialize};
 
 /// Mode A: one target per arm; mode B: a sequence of three.
@@ -155,15 +155,14 @@ impl Scenario {
     }
 }
 
-/// A point of the touch frame (SPEC.md): 0.40 × 0.60 m between the bases, 0.05–0.30 m up.
-pub fn touch_point(scene: &Scene, rng: &mut impl Rng) -> Point3<f64> {
-    let a = scene.arms[0].world_from_base.translation.vector;
-    let b = scene.arms[1].world_from_base.translation.vector;
-    let c = (a + b) * 0.5;
+/// A point of the scene's touch frame ([`Scene::task_region`]; SPEC.md: 0.40 × 0.60 m
+/// between the bases, 0.05–0.30 m up).
+pub fn touch_point(region: &TaskRegion, rng: &mut impl Rng) -> Point3<f64> {
+    let ([cx, cy], [hx, hy], [z0, z1]) = (region.centre, region.half, region.z);
     Point3::new(
-        c.x + rng.random_range(-0.20..=0.20),
-        c.y + rng.random_range(-0.30..=0.30),
-        rng.random_range(0.05..=0.30),
+        cx + rng.random_range(-hx..=hx),
+        cy + rng.random_range(-hy..=hy),
+        rng.random_range(z0..=z1),
     )
 }
 
@@ -235,7 +234,7 @@ fn line_clearance(
             for (x, (u, v)) in q.iter_mut().zip(a.iter().zip(b)) {
                 *x = u + s * (v - u);
             }
-            let qs: [&[f64]; 2] = if arm == 1 { [q1, &q] } else { [&q, q1] };
+            let qs: [&[f64]; 2] = if arm == ADAPTIVE { [q1, &q] } else { [&q, q1] };
             ctx.clearance_with(&qs, PairMask::ARM_ARM).distance_m
         })
         .fold(f64::INFINITY, f64::min)
@@ -282,6 +281,10 @@ pub const MAX_DRAWS: u32 = 64;
 /// still, its start) is drawn again, and a seed whose draw cannot be completed is redrawn from a stream derived
 /// from it (`redraws` counts them; the first draw is the seed's own stream). The
 /// adversary's parameters come from a stream of their own, so they never change the rest.
+///
+/// # Panics
+/// When the scene is not a two-arm scene (it has no roles and touch frame: callers check
+/// [`Scene::task_region`] where the scene is loaded).
 pub fn generate(scene: &Scene, seed: u64, mode: Mode, behaviour: Behaviour) -> Scenario {
     for redraw in 0..MAX_DRAWS {
         let (sc, complete) = draw(scene, seed, redraw, mode, behaviour);
@@ -314,6 +317,9 @@ fn draw(
     mode: Mode,
     behaviour: Behaviour,
 ) -> (Scenario, bool) {
+    let region = scene
+        .task_region()
+        .expect("scenarios need a two-arm scene (its task region)");
     let mut rng = stream(seed, 0, redraw);
     let n = Scenario::targets_of(mode);
     let q1_start = vec![-1.2, -0.3, 0.6, 0.0, 0.3, 0.0];
@@ -324,21 +330,21 @@ fn draw(
     let mut prev1 = q1_start.clone();
     let mut ctx = QueryContext::new(scene);
     let reacher = Reacher::new(scene);
-    let solo2_scene = scene.only_arm(1).ok();
+    let solo2_scene = scene.only_arm(ADAPTIVE).ok();
     let mut solo2 = QueryContext::new(solo2_scene.as_ref().unwrap_or(scene));
     let ee = |q: &[f64]| -> Point3<f64> {
-        let poses = scene.arms[1].robot.fk(q).unwrap_or_default();
+        let poses = scene.arms[ADAPTIVE].robot.fk(q).unwrap_or_default();
         let local = poses
-            .get(scene.arms[1].end_link.0)
+            .get(scene.arms[ADAPTIVE].end_link.0)
             .map(|p| p.translation.vector)
             .unwrap_or_default();
-        scene.arms[1].world_from_base * Point3::from(local)
+        scene.arms[ADAPTIVE].world_from_base * Point3::from(local)
     };
     let mut tries = 0;
     while arm2_targets.len() < n && tries < 400 {
         tries += 1;
-        let p = touch_point(scene, &mut rng);
-        let Some(q) = reacher.reach(1, &p, &prev, rng.random()) else {
+        let p = touch_point(&region, &mut rng);
+        let Some(q) = reacher.reach(ADAPTIVE, &p, &prev, rng.random()) else {
             continue;
         };
         // arm_2's straight leg itself is free of the table and of itself: only arm_1 is
@@ -369,7 +375,7 @@ fn draw(
                 m.y + rng.random_range(-0.03..0.03),
                 m.z.max(0.06) + rng.random_range(-0.03..0.03),
             );
-            let Some(q1) = reacher.reach(0, &near, &prev1, rng.random()) else {
+            let Some(q1) = reacher.reach(OTHER, &near, &prev1, rng.random()) else {
                 continue;
             };
             let at_goal = clearance(&mut ctx, &q1, &q);
@@ -407,8 +413,8 @@ fn draw(
     let mut tries = 0;
     while arm1_random.len() < arm2_targets.len() && tries < 400 {
         tries += 1;
-        let p = touch_point(scene, &mut rng1);
-        let Some(q1) = reacher.reach(0, &p, &from1, rng1.random()) else {
+        let p = touch_point(&region, &mut rng1);
+        let Some(q1) = reacher.reach(OTHER, &p, &from1, rng1.random()) else {
             continue;
         };
         if arm2_targets
@@ -478,15 +484,15 @@ fn adversary(
     q2_start: &[f64],
     q1_start: &[f64],
 ) -> Option<Adversary> {
-    let solo1 = scene.only_arm(0).ok()?;
+    let solo1 = scene.only_arm(OTHER).ok()?;
     let mut own = QueryContext::new(&solo1);
     let mut ctx = QueryContext::new(scene);
-    let limits: Vec<(f64, f64)> = scene.arms[0]
+    let limits: Vec<(f64, f64)> = scene.arms[OTHER]
         .robot
         .dof_joints
         .iter()
         .map(|j| {
-            let l = &scene.arms[0].robot.joints[j.0].limits;
+            let l = &scene.arms[OTHER].robot.joints[j.0].limits;
             (l.lower, l.upper)
         })
         .collect();
@@ -522,7 +528,7 @@ fn adversary(
     }
     let links: Vec<String> = ["link3", "link4", "link5", "link6"]
         .iter()
-        .filter(|l| scene.arms[1].robot.link_id(l).is_ok())
+        .filter(|l| scene.arms[ADAPTIVE].robot.link_id(l).is_ok())
         .map(|l| l.to_string())
         .collect();
     let aim = match rng.random_range(0..3) {

@@ -7,7 +7,7 @@
 //! table or itself; **timeout** when a target is not reached within its time limit.
 //! **T** = compute time of plans and replans (wall clock) + simulated execution time.
 
-use sera_scene::{PairMask, QueryContext, Scene, SweptSettings};
+use sera_scene::{PairMask, QueryContext, Scene, SweptSettings, ADAPTIVE, OTHER};
 use sera_sensors::{Reading, Sensor, SensorArray, SensorSite};
 use serde::{Deserialize, Serialize};
 
@@ -179,8 +179,8 @@ pub fn run_episode(
     log_every: usize,
 ) -> EpisodeResult {
     let mut sensors = SensorArray::new(sites.to_vec(), model.clone(), scenario.seed);
-    let arm2 = &scene.arms[1];
-    let solo2 = scene.only_arm(1).ok();
+    let arm2 = &scene.arms[ADAPTIVE];
+    let solo2 = scene.only_arm(ADAPTIVE).ok();
     let mut ctx = QueryContext::new(scene);
     let mut arm1 = Arm1Motion::new(scene, scenario);
     let mut q1 = scenario.q1_start.clone();
@@ -205,7 +205,7 @@ pub fn run_episode(
     // when a sensor last heard each of arm_1's links.
     let window = (FAULT_WINDOW_S / dt).round().max(1.0) as usize;
     let mut rates: std::collections::VecDeque<f64> = std::collections::VecDeque::new();
-    let mut heard_at = vec![f64::NEG_INFINITY; scene.arms[0].robot.links.len()];
+    let mut heard_at = vec![f64::NEG_INFINITY; scene.arms[OTHER].robot.links.len()];
     let (outcome, contact) = loop {
         // arm_1: toward its goal at the speed limit; behaviours pick the next goal.
         let q1_before = q1.clone();
@@ -218,7 +218,7 @@ pub fn run_episode(
             if r.range_m.is_some() && !lit.contains(&r.sensor) {
                 lit.push(r.sensor);
             }
-            if let Some(sera_scene::Owner::Arm { arm: 0, link }) =
+            if let Some(sera_scene::Owner::Arm { arm: OTHER, link }) =
                 sensors.heard_body(r.sensor).map(|b| scene.bodies[b].owner)
             {
                 heard_at[link.0] = t;
@@ -284,12 +284,12 @@ pub fn run_episode(
         let contact = hit.map(|(a, b, s)| {
             let t_s = t_step + s * dt;
             let speed = rates.iter().copied().fold(0.0, f64::max);
-            let arm1_name = &scene.arms[0].name;
+            let arm1_name = &scene.arms[OTHER].name;
             let heard_before = [&a, &b]
                 .into_iter()
                 .find(|r| r.arm.as_deref() == Some(arm1_name.as_str()))
                 .map(|r| {
-                    scene.arms[0]
+                    scene.arms[OTHER]
                         .robot
                         .link_id(&r.name)
                         .is_ok_and(|l| heard_at[l.0] >= t_s - HEARD_WINDOW_S)
@@ -333,7 +333,7 @@ pub fn run_episode(
         }
         // Target reached?
         ctx.set_configuration(&[&q1, &q2]);
-        let ee = ctx.link_poses(1)[arm2.end_link.0].translation.vector;
+        let ee = ctx.link_poses(ADAPTIVE)[arm2.end_link.0].translation.vector;
         if (ee - nalgebra::Vector3::from(*goal_xyz)).norm() <= REACHED_M {
             target += 1;
             target_t0 = t;

@@ -22,7 +22,7 @@ use super::{Mpnet, NeuralPlanner, PlanSettings, RrtSettings, Validity};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use sera_graph::roadmap::distance;
-use sera_scene::{PairMask, QueryContext, Scene, SweptSettings};
+use sera_scene::{PairMask, QueryContext, Scene, SweptSettings, ADAPTIVE};
 use sera_sensors::{Sensor, SensorArray, SensorSite};
 use serde::{Deserialize, Serialize};
 
@@ -221,7 +221,7 @@ pub fn demonstration(
         return None;
     }
     // What the sensors show from there (two reads, so the approach rates start).
-    let mut perception = Perception::new(scene, 1, sites.to_vec(), model.clone()).ok()?;
+    let mut perception = Perception::new(scene, ADAPTIVE, sites.to_vec(), model.clone()).ok()?;
     let mut array = SensorArray::new(sites.to_vec(), model.clone(), seed);
     ctx.set_configuration(&[&q1, &start]);
     let mut readings = Vec::new();
@@ -241,7 +241,7 @@ pub fn demonstration(
         perception.sense(&obs, &settings);
     }
     let points = perception.points_xyz();
-    let limits = scene.arms[1].robot.dof_limits();
+    let limits = scene.arms[ADAPTIVE].robot.dof_limits();
     let raw = rrt_connect(&start, &goal, &limits, &mut truth, &s.expert, &mut rng)?;
     let short = shortcut(&raw, &mut truth, s.shortcut_tries, &mut rng);
     let path = resample(&contract(&short, &mut truth), s.step_rad);
@@ -285,7 +285,7 @@ const RETRY_S: f64 = 0.25;
 const STUCK_S: f64 = 0.5;
 
 impl<'a> MpnetController<'a> {
-    /// An MPNet controller of arm_2 (`scene.arms[1]`) with `net`, seeded by `seed`.
+    /// An MPNet controller of the scene's adaptive arm (arm_2, [`ADAPTIVE`]) with `net`, seeded by `seed`.
     ///
     /// # Errors
     /// When the scene has no arm_2.
@@ -297,11 +297,11 @@ impl<'a> MpnetController<'a> {
         settings: Separation,
         seed: u64,
     ) -> Result<Self, SimError> {
-        let arm = scene.arms.get(1).ok_or(SimError::NoArm {
-            arm: 1,
+        let arm = scene.arms.get(ADAPTIVE).ok_or(SimError::NoArm {
+            arm: ADAPTIVE,
             arms: scene.arms.len(),
         })?;
-        let perception = Perception::new(scene, 1, sites, model)?;
+        let perception = Perception::new(scene, ADAPTIVE, sites, model)?;
         Ok(Self {
             net,
             plan_settings: PlanSettings::default(),
