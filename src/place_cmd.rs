@@ -5,12 +5,10 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use nalgebra::Point3;
 use sera_dataset::io::read_table;
 use sera_dataset::run::read_meta;
-use sera_dataset::Table;
 use sera_scene::Scene;
-use sera_sensors::placement::{self, CollisionEvent, FaceContacts, LinkContact, PlacementSettings};
+use sera_sensors::placement::{self, FaceContacts, PlacementSettings};
 use sera_sensors::{SensorSite, UltrasonicModel};
 
 use sera_sensors::{MethodReport, SensorsFile};
@@ -44,98 +42,6 @@ pub struct PlaceArgs {
     no_plots: bool,
 }
 
-/// Events and contacts read from a dataset, split into training and held-out parts.
-pub struct Events {
-    /// Contacts (all colliding rows) of training motions.
-    pub train_contacts: Vec<LinkContact>,
-    /// First contact of each colliding training motion.
-    pub train: Vec<CollisionEvent>,
-    /// The same for held-out motions (every fifth motion).
-    pub test: Vec<CollisionEvent>,
-}
-
-/// Builds events from a dataset table: each motion's first colliding row is a contact, the
-/// rows `min_lead_s`..`window_s` before it are its detection window. Every fifth motion (in
-/// file order) is held out.
-pub fn events(scene: &Scene, t: &Table, s: &PlacementSettings) -> Result<Events> {
-    let get = |n: &str| {
-        t.f64s(n)
-            .with_context(|| format!("dataset column '{n}' missing or not float64"))
-    };
-    let motion = t.i64s("motion").context("dataset column 'motion'")?;
-    let flag = t.i32s("flag").context("dataset column 'flag'")?;
-    let time = get("t_s")?;
-    let link = t
-        .strs("contact_link")
-        .context("dataset column 'contact_link'")?;
-    let (px, py, pz) = (
-        get("contact_link_x")?,
-        get("contact_link_y")?,
-        get("contact_link_z")?,
-    );
-    let joint_cols: Vec<Vec<&[f64]>> = scene
-        .arms
-        .iter()
-        .map(|a| {
-            a.robot
-                .dof_names()
-                .iter()
-                .map(|j| get(&format!("{}_{j}", a.name)))
-                .collect::<Result<Vec<_>>>()
-        })
-        .collect::<Result<_>>()?;
-    let arm2 = &scene.arms[sera_scene::ADAPTIVE].robot;
-    let contact = |r: usize| -> Result<LinkContact> {
-        Ok(LinkContact {
-            link: arm2
-                .link_id(&link[r])
-                .with_context(|| format!("row {r}: contact_link '{}'", link[r]))?,
-            point_in_link: Point3::new(px[r], py[r], pz[r]),
-        })
-    };
-    let q = |arm: usize, r: usize| -> Vec<f64> { joint_cols[arm].iter().map(|c| c[r]).collect() };
-    let mut ev = Events {
-        train_contacts: Vec::new(),
-        train: Vec::new(),
-        test: Vec::new(),
-    };
-    let mut start = 0;
-    let mut index = 0usize;
-    while start < t.rows() {
-        let mut end = start;
-        while end < t.rows() && motion[end] == motion[start] {
-            end += 1;
-        }
-        let held_out = index % 5 == 4;
-        if !held_out {
-            for r in (start..end).filter(|&r| flag[r] == 0) {
-                ev.train_contacts.push(contact(r)?);
-            }
-        }
-        if let Some(c) = (start..end).find(|&r| flag[r] == 0) {
-            let tc = time[c];
-            let window = (start..c)
-                .filter(|&r| {
-                    time[r] >= tc - s.window_s - 1e-9 && time[r] <= tc - s.min_lead_s + 1e-9
-                })
-                .map(|r| (q(0, r), q(1, r)))
-                .collect();
-            let e = CollisionEvent {
-                contact: contact(c)?,
-                window,
-            };
-            if held_out {
-                ev.test.push(e);
-            } else {
-                ev.train.push(e);
-            }
-        }
-        start = end;
-        index += 1;
-    }
-    Ok(ev)
-}
-
 fn thin<T: Clone>(v: &[T], max: usize) -> Vec<T> {
     if max == 0 || v.len() <= max {
         return v.to_vec();
@@ -161,7 +67,8 @@ pub fn run(a: &PlaceArgs) -> Result<()> {
         grid: a.grid,
         ..PlacementSettings::default()
     };
-    let ev = events(&scene, &table, &settings)?;
+    let ev = sera_dataset::collision_events(&scene, &table, &settings)
+        .with_context(|| format!("dataset {}", a.data.display()))?;
     let (train, test) = (
         thin(&ev.train, a.max_events),
         thin(&ev.test, a.max_events / 4),

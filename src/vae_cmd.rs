@@ -34,38 +34,12 @@ pub fn dataset_rows(dir: &Path, max_rows: usize) -> Result<VaeRows> {
         Scene::load(&meta.scene).with_context(|| format!("loading scene {}", meta.scene))?;
     let table = read_table(&dir.join(&meta.file), meta.file_format, &meta.columns)
         .with_context(|| format!("reading {}", dir.join(&meta.file).display()))?;
-    let mut names = Vec::new();
-    let mut arms = Vec::new();
-    for a in &scene.arms {
-        let dof = a.robot.dof_names();
-        arms.push(dof.len());
-        names.extend(dof.iter().map(|j| format!("{}_{j}", a.name)));
-    }
-    let cols: Vec<&[f64]> = names
-        .iter()
-        .map(|n| {
-            table
-                .f64s(n)
-                .with_context(|| format!("dataset column '{n}' missing or not float64"))
-        })
-        .collect::<Result<_>>()?;
-    let flag = table.i32s("flag").context("dataset column 'flag'")?;
-    let rows = table.rows();
-    // Evenly spaced rows when capped, so every part of the dataset is represented.
-    let take: Vec<usize> = if max_rows > 0 && rows > max_rows {
-        (0..max_rows).map(|i| i * rows / max_rows).collect()
-    } else {
-        (0..rows).collect()
-    };
-    let mut out = Vec::with_capacity(take.len() * (names.len() + 1));
-    for r in take {
-        out.extend(cols.iter().map(|c| c[r] as f32));
-        out.push(flag[r] as f32);
-    }
+    let v = sera_dataset::vae_rows(&table, &scene, max_rows)
+        .with_context(|| format!("dataset {}", dir.display()))?;
     Ok(VaeRows {
-        rows: out,
-        names,
-        arms,
+        rows: v.rows,
+        names: v.names,
+        arms: v.arms,
         meta,
     })
 }

@@ -44,6 +44,15 @@ pub enum DatasetError {
     /// Shards that do not fit together.
     #[error("cannot merge: {0}")]
     Merge(String),
+    /// A table read for a consumer (the VAE's rows, collision events) lacks a column or
+    /// holds a value it cannot use.
+    #[error("dataset column '{column}': {message}")]
+    Column {
+        /// The column.
+        column: String,
+        /// What is wrong (row and value when one is).
+        message: String,
+    },
 }
 
 /// `Result` with [`DatasetError`].

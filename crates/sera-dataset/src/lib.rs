@@ -12,8 +12,10 @@ pub mod io;
 pub mod run;
 mod spec;
 mod table;
+pub mod views;
 
 pub use error::{DatasetError, Result};
 pub use generate::{schema, Counts, Generator};
 pub use spec::DatasetSpec;
 pub use table::{Column, ColumnData, ColumnType, Table};
+pub use views::{collision_events, joint_columns, vae_rows, Events, VaeRows};

@@ -253,3 +253,46 @@ fn a_scene_file_with_its_arms_swapped_generates_the_same_rows() {
     }
     assert_eq!(a.i32s("flag").unwrap(), b.i32s("flag").unwrap());
 }
+
+/// What the later steps read: the VAE's rows are the joint columns and the flag, row by
+/// row (capped rows evenly spaced); collision events start at each motion's first contact,
+/// their windows lie `min_lead_s`..`window_s` before it, every fifth motion is held out; a
+/// missing column is named.
+#[test]
+fn vae_rows_and_collision_events_read_the_table_as_documented() {
+    use sera_dataset::{collision_events, vae_rows};
+    let scene = Scene::builtin("dual_manipulator_h").unwrap();
+    let g = Generator::new(&scene, spec(3000)).unwrap();
+    let mut t = g.chunk(0);
+    for k in 1..6 {
+        t.append(&g.chunk(k));
+    }
+    let v = vae_rows(&t, &scene, 0).unwrap();
+    assert_eq!((v.names.len(), v.arms.clone()), (12, vec![6, 6]));
+    assert_eq!(v.rows.len(), t.rows() * 13);
+    let (j, flag) = (t.f64s("arm_2_joint3").unwrap(), t.i32s("flag").unwrap());
+    for r in [0, 7, t.rows() - 1] {
+        assert_eq!(v.rows[r * 13 + 8], j[r] as f32);
+        assert_eq!(v.rows[r * 13 + 12], flag[r] as f32);
+    }
+    let capped = vae_rows(&t, &scene, 10).unwrap();
+    assert_eq!(capped.rows.len(), 130);
+    let step = t.rows() / 10;
+    assert_eq!(capped.rows[13 + 8], j[step] as f32);
+    let s = sera_sensors::PlacementSettings::default();
+    let ev = collision_events(&scene, &t, &s).unwrap();
+    assert!(!ev.train.is_empty() && !ev.test.is_empty());
+    let share = ev.test.len() as f64 / (ev.train.len() + ev.test.len()) as f64;
+    assert!((0.1..0.35).contains(&share), "held-out share {share}");
+    assert!(ev.train_contacts.len() >= ev.train.len());
+    let windows: usize = ev.train.iter().map(|e| e.window.len()).sum();
+    assert!(
+        windows > 0
+            && ev
+                .train
+                .iter()
+                .all(|e| e.window.iter().all(|(a, b)| a.len() == 6 && b.len() == 6))
+    );
+    let e = vae_rows(&sera_dataset::Table::default(), &scene, 0).unwrap_err();
+    assert!(e.to_string().contains("arm_1_joint1"), "{e}");
+}

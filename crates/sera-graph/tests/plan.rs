@@ -230,21 +230,7 @@ fn small_vae(scene: &Scene, latent: usize, epochs: usize) -> sera_vae::FitOutcom
     .unwrap();
     let mut t = g.chunk(0);
     t.append(&g.chunk(1));
-    let names: Vec<String> = scene
-        .arms
-        .iter()
-        .flat_map(|a| {
-            a.robot
-                .dof_names()
-                .into_iter()
-                .map(move |j| format!("{}_{j}", a.name))
-        })
-        .collect();
-    let mut rows = Vec::new();
-    for r in 0..t.rows() {
-        rows.extend(names.iter().map(|n| t.f64s(n).unwrap()[r] as f32));
-        rows.push(t.i32s("flag").unwrap()[r] as f32);
-    }
+    let sera_dataset::VaeRows { rows, names, .. } = sera_dataset::vae_rows(&t, scene, 0).unwrap();
     let out = std::env::temp_dir().join(format!("sera-graph-vae-{}-{latent}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
     sera_vae::fit(
