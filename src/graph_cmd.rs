@@ -285,7 +285,7 @@ pub fn build(a: &BuildArgs) -> Result<()> {
             .search(s as u32, g as u32, &vec![false; n], true)
             .map(|(_, p)| p)
             .unwrap_or_default();
-        crate::plots::roadmap(&a.out, &vae, &roadmap, latent_box, &path)?;
+        sera_plot::latent::roadmap(&a.out, &vae, &roadmap, latent_box, &path)?;
         println!(
             "plots: {}, {}",
             a.out.join("graph.png").display(),

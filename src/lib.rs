@@ -18,6 +18,7 @@
 //! | planner & simulator | [`sim`] | the separation model, perception, SERA's controller, the closed loop |
 //! | baselines | [`baselines`] | Dynamic RRT\*, MPNet |
 //! | benchmark | [`bench`](mod@bench) | certified scenarios, the omniscient bound, Table 1 |
+//! | figures | [`plot`] | every PNG, through one chart helper |
 //!
 //! ## From a scene to an episode
 //!
@@ -79,6 +80,7 @@ pub use sera_baselines as baselines;
 pub use sera_bench as bench;
 pub use sera_dataset as dataset;
 pub use sera_graph as graph;
+pub use sera_plot as plot;
 pub use sera_robot as robot;
 pub use sera_scene as scene;
 pub use sera_sensors as sensors;

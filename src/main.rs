@@ -13,7 +13,6 @@ mod graph_cmd;
 mod input;
 mod mpnet_cmd;
 mod place_cmd;
-mod plots;
 mod replay_cmd;
 mod report;
 #[cfg(feature = "rerun")]

@@ -193,7 +193,7 @@ fn write_outputs(
     }
     let dir = plots_dir(&a.out);
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-    let files = crate::plots::placement(scene, &dir, report, tagged, paper, chosen)?;
+    let files = sera_plot::placement::placement(scene, &dir, report, tagged, paper, chosen)?;
     println!("plots: {} files in {}", files, dir.display());
     Ok(())
 }

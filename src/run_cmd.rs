@@ -549,7 +549,7 @@ pub fn run(a: &RunArgs) -> Result<()> {
                     .all(|n| n.latent.iter().all(|x| x.is_finite()))
             });
             if let (Some(bx), Some(map)) = (card.latent_box, planar) {
-                crate::plots::episode_latent(
+                sera_plot::latent::episode(
                     &dir.join(format!("episode_{seed}_latent.png")),
                     &vae,
                     map,
@@ -557,7 +557,7 @@ pub fn run(a: &RunArgs) -> Result<()> {
                     r,
                 )?;
             }
-            crate::plots::episode_clearance(&dir.join(format!("episode_{seed}_clearance.png")), r)?;
+            sera_plot::episode::clearance(&dir.join(format!("episode_{seed}_clearance.png")), r)?;
         }
         Ok(())
     };

@@ -92,7 +92,7 @@ pub struct Table1Args {
 fn write(t: &Table1, out: &std::path::Path) -> Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     t.save(out)?;
-    sera_bench::plots::table1(out, t)?;
+    sera_plot::table1::table1(out, t)?;
     print!("{}", t.markdown());
     Ok(())
 }

@@ -284,7 +284,7 @@ pub fn evaluate_vae(a: &EvaluateArgs) -> Result<()> {
     );
     println!("report: {}", path.display());
     if !a.no_plots {
-        crate::plots::latent(&a.model, &report, &data)?;
+        sera_plot::latent::latent(&a.model, &report, &data)?;
         println!(
             "plots: {}, {}",
             a.model.join("latent.png").display(),

@@ -13,7 +13,6 @@
 
 pub mod method;
 pub mod omniscient;
-pub mod plots;
 pub mod runner;
 pub mod stats;
 pub mod table;

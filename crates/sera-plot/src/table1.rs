@@ -1,92 +1,35 @@
-//! Table 1's figures (plotters PNGs): success ratio with its interval, T of the successful
-//! episodes, and T/T\* of the certified ones — the paper's protocol, per method and mode.
-//!
-//! Text needs a TrueType font; sera uses the system's DejaVu Sans (Debian package
-//! `fonts-dejavu-core`) or the file named by `SERA_FONT`.
+//! Table 1's figures: success ratio with its interval, T of the successful episodes, and
+//! T/T\* of the certified ones — the paper's protocol, per method and mode.
 
 use std::path::Path;
-use std::sync::OnceLock;
 
 use plotters::prelude::*;
-use plotters::style::{register_font, FontStyle};
+use sera_bench::table::{Scope, Table1};
 use sera_sim::{Behaviour, Mode, Outcome};
 
-use crate::table::{Scope, Table1};
-use crate::BenchError;
-
-const FONT_PATHS: &[&str] = &[
-    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
-    "/usr/share/fonts/TTF/DejaVuSans.ttf",
-    "/usr/share/fonts/dejavu/DejaVuSans.ttf",
-    "/Library/Fonts/Arial.ttf",
-];
-
-/// Registers a font for plot text once per process.
-///
-/// # Errors
-/// [`BenchError::Invalid`] when no usable font is found.
-pub fn ensure_font() -> Result<(), BenchError> {
-    static DONE: OnceLock<Result<(), String>> = OnceLock::new();
-    DONE.get_or_init(|| {
-        let candidates: Vec<String> = std::env::var("SERA_FONT")
-            .into_iter()
-            .chain(FONT_PATHS.iter().map(|s| s.to_string()))
-            .collect();
-        for p in &candidates {
-            if let Ok(bytes) = std::fs::read(p) {
-                let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
-                return register_font("sans-serif", FontStyle::Normal, bytes)
-                    .map_err(|_| format!("{p} is not a usable TrueType font"));
-            }
-        }
-        Err(format!(
-            "no font for plot text (tried SERA_FONT and {}); install fonts-dejavu-core or set SERA_FONT",
-            FONT_PATHS.join(", ")
-        ))
-    })
-    .clone()
-    .map_err(BenchError::Invalid)
-}
-
-fn err<E: std::fmt::Display>(e: E) -> BenchError {
-    BenchError::Invalid(format!("drawing a plot: {e}"))
-}
-
-/// A 2-D chart on a bitmap with `f64` axes (the CLI's figures use it too).
-pub type Chart2d<'a, 'b> = ChartContext<
-    'a,
-    BitMapBackend<'b>,
-    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
->;
+use crate::chart::{chart, err, figure, present, Area, Chart2d, Frame, Result};
 
 /// A chart with one column per method (labelled by name) and a value axis `0..y_max`.
 fn method_chart<'a, 'b>(
-    root: &'a DrawingArea<BitMapBackend<'b>, plotters::coord::Shift>,
+    root: &'a Area<'b>,
     caption: &str,
     methods: &[String],
     y_max: f64,
     y_desc: &str,
-) -> Result<Chart2d<'a, 'b>, BenchError> {
+) -> Result<Chart2d<'a, 'b>> {
     let n = methods.len() as f64;
-    let mut c = ChartBuilder::on(root)
-        .margin(15)
-        .caption(caption, ("sans-serif", 16))
-        .x_label_area_size(40)
-        .y_label_area_size(50)
-        .build_cartesian_2d(-0.5..n - 0.5, 0.0..y_max)
-        .map_err(err)?;
-    c.configure_mesh()
-        .x_labels(methods.len())
-        .x_label_formatter(&|x| {
-            methods
-                .get(x.round().max(0.0) as usize)
-                .cloned()
-                .unwrap_or_default()
-        })
-        .y_desc(y_desc)
-        .draw()
-        .map_err(err)?;
-    Ok(c)
+    let frame = Frame {
+        y_desc: Some(y_desc),
+        x_labels: Some(methods.len()),
+        ..Frame::titled(caption, 16).label_areas(40, 50)
+    };
+    let name = |x: &f64| {
+        methods
+            .get(x.round().max(0.0) as usize)
+            .cloned()
+            .unwrap_or_default()
+    };
+    chart(root, &frame, -0.5..n - 0.5, 0.0..y_max, Some(&name))
 }
 
 fn colour(mode: Mode) -> RGBColor {
@@ -102,8 +45,8 @@ fn dots(
     caption: &str,
     y_desc: &str,
     t: &Table1,
-    value: &dyn Fn(&crate::runner::Episode) -> Option<f64>,
-) -> Result<(), BenchError> {
+    value: &dyn Fn(&sera_bench::runner::Episode) -> Option<f64>,
+) -> Result<()> {
     let names: Vec<String> = t.methods.iter().map(|m| m.name().to_string()).collect();
     let paper = |b: Behaviour| matches!(b, Behaviour::Scripted | Behaviour::Random);
     let y_max = t
@@ -113,8 +56,7 @@ fn dots(
         .filter_map(value)
         .fold(1.0, f64::max)
         * 1.05;
-    let root = BitMapBackend::new(path, (900, 500)).into_drawing_area();
-    root.fill(&WHITE).map_err(err)?;
+    let root = figure(path, (900, 500))?;
     let mut c = method_chart(&root, caption, &names, y_max, y_desc)?;
     for (k, &m) in t.methods.iter().enumerate() {
         for (off, mode) in [(-0.15, Mode::A), (0.15, Mode::B)] {
@@ -131,7 +73,7 @@ fn dots(
                 Circle::new((x + jitter, v), 2, col.mix(0.6).filled())
             }))
             .map_err(err)?;
-            if let Some(med) = crate::stats::quantile(&vs, 0.5) {
+            if let Some(med) = sera_bench::stats::quantile(&vs, 0.5) {
                 c.draw_series(std::iter::once(PathElement::new(
                     vec![(x - 0.12, med), (x + 0.12, med)],
                     BLACK.stroke_width(3),
@@ -140,20 +82,18 @@ fn dots(
             }
         }
     }
-    root.present().map_err(err)
+    present(&root)
 }
 
 /// Writes `sr.png`, `t.png` and `t_star.png` of `t` into `dir`.
 ///
 /// # Errors
-/// [`BenchError`] when no font is found or a file cannot be written.
-pub fn table1(dir: &Path, t: &Table1) -> Result<(), BenchError> {
-    ensure_font()?;
+/// [`crate::PlotError`] when no font is found or a file cannot be written.
+pub fn table1(dir: &Path, t: &Table1) -> Result<()> {
     let names: Vec<String> = t.methods.iter().map(|m| m.name().to_string()).collect();
     {
         let out = dir.join("sr.png");
-        let root = BitMapBackend::new(&out, (900, 500)).into_drawing_area();
-        root.fill(&WHITE).map_err(err)?;
+        let root = figure(&out, (900, 500))?;
         let mut c = method_chart(
             &root,
             "SR, arm_1 scripted and random: all episodes (bars), certified only (dots); A blue, B orange",
@@ -193,7 +133,7 @@ pub fn table1(dir: &Path, t: &Table1) -> Result<(), BenchError> {
                 }
             }
         }
-        root.present().map_err(err)?;
+        present(&root)?;
     }
     dots(
         &dir.join("t.png"),
