@@ -17,8 +17,9 @@
 use std::sync::Arc;
 use std::time::Instant;
 
-use super::classical::{contract, resample, rrt_connect, shortcut};
-use super::{Mpnet, NeuralPlanner, PlanSettings, RrtSettings, Validity};
+use super::classical::{contract, resample, rrt_connect, shortcut, RrtSettings, Validity};
+use super::net::Mpnet;
+use super::plan::{NeuralPlanner, PlanSettings};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use sera_graph::roadmap::distance;
