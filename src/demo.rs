@@ -408,7 +408,7 @@ pub fn run(a: &DemoArgs) -> Result<()> {
         lines.push(format!("| {n} | {t:.1} |"));
     }
     sections[0].tables.push(lines.join("\n"));
-    crate::report::write(&report, "sera demo report", &sections, &replays)?;
+    sera_plot::report::write(&report, "sera demo report", &sections, &replays)?;
     let total = st.t0.elapsed().as_secs_f64();
     std::fs::write(
         out.join("stages.json"),
@@ -431,8 +431,8 @@ pub fn run(a: &DemoArgs) -> Result<()> {
 fn report_parts(
     a: &DemoArgs,
     episodes: &[(String, String, PathBuf)],
-) -> Result<(Vec<crate::report::Section>, Vec<serde_json::Value>)> {
-    use crate::report::Section;
+) -> Result<(Vec<sera_plot::report::Section>, Vec<serde_json::Value>)> {
+    use sera_plot::report::Section;
     let out = &a.out;
     let scene = sera_scene::Scene::builtin("dual_manipulator_h")?;
     let mut sections = Vec::new();
@@ -536,7 +536,7 @@ fn report_parts(
         ));
         let seed = a.seed;
         if let Ok(ep) = json(&dir.join(format!("episode_{seed}.json"))) {
-            replays.push(crate::report::replay_data(
+            replays.push(sera_plot::report::replay_data(
                 &scene,
                 &sites,
                 &ep,

@@ -14,7 +14,6 @@ mod input;
 mod mpnet_cmd;
 mod place_cmd;
 mod replay_cmd;
-mod report;
 #[cfg(feature = "rerun")]
 mod rerun_log;
 mod robot_cmd;

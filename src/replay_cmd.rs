@@ -95,19 +95,19 @@ pub fn run(a: &ReplayArgs) -> Result<()> {
             v["scenario"]["behaviour"].as_str().unwrap_or("?")
         );
         replays.push(
-            crate::report::replay_data(&scene, &sites, &v, &title)
+            sera_plot::report::replay_data(&scene, &sites, &v, &title)
                 .with_context(|| format!("{}", f.display()))?,
         );
         if let (Some(rrd), true) = (&a.rrd, replays.len() == 1) {
             write_rrd(&scene, &sites, &v, rrd)?;
         }
     }
-    let section = crate::report::Section {
+    let section = sera_plot::report::Section {
         heading: "Episodes".into(),
         tables: vec![rows.join("\n")],
         ..Default::default()
     };
-    crate::report::write(&a.out, "sera replay", &[section], &replays)?;
+    sera_plot::report::write(&a.out, "sera replay", &[section], &replays)?;
     println!("{} episode(s) -> {}", replays.len(), a.out.display());
     Ok(())
 }

@@ -22,7 +22,7 @@ pub fn write_rrd(
     let rec = rerun::RecordingStreamBuilder::new("sera")
         .save(path)
         .with_context(|| format!("creating {}", path.display()))?;
-    let trace = crate::report::episode_trace(scene, episode)?;
+    let trace = sera_plot::report::episode_trace(scene, episode)?;
     let bodies: Vec<(usize, String, [u8; 3], [f32; 3])> = scene
         .bodies
         .iter()
@@ -52,7 +52,7 @@ pub fn write_rrd(
         })
         .collect();
     let mut ctx = QueryContext::new(scene);
-    for crate::report::TraceFrame { row, q1, q2 } in &trace.frames {
+    for sera_plot::report::TraceFrame { row, q1, q2 } in &trace.frames {
         ctx.set_configuration(&[q1, q2]);
         rec.set_duration_secs("sim_time", row["t"].as_f64().unwrap_or(0.0));
         for (i, name, rgb, half) in &bodies {

@@ -24,6 +24,18 @@ pub enum PlotError {
     /// Nothing to draw.
     #[error("nothing to plot: {0}")]
     Empty(String),
+    /// A file of the report could not be read or written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: std::path::PathBuf,
+        /// The operating-system error (shared: the error type is `Clone`).
+        #[source]
+        source: std::sync::Arc<std::io::Error>,
+    },
+    /// An episode file the report or a replay cannot read (naming the row and field).
+    #[error("episode: {0}")]
+    Episode(String),
 }
 
 /// `Result` with [`PlotError`].

@@ -1,4 +1,4 @@
-//! The self-contained HTML report of `sera demo`: stage summaries, figures (PNG files
+//! The self-contained HTML report of `sera demo` (and `sera replay`): stage summaries, figures (PNG files
 //! embedded as data URIs), tables, and a 3-D replay of episodes drawn by the page itself
 //! (canvas 2-D, painter's algorithm; no network, no library).
 //!
@@ -13,9 +13,14 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use anyhow::{Context, Result};
 use sera_scene::{Owner, QueryContext, Scene};
 use sera_sensors::SensorSite;
+
+use crate::chart::{PlotError, Result};
+
+fn bad(message: String) -> PlotError {
+    PlotError::Episode(message)
+}
 
 /// One part of the report.
 #[derive(Debug, Clone, Default)]
@@ -137,12 +142,13 @@ pub fn episode_trace<'e>(
         .unwrap_or_default();
     let trace = episode["result"]["trace"]
         .as_array()
-        .context("the episode has no result.trace")?;
-    anyhow::ensure!(
-        scene.arms.len() == 2,
-        "the scene has {} arms, not 2",
-        scene.arms.len()
-    );
+        .ok_or_else(|| bad("the episode has no result.trace".into()))?;
+    if scene.arms.len() != 2 {
+        return Err(bad(format!(
+            "the scene has {} arms, not 2",
+            scene.arms.len()
+        )));
+    }
     let dofs: Vec<usize> = scene.arms.iter().map(|a| a.robot.dof()).collect();
     let frames = trace
         .iter()
@@ -150,12 +156,13 @@ pub fn episode_trace<'e>(
         .map(|(k, row)| {
             let q = |key: &str, dof: usize| -> Result<Vec<f64>> {
                 let q: Vec<f64> = serde_json::from_value(row[key].clone())
-                    .with_context(|| format!("trace row {k}: field '{key}'"))?;
-                anyhow::ensure!(
-                    q.len() == dof,
-                    "trace row {k}: '{key}' has {} joints, the scene's arm {dof}",
-                    q.len()
-                );
+                    .map_err(|e| bad(format!("trace row {k}: field '{key}': {e}")))?;
+                if q.len() != dof {
+                    return Err(bad(format!(
+                        "trace row {k}: '{key}' has {} joints, the scene's arm {dof}",
+                        q.len()
+                    )));
+                }
                 Ok(q)
             };
             Ok(TraceFrame {
@@ -287,8 +294,10 @@ pub fn write(
             body.push_str(&table_html(t));
         }
         for (caption, file) in &s.figures {
-            let bytes =
-                std::fs::read(file).with_context(|| format!("reading {}", file.display()))?;
+            let bytes = std::fs::read(file).map_err(|source| PlotError::Io {
+                path: file.clone(),
+                source: std::sync::Arc::new(source),
+            })?;
             let _ = write!(
                 body,
                 "<figure><img alt=\"{c}\" src=\"data:image/png;base64,{}\"><figcaption>{c}</figcaption></figure>",
@@ -298,13 +307,18 @@ pub fn write(
         }
         body.push_str("</section>");
     }
-    let data = serde_json::to_string(replays)?.replace("</", "<\\/");
+    let data = serde_json::to_string(replays)
+        .map_err(|e| bad(e.to_string()))?
+        .replace("</", "<\\/");
     let html = format!(
         "<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\"><title>{t}</title><style>{CSS}</style></head>\
          <body>{body}<script type=\"application/json\" id=\"replay-data\">{data}</script><script>{JS}</script></body></html>",
         t = escape(title)
     );
-    std::fs::write(path, html).with_context(|| format!("writing {}", path.display()))
+    std::fs::write(path, html).map_err(|source| PlotError::Io {
+        path: path.to_path_buf(),
+        source: std::sync::Arc::new(source),
+    })
 }
 
 const CSS: &str = "body{font-family:sans-serif;max-width:1000px;margin:2em auto;color:#222}\
