@@ -14,6 +14,7 @@
 pub mod method;
 pub mod omniscient;
 pub mod runner;
+pub mod speed;
 pub mod stats;
 pub mod table;
 
