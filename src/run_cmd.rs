@@ -225,47 +225,6 @@ pub fn sites_of(scene: &Scene, sensors: Option<&PathBuf>, layout: &str) -> Resul
     })
 }
 
-/// Moves what the wall clock measured out of an episode file's JSON (`{"scenario",
-/// "result", "record"}`) and returns it in the same shape: compute time and T (`compute_s`,
-/// `total_s`, `t_total_s`), replanning latencies (`replan_us`, `stats.plan_ns`,
-/// `stats.replan_ns`) and control-cycle times (`cycles` but its count). What stays is what
-/// the seed decides, so two runs of one episode write the same `episode_SEED.json` bytes;
-/// the rest goes to `episode_SEED.timing.json`.
-pub fn split_wall_clock(episode: &mut serde_json::Value) -> serde_json::Value {
-    let mut timing = serde_json::Map::new();
-    for part in ["result", "record"] {
-        let Some(o) = episode.get_mut(part).and_then(|v| v.as_object_mut()) else {
-            continue;
-        };
-        let mut t = serde_json::Map::new();
-        for k in ["compute_s", "total_s", "t_total_s", "replan_us"] {
-            if let Some(v) = o.remove(k) {
-                t.insert(k.into(), v);
-            }
-        }
-        if let Some(c) = o.get_mut("cycles").and_then(|v| v.as_object_mut()) {
-            let times: serde_json::Map<String, serde_json::Value> = c
-                .iter()
-                .filter(|(k, _)| k.as_str() != "cycles")
-                .map(|(k, v)| (k.clone(), v.clone()))
-                .collect();
-            c.retain(|k, _| k == "cycles");
-            t.insert("cycles".into(), serde_json::Value::Object(times));
-        }
-        if let Some(st) = o.get_mut("stats").and_then(|v| v.as_object_mut()) {
-            let mut times = serde_json::Map::new();
-            for k in ["plan_ns", "replan_ns"] {
-                if let Some(v) = st.remove(k) {
-                    times.insert(k.into(), v);
-                }
-            }
-            t.insert("stats".into(), serde_json::Value::Object(times));
-        }
-        timing.insert(part.into(), serde_json::Value::Object(t));
-    }
-    serde_json::Value::Object(timing)
-}
-
 /// The roadmap in `dir` (`roadmap.safetensors`), checked to be one of arm_2 of `scene`: a
 /// roadmap of another arm or of configurations of another size is refused, naming the
 /// directory, instead of planning the wrong arm.
@@ -443,44 +402,6 @@ impl Loaded {
     }
 }
 
-/// Writes an episode's trace as CSV (one row per logged instant).
-fn write_trace_csv(path: &std::path::Path, r: &sera_sim::EpisodeResult) -> Result<()> {
-    use std::fmt::Write as _;
-    let mut s = String::from("t_s");
-    for arm in ["arm_1", "arm_2"] {
-        for j in 1..=6 {
-            let _ = write!(s, ",{arm}_joint{j}");
-        }
-    }
-    s.push_str(",clearance_m,sensed_distance_m,safety_m,speed_scale,stopped,evading,echoes,obstacles,replans,target\n");
-    for row in &r.trace {
-        let _ = write!(s, "{}", row.t);
-        for v in row.q1.iter().chain(&row.q2) {
-            let _ = write!(s, ",{v}");
-        }
-        let tl = &row.telemetry;
-        let sensed = if tl.sensed_distance_m.is_finite() {
-            tl.sensed_distance_m.to_string()
-        } else {
-            String::new()
-        };
-        let _ = writeln!(
-            s,
-            ",{},{sensed},{},{},{},{},{},{},{},{}",
-            row.clearance_m,
-            tl.safety_m,
-            tl.speed_scale,
-            u8::from(tl.stopped),
-            u8::from(tl.evading),
-            row.echoes,
-            row.obstacles,
-            row.replans,
-            row.target
-        );
-    }
-    std::fs::write(path, s).with_context(|| format!("writing {}", path.display()))
-}
-
 /// `sera run`.
 pub fn run(a: &RunArgs) -> Result<()> {
     let (vae, card) =
@@ -530,16 +451,7 @@ pub fn run(a: &RunArgs) -> Result<()> {
     let write_files = |sc: &Scenario, r: &EpisodeResult, e: &Episode| -> Result<()> {
         let Some(dir) = &a.out else { return Ok(()) };
         let seed = sc.seed;
-        let mut episode = serde_json::json!({"scenario": sc, "result": r, "record": e});
-        let timing = split_wall_clock(&mut episode);
-        for (f, v) in [
-            (dir.join(format!("episode_{seed}.json")), &episode),
-            (dir.join(format!("episode_{seed}.timing.json")), &timing),
-        ] {
-            std::fs::write(&f, serde_json::to_string(v)?)
-                .with_context(|| format!("writing {}", f.display()))?;
-        }
-        write_trace_csv(&dir.join(format!("episode_{seed}.csv")), r)?;
+        sera_bench::record::write_episode(dir, &loaded.scene, sc, r, e)?;
         if seed < a.seed + a.plots {
             // The episode on the latent plane, when the roadmap has one (a decoded or
             // joint-space roadmap's latents are NaN).

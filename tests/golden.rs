@@ -47,15 +47,16 @@ fn strip_wall_clock(v: &mut Value) {
         let Some(o) = v.get_mut(part).and_then(Value::as_object_mut) else {
             continue;
         };
-        for k in ["compute_s", "t_total_s", "total_s", "replan_us"] {
+        for k in sera::bench::record::WALL_CLOCK_FIELDS {
             o.remove(k);
         }
         if let Some(c) = o.get_mut("cycles").and_then(Value::as_object_mut) {
             c.retain(|k, _| k == "cycles");
         }
         if let Some(s) = o.get_mut("stats").and_then(Value::as_object_mut) {
-            s.remove("plan_ns");
-            s.remove("replan_ns");
+            for k in sera::bench::record::WALL_CLOCK_STATS {
+                s.remove(k);
+            }
         }
     }
 }

@@ -13,6 +13,7 @@
 
 pub mod method;
 pub mod omniscient;
+pub mod record;
 pub mod runner;
 pub mod speed;
 pub mod stats;
