@@ -102,7 +102,7 @@ fn build_decoded(a: &BuildArgs, samples: usize) -> Result<()> {
     let (vae, card) =
         sera_vae::load(&a.model).with_context(|| format!("loading model {}", a.model.display()))?;
     let scene = scene_of(&card, &a.model)?;
-    let arm = scene.arms.len() - 1; // the adaptive arm: arm_2
+    let arm = sera_scene::ADAPTIVE;
     let t0 = std::time::Instant::now();
     let roadmap = Builder::new(&vae, &scene, arm)?.decoded(samples, a.k, a.seed)?;
     let build_s = t0.elapsed().as_secs_f64();
@@ -154,7 +154,7 @@ pub fn build(a: &BuildArgs) -> Result<()> {
         latent_box: Some(latent_box),
         ..BuildSettings::default()
     };
-    let arm = scene.arms.len() - 1; // the adaptive arm: arm_2
+    let arm = sera_scene::ADAPTIVE;
     let builder = Builder::new(&vae, &scene, arm)?;
     eprintln!(
         "decoding {} latent samples and checking edges for {} …",
@@ -164,43 +164,15 @@ pub fn build(a: &BuildArgs) -> Result<()> {
     let mut enriched = serde_json::Value::Null;
     if let Some(dir) = &a.enrich_data {
         let rows = crate::vae_cmd::dataset_rows(dir, 0)?;
-        let w = rows.names.len() + 1;
-        let n = rows.rows.len() / w;
         let offset: usize = scene.arms[..arm].iter().map(|x| x.robot.dof()).sum();
-        let dof = scene.arms[arm].robot.dof();
-        let safe: Vec<usize> = (0..n)
-            .filter(|&r| rows.rows[r * w + w - 1] == 1.0)
-            .collect();
-        let pick: Vec<usize> = (0..a.enrich_nodes.min(safe.len()))
-            .map(|i| safe[i * safe.len() / a.enrich_nodes.min(safe.len()).max(1)])
-            .collect();
-        let raw: Vec<f32> = pick
-            .iter()
-            .flat_map(|&r| rows.rows[r * w..(r + 1) * w].to_vec())
-            .collect();
-        let (mut mu, mut lv) = (vec![0f32; pick.len() * 2], vec![0f32; pick.len() * 2]);
-        vae.encode_batch(&raw, &mut mu, &mut lv, &mut sera_vae::Scratch::default());
-        let extra: Vec<sera_graph::roadmap::Node> = pick
-            .iter()
-            .enumerate()
-            .map(|(k, &r)| {
-                let row = &rows.rows[r * w..(r + 1) * w - 1];
-                sera_graph::roadmap::Node {
-                    latent: [mu[2 * k] as f64, mu[2 * k + 1] as f64],
-                    q: row[offset..offset + dof]
-                        .iter()
-                        .map(|&v| v as f64)
-                        .collect(),
-                    q_other: row
-                        .iter()
-                        .enumerate()
-                        .filter(|(c, _)| *c < offset || *c >= offset + dof)
-                        .map(|(_, &v)| v as f64)
-                        .collect(),
-                    safe_prob: 1.0,
-                }
-            })
-            .collect();
+        let extra = sera_graph::roadmap::nodes_from_rows(
+            &vae,
+            &rows.rows,
+            rows.names.len() + 1,
+            offset,
+            scene.arms[arm].robot.dof(),
+            a.enrich_nodes,
+        );
         let (nodes_added, edges_added) = builder.enrich(&mut roadmap, &extra, a.k);
         println!(
             "enriched with {nodes_added} joint-space nodes and {edges_added} edges from {}",
@@ -224,17 +196,8 @@ pub fn build(a: &BuildArgs) -> Result<()> {
         enriched = serde_json::json!({"joint_space_only": true});
     }
     if a.joint_nodes > 0 {
-        let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(a.seed ^ 0x101);
-        let other: usize =
-            scene.arms.iter().map(|x| x.robot.dof()).sum::<usize>() - scene.arms[arm].robot.dof();
-        let extra: Vec<sera_graph::roadmap::Node> = (0..a.joint_nodes)
-            .map(|_| sera_graph::roadmap::Node {
-                latent: [f64::NAN, f64::NAN],
-                q: scene.arms[arm].robot.random_configuration(&mut rng),
-                q_other: vec![0.0; other],
-                safe_prob: 1.0,
-            })
-            .collect();
+        let extra =
+            sera_graph::roadmap::random_joint_nodes(&scene, arm, a.joint_nodes, a.seed ^ 0x101);
         let (nodes_added, edges_added) =
             sera_graph::roadmap::join_in_joint_space(&scene, &mut roadmap, &extra, a.k)?;
         println!("added {nodes_added} random joint-space nodes and {edges_added} edges");

@@ -580,6 +580,71 @@ fn checked_edges(arm_scene: &Scene, nodes: &[Node], candidates: &[(u32, u32)]) -
         .collect()
 }
 
+/// Nodes of the planning arm from labelled rows (`joints…, flag`, `width` numbers each, the
+/// VAE's rows): at most `n` of the safe rows (flag 1), evenly spaced, each encoded by the
+/// VAE for its latent position (the mean), its planning-arm joints from columns
+/// `offset..offset + dof`, the other arm's from the rest. What `sera build-graph
+/// --enrich-data` adds to the latent roadmap with [`Builder::enrich`].
+pub fn nodes_from_rows(
+    vae: &Vae,
+    rows: &[f32],
+    width: usize,
+    offset: usize,
+    dof: usize,
+    n: usize,
+) -> Vec<Node> {
+    let count = rows.len() / width.max(1);
+    let safe: Vec<usize> = (0..count)
+        .filter(|&r| rows[r * width + width - 1] == 1.0)
+        .collect();
+    let take = n.min(safe.len());
+    let pick: Vec<usize> = (0..take)
+        .map(|i| safe[i * safe.len() / take.max(1)])
+        .collect();
+    let raw: Vec<f32> = pick
+        .iter()
+        .flat_map(|&r| rows[r * width..(r + 1) * width].to_vec())
+        .collect();
+    let (mut mu, mut lv) = (vec![0f32; pick.len() * 2], vec![0f32; pick.len() * 2]);
+    vae.encode_batch(&raw, &mut mu, &mut lv, &mut Scratch::default());
+    pick.iter()
+        .enumerate()
+        .map(|(k, &r)| {
+            let row = &rows[r * width..(r + 1) * width - 1];
+            Node {
+                latent: [mu[2 * k] as f64, mu[2 * k + 1] as f64],
+                q: row[offset..offset + dof]
+                    .iter()
+                    .map(|&v| v as f64)
+                    .collect(),
+                q_other: row
+                    .iter()
+                    .enumerate()
+                    .filter(|(c, _)| *c < offset || *c >= offset + dof)
+                    .map(|(_, &v)| v as f64)
+                    .collect(),
+                safe_prob: 1.0,
+            }
+        })
+        .collect()
+}
+
+/// `n` random configurations of `arm` as joint-space nodes (no latent position), seeded:
+/// what `sera build-graph --joint-nodes` adds with [`join_in_joint_space`].
+pub fn random_joint_nodes(scene: &Scene, arm: usize, n: usize, seed: u64) -> Vec<Node> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let other: usize =
+        scene.arms.iter().map(|x| x.robot.dof()).sum::<usize>() - scene.arms[arm].robot.dof();
+    (0..n)
+        .map(|_| Node {
+            latent: [f64::NAN, f64::NAN],
+            q: scene.arms[arm].robot.random_configuration(&mut rng),
+            q_other: vec![0.0; other],
+            safe_prob: 1.0,
+        })
+        .collect()
+}
+
 /// Adds `extra` configurations to `map` as joint-space nodes: the valid ones (inside the
 /// limits, free of the table and the arm itself) are joined to their `k` nearest nodes in
 /// joint space by swept-checked edges, and the largest component is kept. Returns the nodes
