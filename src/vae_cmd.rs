@@ -239,7 +239,8 @@ pub fn evaluate_vae(a: &EvaluateArgs) -> Result<()> {
     let (_, val) = split(n, card.train.validation_share, card.train.seed);
     let held_out = gather(&rows, w, &val);
     let (report, data) = evaluate(&vae, &held_out, &arms, a.grid);
-    let geometry = decoded_geometry_check(&vae, &card, &a.model, &report)?;
+    let scene = crate::input::scene_of(&card, &a.model)?;
+    let geometry = sera_graph::decoded::grid_check(&vae, &scene, report.latent_box, report.grid);
     let mut json_value = serde_json::to_value(&report)?;
     json_value["decoded_grid_geometry"] = serde_json::to_value(&geometry)?;
     let json = serde_json::to_string_pretty(&json_value)?;
@@ -292,64 +293,4 @@ pub fn evaluate_vae(a: &EvaluateArgs) -> Result<()> {
         );
     }
     Ok(())
-}
-
-/// The decoder's label of grid points against the exact geometry of their decoded
-/// configurations: does "safe" in the latent plane mean safe arms?
-#[derive(Debug, Clone, serde::Serialize)]
-pub struct GeometryCheck {
-    /// Grid points decoded.
-    pub points: usize,
-    /// Share of points labelled safe whose decoded (q1, q2) has no arm–arm contact.
-    pub predicted_safe_truly_free: f64,
-    /// Share of points labelled colliding whose decoded (q1, q2) has arm–arm contact.
-    pub predicted_colliding_truly_colliding: f64,
-    /// Share of decoded configurations inside the joint limits.
-    pub within_limits: f64,
-}
-
-fn decoded_geometry_check(
-    vae: &sera_vae::Vae,
-    card: &sera_vae::ModelCard,
-    dir: &Path,
-    report: &sera_vae::eval::EvalReport,
-) -> Result<GeometryCheck> {
-    let scene = crate::input::scene_of(card, dir)?;
-    let g = report.grid.clamp(2, 100);
-    let z = sera_vae::eval::latent_grid(report.latent_box, g, vae.config.latent);
-    let j = vae.config.joints;
-    let (mut joints, mut prob) = (vec![0f32; g * g * j], vec![0f32; g * g]);
-    vae.decode_batch(
-        &z,
-        &mut joints,
-        &mut prob,
-        &mut sera_vae::Scratch::default(),
-    );
-    let mut ctx = sera_scene::QueryContext::new(&scene);
-    let (mut safe_n, mut safe_ok, mut coll_n, mut coll_ok, mut inside) =
-        (0usize, 0usize, 0usize, 0usize, 0usize);
-    let split = scene.arms[sera_scene::OTHER].robot.dof();
-    for k in 0..g * g {
-        let q: Vec<f64> = joints[k * j..(k + 1) * j]
-            .iter()
-            .map(|&v| v as f64)
-            .collect();
-        let (q1, q2) = q.split_at(split);
-        inside += usize::from(scene.check_joints(&[q1, q2]).is_ok());
-        let hit = ctx.in_collision_with(&[q1, q2], sera_scene::PairMask::ARM_ARM);
-        if prob[k] > 0.5 {
-            safe_n += 1;
-            safe_ok += usize::from(!hit);
-        } else {
-            coll_n += 1;
-            coll_ok += usize::from(hit);
-        }
-    }
-    let ratio = |a: usize, b: usize| if b == 0 { 0.0 } else { a as f64 / b as f64 };
-    Ok(GeometryCheck {
-        points: g * g,
-        predicted_safe_truly_free: ratio(safe_ok, safe_n),
-        predicted_colliding_truly_colliding: ratio(coll_ok, coll_n),
-        within_limits: ratio(inside, g * g),
-    })
 }

@@ -31,6 +31,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+pub mod decoded;
 pub mod plan;
 pub mod queue;
 pub mod roadmap;
