@@ -101,7 +101,7 @@ pub fn run(c: &BenchCommand) -> Result<()> {
             let (_, card) = sera_vae::load(&a.model)
                 .with_context(|| format!("loading model {}", a.model.display()))?;
             let scene = crate::input::scene_of(&card, &a.model)?;
-            let roadmap = crate::run_cmd::load_roadmap(&scene, &a.graph)?;
+            let roadmap = sera_bench::load::roadmap(&scene, &a.graph)?;
             print_json(&replan::run(&scene, &roadmap, &a.settings)?)
         }
         BenchCommand::Table1(a) => crate::table1::run(a),

@@ -50,13 +50,7 @@ pub fn xyzw(q: &nalgebra::UnitQuaternion<f64>) -> [f64; 4] {
     [s * c.x, s * c.y, s * c.z, s * c.w]
 }
 
-/// The scene a model (in `dir`) was trained on ([`sera_vae::ModelCard::scene_spec`]): a
-/// two-arm scene with roles and a task region, which every command on a model needs.
+/// The scene a model (in `dir`) was trained on: [`sera_bench::load::model_scene`].
 pub fn scene_of(card: &sera_vae::ModelCard, dir: &std::path::Path) -> Result<Scene> {
-    let spec = card.scene_spec(dir)?;
-    let scene = Scene::load(spec).with_context(|| format!("loading scene {spec}"))?;
-    scene
-        .task_region()
-        .with_context(|| format!("model {}: scene {spec}", dir.display()))?;
-    Ok(scene)
+    Ok(sera_bench::load::model_scene(card, dir)?)
 }

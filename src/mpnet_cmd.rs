@@ -60,7 +60,7 @@ pub fn train(a: &TrainMpnetArgs) -> Result<()> {
         a.scene,
         scene.arms.len()
     );
-    let sites = crate::run_cmd::load_sites(&scene, a.sensors.as_ref())?;
+    let sites = sera_bench::load::sites(&scene, a.sensors.as_deref(), "faces")?;
     let model: sera_sensors::Sensor = std::sync::Arc::new(UltrasonicModel::default());
     let settings = DemonstrationSettings::default();
     let pool = rayon::ThreadPoolBuilder::new()

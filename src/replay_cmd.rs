@@ -55,7 +55,7 @@ fn write_rrd(
 pub fn run(a: &ReplayArgs) -> Result<()> {
     let scene =
         sera_scene::Scene::load(&a.scene).with_context(|| format!("loading scene {}", a.scene))?;
-    let sites = crate::run_cmd::load_sites(&scene, a.sensors.as_ref())?;
+    let sites = sera_bench::load::sites(&scene, a.sensors.as_deref(), "faces")?;
     let mut replays = Vec::new();
     let mut rows = vec![
         "| episode | controller | outcome | T s | replans | min clearance m |".to_string(),

@@ -2,16 +2,15 @@
 //! runner (the one `sera bench table1` uses: the same scenarios, certificates and
 //! records). This file parses arguments, loads the inputs and writes what it is asked to.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::Mutex;
 
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
+use sera_bench::load::{Loaded, Sources};
 use sera_bench::table::Summary;
-use sera_bench::{Episode, Experiment, Inputs, Method, OmniscientSettings, Shard};
-use sera_graph::Roadmap;
-use sera_scene::Scene;
-use sera_sensors::{face_centre_sites, SensorSite, UltrasonicModel};
+use sera_bench::{Episode, Experiment, Method, OmniscientSettings, Shard};
+use sera_sensors::UltrasonicModel;
 use sera_sim::{Behaviour, EpisodeResult, Mode, Scenario, SeraSettings};
 
 /// Mode of operation (SPEC.md).
@@ -120,29 +119,6 @@ pub struct RunArgs {
     json: bool,
 }
 
-/// Loads sensor sites: a `sensors.json` or the face-centre default.
-pub fn load_sites(scene: &Scene, path: Option<&PathBuf>) -> Result<Vec<SensorSite>> {
-    match path {
-        Some(p) => {
-            let file = sera_sensors::SensorsFile::read(p)?;
-            Ok(file
-                .sites(scene)
-                .with_context(|| format!("{}: field 'sensors'", p.display()))?)
-        }
-        None => Ok(face_centre_sites(scene, sera_scene::ADAPTIVE)),
-    }
-}
-
-/// Loads MPNet's networks from `dir` when given.
-pub fn load_mpnet(dir: Option<&PathBuf>) -> Result<Option<sera_baselines::mpnet::Mpnet>> {
-    dir.map(|d| {
-        sera_baselines::mpnet::io::load(d)
-            .map(|(net, _)| net)
-            .with_context(|| format!("loading MPNet model {}", d.display()))
-    })
-    .transpose()
-}
-
 /// `--with` / `--without`: sera's flags ([`SeraSettings::FLAGS`]) to turn on or off (shared by
 /// `sera run` and `sera bench table1`).
 #[derive(Debug, Clone, Default, clap::Args)]
@@ -201,204 +177,53 @@ impl SensorModelArg {
     }
 }
 
-/// arm_2's sensors: the file `sensors` (from `sera place-sensors`), else the `layout`
-/// (`faces`: one per face of arm_2's link boxes; `grid2` / `grid3`: a 2 × 2 / 3 × 3 grid on
-/// every face).
+/// Runs `exp` on `loaded` with a progress display on standard error; `on_episode` sees
+/// every finished episode (and may write its files).
 ///
 /// # Errors
-/// A sensors file that cannot be read, or an unknown layout.
-pub fn sites_of(scene: &Scene, sensors: Option<&PathBuf>, layout: &str) -> Result<Vec<SensorSite>> {
-    Ok(match (sensors, layout) {
-        (Some(_), _) | (None, "faces") => load_sites(scene, sensors)?,
-        (None, "grid2" | "grid3") => sera_sensors::placement::candidates(
-            scene,
-            sera_scene::ADAPTIVE,
-            &sera_sensors::PlacementSettings {
-                grid: if layout == "grid2" { 2 } else { 3 },
-                tilt_deg: 0.0,
-                ..Default::default()
-            },
-        ),
-        (None, other) => {
-            anyhow::bail!("--layout {other}: unknown sensor layout (faces, grid2, grid3)")
-        }
-    })
-}
-
-/// The roadmap in `dir` (`roadmap.safetensors`), checked to be one of arm_2 of `scene`: a
-/// roadmap of another arm or of configurations of another size is refused, naming the
-/// directory, instead of planning the wrong arm.
-///
-/// # Errors
-/// A file that cannot be read, or a roadmap of another arm.
-pub fn load_roadmap(scene: &Scene, dir: &Path) -> Result<Roadmap> {
-    let map = Roadmap::load(&dir.join("roadmap.safetensors"))?;
-    let adaptive = scene.arms.get(sera_scene::ADAPTIVE);
-    anyhow::ensure!(
-        map.arm == sera_scene::ADAPTIVE
-            && adaptive.is_some_and(|a| map.nodes.iter().all(|x| x.q.len() == a.robot.dof())),
-        "{}: the roadmap is not of arm_2 of scene {}",
-        dir.display(),
-        scene.name
-    );
-    Ok(map)
-}
-
-/// A controller settings file: a JSON object with any of [`SeraSettings`]' fields (the
-/// others keep their defaults).
-pub fn read_settings(p: &std::path::Path) -> Result<SeraSettings> {
-    serde_json::from_str(
-        &std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
-    )
-    .with_context(|| format!("{}: not a valid controller settings object", p.display()))
-}
-
-/// What episodes run with, loaded once: the scene, sensors, settings and each method's
-/// inputs.
-#[derive(Debug)]
-pub struct Loaded {
-    /// The scene (from the model's card).
-    pub scene: Scene,
-    /// arm_2's sensors.
-    pub sites: Vec<SensorSite>,
-    /// Their model.
-    pub model: sera_sensors::Sensor,
-    /// The separation model and SERA's settings.
-    pub settings: SeraSettings,
-    /// SERA's latent roadmap.
-    pub roadmap: Option<Roadmap>,
-    /// The roadmap `sera` plans on when it is not the latent one (`--sera-graph`).
-    pub sera_roadmap: Option<Roadmap>,
-    /// The ablation's joint-space roadmap (as many nodes as the latent one).
-    pub joint_roadmap: Option<Roadmap>,
-    /// MPNet's networks.
-    pub mpnet: Option<sera_baselines::mpnet::Mpnet>,
-}
-
-impl Loaded {
-    /// Makes `sera` (and `oracle`) plan on the roadmap of `graph` instead of the latent one.
-    ///
-    /// # Errors
-    /// A roadmap that cannot be read, or one of another arm or size of configuration.
-    pub fn with_sera_graph(&mut self, graph: &Path) -> Result<()> {
-        self.sera_roadmap = Some(load_roadmap(&self.scene, graph)?);
-        Ok(())
-    }
-
-    /// Loads what `methods` need: the model's scene, the roadmap of `graph`, MPNet's
-    /// networks, arm_2's sensors (the file `sensors`, else the `layout`, see [`sites_of`]),
-    /// and for `sera-joint` a joint-space roadmap of the latent roadmap's size (seeded by
-    /// `seed`).
-    ///
-    /// # Errors
-    /// A file that cannot be read, or an input a method needs that is not given.
-    pub fn load(
-        model: &Path,
-        graph: Option<&PathBuf>,
-        mpnet: Option<&PathBuf>,
-        sensors: Option<&PathBuf>,
-        layout: &str,
-        methods: &[Method],
-        seed: u64,
-    ) -> Result<Self> {
-        let (_, card) =
-            sera_vae::load(model).with_context(|| format!("loading model {}", model.display()))?;
-        let scene = crate::input::scene_of(&card, model)?;
-        let needs = |f: fn(sera_bench::Needs) -> bool| methods.iter().any(|m| f(m.needs()));
-        let roadmap = match graph {
-            Some(g) => Some(load_roadmap(&scene, g)?),
-            None if needs(|n| n.roadmap || n.joint_roadmap) => {
-                anyhow::bail!("--graph DIR is needed by the methods sera, oracle and sera-joint (from `sera build-graph`)")
-            }
-            None => None,
-        };
-        let mpnet = load_mpnet(mpnet)?;
-        anyhow::ensure!(
-            mpnet.is_some() || !needs(|n| n.mpnet),
-            "method mpnet needs its networks: --mpnet DIR (from `sera train-mpnet`)"
-        );
-        let joint_roadmap = match (&roadmap, needs(|n| n.joint_roadmap)) {
-            (Some(r), true) => {
-                let map = sera_graph::roadmap::joint_space_roadmap_of_size(
-                    &scene,
-                    sera_scene::ADAPTIVE,
-                    r.nodes.len(),
-                    8,
-                    seed,
-                )?;
-                eprintln!(
-                    "ablation roadmap: {} joint-space nodes, {} edges (latent roadmap: {} nodes, {} edges)",
-                    map.nodes.len(),
-                    map.edges.len(),
-                    r.nodes.len(),
-                    r.edges.len()
-                );
-                Some(map)
-            }
-            _ => None,
-        };
-        let sites = sites_of(&scene, sensors, layout)?;
-        Ok(Self {
-            scene,
-            sites,
-            model: std::sync::Arc::new(UltrasonicModel::default()),
-            settings: SeraSettings::default(),
-            roadmap,
-            sera_roadmap: None,
-            joint_roadmap,
-            mpnet,
-        })
-    }
-
-    /// The runner's inputs.
-    pub fn inputs(&self) -> Inputs<'_> {
-        Inputs {
-            scene: &self.scene,
-            sites: &self.sites,
-            model: &self.model,
-            settings: &self.settings,
-            roadmap: self.roadmap.as_ref(),
-            sera_roadmap: self.sera_roadmap.as_ref(),
-            joint_roadmap: self.joint_roadmap.as_ref(),
-            mpnet: self.mpnet.as_ref(),
-        }
-    }
-
-    /// Runs `exp` with a progress display on standard error; `on_episode` sees every
-    /// finished episode.
-    ///
-    /// # Errors
-    /// The runner's, or `on_episode`'s.
-    pub fn run(
-        &self,
-        exp: &Experiment,
-        on_episode: &(dyn Fn(&Scenario, &EpisodeResult, &Episode) -> Result<()> + Sync),
-    ) -> Result<Vec<Episode>> {
-        let bar: Mutex<Option<(String, crate::dataset_cmd::Progress)>> = Mutex::new(None);
-        let progress = |stage: &str, done: u64, total: u64| {
-            if let Ok(mut g) = bar.lock() {
-                if g.as_ref().is_none_or(|(s, _)| s != stage) {
-                    if let Some((_, p)) = g.take() {
-                        p.finish();
-                    }
-                    let label: &'static str = Box::leak(stage.to_string().into_boxed_str());
-                    *g = Some((stage.to_string(), crate::dataset_cmd::Progress::new(label)));
-                }
-                if let Some((_, p)) = g.as_ref() {
-                    p.update(done, total);
-                }
-            }
-        };
-        let callback = |sc: &Scenario, r: &EpisodeResult, e: &Episode| {
-            on_episode(sc, r, e).map_err(|err| sera_bench::BenchError::Invalid(format!("{err:#}")))
-        };
-        let out = sera_bench::run(&self.inputs(), exp, &progress, &callback);
+/// The runner's, or `on_episode`'s.
+pub fn run_with_progress(
+    loaded: &Loaded,
+    exp: &Experiment,
+    on_episode: &(dyn Fn(&Scenario, &EpisodeResult, &Episode) -> Result<()> + Sync),
+) -> Result<Vec<Episode>> {
+    let bar: Mutex<Option<(String, crate::dataset_cmd::Progress)>> = Mutex::new(None);
+    let progress = |stage: &str, done: u64, total: u64| {
         if let Ok(mut g) = bar.lock() {
-            if let Some((_, p)) = g.take() {
-                p.finish();
+            if g.as_ref().is_none_or(|(s, _)| s != stage) {
+                if let Some((_, p)) = g.take() {
+                    p.finish();
+                }
+                let label: &'static str = Box::leak(stage.to_string().into_boxed_str());
+                *g = Some((stage.to_string(), crate::dataset_cmd::Progress::new(label)));
+            }
+            if let Some((_, p)) = g.as_ref() {
+                p.update(done, total);
             }
         }
-        Ok(out?)
+    };
+    let callback = |sc: &Scenario, r: &EpisodeResult, e: &Episode| {
+        on_episode(sc, r, e).map_err(|err| sera_bench::BenchError::Invalid(format!("{err:#}")))
+    };
+    let out = sera_bench::run(&loaded.inputs(), exp, &progress, &callback);
+    if let Ok(mut g) = bar.lock() {
+        if let Some((_, p)) = g.take() {
+            p.finish();
+        }
+    }
+    Ok(out?)
+}
+
+/// Says which joint-space roadmap the ablation (`sera-joint`) plans on, when it has one.
+pub fn report_joint_roadmap(loaded: &Loaded) {
+    if let (Some(map), Some(r)) = (&loaded.joint_roadmap, &loaded.roadmap) {
+        eprintln!(
+            "ablation roadmap: {} joint-space nodes, {} edges (latent roadmap: {} nodes, {} edges)",
+            map.nodes.len(),
+            map.edges.len(),
+            r.nodes.len(),
+            r.edges.len()
+        );
     }
 }
 
@@ -407,21 +232,24 @@ pub fn run(a: &RunArgs) -> Result<()> {
     let (vae, card) =
         sera_vae::load(&a.model).with_context(|| format!("loading model {}", a.model.display()))?;
     let mut loaded = Loaded::load(
-        &a.model,
-        a.graph.as_ref(),
-        a.mpnet.as_ref(),
-        a.sensors.as_ref(),
-        &a.layout,
+        Sources {
+            model: &a.model,
+            graph: a.graph.as_deref(),
+            mpnet: a.mpnet.as_deref(),
+            sensors: a.sensors.as_deref(),
+            layout: &a.layout,
+        },
         &[a.method],
         a.seed,
     )?;
+    report_joint_roadmap(&loaded);
     let mode = match a.mode {
         ModeArg::A => Mode::A,
         ModeArg::B => Mode::B,
     };
     let behaviour = Behaviour::from(a.behaviour);
     if let Some(p) = &a.settings {
-        loaded.settings = read_settings(p)?;
+        loaded.settings = sera_bench::load::settings(p)?;
     }
     loaded.settings.separation.blind |= a.blind;
     loaded.model = a.sensor_model.sensor();
@@ -473,7 +301,7 @@ pub fn run(a: &RunArgs) -> Result<()> {
         }
         Ok(())
     };
-    let rows = pool.install(|| loaded.run(&exp, &write_files))?;
+    let rows = pool.install(|| run_with_progress(&loaded, &exp, &write_files))?;
     let all: Vec<&Episode> = rows.iter().collect();
     let s = Summary::of(&all);
     let latencies: Vec<f64> = rows

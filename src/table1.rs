@@ -11,7 +11,8 @@ use sera_bench::table::Machine;
 use sera_bench::{Experiment, Method, OmniscientSettings, Shard, Table1};
 use sera_sim::{Behaviour, Mode};
 
-use crate::run_cmd::{BehaviourArg, FeatureArgs, Loaded};
+use crate::run_cmd::{BehaviourArg, FeatureArgs};
+use sera_bench::load::{Loaded, Sources};
 
 /// `sera bench table1`.
 #[derive(Debug, Args)]
@@ -161,19 +162,22 @@ pub fn run(a: &Table1Args) -> Result<()> {
         .as_ref()
         .context("--model is required to run the table")?;
     let mut loaded = Loaded::load(
-        model,
-        a.graph.as_ref(),
-        a.mpnet.as_ref(),
-        a.sensors.as_ref(),
-        &a.layout,
+        Sources {
+            model,
+            graph: a.graph.as_deref(),
+            mpnet: a.mpnet.as_deref(),
+            sensors: a.sensors.as_deref(),
+            layout: &a.layout,
+        },
         &exp.methods,
         a.seed,
     )?;
+    crate::run_cmd::report_joint_roadmap(&loaded);
     if let Some(g) = &a.sera_graph {
         loaded.with_sera_graph(g)?;
     }
     if let Some(p) = &a.settings {
-        loaded.settings = crate::run_cmd::read_settings(p)?;
+        loaded.settings = sera_bench::load::settings(p)?;
     }
     a.features.apply(&mut loaded.settings)?;
     loaded.model = a.sensor_model.sensor();
@@ -181,7 +185,8 @@ pub fn run(a: &Table1Args) -> Result<()> {
         .num_threads(a.threads.unwrap_or(0))
         .build()?;
     let t0 = std::time::Instant::now();
-    let episodes = pool.install(|| loaded.run(&exp, &|_, _, _| Ok(())))?;
+    let episodes =
+        pool.install(|| crate::run_cmd::run_with_progress(&loaded, &exp, &|_, _, _| Ok(())))?;
     let configuration = serde_json::json!({
         "controller": loaded.settings,
         "drrt": DrrtSettings::default(),

@@ -11,6 +11,7 @@
 //! `sera_sim::generate`, certificates from [`omniscient::certify`] once per scenario, and
 //! faults from the simulator's ground truth.
 
+pub mod load;
 pub mod method;
 pub mod omniscient;
 pub mod record;
