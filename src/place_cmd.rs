@@ -8,10 +8,10 @@ use clap::Args;
 use sera_dataset::io::read_table;
 use sera_dataset::run::read_meta;
 use sera_scene::Scene;
-use sera_sensors::placement::{self, FaceContacts, PlacementSettings};
-use sera_sensors::{SensorSite, UltrasonicModel};
+use sera_sensors::placement::{FaceContacts, PlacementSettings};
+use sera_sensors::SensorSite;
 
-use sera_sensors::{MethodReport, SensorsFile};
+use sera_sensors::SensorsFile;
 
 /// `sera place-sensors`.
 #[derive(Debug, Args)]
@@ -82,74 +82,30 @@ pub fn run(a: &PlaceArgs) -> Result<()> {
         test.len(),
         ev.train_contacts.len()
     );
-    let model = UltrasonicModel::default();
-    let tagged = placement::tag_faces(&scene, sera_scene::ADAPTIVE, &ev.train_contacts);
-    let paper = placement::paper_sites(&scene, sera_scene::ADAPTIVE, &tagged, 3);
-    let paper_sites: Vec<SensorSite> = paper.iter().map(|(s, _)| s.clone()).collect();
-    let cands = placement::candidates(&scene, sera_scene::ADAPTIVE, &settings);
-    eprintln!(
-        "scoring {} candidate sites and {} paper sites …",
-        cands.len(),
-        paper_sites.len()
-    );
+    eprintln!("scoring candidate sites and the paper's sites …");
     let progress = crate::dataset_cmd::Progress::new("events scored");
-    let cover_train =
-        placement::coverage_matrix(&scene, &model, &cands, &train, &settings, &|d, t| {
-            progress.update(d as u64, t as u64)
-        });
+    let mut placed = sera_sensors::place(
+        &scene,
+        sera_scene::ADAPTIVE,
+        &ev.train_contacts,
+        &train,
+        &test,
+        &settings,
+        &|d, t| progress.update(d as u64, t as u64),
+    );
     progress.finish();
-    let quiet = |_: usize, _: usize| {};
-    let (chosen, greedy_train) =
-        placement::greedy(&cover_train, settings.target_share, settings.max_sensors);
-    let chosen_sites: Vec<SensorSite> = chosen.iter().map(|&c| cands[c].clone()).collect();
-    let order: Vec<usize> = (0..chosen_sites.len()).collect();
-    let greedy_test = placement::curve(
-        &placement::coverage_matrix(&scene, &model, &chosen_sites, &test, &settings, &quiet),
-        &order,
-    );
-    let paper_order: Vec<usize> = (0..paper_sites.len()).collect();
-    let paper_train = placement::curve(
-        &placement::coverage_matrix(&scene, &model, &paper_sites, &train, &settings, &quiet),
-        &paper_order,
-    );
-    let paper_test = placement::curve(
-        &placement::coverage_matrix(&scene, &model, &paper_sites, &test, &settings, &quiet),
-        &paper_order,
-    );
-    let records = |v: &[SensorSite]| v.iter().map(|s| s.record(&scene)).collect::<Vec<_>>();
-    let report = SensorsFile {
-        data: a.data.display().to_string(),
-        model,
-        settings,
-        events: [train.len(), test.len()],
-        contacts: ev.train_contacts.len(),
-        sensors: records(&chosen_sites),
-        methods: vec![
-            MethodReport {
-                method: "greedy coverage (sera)".into(),
-                sensors: records(&chosen_sites),
-                train_curve: greedy_train,
-                test_curve: greedy_test,
-            },
-            MethodReport {
-                method: "paper: E[Px,Py] per face of the 3 longest links".into(),
-                sensors: records(&paper_sites),
-                train_curve: paper_train,
-                test_curve: paper_test,
-            },
-        ],
-        faces: tagged.iter().map(|f| face_summary(&scene, f)).collect(),
-    };
-    write_outputs(&scene, a, &report, &tagged, &paper_sites, &chosen_sites)?;
+    placed.file.data = a.data.display().to_string();
+    let report = placed.file.clone();
+    write_outputs(
+        &scene,
+        a,
+        &report,
+        &placed.tagged,
+        &placed.paper,
+        &placed.chosen,
+    )?;
     print_summary(&report);
     Ok(())
-}
-
-fn face_summary(scene: &Scene, f: &FaceContacts) -> (String, usize, f64, f64) {
-    let n = f.uv.len();
-    let (su, sv) = f.uv.iter().fold((0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1));
-    let d = n.max(1) as f64;
-    (f.face.name(scene), n, su / d, sv / d)
 }
 
 fn print_summary(r: &SensorsFile) {

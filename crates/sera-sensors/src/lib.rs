@@ -9,6 +9,7 @@
 pub mod array;
 pub mod error;
 pub mod file;
+pub mod place;
 pub mod placement;
 pub mod sensor;
 pub mod site;
@@ -18,6 +19,7 @@ pub mod ultrasonic;
 pub use array::{Faults, NoiseBurst, Reading, SensorArray, Status};
 pub use error::SensorError;
 pub use file::{MethodReport, SensorsFile};
+pub use place::{place, Placement};
 pub use placement::{CollisionEvent, LinkContact, PlacementSettings};
 pub use sensor::{Echo, RangeSensor, Sensor, TargetFilter};
 pub use site::{face_centre_sites, link_faces, Face, SensorSite, SiteRecord};
