@@ -52,22 +52,9 @@ pub struct RunArgs {
     /// Model directory (for the scene).
     #[arg(long)]
     model: PathBuf,
-    /// Graph directory (from `sera build-graph`); needed by the roadmap methods and the
-    /// latent plots.
-    #[arg(long)]
-    graph: Option<PathBuf>,
-    /// Sensors file (from `sera place-sensors`); default: one sensor at the centre of every
-    /// face of arm_2's links.
-    #[arg(long)]
-    sensors: Option<PathBuf>,
-    /// Sensor layout when no `--sensors` file is given: `faces` (one per face of arm_2's
-    /// link boxes, 42), `grid3` (a 3 × 3 grid on every face, 378), `grid2` (2 × 2, 168).
-    #[arg(long, default_value = "faces")]
-    layout: String,
-    /// What each sensor is: the paper's ultrasonic sensor (15° cone, 20 Hz, σ 3 mm) or a
-    /// time-of-flight one (25° field, 4 cm – 4 m, 30 Hz, σ 5 mm).
-    #[arg(long, value_enum, default_value = "ultrasonic")]
-    sensor_model: SensorModelArg,
+    /// The roadmaps, networks, sensors and settings.
+    #[command(flatten)]
+    inputs: InputArgs,
     /// Mode A or B.
     #[arg(long, value_enum, default_value = "a")]
     mode: ModeArg,
@@ -90,18 +77,9 @@ pub struct RunArgs {
     /// (the bound that knows arm_1's whole motion and plays its certificate).
     #[arg(long, value_enum, default_value = "sera")]
     method: Method,
-    /// MPNet's networks (from `sera train-mpnet`), for `--method mpnet`.
-    #[arg(long)]
-    mpnet: Option<PathBuf>,
     /// Ignore the sensors (blind ablation).
     #[arg(long)]
     blind: bool,
-    /// Controller settings (JSON object with any of `SeraSettings`' fields).
-    #[arg(long)]
-    settings: Option<PathBuf>,
-    /// sera's changes to the paper's controller to turn on or off.
-    #[command(flatten)]
-    features: FeatureArgs,
     /// Do not certify the scenarios (no omniscient planning; `certified` is then null).
     #[arg(long)]
     no_certify: bool,
@@ -117,6 +95,74 @@ pub struct RunArgs {
     /// Print the summary as JSON.
     #[arg(long)]
     json: bool,
+}
+
+/// What the sensed methods run with, read the same way by `sera run` and `sera bench
+/// table1`.
+#[derive(Debug, Clone, Args)]
+pub struct InputArgs {
+    /// Graph directory (SERA's latent roadmap, from `sera build-graph`); needed by the
+    /// roadmap methods and the latent plots.
+    #[arg(long)]
+    pub graph: Option<PathBuf>,
+    /// The roadmap `sera` (and `oracle`) plan on, when not `--graph` (which `sera-paper`
+    /// keeps): Table 1's sera runs on the 6-D decoded roadmap, `assets/demo/graph-6d`.
+    #[arg(long)]
+    pub sera_graph: Option<PathBuf>,
+    /// MPNet's networks (from `sera train-mpnet`), for the method `mpnet`.
+    #[arg(long)]
+    pub mpnet: Option<PathBuf>,
+    /// Sensors file (from `sera place-sensors`) for every sensed method; default: the
+    /// `--layout`.
+    #[arg(long)]
+    pub sensors: Option<PathBuf>,
+    /// Sensor layout when no `--sensors` file is given: `faces` (one per face of arm_2's
+    /// link boxes, 42), `grid3` (a 3 × 3 grid on every face, 378), `grid2` (2 × 2, 168).
+    #[arg(long, default_value = "faces")]
+    pub layout: String,
+    /// What each sensor is: the paper's ultrasonic sensor (15° cone, 20 Hz, σ 3 mm) or a
+    /// time-of-flight one (25° field, 4 cm – 4 m, 30 Hz, σ 5 mm).
+    #[arg(long, value_enum, default_value = "ultrasonic")]
+    pub sensor_model: SensorModelArg,
+    /// Controller settings (JSON object with any of `SeraSettings`' fields; the separation
+    /// model in it applies to every sensed method).
+    #[arg(long)]
+    pub settings: Option<PathBuf>,
+    /// sera's changes to the paper's controller to turn on or off.
+    #[command(flatten)]
+    pub features: FeatureArgs,
+}
+
+impl InputArgs {
+    /// Loads what `methods` need for the model in `model` (see [`Loaded::load`]), with the
+    /// settings file, the features and the sensor model applied.
+    ///
+    /// # Errors
+    /// A file that cannot be read, an input a method needs that is not given, or an
+    /// unknown feature.
+    pub fn load(&self, model: &std::path::Path, methods: &[Method], seed: u64) -> Result<Loaded> {
+        let mut loaded = Loaded::load(
+            Sources {
+                model,
+                graph: self.graph.as_deref(),
+                mpnet: self.mpnet.as_deref(),
+                sensors: self.sensors.as_deref(),
+                layout: &self.layout,
+            },
+            methods,
+            seed,
+        )?;
+        report_joint_roadmap(&loaded);
+        if let Some(g) = &self.sera_graph {
+            loaded.with_sera_graph(g)?;
+        }
+        if let Some(p) = &self.settings {
+            loaded.settings = sera_bench::load::settings(p)?;
+        }
+        self.features.apply(&mut loaded.settings)?;
+        loaded.model = self.sensor_model.sensor();
+        Ok(loaded)
+    }
 }
 
 /// `--with` / `--without`: sera's flags ([`SeraSettings::FLAGS`]) to turn on or off (shared by
@@ -161,9 +207,9 @@ impl FeatureArgs {
 /// `--sensor-model`: the kind of range sensor on arm_2's sites.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum SensorModelArg {
-    /// The paper's ultrasonic sensor ([`UltrasonicModel`]).
+    /// The paper's ultrasonic sensor (sera_sensors::UltrasonicModel).
     Ultrasonic,
-    /// A time-of-flight sensor ([`sera_sensors::TofModel`]).
+    /// A time-of-flight sensor (sera_sensors::TofModel).
     Tof,
 }
 
@@ -231,29 +277,13 @@ pub fn report_joint_roadmap(loaded: &Loaded) {
 pub fn run(a: &RunArgs) -> Result<()> {
     let (vae, card) =
         sera_vae::load(&a.model).with_context(|| format!("loading model {}", a.model.display()))?;
-    let mut loaded = Loaded::load(
-        Sources {
-            model: &a.model,
-            graph: a.graph.as_deref(),
-            mpnet: a.mpnet.as_deref(),
-            sensors: a.sensors.as_deref(),
-            layout: &a.layout,
-        },
-        &[a.method],
-        a.seed,
-    )?;
-    report_joint_roadmap(&loaded);
+    let mut loaded = a.inputs.load(&a.model, &[a.method], a.seed)?;
     let mode = match a.mode {
         ModeArg::A => Mode::A,
         ModeArg::B => Mode::B,
     };
     let behaviour = Behaviour::from(a.behaviour);
-    if let Some(p) = &a.settings {
-        loaded.settings = sera_bench::load::settings(p)?;
-    }
     loaded.settings.separation.blind |= a.blind;
-    loaded.model = a.sensor_model.sensor();
-    a.features.apply(&mut loaded.settings)?;
     if let Some(dir) = &a.out {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }

@@ -11,8 +11,7 @@ use sera_bench::table::Machine;
 use sera_bench::{Experiment, Method, OmniscientSettings, Shard, Table1};
 use sera_sim::{Behaviour, Mode};
 
-use crate::run_cmd::{BehaviourArg, FeatureArgs};
-use sera_bench::load::{Loaded, Sources};
+use crate::run_cmd::BehaviourArg;
 
 /// `sera bench table1`.
 #[derive(Debug, Args)]
@@ -20,9 +19,9 @@ pub struct Table1Args {
     /// Model directory (the scene; SERA's latent map).
     #[arg(long, required_unless_present_any = ["render", "merge"])]
     pub model: Option<PathBuf>,
-    /// Graph directory (SERA's latent roadmap).
-    #[arg(long)]
-    pub graph: Option<PathBuf>,
+    /// The roadmaps, networks, sensors and settings (every method alike).
+    #[command(flatten)]
+    pub inputs: crate::run_cmd::InputArgs,
     /// Seeds per mode and arm_1 behaviour.
     #[arg(long, default_value_t = 100)]
     pub trials: u64,
@@ -48,32 +47,6 @@ pub struct Table1Args {
         default_value = "scripted,random,adversarial"
     )]
     pub behaviours: Vec<BehaviourArg>,
-    /// MPNet's networks (from `sera train-mpnet`).
-    #[arg(long)]
-    pub mpnet: Option<PathBuf>,
-    /// Sensors file (from `sera place-sensors`) for every sensed method; default: the
-    /// `--layout`.
-    #[arg(long)]
-    pub sensors: Option<PathBuf>,
-    /// Sensor layout when no `--sensors` file is given: `faces` (one per face of arm_2's
-    /// link boxes, 42), `grid3` (a 3 × 3 grid on every face, 378), `grid2` (2 × 2, 168).
-    #[arg(long, default_value = "faces")]
-    pub layout: String,
-    /// What each sensor is, for every sensed method: the paper's ultrasonic sensor or a
-    /// time-of-flight one (25° field, 4 cm – 4 m, 30 Hz, σ 5 mm).
-    #[arg(long, value_enum, default_value = "ultrasonic")]
-    pub sensor_model: crate::run_cmd::SensorModelArg,
-    /// The roadmap `sera` (and `oracle`) plan on, when not `--graph` (which `sera-paper`
-    /// keeps): Table 1's sera runs on the 6-D decoded roadmap, `assets/demo/graph-6d`.
-    #[arg(long)]
-    pub sera_graph: Option<PathBuf>,
-    /// Controller settings (JSON object with any of `SeraSettings`' fields; the separation
-    /// model in it applies to every sensed method).
-    #[arg(long)]
-    pub settings: Option<PathBuf>,
-    /// sera's changes to the paper's controller to turn on or off.
-    #[command(flatten)]
-    pub features: FeatureArgs,
     /// Worker threads (episodes run in parallel; default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
@@ -132,7 +105,7 @@ pub fn run(a: &Table1Args) -> Result<()> {
         .unwrap_or(Shard::ALL);
     let mut methods = a.methods.clone().unwrap_or_else(|| {
         let mut m = vec![Method::Sera, Method::SeraPaper, Method::Drrt];
-        if a.mpnet.is_some() {
+        if a.inputs.mpnet.is_some() {
             m.push(Method::Mpnet);
         }
         m.extend([Method::SeraJoint, Method::Omniscient]);
@@ -161,26 +134,7 @@ pub fn run(a: &Table1Args) -> Result<()> {
         .model
         .as_ref()
         .context("--model is required to run the table")?;
-    let mut loaded = Loaded::load(
-        Sources {
-            model,
-            graph: a.graph.as_deref(),
-            mpnet: a.mpnet.as_deref(),
-            sensors: a.sensors.as_deref(),
-            layout: &a.layout,
-        },
-        &exp.methods,
-        a.seed,
-    )?;
-    crate::run_cmd::report_joint_roadmap(&loaded);
-    if let Some(g) = &a.sera_graph {
-        loaded.with_sera_graph(g)?;
-    }
-    if let Some(p) = &a.settings {
-        loaded.settings = sera_bench::load::settings(p)?;
-    }
-    a.features.apply(&mut loaded.settings)?;
-    loaded.model = a.sensor_model.sensor();
+    let loaded = a.inputs.load(model, &exp.methods, a.seed)?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(a.threads.unwrap_or(0))
         .build()?;
@@ -196,9 +150,9 @@ pub fn run(a: &Table1Args) -> Result<()> {
         "sera_roadmap": loaded.sera_roadmap.as_ref().map(|m| serde_json::json!({"nodes": m.nodes.len(), "edges": m.edges.len()})),
         "joint_space_roadmap": loaded.joint_roadmap.as_ref().map(|m| serde_json::json!({"nodes": m.nodes.len(), "edges": m.edges.len()})),
         "model": a.model,
-        "graph": a.graph,
-        "sera_graph": a.sera_graph,
-        "mpnet": a.mpnet,
+        "graph": a.inputs.graph,
+        "sera_graph": a.inputs.sera_graph,
+        "mpnet": a.inputs.mpnet,
     });
     let t = Table1::new(
         exp,
