@@ -1,6 +1,6 @@
 //! Sensor placement end to end (the paper's Algorithm block 1 and sera's method, compared):
 //! from the contacts and collision events of a dataset to the `sensors.json` both methods
-//! are scored in — the paper's E[Px,Py] per face of the three longest links, and the fewest
+//! are scored in — the paper's E\[Px,Py\] per face of the three longest links, and the fewest
 //! sites greedy coverage needs to hear most collisions in time.
 
 use sera_scene::Scene;

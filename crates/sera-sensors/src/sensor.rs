@@ -83,14 +83,26 @@ pub trait RangeSensor: std::fmt::Debug + Send + Sync {
     /// [`RangeSensor::echo_body`].
     fn bundle(&self) -> Vec<Vector3<f64>>;
     /// The geometric (noise-free) echo of `site` at the context's current configuration
-    /// and the scene body that returned it (ground truth, never for a controller).
+    /// and the scene body that returned it (ground truth, never for a controller). By
+    /// default the nearest surface in the cone ([`nearest_in_cone`]): a sensor that
+    /// measures otherwise (a strongest return, an average over the field) overrides it.
     fn echo_body(
         &self,
         ctx: &QueryContext,
         site: &SensorSite,
         filter: TargetFilter,
         bundle: &[Vector3<f64>],
-    ) -> (Echo, Option<usize>);
+    ) -> (Echo, Option<usize>) {
+        nearest_in_cone(
+            ctx,
+            site,
+            filter,
+            bundle,
+            self.half_angle_rad(),
+            self.min_range_m(),
+            self.max_range_m(),
+        )
+    }
     /// [`RangeSensor::echo_body`] without the body.
     fn echo(
         &self,

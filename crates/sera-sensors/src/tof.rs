@@ -5,11 +5,9 @@
 //! one file, the [`RangeSensor`] seam is all the rest of sera needs.
 
 use nalgebra::Vector3;
-use sera_scene::QueryContext;
 use serde::{Deserialize, Serialize};
 
-use crate::sensor::{cone_bundle, nearest_in_cone, Echo, RangeSensor, TargetFilter};
-use crate::site::SensorSite;
+use crate::sensor::{cone_bundle, RangeSensor};
 
 /// Parameters of the time-of-flight sensor; `Default` = the datasheet's.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -67,23 +65,6 @@ impl RangeSensor for TofModel {
     }
     fn bundle(&self) -> Vec<Vector3<f64>> {
         cone_bundle(self.half_angle_rad(), self.rings, self.rays_per_ring)
-    }
-    fn echo_body(
-        &self,
-        ctx: &QueryContext,
-        site: &SensorSite,
-        filter: TargetFilter,
-        bundle: &[Vector3<f64>],
-    ) -> (Echo, Option<usize>) {
-        nearest_in_cone(
-            ctx,
-            site,
-            filter,
-            bundle,
-            self.half_angle_rad(),
-            self.min_range_m,
-            self.max_range_m,
-        )
     }
     fn record(&self) -> serde_json::Value {
         let mut v = serde_json::to_value(self).unwrap_or_default();

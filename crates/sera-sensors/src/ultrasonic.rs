@@ -14,11 +14,9 @@
 //! angular spacing bounds the error of that second case; the analytic tests pin both.
 
 use nalgebra::{UnitQuaternion, Vector3};
-use sera_scene::QueryContext;
 use serde::{Deserialize, Serialize};
 
-use crate::sensor::{Echo, RangeSensor, TargetFilter};
-use crate::site::SensorSite;
+use crate::sensor::RangeSensor;
 
 /// Parameters of the sensor model; `Default` = SPEC.md.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -82,23 +80,6 @@ impl RangeSensor for UltrasonicModel {
     }
     fn bundle(&self) -> Vec<Vector3<f64>> {
         crate::sensor::cone_bundle(self.half_angle_rad(), self.rings, self.rays_per_ring)
-    }
-    fn echo_body(
-        &self,
-        ctx: &QueryContext,
-        site: &SensorSite,
-        filter: TargetFilter,
-        bundle: &[Vector3<f64>],
-    ) -> (Echo, Option<usize>) {
-        crate::sensor::nearest_in_cone(
-            ctx,
-            site,
-            filter,
-            bundle,
-            self.half_angle_rad(),
-            self.min_range_m,
-            self.max_range_m,
-        )
     }
     fn record(&self) -> serde_json::Value {
         serde_json::to_value(self).unwrap_or_default()

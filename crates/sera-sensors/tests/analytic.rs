@@ -3,35 +3,12 @@
 //! the maximum range, a tilted wall entering the cone at its edge; and the sensor array's
 //! period, noise, dropout and stuck faults.
 
-use std::path::PathBuf;
-
+mod common;
+use common::{front_sensor, scene};
 use sera_scene::{QueryContext, Scene};
 use sera_sensors::{
-    link_faces, Echo, NoiseBurst, RangeSensor, SensorArray, SensorSite, Status, TargetFilter,
-    UltrasonicModel,
+    Echo, NoiseBurst, RangeSensor, SensorArray, Status, TargetFilter, UltrasonicModel,
 };
-
-/// A probe arm: a 0.1 m cube on an x slider (centre at x = q, z = 0.5); its +x face is at
-/// x = q + 0.05. `boxes` are extra `[[box]]` entries.
-fn scene(boxes: &str) -> Scene {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data");
-    let text =
-        format!("name = \"probe\"\n[[arm]]\nname = \"probe\"\nurdf = \"slider_box.urdf\"\n{boxes}");
-    Scene::from_toml_str(&text, "probe", Some(&dir)).unwrap()
-}
-
-fn front_sensor(scene: &Scene) -> SensorSite {
-    let face = link_faces(scene, 0)
-        .into_iter()
-        .find(|f| f.axis == 0 && f.positive)
-        .unwrap();
-    SensorSite {
-        name: face.name(scene),
-        arm: 0,
-        link: face.link,
-        link_from_sensor: face.site(0.0, 0.0, 0.0, 0.0),
-    }
-}
 
 fn echo_at(scene: &Scene, model: &UltrasonicModel, q: f64) -> Echo {
     let mut ctx = QueryContext::new(scene);

@@ -3,35 +3,14 @@
 //! blind zone is 4 cm, its array reads at 30 Hz with σ 5 mm, and `Z_d` is three sigmas plus
 //! the field's half width at the range.
 
-use std::path::PathBuf;
+mod common;
+use common::{front_sensor, scene};
 use std::sync::Arc;
 
 use sera_scene::{QueryContext, Scene};
 use sera_sensors::{
-    link_faces, Echo, RangeSensor, Sensor, SensorArray, SensorSite, TargetFilter, TofModel,
-    UltrasonicModel,
+    Echo, RangeSensor, Sensor, SensorArray, TargetFilter, TofModel, UltrasonicModel,
 };
-
-/// The probe of `analytic.rs`: a 0.1 m cube on an x slider; its +x face at x = q + 0.05.
-fn scene(boxes: &str) -> Scene {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data");
-    let text =
-        format!("name = \"probe\"\n[[arm]]\nname = \"probe\"\nurdf = \"slider_box.urdf\"\n{boxes}");
-    Scene::from_toml_str(&text, "probe", Some(&dir)).unwrap()
-}
-
-fn front_sensor(scene: &Scene) -> SensorSite {
-    let face = link_faces(scene, 0)
-        .into_iter()
-        .find(|f| f.axis == 0 && f.positive)
-        .unwrap();
-    SensorSite {
-        name: face.name(scene),
-        arm: 0,
-        link: face.link,
-        link_from_sensor: face.site(0.0, 0.0, 0.0, 0.0),
-    }
-}
 
 fn cube(x: f64, y: f64, size: f64) -> String {
     format!("[[box]]\nname = \"c\"\nsize = [{size}, {size}, {size}]\nxyz = [{x}, {y}, 0.5]\n")
