@@ -172,10 +172,14 @@ fn the_digest_sees_every_byte_and_only_wall_clock_fields_are_stripped() {
     );
 }
 
-/// Keys whose values the wall clock decides, wherever they sit in a JSON file the demo
-/// writes: stage and build times, compute time and the total runtime that includes it (and
-/// what is derived from it), replanning latencies, control-cycle times, the machine.
-const WALL_CLOCK_KEYS: &[&str] = &[
+/// Keys whose values the seed does not decide, wherever they sit in a JSON file the demo
+/// writes: what the wall clock measured (stage and build times, compute time and the total
+/// runtime that includes it and what is derived from it, replanning latencies,
+/// control-cycle times), the machine (its threads) and the invocation (the command line,
+/// whose first word is the path of the binary).
+const NOT_SEEDED_KEYS: &[&str] = &[
+    "command",
+    "threads",
     "s",
     "elapsed_s",
     "build_s",
@@ -203,12 +207,12 @@ const WALL_CLOCK_KEYS: &[&str] = &[
     "replan_ns",
 ];
 
-/// A demo JSON file as the seed decides it: wall-clock keys removed, the output directory
+/// A demo JSON file as the seed decides it: [`NOT_SEEDED_KEYS`] removed, the output directory
 /// written as `<out>`, and MPNet's cells and episodes left out (see the module doc).
 fn seed_decided(v: &mut Value, out: &str) {
     match v {
         Value::Object(o) => {
-            o.retain(|k, _| !WALL_CLOCK_KEYS.contains(&k.as_str()));
+            o.retain(|k, _| !NOT_SEEDED_KEYS.contains(&k.as_str()));
             o.values_mut().for_each(|x| seed_decided(x, out));
         }
         Value::Array(a) => {
