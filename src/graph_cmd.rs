@@ -7,7 +7,7 @@ use clap::Args;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use sera_graph::plan::PlanStatus;
-use sera_graph::{BuildSettings, Builder, Planner, Roadmap, Trajectory};
+use sera_graph::{BuildSettings, Builder, Planner, Trajectory};
 use sera_robot::{IkSettings, IkSolver, IkTarget};
 
 use crate::input::{parse3, parse_list, print_json, scene_of};
@@ -289,7 +289,7 @@ pub fn plan(a: &PlanArgs) -> Result<()> {
     let (_, card) =
         sera_vae::load(&a.model).with_context(|| format!("loading model {}", a.model.display()))?;
     let scene = scene_of(&card, &a.model)?;
-    let roadmap = Roadmap::load(&a.graph.join("roadmap.safetensors"))?;
+    let roadmap = sera_bench::load::roadmap(&scene, &a.graph)?;
     let arm = &scene.arms[roadmap.arm];
     let start = match &a.start {
         Some(s) => parse_list("--start", s)?,

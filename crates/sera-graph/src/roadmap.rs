@@ -77,6 +77,33 @@ pub struct BuildSettings {
     pub latent_box: Option<[f64; 4]>,
 }
 
+impl BuildSettings {
+    /// Checks the settings and the latent box `b` a build samples: at least one sample and
+    /// one neighbour (with no neighbour every node is its own component and densification
+    /// would multiply samples without end), and a box whose bounds and extent are finite
+    /// with `min < max` on both axes.
+    ///
+    /// # Errors
+    /// [`GraphError::Invalid`] naming the setting and its value.
+    pub fn validate(&self, b: [f64; 4]) -> Result<()> {
+        if self.samples == 0 || self.k == 0 {
+            return Err(GraphError::Invalid(format!(
+                "samples = {} and k = {}: both must be at least 1",
+                self.samples, self.k
+            )));
+        }
+        let [x0, x1, y0, y1] = b;
+        let ok =
+            |lo: f64, hi: f64| lo.is_finite() && hi.is_finite() && lo < hi && (hi - lo).is_finite();
+        if !(ok(x0, x1) && ok(y0, y1)) {
+            return Err(GraphError::Invalid(format!(
+                "latent box {b:?}: expected [x_min, x_max, y_min, y_max], finite, min < max, with a finite extent"
+            )));
+        }
+        Ok(())
+    }
+}
+
 impl Default for BuildSettings {
     fn default() -> Self {
         Self {
@@ -392,9 +419,11 @@ impl<'a> Builder<'a> {
     /// Builds the roadmap.
     ///
     /// # Errors
-    /// [`GraphError::Invalid`] when no valid node is found.
+    /// [`GraphError::Invalid`] for settings or a latent box [`BuildSettings::validate`]
+    /// refuses, or when no valid node is found.
     pub fn build(&self, s: &BuildSettings, latent_box: [f64; 4]) -> Result<(Roadmap, BuildReport)> {
         self.planar()?;
+        s.validate(latent_box)?;
         let t0 = std::time::Instant::now();
         let mut rng = ChaCha8Rng::seed_from_u64(s.seed);
         let [x0, x1, y0, y1] = latent_box;

@@ -278,6 +278,28 @@ fn a_roadmap_built_from_a_trained_vae_is_connected_valid_and_checked() {
     );
     assert_connected_valid_and_free(&scene, &map, 7, 50);
     assert!(map.nodes.iter().all(|n| n.safe_prob > 0.5));
+    // Settings and boxes that cannot be sampled are refused, not panicked on or looped in.
+    let b = Builder::new(&fit.vae, &scene, 1).unwrap();
+    for (s, bx, needle) in [
+        (
+            BuildSettings {
+                k: 0,
+                ..settings.clone()
+            },
+            bx,
+            "k = 0",
+        ),
+        (settings.clone(), [1.0, 0.0, 1.0, 0.0], "min < max"),
+        (
+            settings.clone(),
+            [-1e308, 1e308, -1e308, 1e308],
+            "finite extent",
+        ),
+        (settings.clone(), [f64::NAN, 1.0, 0.0, 1.0], "finite"),
+    ] {
+        let e = b.build(&s, bx).unwrap_err().to_string();
+        assert!(e.contains(needle), "{bx:?}: {e}");
+    }
 }
 
 /// One component; every node inside arm_2's limits and free of the table and itself; every

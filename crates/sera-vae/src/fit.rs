@@ -103,9 +103,12 @@ pub fn gather(data: &[f32], width: usize, idx: &[usize]) -> Vec<f32> {
 /// Trains (or resumes) and saves the best model.
 ///
 /// # Errors
+/// [`VaeError::Setting`] for an architecture or training setting out of range,
 /// [`VaeError::Data`] for malformed rows (length, NaN, a flag other than 0/1, too few rows),
 /// a checkpoint of another run, I/O errors.
 pub fn fit(req: &FitRequest, progress: &mut dyn FnMut(FitEvent)) -> Result<FitOutcome> {
+    req.vae.validate()?;
+    req.train.validate()?;
     let w = req.vae.width();
     if req.rows.len() % w != 0 {
         return Err(VaeError::Data(format!(

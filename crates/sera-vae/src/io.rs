@@ -50,6 +50,16 @@ pub enum VaeError {
     /// Training data that does not fit the model.
     #[error("training data: {0}")]
     Data(String),
+    /// An architecture or training setting out of its range.
+    #[error("setting '{field}' = {value}: must be {allowed}")]
+    Setting {
+        /// The field (the command's flag of the same name).
+        field: &'static str,
+        /// The value given.
+        value: String,
+        /// What is allowed.
+        allowed: &'static str,
+    },
 }
 
 /// `Result` with [`VaeError`].

@@ -47,6 +47,39 @@ impl Default for VaeConfig {
 }
 
 impl VaeConfig {
+    /// Checks every size is at least 1 and both loss weights are finite and not negative.
+    ///
+    /// # Errors
+    /// [`crate::VaeError::Setting`] naming the field, its value and the allowed range.
+    pub fn validate(&self) -> crate::io::Result<()> {
+        let bad = |field: &'static str, value: String, allowed: &'static str| {
+            Err(crate::VaeError::Setting {
+                field,
+                value,
+                allowed,
+            })
+        };
+        if self.joints == 0 {
+            return bad("joints", "0".into(), "at least 1");
+        }
+        if self.latent == 0 {
+            return bad("latent", "0".into(), "at least 1");
+        }
+        if self.hidden.contains(&0) {
+            return bad(
+                "hidden",
+                format!("{:?}", self.hidden),
+                "every layer at least 1 unit",
+            );
+        }
+        for (field, v) in [("beta", self.beta), ("flag_weight", self.flag_weight)] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(field, v.to_string(), "finite and not negative");
+            }
+        }
+        Ok(())
+    }
+
     /// Input (and output) width: joints + flag.
     pub fn width(&self) -> usize {
         self.joints + 1

@@ -35,6 +35,51 @@ pub struct TrainConfig {
     pub adam: [f64; 3],
 }
 
+impl TrainConfig {
+    /// Checks the optimiser's settings: a finite positive learning rate, batches and epochs
+    /// of at least 1, a validation share strictly between 0 and 1, Adam's β in \[0, 1) and
+    /// a positive ε.
+    ///
+    /// # Errors
+    /// [`crate::VaeError::Setting`] naming the field, its value and the allowed range.
+    pub fn validate(&self) -> crate::io::Result<()> {
+        let bad = |field: &'static str, value: String, allowed: &'static str| {
+            Err(crate::VaeError::Setting {
+                field,
+                value,
+                allowed,
+            })
+        };
+        let lr = self.learning_rate;
+        if !(lr.is_finite() && lr > 0.0 && lr <= 1.0) {
+            return bad("learning_rate", lr.to_string(), "finite, in (0, 1]");
+        }
+        if self.batch_size == 0 {
+            return bad("batch_size", "0".into(), "at least 1");
+        }
+        if self.epochs == 0 {
+            return bad("epochs", "0".into(), "at least 1");
+        }
+        let v = self.validation_share;
+        if !(v > 0.0 && v < 1.0) {
+            return bad(
+                "validation_share",
+                v.to_string(),
+                "strictly between 0 and 1",
+            );
+        }
+        let [b1, b2, eps] = self.adam;
+        if !([b1, b2].iter().all(|b| (0.0..1.0).contains(b)) && eps.is_finite() && eps > 0.0) {
+            return bad(
+                "adam",
+                format!("{:?}", self.adam),
+                "β₁, β₂ in [0, 1), ε finite and > 0",
+            );
+        }
+        Ok(())
+    }
+}
+
 impl Default for TrainConfig {
     fn default() -> Self {
         Self {

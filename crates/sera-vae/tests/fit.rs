@@ -217,6 +217,98 @@ fn mismatched_files_and_bad_data_are_clear_errors() {
     assert!(e.to_string().contains("whole number"), "{e}");
 }
 
+/// Settings out of range are refused before anything is trained, naming the field and the
+/// value (a zero-width layer used to panic, a NaN learning rate to train and write `null`).
+#[test]
+fn out_of_range_settings_are_named_before_training() {
+    let rows = data(200, 5);
+    let (v, t) = small();
+    let cases: Vec<(VaeConfig, TrainConfig, &str)> = vec![
+        (
+            VaeConfig {
+                hidden: vec![64, 0, 16],
+                ..v.clone()
+            },
+            t.clone(),
+            "hidden",
+        ),
+        (
+            VaeConfig {
+                latent: 0,
+                ..v.clone()
+            },
+            t.clone(),
+            "latent",
+        ),
+        (
+            VaeConfig {
+                beta: f64::INFINITY,
+                ..v.clone()
+            },
+            t.clone(),
+            "beta",
+        ),
+        (
+            VaeConfig {
+                flag_weight: -1.0,
+                ..v.clone()
+            },
+            t.clone(),
+            "flag_weight",
+        ),
+        (
+            v.clone(),
+            TrainConfig {
+                learning_rate: f64::NAN,
+                ..t.clone()
+            },
+            "learning_rate",
+        ),
+        (
+            v.clone(),
+            TrainConfig {
+                learning_rate: 1e308,
+                ..t.clone()
+            },
+            "learning_rate",
+        ),
+        (
+            v.clone(),
+            TrainConfig {
+                batch_size: 0,
+                ..t.clone()
+            },
+            "batch_size",
+        ),
+        (
+            v.clone(),
+            TrainConfig {
+                epochs: 0,
+                ..t.clone()
+            },
+            "epochs",
+        ),
+        (
+            v.clone(),
+            TrainConfig {
+                validation_share: 1.0,
+                ..t.clone()
+            },
+            "validation_share",
+        ),
+    ];
+    for (k, (vae, train, field)) in cases.into_iter().enumerate() {
+        let out = tmp(&format!("setting-{k}"));
+        let e = fit(&request(&rows, &out, vae, train), &mut |_| {}).unwrap_err();
+        assert!(matches!(e, VaeError::Setting { .. }), "{field}: {e}");
+        assert!(e.to_string().contains(field), "{field}: {e}");
+        assert!(
+            !out.join("config.json").exists(),
+            "{field}: a model was written"
+        );
+    }
+}
+
 #[test]
 fn hull_area_and_overlap_are_exact_on_squares() {
     let square = |x: f64, y: f64, s: f64| {
