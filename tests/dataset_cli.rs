@@ -141,6 +141,15 @@ fn bad_generate_settings_are_clear_errors() {
             vec!["generate", "--scene", "builtin:nope", "--out", &ds],
             "unknown builtin scene",
         ),
+        // Once a hang: the steps per motion wrapped to 0 and no row was ever added.
+        (
+            vec!["generate", "--sample-period", "1e-300", "--out", &ds],
+            "'sample_period_s' = 1e-300",
+        ),
+        (
+            vec!["generate", "--joint-speed", "1e-300", "--out", &ds],
+            "'joint_speed_rad_s' = 1e-300",
+        ),
     ] {
         let o = sera(&args);
         let err = String::from_utf8_lossy(&o.stderr);

@@ -123,11 +123,20 @@ pub fn mpnet(dir: &Path) -> Result<Mpnet, BenchError> {
 /// others keep their defaults).
 ///
 /// # Errors
-/// [`BenchError::File`] when it cannot be read or has a field that is not a setting.
+/// [`BenchError::File`] when it cannot be read, is not a JSON object, has a field that is
+/// not a setting (at any depth) or a value out of range ([`SeraSettings::validate`]).
 pub fn settings(path: &Path) -> Result<SeraSettings, BenchError> {
     let text = std::fs::read_to_string(path).map_err(|e| file(path, e))?;
-    serde_json::from_str(&text)
-        .map_err(|e| file(path, format!("not a valid controller settings object: {e}")))
+    let value: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| file(path, format!("not JSON: {e}")))?;
+    // serde would also take a JSON array of the fields in order: a settings file names them.
+    if !value.is_object() {
+        return Err(file(path, "a controller settings file is a JSON object"));
+    }
+    let s: SeraSettings = serde_json::from_value(value)
+        .map_err(|e| file(path, format!("not a valid controller settings object: {e}")))?;
+    s.validate().map_err(|e| file(path, e))?;
+    Ok(s)
 }
 
 /// What episodes run with, loaded once: the scene, sensors, settings and each method's

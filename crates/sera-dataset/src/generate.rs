@@ -242,7 +242,9 @@ impl<'s> Generator<'s> {
             };
             let (d1, d2) = (dur(&s1, &t1), dur(&s2, &t2));
             let total = d1.max(d2);
-            let steps = (total / spec.sample_period_s).ceil() as usize + 1;
+            // Saturating: an extreme ratio (a tiny period, huge joint limits) must not wrap to 0
+            // steps, which would add no row and loop forever.
+            let steps = ((total / spec.sample_period_s).ceil() as usize).saturating_add(1);
             let motion_id = ((k as i64) << 24) | local_motion;
             local_motion += 1;
             let mut q1 = s1.clone();

@@ -57,18 +57,18 @@ impl DatasetSpec {
         if self.samples == 0 {
             return bad("samples", "0".into(), "must be at least 1");
         }
-        if !(self.sample_period_s.is_finite() && self.sample_period_s > 0.0) {
+        if !(1e-4..=10.0).contains(&self.sample_period_s) {
             return bad(
                 "sample_period_s",
-                self.sample_period_s.to_string(),
-                "must be a positive number of seconds",
+                format!("{:?}", self.sample_period_s),
+                "must be within [1e-4, 10] s",
             );
         }
-        if !(self.joint_speed_rad_s.is_finite() && self.joint_speed_rad_s > 0.0) {
+        if !(1e-3..=100.0).contains(&self.joint_speed_rad_s) {
             return bad(
                 "joint_speed_rad_s",
-                self.joint_speed_rad_s.to_string(),
-                "must be positive",
+                format!("{:?}", self.joint_speed_rad_s),
+                "must be within [1e-3, 100] rad/s",
             );
         }
         if !(0.0..=1.0).contains(&self.conflict_probability) {

@@ -46,8 +46,10 @@ pub struct PlanOutcome {
     pub elapsed_ns: u64,
 }
 
-/// How [`Planner::repair`] searches.
+/// How [`Planner::repair`] searches. In a settings file every field is optional (the
+/// defaults fill in) and an unknown one is an error.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct Repair {
     /// Expansions of the local bridge before the full search; 0 (the default) skips it and
     /// replans from where the arm is straight away, guided by the target's distance field.

@@ -88,6 +88,46 @@ impl Separation {
         }
     }
 
+    /// Checks every number is finite and in range: speeds, accelerations and the control
+    /// step positive (a zero or negative speed limit would drive arm_2 anywhere), the
+    /// memory, margin and radii not negative, the margin and `unseen_m` at most 1 m, the
+    /// control step at most 1 s, `memory_max_s` not shorter than `memory_s`.
+    ///
+    /// # Errors
+    /// The first field out of range, its value and the range, as text.
+    pub fn validate(&self) -> Result<(), String> {
+        let positive = [
+            ("joint_speed", self.joint_speed, 100.0),
+            ("joint_accel", self.joint_accel, 1e4),
+            ("control_dt_s", self.control_dt_s, 1.0),
+        ];
+        for (field, v, max) in positive {
+            if !(v.is_finite() && v > 0.0 && v <= max) {
+                return Err(format!("{field} = {v}: must be in (0, {max}]"));
+            }
+        }
+        let not_negative = [
+            ("other_speed_m_s", self.other_speed_m_s, 100.0),
+            ("memory_s", self.memory_s, 3600.0),
+            ("memory_max_s", self.memory_max_s, 3600.0),
+            ("margin_m", self.margin_m, 1.0),
+            ("unseen_m", self.unseen_m, 1.0),
+            ("evade_min_speed_m_s", self.evade_min_speed_m_s, 100.0),
+        ];
+        for (field, v, max) in not_negative {
+            if !(v.is_finite() && (0.0..=max).contains(&v)) {
+                return Err(format!("{field} = {v}: must be in [0, {max}]"));
+            }
+        }
+        if self.memory_max_s < self.memory_s {
+            return Err(format!(
+                "memory_max_s = {} is shorter than memory_s = {}",
+                self.memory_max_s, self.memory_s
+            ));
+        }
+        Ok(())
+    }
+
     /// Reaction time `T_r` (s): a sensor period and a control step.
     pub fn reaction_s(&self, sensor: &dyn RangeSensor) -> f64 {
         sensor.period_s() + self.control_dt_s

@@ -145,6 +145,43 @@ impl SeraSettings {
         }
     }
 
+    /// Checks the separation model ([`Separation::validate`]) and SERA's own numbers:
+    /// finite, not negative, searches of at least one expansion, a repair weight of at
+    /// least 1.
+    ///
+    /// # Errors
+    /// The first field out of range, its value and the range, as text.
+    pub fn validate(&self) -> Result<(), String> {
+        self.separation.validate()?;
+        let not_negative = [
+            ("prefer_m", self.prefer_m, 1.0),
+            ("prefer_penalty_rad", self.prefer_penalty_rad, 1e3),
+            ("wait_min_s", self.wait_min_s, 3600.0),
+            ("wait_factor", self.wait_factor, 1e3),
+            ("evade_radius_rad", self.evade_radius_rad, 10.0),
+        ];
+        for (field, v, max) in not_negative {
+            if !(v.is_finite() && (0.0..=max).contains(&v)) {
+                return Err(format!("{field} = {v}: must be in [0, {max}]"));
+            }
+        }
+        for (field, v) in [
+            ("search_budget", self.search_budget),
+            ("cycle_expansions", self.cycle_expansions),
+        ] {
+            if v == 0 {
+                return Err(format!("{field} = 0: must be at least 1"));
+            }
+        }
+        let w = self.repair.weight;
+        if !(w.is_finite() && w >= 1.0) {
+            return Err(format!(
+                "repair.weight = {w}: must be finite and at least 1"
+            ));
+        }
+        Ok(())
+    }
+
     /// The flag called `name` (one of [`Self::FLAGS`]), if one is.
     pub fn flag(&mut self, name: &str) -> Option<&mut bool> {
         let (sep, f) = (&mut self.separation, &mut self.features);
@@ -325,6 +362,36 @@ mod tests {
         let p: SeraSettings = serde_json::from_str(r#"{"features": {"memory": false}}"#).unwrap();
         assert!(!p.separation.memory && p.features.anytime);
         assert!(serde_json::from_str::<SeraSettings>(r#"{"margin": 1}"#).is_err());
+        assert!(
+            serde_json::from_str::<SeraSettings>(r#"{"repair": {"foo": 1}}"#)
+                .unwrap_err()
+                .to_string()
+                .contains("foo")
+        );
+        let r: SeraSettings = serde_json::from_str(r#"{"repair": {"weight": 3}}"#).unwrap();
+        assert_eq!((r.repair.weight, r.repair.local_expansions), (3.0, 0));
+    }
+
+    #[test]
+    fn out_of_range_settings_are_named() {
+        assert_eq!(SeraSettings::default().validate(), Ok(()));
+        assert_eq!(SeraSettings::paper().validate(), Ok(()));
+        type Case = (&'static str, fn(&mut SeraSettings));
+        let cases: [Case; 7] = [
+            ("joint_speed", |s| s.separation.joint_speed = -1.0),
+            ("control_dt_s", |s| s.separation.control_dt_s = 0.0),
+            ("memory_s", |s| s.separation.memory_s = -0.1),
+            ("margin_m", |s| s.separation.margin_m = 1e308),
+            ("memory_max_s", |s| s.separation.memory_max_s = 0.1),
+            ("search_budget", |s| s.search_budget = 0),
+            ("repair.weight", |s| s.repair.weight = f64::NAN),
+        ];
+        for (field, set) in cases {
+            let mut s = SeraSettings::default();
+            set(&mut s);
+            let e = s.validate().unwrap_err();
+            assert!(e.starts_with(field), "{field}: {e}");
+        }
     }
 
     #[test]
