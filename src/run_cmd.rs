@@ -275,8 +275,6 @@ pub fn report_joint_roadmap(loaded: &Loaded) {
 
 /// `sera run`.
 pub fn run(a: &RunArgs) -> Result<()> {
-    let (vae, card) =
-        sera_vae::load(&a.model).with_context(|| format!("loading model {}", a.model.display()))?;
     let mut loaded = a.inputs.load(&a.model, &[a.method], a.seed)?;
     let mode = match a.mode {
         ModeArg::A => Mode::A,
@@ -318,10 +316,10 @@ pub fn run(a: &RunArgs) -> Result<()> {
                     .iter()
                     .all(|n| n.latent.iter().all(|x| x.is_finite()))
             });
-            if let (Some(bx), Some(map)) = (card.latent_box, planar) {
+            if let (Some(bx), Some(map)) = (loaded.card.latent_box, planar) {
                 sera_plot::latent::episode(
                     &dir.join(format!("episode_{seed}_latent.png")),
-                    &vae,
+                    &loaded.vae,
                     map,
                     bx,
                     r,

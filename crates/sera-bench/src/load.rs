@@ -143,6 +143,10 @@ pub fn settings(path: &Path) -> Result<SeraSettings, BenchError> {
 /// inputs.
 #[derive(Debug)]
 pub struct Loaded {
+    /// The VAE (for its latent-plane figures).
+    pub vae: sera_vae::Vae,
+    /// Its card (the scene it names, its latent box).
+    pub card: sera_vae::ModelCard,
     /// The scene (from the model's card).
     pub scene: Scene,
     /// arm_2's sensors.
@@ -185,7 +189,7 @@ impl Loaded {
     /// A file that cannot be read, or an input a method needs that is not given.
     pub fn load(from: Sources<'_>, methods: &[Method], seed: u64) -> Result<Self, BenchError> {
         let config = from.model.join(sera_vae::io::CONFIG_FILE);
-        let (_, card) = sera_vae::load(from.model)
+        let (vae, card) = sera_vae::load(from.model)
             .map_err(|e| file(from.model, format!("loading model: {}", chain(&e))))?;
         let scene = model_scene(&card, from.model)?;
         let needs = |f: fn(Needs) -> bool| methods.iter().any(|m| f(m.needs()));
@@ -217,6 +221,8 @@ impl Loaded {
         };
         let sites = sites(&scene, from.sensors, from.layout)?;
         Ok(Self {
+            vae,
+            card,
             scene,
             sites,
             model: Arc::new(UltrasonicModel::default()),

@@ -101,12 +101,7 @@ impl Perception {
         sites: Vec<SensorSite>,
         model: Sensor,
     ) -> Result<Self, SimError> {
-        if arm >= scene.arms.len() {
-            return Err(SimError::NoArm {
-                arm,
-                arms: scene.arms.len(),
-            });
-        }
+        // `only_arm` refuses an arm the scene does not have.
         let known = Arc::new(scene.only_arm(arm)?);
         let arm_boxes = known
             .bodies

@@ -13,14 +13,9 @@ pub trait Validity {
     fn motion(&mut self, a: &[f64], b: &[f64]) -> bool;
 }
 
-/// Joint-space Euclidean distance.
-pub fn distance(a: &[f64], b: &[f64]) -> f64 {
-    a.iter()
-        .zip(b)
-        .map(|(x, y)| (x - y) * (x - y))
-        .sum::<f64>()
-        .sqrt()
-}
+/// Joint-space Euclidean distance: the roadmap's metric, so that every planner measures
+/// joint motion the same way.
+pub use sera_graph::roadmap::distance;
 
 /// Settings of [`rrt_connect`].
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]

@@ -11,9 +11,9 @@ pub mod replan;
 pub mod sensors;
 pub mod vae;
 
-pub(crate) fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
+/// The median of the timings ([`crate::stats::quantile`] at 0.5; NaN for none).
+pub(crate) fn median(v: Vec<f64>) -> f64 {
+    crate::stats::quantile(&v, 0.5).unwrap_or(f64::NAN)
 }
 
 /// Times `f` over `calls` calls per batch; returns the median ns per call.

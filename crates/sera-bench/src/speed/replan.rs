@@ -244,15 +244,8 @@ pub fn run(
                 }
             }
         }
-        let pct = |v: &[f64], q: f64| -> f64 {
-            let mut v = v.to_vec();
-            v.sort_by(f64::total_cmp);
-            if v.is_empty() {
-                0.0
-            } else {
-                v[((v.len() - 1) as f64 * q).round() as usize]
-            }
-        };
+        // 0 for an empty set (no replan of that kind happened).
+        let pct = |v: &[f64], q: f64| crate::stats::quantile(v, q).unwrap_or(0.0);
         // The closed loop, every control cycle timed.
         let sites = sera_sensors::face_centre_sites(scene, sera_scene::ADAPTIVE);
         let model: sera_sensors::Sensor =
