@@ -1,17 +1,13 @@
 //! `sera generate` and `sera dataset merge`.
 
-use std::io::IsTerminal as _;
 use std::path::PathBuf;
-use std::sync::Mutex;
-use std::time::Instant;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::{Args, Subcommand};
-use indicatif::{ProgressBar, ProgressStyle};
 use sera_dataset::io::Format;
-use sera_dataset::run::{generate as run_generate, merge, DatasetMeta, RunOptions, Shard};
+use sera_dataset::run::{RunOptions, Shard};
 use sera_dataset::DatasetSpec;
-use sera_scene::Scene;
+use sera_pipeline::{dataset, Terminal};
 
 /// `sera generate`.
 #[derive(Debug, Args)]
@@ -54,92 +50,8 @@ pub struct GenerateArgs {
     chunk_rows: u64,
 }
 
-/// A progress display: a bar with rate and ETA on a terminal, a plain line every 10% otherwise.
-pub struct Progress {
-    bar: Option<ProgressBar>,
-    plain: Mutex<(u64, Instant)>,
-    what: &'static str,
-}
-
-impl Progress {
-    /// A display for `what` (e.g. "samples").
-    pub fn new(what: &'static str) -> Self {
-        let bar = std::io::stderr().is_terminal().then(|| {
-            let b = ProgressBar::new(0);
-            b.set_style(
-                ProgressStyle::with_template(
-                    "{spinner} [{elapsed_precise}] {wide_bar} {human_pos}/{human_len} {msg} ({rate}, ETA {eta})",
-                )
-                .unwrap_or_else(|_| ProgressStyle::default_bar())
-                .with_key("rate", |s: &indicatif::ProgressState, w: &mut dyn std::fmt::Write| {
-                    let _ = write!(w, "{:.0}/s", s.per_sec());
-                }),
-            );
-            b.set_message(what);
-            b
-        });
-        Self {
-            bar,
-            plain: Mutex::new((0, Instant::now())),
-            what,
-        }
-    }
-
-    /// Reports `done` of `total`.
-    pub fn update(&self, done: u64, total: u64) {
-        match &self.bar {
-            Some(b) => {
-                b.set_length(total);
-                b.set_position(done);
-            }
-            None => {
-                if let Ok(mut g) = self.plain.lock() {
-                    let step = (total / 10).max(1);
-                    if done >= g.0 + step || done == total && g.0 != total {
-                        let secs = g.1.elapsed().as_secs_f64().max(1e-9);
-                        eprintln!("{done}/{total} {} ({:.0}/s)", self.what, done as f64 / secs);
-                        g.0 = done;
-                    }
-                }
-            }
-        }
-    }
-
-    /// Clears the bar.
-    pub fn finish(&self) {
-        if let Some(b) = &self.bar {
-            b.finish_and_clear();
-        }
-    }
-}
-
-fn report(meta: &DatasetMeta, out: &std::path::Path) {
-    let c = &meta.counts;
-    println!(
-        "{} rows in {} motions -> {}",
-        c.rows,
-        c.motions,
-        out.join(&meta.file).display()
-    );
-    println!(
-        "colliding rows (flag = 0): {} = {:.1}% | rows touching table/self: {} = {:.1}%",
-        c.colliding,
-        100.0 * meta.collision_ratio,
-        c.env_contact,
-        100.0 * c.env_contact as f64 / c.rows.max(1) as f64
-    );
-    println!(
-        "{:.1} s, {:.0} samples/s on {} threads; metadata: {}",
-        meta.elapsed_s,
-        c.rows as f64 / meta.elapsed_s.max(1e-9),
-        meta.threads,
-        out.join("meta.json").display()
-    );
-}
-
 /// `sera generate`.
 pub fn generate(a: &GenerateArgs) -> Result<()> {
-    let scene = Scene::load(&a.scene).with_context(|| format!("loading scene {}", a.scene))?;
     let spec = DatasetSpec {
         samples: a.samples,
         seed: a.seed,
@@ -149,25 +61,22 @@ pub fn generate(a: &GenerateArgs) -> Result<()> {
         chunk_rows: a.chunk_rows,
         ..DatasetSpec::default()
     };
-    let shard = a.shard.as_deref().map(Shard::parse).transpose()?;
     let opts = RunOptions {
         out: a.out.clone(),
         format: if a.csv { Format::Csv } else { Format::Parquet },
-        shard,
+        shard: a.shard.as_deref().map(Shard::parse).transpose()?,
         resume: a.resume,
         command: std::env::args().collect(),
         scene_spec: a.scene.clone(),
     };
-    let progress = Progress::new("samples");
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(a.threads.unwrap_or(0))
-        .build()
-        .context("starting worker threads")?;
-    let meta = pool
-        .install(|| run_generate(&scene, &spec, &opts, &|d, t| progress.update(d, t)))
-        .with_context(|| format!("generating into {}", a.out.display()))?;
-    progress.finish();
-    report(&meta, &a.out);
+    let meta = dataset::generate(&spec, &opts, a.threads, &Terminal::default())?;
+    println!(
+        "{}",
+        dataset::DatasetSummary {
+            meta: &meta,
+            out: &a.out
+        }
+    );
     Ok(())
 }
 
@@ -193,9 +102,14 @@ pub struct MergeArgs {
 pub fn run(c: &DatasetCommand) -> Result<()> {
     match c {
         DatasetCommand::Merge(a) => {
-            let meta = merge(&a.shards, &a.out, std::env::args().collect())
-                .with_context(|| format!("merging into {}", a.out.display()))?;
-            report(&meta, &a.out);
+            let meta = dataset::merge(&a.shards, &a.out, std::env::args().collect())?;
+            println!(
+                "{}",
+                dataset::DatasetSummary {
+                    meta: &meta,
+                    out: &a.out
+                }
+            );
             Ok(())
         }
     }

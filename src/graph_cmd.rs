@@ -4,10 +4,10 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 use sera_graph::plan::PlanStatus;
-use sera_graph::{BuildSettings, Builder, Planner, Trajectory};
+use sera_graph::{BuildSettings, Planner, Trajectory};
+use sera_pipeline::graph::{BuildRequest, RoadmapKind};
+use sera_pipeline::Terminal;
 use sera_robot::{IkSettings, IkSolver, IkTarget};
 
 use crate::input::{parse3, parse_list, print_json, scene_of};
@@ -70,192 +70,49 @@ pub struct BuildArgs {
     decoded: Option<usize>,
 }
 
-/// Writes `roadmap.safetensors` and `graph.json` (what was built from what, and `extra`)
-/// to `--out`.
-fn save_graph(
-    a: &BuildArgs,
-    scene: &sera_scene::Scene,
-    roadmap: &sera_graph::Roadmap,
-    extra: serde_json::Value,
-) -> Result<()> {
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    roadmap.save(&a.out.join("roadmap.safetensors"))?;
-    let mut summary = serde_json::json!({
-        "model": a.model.display().to_string(),
-        "scene": scene.name,
-        "arm": scene.arms[roadmap.arm].name,
-        "nodes": roadmap.nodes.len(),
-        "edges": roadmap.edges.len(),
-        "components": 1,
-        "file": "roadmap.safetensors",
-    });
-    if let (Some(o), serde_json::Value::Object(e)) = (summary.as_object_mut(), extra) {
-        o.extend(e);
-    }
-    let path = a.out.join("graph.json");
-    std::fs::write(&path, serde_json::to_string_pretty(&summary)?)
-        .with_context(|| format!("writing {}", path.display()))
-}
-
-/// `sera build-graph --decoded N`: the decoder's prior as a joint-space roadmap.
-fn build_decoded(a: &BuildArgs, samples: usize) -> Result<()> {
-    let (vae, card) =
-        sera_vae::load(&a.model).with_context(|| format!("loading model {}", a.model.display()))?;
-    let scene = scene_of(&card, &a.model)?;
-    let arm = sera_scene::ADAPTIVE;
-    let t0 = std::time::Instant::now();
-    let roadmap = Builder::new(&vae, &scene, arm)?.decoded(samples, a.k, a.seed)?;
-    let build_s = t0.elapsed().as_secs_f64();
-    save_graph(
-        a,
-        &scene,
-        &roadmap,
-        serde_json::json!({
-            "decoded": {"prior_samples": samples, "latent": vae.config.latent, "k": a.k, "seed": a.seed},
-            "build_s": build_s,
-        }),
-    )?;
-    println!(
-        "{} nodes, {} edges from {samples} samples of the {}-D prior; {build_s:.1} s\ngraph: {}",
-        roadmap.nodes.len(),
-        roadmap.edges.len(),
-        vae.config.latent,
-        a.out.display()
-    );
-    Ok(())
-}
-
 /// `sera build-graph`.
 pub fn build(a: &BuildArgs) -> Result<()> {
-    if let Some(samples) = a.decoded {
-        return build_decoded(a, samples);
-    }
-    let (vae, card) =
-        sera_vae::load(&a.model).with_context(|| format!("loading model {}", a.model.display()))?;
-    let scene = scene_of(&card, &a.model)?;
-    let latent_box = match &a.latent_box {
-        Some(t) => {
-            let v = parse_list("--latent-box", t)?;
-            if v.len() != 4 || !(v[0] < v[1] && v[2] < v[3]) || v.iter().any(|x| !x.is_finite()) {
-                bail!("--latent-box: expected x_min,x_max,y_min,y_max with min < max, got {t}");
-            }
-            [v[0], v[1], v[2], v[3]]
-        }
-        None => card
-            .latent_box
-            .context("the model has no latent box in config.json (retrain with this sera, or pass --latent-box)")?,
+    let kind = match a.decoded {
+        Some(samples) => RoadmapKind::Decoded {
+            samples,
+            k: a.k,
+            seed: a.seed,
+        },
+        None => RoadmapKind::Latent {
+            settings: BuildSettings {
+                samples: a.samples,
+                k: a.k,
+                joint_k: a.joint_k,
+                max_rounds: a.max_rounds,
+                seed: a.seed,
+                latent_box: a.latent_box.as_deref().map(latent_box).transpose()?,
+                ..BuildSettings::default()
+            },
+            enrich: a.enrich_data.clone().map(|d| (d, a.enrich_nodes)),
+            joint_nodes: a.joint_nodes,
+            joint_space: a.joint_space,
+        },
     };
-    let settings = BuildSettings {
-        samples: a.samples,
-        k: a.k,
-        joint_k: a.joint_k,
-        max_rounds: a.max_rounds,
-        seed: a.seed,
-        latent_box: Some(latent_box),
-        ..BuildSettings::default()
+    let req = BuildRequest {
+        model: a.model.clone(),
+        out: a.out.clone(),
+        kind,
+        plots: !a.no_plots,
     };
-    let arm = sera_scene::ADAPTIVE;
-    let builder = Builder::new(&vae, &scene, arm)?;
-    eprintln!(
-        "decoding {} latent samples and checking edges for {} …",
-        a.samples, scene.arms[arm].name
-    );
-    let (mut roadmap, report) = builder.build(&settings, latent_box)?;
-    let mut enriched = serde_json::Value::Null;
-    if let Some(dir) = &a.enrich_data {
-        let rows = crate::vae_cmd::dataset_rows(dir, 0)?;
-        let offset: usize = scene.arms[..arm].iter().map(|x| x.robot.dof()).sum();
-        let extra = sera_graph::roadmap::nodes_from_rows(
-            &vae,
-            &rows.rows,
-            rows.names.len() + 1,
-            offset,
-            scene.arms[arm].robot.dof(),
-            a.enrich_nodes,
-        );
-        let (nodes_added, edges_added) = builder.enrich(&mut roadmap, &extra, a.k);
-        println!(
-            "enriched with {nodes_added} joint-space nodes and {edges_added} edges from {}",
-            dir.display()
-        );
-        enriched = serde_json::json!({"data": dir.display().to_string(), "nodes_added": nodes_added, "edges_added": edges_added});
-    }
-    if a.joint_space {
-        roadmap = sera_graph::roadmap::joint_space_roadmap_of_size(
-            &scene,
-            arm,
-            roadmap.nodes.len(),
-            a.k,
-            a.seed,
-        )?;
-        println!(
-            "joint-space roadmap (no VAE): {} nodes, {} edges",
-            roadmap.nodes.len(),
-            roadmap.edges.len()
-        );
-        enriched = serde_json::json!({"joint_space_only": true});
-    }
-    if a.joint_nodes > 0 {
-        let extra =
-            sera_graph::roadmap::random_joint_nodes(&scene, arm, a.joint_nodes, a.seed ^ 0x101);
-        let (nodes_added, edges_added) =
-            sera_graph::roadmap::join_in_joint_space(&scene, &mut roadmap, &extra, a.k)?;
-        println!("added {nodes_added} random joint-space nodes and {edges_added} edges");
-        enriched = serde_json::json!({"previous": enriched, "joint_nodes_added": nodes_added, "joint_edges_added": edges_added});
-    }
-    save_graph(
-        a,
-        &scene,
-        &roadmap,
-        serde_json::json!({
-            "enriched": enriched,
-            "build_s": report.build_s,
-            "report": report,
-            "format": "safetensors: latent [N,2] F64, q [N,dof] F64 (planning arm), q_other [N,other] F64, safe_prob [N] F64, edges [E,2] U32, weights [E] F64 (joint-space length); metadata arm",
-        }),
-    )?;
     println!(
-        "{} nodes, {} edges (of {} tested) from {} decoded points ({} labelled safe, {} valid); {} initial components, {} densification rounds, {} components dropped ({} nodes); {:.1} s",
-        report.nodes,
-        report.edges,
-        report.edges_tested,
-        report.decoded,
-        report.labelled_safe,
-        report.valid,
-        report.initial_components,
-        report.rounds,
-        report.dropped_components,
-        report.dropped_nodes,
-        report.build_s
+        "{}",
+        sera_pipeline::graph::build(&req, &Terminal::default())?
     );
-    println!("graph: {}", a.out.display());
-    if !a.no_plots {
-        let planner = Planner::new(&roadmap, &scene)?;
-        // A start -> goal shortest path between two far-apart nodes (seeded).
-        let mut rng = ChaCha8Rng::seed_from_u64(a.seed);
-        let n = roadmap.nodes.len();
-        let s = rng.random_range(0..n);
-        let g = (0..n)
-            .max_by(|&x, &y| {
-                let d = |i: usize| {
-                    let (p, q) = (roadmap.nodes[i].latent, roadmap.nodes[s].latent);
-                    (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)
-                };
-                d(x).total_cmp(&d(y))
-            })
-            .unwrap_or(s);
-        let path = planner
-            .search(s as u32, g as u32, &vec![false; n], true)
-            .map(|(_, p)| p)
-            .unwrap_or_default();
-        sera_plot::latent::roadmap(&a.out, &vae, &roadmap, latent_box, &path)?;
-        println!(
-            "plots: {}, {}",
-            a.out.join("graph.png").display(),
-            a.out.join("path.png").display()
-        );
-    }
     Ok(())
+}
+
+/// `--latent-box x_min,x_max,y_min,y_max`.
+fn latent_box(t: &str) -> Result<[f64; 4]> {
+    let v = parse_list("--latent-box", t)?;
+    if v.len() != 4 || !(v[0] < v[1] && v[2] < v[3]) || v.iter().any(|x| !x.is_finite()) {
+        bail!("--latent-box: expected x_min,x_max,y_min,y_max with min < max, got {t}");
+    }
+    Ok([v[0], v[1], v[2], v[3]])
 }
 
 /// `sera plan`.

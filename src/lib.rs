@@ -19,6 +19,7 @@
 //! | baselines | [`baselines`] | Dynamic RRT\*, MPNet |
 //! | benchmark | [`bench`](mod@bench) | certified scenarios, the omniscient bound, Table 1 |
 //! | figures | [`plot`] | every PNG, through one chart helper |
+//! | stages | [`pipeline`] | each subcommand's step, files in and files out; the demo |
 //!
 //! ## From a scene to an episode
 //!
@@ -80,6 +81,7 @@ pub use sera_baselines as baselines;
 pub use sera_bench as bench;
 pub use sera_dataset as dataset;
 pub use sera_graph as graph;
+pub use sera_pipeline as pipeline;
 pub use sera_plot as plot;
 pub use sera_robot as robot;
 pub use sera_scene as scene;

@@ -1,5 +1,5 @@
-//! `sera`: the command-line tool. Parsing and reporting live here; every computation is a
-//! library call (`sera-robot`, `sera-scene`). Errors are printed with their full context
+//! `sera`: the command-line tool. Parsing and printing live here; every computation is a
+//! library call (each subcommand's step is in `sera-pipeline`). Errors are printed with their full context
 //! chain and exit with status 2; a broken pipe is not an error.
 
 use std::process::ExitCode;

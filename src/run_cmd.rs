@@ -3,15 +3,16 @@
 //! records). This file parses arguments, loads the inputs and writes what it is asked to.
 
 use std::path::PathBuf;
-use std::sync::Mutex;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::{Args, ValueEnum};
-use sera_bench::load::{Loaded, Sources};
-use sera_bench::table::Summary;
-use sera_bench::{Episode, Experiment, Method, OmniscientSettings, Shard};
+use sera_bench::load::Loaded;
+use sera_bench::{Experiment, Method, OmniscientSettings, Shard};
+use sera_pipeline::episodes::RunRequest;
+use sera_pipeline::inputs::InputRequest;
+use sera_pipeline::Terminal;
 use sera_sensors::UltrasonicModel;
-use sera_sim::{Behaviour, EpisodeResult, Mode, Scenario, SeraSettings};
+use sera_sim::{Behaviour, Mode};
 
 /// Mode of operation (SPEC.md).
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -134,34 +135,29 @@ pub struct InputArgs {
 }
 
 impl InputArgs {
-    /// Loads what `methods` need for the model in `model` (see [`Loaded::load`]), with the
-    /// settings file, the features and the sensor model applied.
+    /// Loads what `methods` need for the model in `model` ([`sera_pipeline::inputs::load`]).
     ///
     /// # Errors
     /// A file that cannot be read, an input a method needs that is not given, or an
     /// unknown feature.
     pub fn load(&self, model: &std::path::Path, methods: &[Method], seed: u64) -> Result<Loaded> {
-        let mut loaded = Loaded::load(
-            Sources {
-                model,
-                graph: self.graph.as_deref(),
-                mpnet: self.mpnet.as_deref(),
-                sensors: self.sensors.as_deref(),
-                layout: &self.layout,
-            },
+        let req = InputRequest {
+            model: model.to_path_buf(),
+            graph: self.graph.clone(),
+            sera_graph: self.sera_graph.clone(),
+            mpnet: self.mpnet.clone(),
+            sensors: self.sensors.clone(),
+            layout: self.layout.clone(),
+            sensor: self.sensor_model.sensor(),
+            settings: self.settings.clone(),
+            features: (self.features.with.clone(), self.features.without.clone()),
+        };
+        Ok(sera_pipeline::inputs::load(
+            &req,
             methods,
             seed,
-        )?;
-        report_joint_roadmap(&loaded);
-        if let Some(g) = &self.sera_graph {
-            loaded.with_sera_graph(g)?;
-        }
-        if let Some(p) = &self.settings {
-            loaded.settings = sera_bench::load::settings(p)?;
-        }
-        self.features.apply(&mut loaded.settings)?;
-        loaded.model = self.sensor_model.sensor();
-        Ok(loaded)
+            &Terminal::default(),
+        )?)
     }
 }
 
@@ -178,30 +174,6 @@ pub struct FeatureArgs {
     /// Turn on some that sera leaves off (same names as `--without`).
     #[arg(long, value_delimiter = ',')]
     pub with: Vec<String>,
-}
-
-impl FeatureArgs {
-    /// Turns on the features named in `with`, then off those in `without`.
-    ///
-    /// # Errors
-    /// A name that is not a feature's, naming the features.
-    pub fn apply(&self, settings: &mut SeraSettings) -> Result<()> {
-        for (names, on, arg) in [
-            (&self.with, true, "--with"),
-            (&self.without, false, "--without"),
-        ] {
-            for n in names {
-                let flag = settings.flag(n).with_context(|| {
-                    format!(
-                        "{arg}: unknown feature '{n}' (one of: {})",
-                        SeraSettings::FLAGS.join(", ")
-                    )
-                })?;
-                *flag = on;
-            }
-        }
-        Ok(())
-    }
 }
 
 /// `--sensor-model`: the kind of range sensor on arm_2's sites.
@@ -223,199 +195,35 @@ impl SensorModelArg {
     }
 }
 
-/// Runs `exp` on `loaded` with a progress display on standard error; `on_episode` sees
-/// every finished episode (and may write its files).
-///
-/// # Errors
-/// The runner's, or `on_episode`'s.
-pub fn run_with_progress(
-    loaded: &Loaded,
-    exp: &Experiment,
-    on_episode: &(dyn Fn(&Scenario, &EpisodeResult, &Episode) -> Result<()> + Sync),
-) -> Result<Vec<Episode>> {
-    let bar: Mutex<Option<(String, crate::dataset_cmd::Progress)>> = Mutex::new(None);
-    let progress = |stage: &str, done: u64, total: u64| {
-        if let Ok(mut g) = bar.lock() {
-            if g.as_ref().is_none_or(|(s, _)| s != stage) {
-                if let Some((_, p)) = g.take() {
-                    p.finish();
-                }
-                let label: &'static str = Box::leak(stage.to_string().into_boxed_str());
-                *g = Some((stage.to_string(), crate::dataset_cmd::Progress::new(label)));
-            }
-            if let Some((_, p)) = g.as_ref() {
-                p.update(done, total);
-            }
-        }
-    };
-    let callback = |sc: &Scenario, r: &EpisodeResult, e: &Episode| {
-        on_episode(sc, r, e).map_err(|err| sera_bench::BenchError::Invalid(format!("{err:#}")))
-    };
-    let out = sera_bench::run(&loaded.inputs(), exp, &progress, &callback);
-    if let Ok(mut g) = bar.lock() {
-        if let Some((_, p)) = g.take() {
-            p.finish();
-        }
-    }
-    Ok(out?)
-}
-
-/// Says which joint-space roadmap the ablation (`sera-joint`) plans on, when it has one.
-pub fn report_joint_roadmap(loaded: &Loaded) {
-    if let (Some(map), Some(r)) = (&loaded.joint_roadmap, &loaded.roadmap) {
-        eprintln!(
-            "ablation roadmap: {} joint-space nodes, {} edges (latent roadmap: {} nodes, {} edges)",
-            map.nodes.len(),
-            map.edges.len(),
-            r.nodes.len(),
-            r.edges.len()
-        );
-    }
-}
-
 /// `sera run`.
 pub fn run(a: &RunArgs) -> Result<()> {
     let mut loaded = a.inputs.load(&a.model, &[a.method], a.seed)?;
-    let mode = match a.mode {
-        ModeArg::A => Mode::A,
-        ModeArg::B => Mode::B,
-    };
-    let behaviour = Behaviour::from(a.behaviour);
     loaded.settings.separation.blind |= a.blind;
-    if let Some(dir) = &a.out {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    }
-    let exp = Experiment {
-        methods: vec![a.method],
-        modes: vec![mode],
-        behaviours: vec![behaviour],
-        first_seed: a.seed,
-        trials: a.episodes,
-        time_limit_s: a.time_limit,
-        certify: !a.no_certify,
-        omniscient: OmniscientSettings::default(),
-        log_every: 10,
-        shard: Shard::ALL,
+    let req = RunRequest {
+        loaded: &loaded,
+        exp: Experiment {
+            methods: vec![a.method],
+            modes: vec![match a.mode {
+                ModeArg::A => Mode::A,
+                ModeArg::B => Mode::B,
+            }],
+            behaviours: vec![Behaviour::from(a.behaviour)],
+            first_seed: a.seed,
+            trials: a.episodes,
+            time_limit_s: a.time_limit,
+            certify: !a.no_certify,
+            omniscient: OmniscientSettings::default(),
+            log_every: 10,
+            shard: Shard::ALL,
+        },
+        out: a.out.clone(),
+        plots: a.plots,
+        threads: a.threads,
     };
-    anyhow::ensure!(
-        a.method.runs_in(behaviour),
-        "--method omniscient cannot run an adversarial arm_1: it reacts to arm_2, so its motion cannot be known in advance"
-    );
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(a.threads.unwrap_or(0))
-        .build()?;
-    let write_files = |sc: &Scenario, r: &EpisodeResult, e: &Episode| -> Result<()> {
-        let Some(dir) = &a.out else { return Ok(()) };
-        let seed = sc.seed;
-        sera_bench::record::write_episode(dir, &loaded.scene, sc, r, e)?;
-        if seed < a.seed + a.plots {
-            // The episode on the latent plane, when the roadmap has one (a decoded or
-            // joint-space roadmap's latents are NaN).
-            let planar = loaded.roadmap.as_ref().filter(|m| {
-                m.nodes
-                    .iter()
-                    .all(|n| n.latent.iter().all(|x| x.is_finite()))
-            });
-            if let (Some(bx), Some(map)) = (loaded.card.latent_box, planar) {
-                sera_plot::latent::episode(
-                    &dir.join(format!("episode_{seed}_latent.png")),
-                    &loaded.vae,
-                    map,
-                    bx,
-                    r,
-                )?;
-            }
-            sera_plot::episode::clearance(&dir.join(format!("episode_{seed}_clearance.png")), r)?;
-        }
-        Ok(())
-    };
-    let rows = pool.install(|| run_with_progress(&loaded, &exp, &write_files))?;
-    let all: Vec<&Episode> = rows.iter().collect();
-    let s = Summary::of(&all);
-    let latencies: Vec<f64> = rows
-        .iter()
-        .flat_map(|r| r.replan_us.iter().copied())
-        .collect();
-    let certified = rows.iter().filter(|r| r.certified == Some(true)).count();
-    let summary = serde_json::json!({
-        "controller": if loaded.settings.separation.blind { format!("{} (blind ablation)", a.method.name()) } else { a.method.name().to_string() },
-        "mode": mode,
-        "behaviour": behaviour,
-        "episodes": rows.len(),
-        "first_seed": a.seed,
-        "time_limit_s": a.time_limit,
-        "success": s.success,
-        "collision": s.collision,
-        "collision_arm2_moving": s.collision_arm2_moving,
-        "collision_arm1_into_stopped_arm2": s.collision_arm1_into_stopped_arm2,
-        "timeout": s.timeout,
-        "certified": if a.no_certify { None } else { Some(certified) },
-        "success_ratio": s.success_ratio,
-        "success_ratio_ci95": [s.success_ci95.0, s.success_ci95.1],
-        "total_s_mean_success": s.t_total_s,
-        "compute_s_mean_success": s.compute_s,
-        "execution_s_mean_success": s.execution_s,
-        "t_over_t_star_median": s.t_over_t_star,
-        "replans_per_episode": s.replans_per_episode,
-        "stops_per_episode": sera_bench::stats::mean(&rows.iter().map(|r| r.stops as f64).collect::<Vec<_>>()),
-        "replan_latency_us_p50": s.replan_us_p50,
-        "replan_latency_us_p99": s.replan_us_p99,
-        "replans_timed": latencies.len(),
-        "roadmap": loaded.roadmap.as_ref().map(|m| serde_json::json!({"nodes": m.nodes.len(), "edges": m.edges.len()})),
-        "sensors": loaded.sites.len(),
-        "settings": loaded.settings,
-        "episodes_detail": rows,
-    });
-    if let Some(dir) = &a.out {
-        let f = dir.join("summary.json");
-        std::fs::write(&f, serde_json::to_string_pretty(&summary)?)
-            .with_context(|| format!("writing {}", f.display()))?;
-    }
+    let ran = sera_pipeline::episodes::run(&req, &Terminal::default())?;
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&summary)?);
-        return Ok(());
+        return crate::input::print_json(&ran.summary);
     }
-    for r in &rows {
-        let cert = match (r.certified, r.t_star_s) {
-            (Some(true), Some(t)) => format!(", certified (T* {t:.2} s)"),
-            (Some(false), _) => ", not certified".to_string(),
-            _ => String::new(),
-        };
-        println!(
-            "seed {}: {:?} ({} of {} targets) T = {:.2} s (compute {:.4} s + execution {:.2} s), replans {}, stops {}, evasions {}, min clearance {:.3} m{}{cert}",
-            r.seed,
-            r.outcome,
-            r.targets_reached,
-            r.targets,
-            r.t_total_s,
-            r.compute_s,
-            r.execution_s,
-            r.replans,
-            r.stops,
-            r.evasions,
-            r.min_clearance_m,
-            r.contact
-                .as_ref()
-                .map(|c| format!(", contact {c} at {:.3} s ({:?})", c.t_s, c.fault))
-                .unwrap_or_default()
-        );
-    }
-    let n = rows.len();
-    let opt = |x: Option<f64>, p: usize| x.map_or("—".to_string(), |v| format!("{v:.p$}"));
-    println!(
-        "{n} episodes: {} success ({:.1}%, 95% CI {:.1}–{:.1}%), {} collision ({} with arm_2 moving), {} timeout{}; T {} s mean over successes; replans {:.2}/episode, latency p50 {} µs, p99 {} µs",
-        s.success,
-        100.0 * s.success_ratio,
-        100.0 * s.success_ci95.0,
-        100.0 * s.success_ci95.1,
-        s.collision,
-        s.collision_arm2_moving,
-        s.timeout,
-        if a.no_certify { String::new() } else { format!("; {certified} certified") },
-        opt(s.t_total_s, 2),
-        s.replans_per_episode,
-        opt(s.replan_us_p50, 0),
-        opt(s.replan_us_p99, 0),
-    );
+    println!("{ran}");
     Ok(())
 }

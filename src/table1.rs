@@ -6,9 +6,9 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use sera_baselines::DrrtSettings;
-use sera_bench::table::Machine;
 use sera_bench::{Experiment, Method, OmniscientSettings, Shard, Table1};
+use sera_pipeline::table1::{default_methods, TableSources};
+use sera_pipeline::Terminal;
 use sera_sim::{Behaviour, Mode};
 
 use crate::run_cmd::BehaviourArg;
@@ -64,9 +64,7 @@ pub struct Table1Args {
 }
 
 fn write(t: &Table1, out: &std::path::Path) -> Result<()> {
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    t.save(out)?;
-    sera_plot::table1::table1(out, t)?;
+    sera_pipeline::table1::write(t, out)?;
     print!("{}", t.markdown());
     Ok(())
 }
@@ -74,20 +72,11 @@ fn write(t: &Table1, out: &std::path::Path) -> Result<()> {
 /// Runs the table (or renders, or merges).
 pub fn run(a: &Table1Args) -> Result<()> {
     if a.render {
-        let f = a.out.join("table1.json");
-        let t = Table1::load(&f)?;
+        let t = Table1::load(&a.out.join("table1.json"))?;
         return write(&t, &a.out);
     }
     if !a.merge.is_empty() {
-        let parts = a
-            .merge
-            .iter()
-            .map(|d| {
-                let f = d.join("table1.json");
-                Table1::load(&f).map(|t| (f, t))
-            })
-            .collect::<Result<Vec<_>, _>>()?;
-        let t = Table1::merge(parts)?;
+        let t = sera_pipeline::table1::merge(&a.merge)?;
         write(&t, &a.out)?;
         eprintln!(
             "{} episodes from {} shards -> {}/table1.md, table1.json, sr.png, t.png, t_star.png",
@@ -103,14 +92,10 @@ pub fn run(a: &Table1Args) -> Result<()> {
         .map(Shard::parse)
         .transpose()?
         .unwrap_or(Shard::ALL);
-    let mut methods = a.methods.clone().unwrap_or_else(|| {
-        let mut m = vec![Method::Sera, Method::SeraPaper, Method::Drrt];
-        if a.inputs.mpnet.is_some() {
-            m.push(Method::Mpnet);
-        }
-        m.extend([Method::SeraJoint, Method::Omniscient]);
-        m
-    });
+    let mut methods = a
+        .methods
+        .clone()
+        .unwrap_or_else(|| default_methods(a.inputs.mpnet.is_some()));
     // A method named twice runs once, where it was first named.
     let mut seen = Vec::new();
     methods.retain(|m| {
@@ -135,32 +120,13 @@ pub fn run(a: &Table1Args) -> Result<()> {
         .as_ref()
         .context("--model is required to run the table")?;
     let loaded = a.inputs.load(model, &exp.methods, a.seed)?;
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(a.threads.unwrap_or(0))
-        .build()?;
-    let t0 = std::time::Instant::now();
-    let episodes =
-        pool.install(|| crate::run_cmd::run_with_progress(&loaded, &exp, &|_, _, _| Ok(())))?;
-    let configuration = serde_json::json!({
-        "controller": loaded.settings,
-        "drrt": DrrtSettings::default(),
-        "sensor_model": loaded.model.record(),
-        "sensors": loaded.sites.len(),
-        "roadmap": loaded.roadmap.as_ref().map(|m| serde_json::json!({"nodes": m.nodes.len(), "edges": m.edges.len()})),
-        "sera_roadmap": loaded.sera_roadmap.as_ref().map(|m| serde_json::json!({"nodes": m.nodes.len(), "edges": m.edges.len()})),
-        "joint_space_roadmap": loaded.joint_roadmap.as_ref().map(|m| serde_json::json!({"nodes": m.nodes.len(), "edges": m.edges.len()})),
-        "model": a.model,
-        "graph": a.inputs.graph,
-        "sera_graph": a.inputs.sera_graph,
-        "mpnet": a.inputs.mpnet,
-    });
-    let t = Table1::new(
-        exp,
-        episodes,
-        configuration,
-        Machine::here(pool.current_num_threads()),
-        t0.elapsed().as_secs_f64(),
-    );
+    let sources = TableSources {
+        model: a.model.clone(),
+        graph: a.inputs.graph.clone(),
+        sera_graph: a.inputs.sera_graph.clone(),
+        mpnet: a.inputs.mpnet.clone(),
+    };
+    let t = sera_pipeline::table1::run(&loaded, exp, &sources, a.threads, &Terminal::default())?;
     write(&t, &a.out)?;
     eprintln!(
         "{} episodes{} in {:.0} s -> {}/table1.md, table1.json, sr.png, t.png, t_star.png",
@@ -170,7 +136,7 @@ pub fn run(a: &Table1Args) -> Result<()> {
         } else {
             format!(" (shard {shard})")
         },
-        t0.elapsed().as_secs_f64(),
+        t.wall_s,
         a.out.display()
     );
     Ok(())

@@ -7,7 +7,7 @@
 //! against the architecture in `config.json` and names the first that does not match.
 
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 use serde::{Deserialize, Serialize};
@@ -16,54 +16,7 @@ use crate::model::{Normalizer, Vae, VaeConfig};
 use crate::net::Dense;
 use crate::train::{Moments, TrainConfig};
 
-/// Errors of model files.
-#[derive(Debug, thiserror::Error)]
-#[non_exhaustive]
-pub enum VaeError {
-    /// File-system error.
-    #[error("{path}")]
-    Io {
-        /// The file.
-        path: PathBuf,
-        /// The cause.
-        #[source]
-        source: std::io::Error,
-    },
-    /// A malformed `config.json` or safetensors file.
-    #[error("{path}: {message}")]
-    Format {
-        /// The file.
-        path: PathBuf,
-        /// What is wrong.
-        message: String,
-    },
-    /// A tensor missing, of the wrong type, or of another shape than the config says.
-    #[error("{path}: tensor '{tensor}': {message} (config.json and model.safetensors do not belong together)")]
-    Mismatch {
-        /// The weights file.
-        path: PathBuf,
-        /// The tensor.
-        tensor: String,
-        /// Expected vs found.
-        message: String,
-    },
-    /// Training data that does not fit the model.
-    #[error("training data: {0}")]
-    Data(String),
-    /// An architecture or training setting out of its range.
-    #[error("setting '{field}' = {value}: must be {allowed}")]
-    Setting {
-        /// The field (the command's flag of the same name).
-        field: &'static str,
-        /// The value given.
-        value: String,
-        /// What is allowed.
-        allowed: &'static str,
-    },
-}
-
-/// `Result` with [`VaeError`].
-pub type Result<T> = std::result::Result<T, VaeError>;
+pub use crate::error::{Result, VaeError};
 
 /// Weights file name.
 pub const MODEL_FILE: &str = "model.safetensors";

@@ -10,6 +10,7 @@
 //! of 37,500 and 400,000 (see the README for the figures of this implementation).
 //! Gradients are checked against finite differences in the tests.
 
+pub mod error;
 pub mod eval;
 pub mod fit;
 pub mod io;

@@ -42,7 +42,7 @@ impl TrainConfig {
     ///
     /// # Errors
     /// [`crate::VaeError::Setting`] naming the field, its value and the allowed range.
-    pub fn validate(&self) -> crate::io::Result<()> {
+    pub fn validate(&self) -> crate::error::Result<()> {
         let bad = |field: &'static str, value: String, allowed: &'static str| {
             Err(crate::VaeError::Setting {
                 field,
