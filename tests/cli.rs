@@ -457,3 +457,57 @@ fn table1_shards_merge_into_the_whole_table_and_bad_shards_are_refused() {
         &["time limit"],
     );
 }
+
+/// Issue 15: episode counts and seeds that would run nothing (0 trials, seeds past
+/// u64::MAX that wrapped to an empty range) are refused, not run as an empty success.
+#[test]
+fn empty_or_overflowing_episode_ranges_are_refused() {
+    let model = "assets/demo/model".to_string();
+    let graph = "assets/demo/graph".to_string();
+    fails_with(
+        &[
+            "run",
+            "--model",
+            &model,
+            "--graph",
+            &graph,
+            "--seed",
+            "18446744073709551615",
+            "--episodes",
+            "2",
+            "--no-certify",
+        ],
+        &["past the largest seed"],
+    );
+    fails_with(
+        &[
+            "run",
+            "--model",
+            &model,
+            "--graph",
+            &graph,
+            "--episodes",
+            "0",
+            "--no-certify",
+        ],
+        &["0 trials"],
+    );
+    let out = temp_dir("trials0").display().to_string();
+    fails_with(
+        &[
+            "bench",
+            "table1",
+            "--model",
+            &model,
+            "--graph",
+            &graph,
+            "--methods",
+            "sera",
+            "--trials",
+            "0",
+            "--out",
+            &out,
+        ],
+        &["0 trials"],
+    );
+}

@@ -150,6 +150,34 @@ fn bad_generate_settings_are_clear_errors() {
             vec!["generate", "--joint-speed", "1e-300", "--out", &ds],
             "'joint_speed_rad_s' = 1e-300",
         ),
+        // Once a 0-row "complete" shard: i * chunks overflowed.
+        (
+            vec![
+                "generate",
+                "--shard",
+                "18446744073709551614/18446744073709551615",
+                "--out",
+                &ds,
+            ],
+            "would leave shards empty",
+        ),
+        // Placement settings out of range (issue 15), refused before the dataset is read.
+        (
+            vec!["place-sensors", "--data", &ds, "--target-share", "2"],
+            "'target_share' = 2",
+        ),
+        (
+            vec!["place-sensors", "--data", &ds, "--grid", "0"],
+            "'grid' = 0",
+        ),
+        (
+            vec!["place-sensors", "--data", &ds, "--detection-range=-1"],
+            "'detection_range' = -1",
+        ),
+        (
+            vec!["place-sensors", "--data", &ds, "--max-sensors", "0"],
+            "'max_sensors' = 0",
+        ),
     ] {
         let o = sera(&args);
         let err = String::from_utf8_lossy(&o.stderr);

@@ -133,6 +133,16 @@ fn the_demo_writes_a_report_whose_replay_a_browser_plays() {
     );
     assert!(html.contains("id=\"replay-data\"") && html.contains("data:image/png;base64,"));
     assert!(html.contains("*paper:*") || html.contains("paper: SERA"));
+    // Every stage's figures reach the page (issue 15: the dataset's row count was "null").
+    let meta = json(&out.join("data/meta.json"));
+    assert!(
+        html.contains(&format!("{} rows in", meta["counts"]["rows"])),
+        "the dataset section lacks the row count"
+    );
+    assert!(
+        !html.contains("null rows") && !html.contains(">null "),
+        "a stage's figure is missing from the report"
+    );
     let Some(exe) = chromium() else { return };
     let url = format!("file://{}", out.join("report.html").display());
     let profile = out.join("chromium-profile");

@@ -102,6 +102,41 @@ pub struct ScenarioKey {
 }
 
 impl Experiment {
+    /// Checks what can be checked before anything runs: a positive, finite time limit, at
+    /// least one method, mode, behaviour and trial, and seeds `first_seed .. first_seed +
+    /// trials` that fit in a u64.
+    ///
+    /// # Errors
+    /// [`BenchError::Invalid`] naming the setting and its value.
+    pub fn validate(&self) -> Result<(), BenchError> {
+        let bad = |m: String| Err(BenchError::Invalid(m));
+        if !(self.time_limit_s.is_finite() && self.time_limit_s > 0.0) {
+            return bad(format!(
+                "time limit {} s: must be a positive number of seconds",
+                self.time_limit_s
+            ));
+        }
+        if self.trials == 0 {
+            return bad(
+                "0 trials (episodes per mode and behaviour): nothing to run; give at least 1"
+                    .into(),
+            );
+        }
+        if self.first_seed.checked_add(self.trials).is_none() {
+            return bad(format!(
+                "seeds {} .. {} + {}: past the largest seed, {}",
+                self.first_seed,
+                self.first_seed,
+                self.trials,
+                u64::MAX
+            ));
+        }
+        if self.methods.is_empty() || self.modes.is_empty() || self.behaviours.is_empty() {
+            return bad("no method, mode or arm_1 behaviour to run".into());
+        }
+        Ok(())
+    }
+
     /// Every scenario of the experiment, in canonical order (mode, behaviour, seed).
     pub fn all_scenarios(&self) -> Vec<ScenarioKey> {
         let mut out = Vec::new();
@@ -300,6 +335,7 @@ pub fn draw(
     exp: &Experiment,
     progress: ProgressFn,
 ) -> Result<Vec<Drawn>, BenchError> {
+    exp.validate()?;
     let keys = exp.scenarios();
     let certify_all = exp.certify || exp.methods.contains(&Method::Omniscient);
     let map = if certify_all {
@@ -347,12 +383,7 @@ pub fn run(
     progress: ProgressFn,
     on_episode: EpisodeFn,
 ) -> Result<Vec<Episode>, BenchError> {
-    if !(exp.time_limit_s.is_finite() && exp.time_limit_s > 0.0) {
-        return Err(BenchError::Invalid(format!(
-            "time limit {} s: must be a positive number of seconds",
-            exp.time_limit_s
-        )));
-    }
+    exp.validate()?;
     let drawn = draw(inputs.scene, exp, progress)?;
     let jobs: Vec<(Method, usize)> = exp
         .methods

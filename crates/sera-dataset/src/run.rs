@@ -56,10 +56,9 @@ impl Shard {
 
     /// The chunk range `[start, end)` of this shard among `chunks`.
     pub fn range(&self, chunks: u64) -> (u64, u64) {
-        (
-            self.index * chunks / self.count,
-            (self.index + 1) * chunks / self.count,
-        )
+        // In u128: `index * chunks` overflows u64 for shard numbers near u64::MAX.
+        let at = |i: u64| (u128::from(i) * u128::from(chunks) / u128::from(self.count)) as u64;
+        (at(self.index), at(self.index + 1))
     }
 }
 
@@ -74,6 +73,10 @@ pub struct DatasetMeta {
     pub command: Vec<String>,
     /// Scene spec (`builtin:NAME` or a path) and its name.
     pub scene: String,
+    /// [`Scene::fingerprint`] of the scene it was generated on (empty in files written
+    /// before it was recorded).
+    #[serde(default)]
+    pub scene_fingerprint: String,
     /// The settings.
     pub spec: DatasetSpec,
     /// Set for a shard.
@@ -142,6 +145,41 @@ pub fn read_meta(dir: &Path) -> Result<DatasetMeta> {
     })
 }
 
+/// Checks that the run recorded in `old` (an unfinished run's `spec.json`, or a finished
+/// dataset's metadata) is the one `new` asks for, naming the first thing that differs: the
+/// scene, the shard, the format, or a field of the settings.
+fn resume_matches(old: &serde_json::Value, new: &serde_json::Value, dir: &Path) -> Result<()> {
+    let differs = |what: String, was: &serde_json::Value, now: &serde_json::Value| {
+        Err(DatasetError::Setting {
+            field: "resume",
+            value: dir.display().to_string(),
+            message: format!("the run there has {what} = {was}, this one {now}: resume it with the same settings, or choose another --out"),
+        })
+    };
+    let null = serde_json::Value::Null;
+    for key in ["scene", "shard", "format", "spec"] {
+        let (was, now) = (old.get(key).unwrap_or(&null), new.get(key).unwrap_or(&null));
+        if was == now {
+            continue;
+        }
+        if let (Some(a), Some(b)) = (was.as_object(), now.as_object()) {
+            for (field, v) in b {
+                let w = a.get(field).unwrap_or(&null);
+                if w != v {
+                    return differs(format!("{key}.{field}"), w, v);
+                }
+            }
+        }
+        let what = if key == "scene" {
+            "scene fingerprint".to_string()
+        } else {
+            key.to_string()
+        };
+        return differs(what, was, now);
+    }
+    Ok(())
+}
+
 /// Generates a dataset (or one shard of it) into `opts.out`. `progress(rows_done, rows_total)`
 /// is called from worker threads as chunks finish.
 ///
@@ -165,13 +203,42 @@ pub fn generate(
             ),
         });
     }
+    if let Some(s) = opts.shard {
+        if s.count > spec.chunks() {
+            return Err(DatasetError::Setting {
+                field: "shard",
+                value: format!("{}/{}", s.index, s.count),
+                message: format!(
+                    "{} shards of {} chunks would leave shards empty: at most {} (or a smaller chunk_rows)",
+                    s.count,
+                    spec.chunks(),
+                    spec.chunks()
+                ),
+            });
+        }
+    }
     let start = Instant::now();
     let dir = &opts.out;
     let parts = dir.join(".parts");
     let meta_path = dir.join("meta.json");
+    let fingerprint = scene.fingerprint();
+    // Everything that shapes the output: a resume must match it all.
+    let shape = serde_json::json!({
+        "spec": spec,
+        "shard": opts.shard,
+        "format": opts.format,
+        "scene": fingerprint,
+    });
     if meta_path.exists() {
         let meta = read_meta(dir)?;
-        if opts.resume && meta.complete && meta.spec == *spec && meta.shard == opts.shard {
+        if opts.resume && meta.complete {
+            let done = serde_json::json!({
+                "spec": meta.spec,
+                "shard": meta.shard,
+                "format": meta.file_format,
+                "scene": meta.scene_fingerprint,
+            });
+            resume_matches(&done, &shape, dir)?;
             return Ok(meta);
         }
         return Err(DatasetError::Setting {
@@ -182,13 +249,10 @@ pub fn generate(
     }
     std::fs::create_dir_all(&parts).map_err(io(&parts))?;
     let spec_path = parts.join("spec.json");
-    let spec_json =
-        serde_json::to_string_pretty(&(spec, &opts.shard, opts.format)).map_err(|e| {
-            DatasetError::Format {
-                path: spec_path.clone(),
-                message: e.to_string(),
-            }
-        })?;
+    let spec_json = serde_json::to_string_pretty(&shape).map_err(|e| DatasetError::Format {
+        path: spec_path.clone(),
+        message: e.to_string(),
+    })?;
     let has_parts = std::fs::read_dir(&parts)
         .map_err(io(&parts))?
         .next()
@@ -204,13 +268,8 @@ pub fn generate(
     }
     if spec_path.exists() {
         let old = std::fs::read_to_string(&spec_path).map_err(io(&spec_path))?;
-        if old != spec_json {
-            return Err(DatasetError::Setting {
-                field: "resume",
-                value: dir.display().to_string(),
-                message: format!("the unfinished run used other settings: {old}"),
-            });
-        }
+        let old: serde_json::Value = serde_json::from_str(&old).unwrap_or_default();
+        resume_matches(&old, &shape, dir)?;
     } else {
         write_atomic(&spec_path, spec_json.as_bytes())?;
     }
@@ -264,6 +323,7 @@ pub fn generate(
         software: format!("sera {}", env!("CARGO_PKG_VERSION")),
         command: opts.command.clone(),
         scene: opts.scene_spec.clone(),
+        scene_fingerprint: fingerprint.clone(),
         spec: spec.clone(),
         shard: opts.shard,
         chunks: [c0, c1],
@@ -309,6 +369,7 @@ pub fn merge(shards: &[PathBuf], out: &Path, command: Vec<String>) -> Result<Dat
         }
         if m.spec != first.spec
             || m.scene != first.scene
+            || m.scene_fingerprint != first.scene_fingerprint
             || m.file_format != first.file_format
             || m.columns != first.columns
         {

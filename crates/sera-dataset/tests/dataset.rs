@@ -190,8 +190,13 @@ fn an_interrupted_run_resumes_to_the_same_bytes() {
         w.finish().unwrap();
     }
     std::fs::write(parts.join("chunk-00000001.tmp"), b"half a file").unwrap();
-    let spec_json =
-        serde_json::to_string_pretty(&(&s, &Option::<Shard>::None, Format::Parquet)).unwrap();
+    let spec_json = serde_json::to_string_pretty(&serde_json::json!({
+        "spec": &s,
+        "shard": Option::<Shard>::None,
+        "format": Format::Parquet,
+        "scene": scene.fingerprint(),
+    }))
+    .unwrap();
     std::fs::write(parts.join("spec.json"), spec_json).unwrap();
     // Without --resume: refused, nothing overwritten.
     let err = generate(&scene, &s, &opts(&out, Format::Parquet), &|_, _| {})
@@ -222,10 +227,89 @@ fn an_interrupted_run_resumes_to_the_same_bytes() {
     std::fs::write(out2.join(".parts/spec.json"), "{}").unwrap();
     let mut o2 = opts(&out2, Format::Parquet);
     o2.resume = true;
-    assert!(generate(&scene, &s, &o2, &|_, _| {})
+    let err = generate(&scene, &s, &o2, &|_, _| {})
         .unwrap_err()
-        .to_string()
-        .contains("other settings"));
+        .to_string();
+    assert!(err.contains("resume it with the same settings"), "{err}");
+}
+
+/// Issue 15: a resume checks everything that shapes the output and names what differs —
+/// another scene (its fingerprint), another seed, another format — whether the run there is
+/// unfinished or finished.
+#[test]
+fn a_resume_names_the_setting_that_differs() {
+    let scene = Scene::builtin("dual_manipulator_h").unwrap();
+    let mut moved = scene.clone();
+    moved.arms[1].world_from_base.translation.vector.x += 0.01;
+    assert_ne!(scene.fingerprint(), moved.fingerprint());
+    assert_eq!(
+        scene.fingerprint(),
+        Scene::builtin("dual_manipulator_h").unwrap().fingerprint()
+    );
+    let s = spec(1000);
+    let out = tmp("resume-scene");
+    generate(&scene, &s, &opts(&out, Format::Csv), &|_, _| {}).unwrap();
+    let mut o = opts(&out, Format::Csv);
+    o.resume = true;
+    // Finished: the same run is returned; another scene or seed is refused by name.
+    assert!(generate(&scene, &s, &o, &|_, _| {}).is_ok());
+    let err = generate(&moved, &s, &o, &|_, _| {})
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("scene fingerprint"), "{err}");
+    let other = DatasetSpec {
+        seed: 8,
+        ..s.clone()
+    };
+    let err = generate(&scene, &other, &o, &|_, _| {})
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("spec.seed = 7"), "{err}");
+    // Unfinished: the parts directory's record is checked the same way.
+    let out2 = tmp("resume-scene2");
+    let parts = out2.join(".parts");
+    std::fs::create_dir_all(&parts).unwrap();
+    let record = serde_json::json!({
+        "spec": &s, "shard": Option::<Shard>::None, "format": Format::Parquet, "scene": moved.fingerprint(),
+    });
+    std::fs::write(parts.join("spec.json"), record.to_string()).unwrap();
+    std::fs::write(parts.join("chunk-00000000.tmp"), b"x").unwrap();
+    let mut o2 = opts(&out2, Format::Parquet);
+    o2.resume = true;
+    let err = generate(&scene, &s, &o2, &|_, _| {})
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("scene fingerprint"), "{err}");
+    let mut o3 = opts(&out2, Format::Csv);
+    o3.resume = true;
+    let record = serde_json::json!({
+        "spec": &s, "shard": Option::<Shard>::None, "format": Format::Parquet, "scene": scene.fingerprint(),
+    });
+    std::fs::write(parts.join("spec.json"), record.to_string()).unwrap();
+    let err = generate(&scene, &s, &o3, &|_, _| {})
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("format"), "{err}");
+}
+
+/// Issue 15: shard numbers near u64::MAX do not overflow into an empty "complete" shard;
+/// more shards than chunks are refused.
+#[test]
+fn shard_arithmetic_does_not_overflow_and_empty_shards_are_refused() {
+    let big = Shard::parse("18446744073709551614/18446744073709551615").unwrap();
+    assert_eq!(big.range(4), (3, 4));
+    assert_eq!(
+        Shard::parse("0/18446744073709551615").unwrap().range(4),
+        (0, 0)
+    );
+    let scene = Scene::builtin("dual_manipulator_h").unwrap();
+    let mut o = opts(&tmp("shard-big"), Format::Csv);
+    o.shard = Some(big);
+    let err = generate(&scene, &spec(1000), &o, &|_, _| {})
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("would leave shards empty"), "{err}");
+    assert!(!o.out.exists(), "nothing is written for a refused run");
 }
 
 /// The dataset follows roles, not the file's order: the built-in scene with its two arms

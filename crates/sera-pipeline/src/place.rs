@@ -57,6 +57,7 @@ pub fn plots_dir(out: &Path) -> PathBuf {
 /// # Errors
 /// The dataset, too few collision events, or the outputs.
 pub fn place_sensors(req: &PlaceRequest, progress: &dyn Progress) -> Result<Placed> {
+    req.settings.validate()?;
     let d = crate::dataset::read(&req.data)?;
     let ev = sera_dataset::collision_events(&d.scene, &d.table, &req.settings)
         .ctx(|| format!("dataset {}", req.data.display()))?;

@@ -755,6 +755,56 @@ impl Scene {
             .collect()
     }
 
+    /// A 16-hex-digit digest of everything that shapes what the scene computes: each arm's
+    /// robot (links, their geometry and meshes' vertices, joints, limits, axes), its base
+    /// pose and end link, the static boxes, the collision bodies, the pairs checked and
+    /// excluded, and the task region. Where the files were read from is left out, so the
+    /// same scene read by another path has the same digest. Used to refuse resuming a
+    /// dataset of one scene with another.
+    pub fn fingerprint(&self) -> String {
+        use std::fmt::Write as _;
+        /// FNV-1a over whatever is written into it (no string is built: meshes are long).
+        struct Fnv(u64);
+        impl std::fmt::Write for Fnv {
+            fn write_str(&mut self, s: &str) -> std::fmt::Result {
+                for b in s.bytes() {
+                    self.0 = (self.0 ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+                }
+                Ok(())
+            }
+        }
+        let mut h = Fnv(0xcbf2_9ce4_8422_2325);
+        let _ = write!(h, "{:?}", self.name);
+        for a in &self.arms {
+            let r = &a.robot;
+            let _ = write!(
+                h,
+                "|{:?}{:?}{:?}{:?}{:?}{:?}{:?}{:?}",
+                a.name,
+                a.world_from_base,
+                a.end_link,
+                r.name,
+                r.links,
+                r.joints,
+                r.root,
+                r.dof_joints
+            );
+        }
+        for b in &self.bodies {
+            let _ = write!(
+                h,
+                "|{:?}{:?}{:?}{:?}",
+                b.owner, b.frame_from_shape, b.description, b.sphere_radius
+            );
+        }
+        let _ = write!(
+            h,
+            "|{:?}{:?}{:?}{:?}",
+            self.statics, self.pairs, self.excluded, self.task
+        );
+        format!("{:016x}", h.0)
+    }
+
     /// The same scene with only arm `arm` (and every static box): for checks of one arm
     /// against the table and itself, e.g. the edges of arm_2's roadmap. The allowed pairs of
     /// that arm carry over.

@@ -60,4 +60,14 @@ pub enum SensorError {
         /// The file.
         path: PathBuf,
     },
+    /// A placement or sensor setting out of its range.
+    #[error("setting '{field}' = {value}: must be {allowed}")]
+    Setting {
+        /// The field (the command's flag of the same name).
+        field: &'static str,
+        /// The value given.
+        value: String,
+        /// What is allowed.
+        allowed: &'static str,
+    },
 }

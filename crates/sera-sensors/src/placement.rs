@@ -47,6 +47,52 @@ pub struct PlacementSettings {
     pub max_sensors: usize,
 }
 
+impl PlacementSettings {
+    /// Checks every field's range.
+    ///
+    /// # Errors
+    /// [`crate::SensorError::Setting`] naming the first field out of range.
+    pub fn validate(&self) -> Result<(), crate::SensorError> {
+        let bad = |field, value: String, allowed| {
+            Err(crate::SensorError::Setting {
+                field,
+                value,
+                allowed,
+            })
+        };
+        let d = self.detection_range_m;
+        if !(d.is_finite() && d > 0.0 && d <= 10.0) {
+            return bad("detection_range", d.to_string(), "in (0, 10] m");
+        }
+        let (lead, window) = (self.min_lead_s, self.window_s);
+        if !(lead.is_finite() && lead >= 0.0) {
+            return bad("min_lead_s", lead.to_string(), "finite and >= 0 s");
+        }
+        if !(window.is_finite() && window > lead && window <= 60.0) {
+            return bad(
+                "window_s",
+                window.to_string(),
+                "above min_lead_s and at most 60 s",
+            );
+        }
+        if !(1..=20).contains(&self.grid) {
+            return bad("grid", self.grid.to_string(), "1 to 20 sites per face edge");
+        }
+        let t = self.tilt_deg;
+        if !(t.is_finite() && (0.0..90.0).contains(&t)) {
+            return bad("tilt_deg", t.to_string(), "in [0, 90) degrees");
+        }
+        let s = self.target_share;
+        if !(s.is_finite() && s > 0.0 && s <= 1.0) {
+            return bad("target_share", s.to_string(), "in (0, 1]");
+        }
+        if self.max_sensors == 0 {
+            return bad("max_sensors", "0".into(), "at least 1");
+        }
+        Ok(())
+    }
+}
+
 impl Default for PlacementSettings {
     fn default() -> Self {
         Self {

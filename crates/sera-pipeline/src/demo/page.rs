@@ -34,12 +34,13 @@ pub(super) fn parts(
         figures: Vec::new(),
     });
     // Dataset.
-    let meta = json(&l.data.join("meta.json")).unwrap_or_default();
+    // The dataset stage wrote it: read it typed, so a missing field is an error, not "null".
+    let meta = sera_dataset::run::read_meta(&l.data)?;
     sections.push(Section {
         heading: "Dataset".into(),
         paragraphs: vec![format!(
-            "{} rows of synchronous stochastic motion of both arms (seed {}), collision share {}.",
-            meta["rows"], a.seed, meta["collision_ratio"]
+            "{} rows in {} motions of synchronous stochastic motion of both arms (seed {}); {:.1}% of the rows colliding.",
+            meta.counts.rows, meta.counts.motions, meta.spec.seed, 100.0 * meta.collision_ratio
         )],
         ..Section::default()
     });
