@@ -758,9 +758,9 @@ impl Scene {
     /// A 16-hex-digit digest of everything that shapes what the scene computes: each arm's
     /// robot (links, their geometry and meshes' vertices, joints, limits, axes), its base
     /// pose and end link, the static boxes, the collision bodies, the pairs checked and
-    /// excluded, and the task region. Where the files were read from is left out, so the
-    /// same scene read by another path has the same digest. Used to refuse resuming a
-    /// dataset of one scene with another.
+    /// excluded, and the task region. The URDF's own path is left out (the resolved mesh
+    /// paths are in, with the meshes). Used to refuse resuming a dataset of one scene with
+    /// another.
     pub fn fingerprint(&self) -> String {
         use std::fmt::Write as _;
         /// FNV-1a over whatever is written into it (no string is built: meshes are long).

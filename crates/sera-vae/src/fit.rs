@@ -139,7 +139,7 @@ pub fn fit(req: &FitRequest, progress: &mut dyn FnMut(FitEvent)) -> Result<FitOu
     let raw_val = gather(req.rows, w, &val_idx);
     let normalizer = Normalizer::fit(&raw_train, w);
 
-    let ckpt = req.out.join(io::CHECKPOINT_FILES.1);
+    let ckpt = req.out.join(io::CHECKPOINT_FILE);
     let (mut trainer, mut best, mut state) = if ckpt.exists() {
         if !req.resume {
             return Err(VaeError::Data(format!(
@@ -252,11 +252,10 @@ pub fn fit(req: &FitRequest, progress: &mut dyn FnMut(FitEvent)) -> Result<FitOu
         "history": history,
     });
     card.latent_box = latent_box(&best, &raw_train);
+    // The model first, the checkpoint last: killed in between, the directory still holds
+    // the checkpoint, and `resume` (no epoch left to run) writes the same model again.
     save(req.out, &best, &card)?;
-    for f in [io::CHECKPOINT_FILES.0, io::CHECKPOINT_FILES.1] {
-        let p = req.out.join(f);
-        std::fs::remove_file(&p).map_err(|source| VaeError::Io { path: p, source })?;
-    }
+    std::fs::remove_file(&ckpt).map_err(|source| VaeError::Io { path: ckpt, source })?;
     let (vae, card) = io::load(req.out)?;
     Ok(FitOutcome {
         vae,

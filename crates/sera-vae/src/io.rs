@@ -120,6 +120,15 @@ fn named(prefix: &str, vae: &Vae) -> Vec<(String, Vec<usize>, Vec<f32>)> {
 /// # Errors
 /// I/O and format errors.
 pub fn write_tensors(path: &Path, tensors: &[(String, Vec<usize>, Vec<f32>)]) -> Result<()> {
+    write_tensors_with(path, tensors, None)
+}
+
+/// [`write_tensors`] with string metadata in the file's header.
+fn write_tensors_with(
+    path: &Path,
+    tensors: &[(String, Vec<usize>, Vec<f32>)],
+    metadata: Option<std::collections::HashMap<String, String>>,
+) -> Result<()> {
     let data: Vec<(String, Vec<usize>, Vec<u8>)> = tensors
         .iter()
         .map(|(n, s, v)| (n.clone(), s.clone(), bytes(v)))
@@ -135,7 +144,7 @@ pub fn write_tensors(path: &Path, tensors: &[(String, Vec<usize>, Vec<f32>)]) ->
                 })
         })
         .collect::<Result<Vec<_>>>()?;
-    let buf = safetensors::serialize(views, None).map_err(|e| VaeError::Format {
+    let buf = safetensors::serialize(views, metadata).map_err(|e| VaeError::Format {
         path: path.to_owned(),
         message: e.to_string(),
     })?;
@@ -305,9 +314,14 @@ pub struct CheckpointState {
 }
 
 /// Checkpoint file names.
-pub const CHECKPOINT_FILES: (&str, &str) = ("checkpoint.safetensors", "checkpoint.json");
+pub const CHECKPOINT_FILE: &str = "checkpoint.safetensors";
 
-/// Writes a checkpoint: current weights, Adam moments and the best weights.
+/// The key of the training state (JSON) in the checkpoint's header.
+const STATE_KEY: &str = "sera.checkpoint_state";
+
+/// Writes a checkpoint: current weights, Adam moments and the best weights, with the
+/// training state in the same file's header — one file, renamed into place whole, so that
+/// no kill can leave weights of one epoch beside the state of another.
 ///
 /// # Errors
 /// I/O errors.
@@ -336,12 +350,13 @@ pub fn save_checkpoint(
         ));
         tensors.push((format!("adam.{i}.v.bias"), vec![l.outputs], m.v.1.clone()));
     }
-    write_tensors(&dir.join(CHECKPOINT_FILES.0), &tensors)?;
-    let json = serde_json::to_string_pretty(state).map_err(|e| VaeError::Format {
-        path: dir.join(CHECKPOINT_FILES.1),
+    let path = dir.join(CHECKPOINT_FILE);
+    let json = serde_json::to_string(state).map_err(|e| VaeError::Format {
+        path: path.clone(),
         message: e.to_string(),
     })?;
-    write_atomic(&dir.join(CHECKPOINT_FILES.1), json.as_bytes())
+    let meta = std::collections::HashMap::from([(STATE_KEY.to_string(), json)]);
+    write_tensors_with(&path, &tensors, Some(meta))
 }
 
 /// Reads a checkpoint written by [`save_checkpoint`]: `(current, moments, best, state)`.
@@ -349,18 +364,25 @@ pub fn save_checkpoint(
 /// # Errors
 /// I/O, format and mismatch errors.
 pub fn load_checkpoint(dir: &Path) -> Result<(Vae, Vec<Moments>, Vae, CheckpointState)> {
-    let jpath = dir.join(CHECKPOINT_FILES.1);
-    let text = std::fs::read_to_string(&jpath).map_err(io(&jpath))?;
-    let state: CheckpointState = serde_json::from_str(&text).map_err(|e| VaeError::Format {
-        path: jpath,
-        message: e.to_string(),
-    })?;
-    let path = dir.join(CHECKPOINT_FILES.0);
+    let path = dir.join(CHECKPOINT_FILE);
     let buf = std::fs::read(&path).map_err(io(&path))?;
-    let st = SafeTensors::deserialize(&buf).map_err(|e| VaeError::Format {
+    let format = |message: String| VaeError::Format {
         path: path.clone(),
-        message: e.to_string(),
-    })?;
+        message,
+    };
+    let (_, header) = SafeTensors::read_metadata(&buf).map_err(|e| format(e.to_string()))?;
+    let text = header
+        .metadata()
+        .as_ref()
+        .and_then(|m| m.get(STATE_KEY))
+        .ok_or_else(|| {
+            format(format!(
+                "no training state ('{STATE_KEY}') in the header: not a checkpoint of this sera"
+            ))
+        })?;
+    let state: CheckpointState =
+        serde_json::from_str(text).map_err(|e| format(format!("training state: {e}")))?;
+    let st = SafeTensors::deserialize(&buf).map_err(|e| format(e.to_string()))?;
     let cfg = &state.card.vae;
     let current = from_tensors(&st, &path, "current.", cfg)?;
     let best = from_tensors(&st, &path, "best.", cfg)?;

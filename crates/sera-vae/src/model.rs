@@ -243,7 +243,8 @@ impl Vae {
     /// Splits `rows` into one contiguous part per rayon thread and runs `part(buffers,
     /// first_row, rows)` on each in parallel; every part works in blocks of [`BLOCK_ROWS`]
     /// with single-threaded matrix products (independent blocks scale better than split
-    /// products).
+    /// products). Parts start on multiples of [`BLOCK_ROWS`], so the blocks — and every
+    /// product's shape — are the same for any thread count.
     fn parallel_parts<F>(rows: usize, scratch: &mut Scratch, part: F)
     where
         F: Fn(&mut Buffers, usize, usize) + Sync,
@@ -254,7 +255,7 @@ impl Vae {
         if scratch.threads.len() < threads {
             scratch.threads.resize(threads, Buffers::default());
         }
-        let per = rows.div_ceil(threads);
+        let per = rows.div_ceil(BLOCK_ROWS).div_ceil(threads) * BLOCK_ROWS;
         rayon::scope(|s| {
             for (t, buf) in scratch.threads.iter_mut().take(threads).enumerate() {
                 let (start, end) = (t * per, ((t + 1) * per).min(rows));

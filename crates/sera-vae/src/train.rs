@@ -33,6 +33,10 @@ pub struct TrainConfig {
     pub seed: u64,
     /// Adam β₁ (0.9), β₂ (0.999), ε (1e-8).
     pub adam: [f64; 3],
+    /// Data-parallel parts of a batch (default 2, at least 64 rows each): each part's
+    /// gradient is computed on its own and the parts are summed in order, so the weights
+    /// depend on this number and never on how many threads run the parts.
+    pub parts: usize,
 }
 
 impl TrainConfig {
@@ -56,6 +60,9 @@ impl TrainConfig {
         }
         if self.batch_size == 0 {
             return bad("batch_size", "0".into(), "at least 1");
+        }
+        if !(1..=64).contains(&self.parts) {
+            return bad("parts", self.parts.to_string(), "1 to 64");
         }
         if self.epochs == 0 {
             return bad("epochs", "0".into(), "at least 1");
@@ -90,6 +97,7 @@ impl Default for TrainConfig {
             validation_share: 0.1,
             seed: 0,
             adam: [0.9, 0.999, 1e-8],
+            parts: 2,
         }
     }
 }
@@ -384,8 +392,9 @@ impl Trainer {
         let w = self.vae.config.width();
         let l = self.vae.config.latent;
         let rows = x.len() / w;
-        // Parts of at least 64 rows: each runs its products on one thread.
-        let n_parts = rayon::current_num_threads().clamp(1, (rows / 64).max(1));
+        // A fixed number of parts (of at least 64 rows), whatever the thread count: each
+        // runs its products on one thread, and the sum below goes in part order.
+        let n_parts = self.config.parts.clamp(1, (rows / 64).max(1));
         if self.parts.len() < n_parts {
             self.parts.resize(n_parts, Workspace::default());
         }

@@ -89,7 +89,7 @@ fn a_known_structure_trains_to_better_than_chance() {
     assert!(r.colliding_recall > 0.7);
     // The files are complete, the checkpoint is gone.
     assert!(out.join("model.safetensors").exists() && out.join("config.json").exists());
-    assert!(!out.join("checkpoint.json").exists());
+    assert!(!out.join("checkpoint.safetensors").exists());
 }
 
 #[test]
@@ -146,7 +146,7 @@ fn an_interrupted_run_resumes_to_the_same_weights() {
         )
     }));
     assert!(result.is_err());
-    assert!(interrupted.join("checkpoint.json").exists());
+    assert!(interrupted.join("checkpoint.safetensors").exists());
     // Without --resume: refused.
     let err = fit(
         &request(&rows, &interrupted, v.clone(), t.clone()),
@@ -159,6 +159,63 @@ fn an_interrupted_run_resumes_to_the_same_weights() {
     let resumed = fit(&req, &mut |_| {}).unwrap();
     assert_eq!(resumed.history.len(), 3);
     assert_eq!(resumed.vae, reference.vae);
+}
+
+/// Issue 15 (a torn checkpoint, a finished model nobody accepts): the checkpoint is one
+/// file, and a kill after the model is written but before the checkpoint is removed leaves
+/// a directory that `resume` finishes to the same model.
+#[test]
+fn a_kill_after_the_last_epoch_resumes_to_the_same_model() {
+    let rows = data(1500, 5);
+    let (v, mut t) = small();
+    t.epochs = 2;
+    t.patience = 10;
+    let full = tmp("last-full");
+    let reference = fit(&request(&rows, &full, v.clone(), t.clone()), &mut |_| {}).unwrap();
+    let dir = tmp("last-killed");
+    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        fit(&request(&rows, &dir, v.clone(), t.clone()), &mut |e| {
+            if let sera_vae::FitEvent::Epoch(r) = e {
+                if r.epoch == 2 {
+                    panic!("killed after the last checkpoint");
+                }
+            }
+        })
+    }));
+    assert!(result.is_err());
+    let names: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(
+        names,
+        vec!["checkpoint.safetensors".to_string()],
+        "one file per checkpoint"
+    );
+    // As if the model had been written and the kill came before the checkpoint's removal.
+    for f in ["model.safetensors", "config.json"] {
+        std::fs::copy(full.join(f), dir.join(f)).unwrap();
+    }
+    let err = fit(&request(&rows, &dir, v.clone(), t.clone()), &mut |_| {}).unwrap_err();
+    assert!(err.to_string().contains("--resume"), "{err}");
+    let mut req = request(&rows, &dir, v, t);
+    req.resume = true;
+    let resumed = fit(&req, &mut |_| {}).unwrap();
+    assert_eq!(resumed.vae, reference.vae);
+    assert_eq!(
+        std::fs::read(dir.join("model.safetensors")).unwrap(),
+        std::fs::read(full.join("model.safetensors")).unwrap()
+    );
+    assert!(!dir.join("checkpoint.safetensors").exists());
+    // A checkpoint without the training state in its header is named, not trusted.
+    sera_vae::io::write_tensors(&dir.join("checkpoint.safetensors"), &[]).unwrap();
+    let mut req = request(&rows, &dir, small().0, small().1);
+    req.resume = true;
+    let err = fit(&req, &mut |_| {}).unwrap_err().to_string();
+    assert!(
+        err.contains("checkpoint.safetensors") && err.contains("training state"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -338,4 +395,36 @@ fn the_plain_elbo_loses_the_flag_which_is_why_the_defaults_weigh_it() {
     let o = fit(&request(&rows, &tmp("elbo"), v, t), &mut |_| {}).unwrap();
     let (r, _) = evaluate(&o.vae, &data(2000, 99), &[6, 6], 20);
     assert!(r.colliding_recall < 0.5, "{}", r.colliding_recall);
+}
+
+/// Issue 15: the same run gives the same bytes on 1, 2 and 3 threads (the batch's parts are
+/// fixed and summed in order; inference blocks start at the same rows for any thread count).
+#[test]
+fn training_does_not_depend_on_the_thread_count() {
+    let rows = data(3000, 6);
+    let (v, mut t) = small();
+    t.epochs = 2;
+    let weights = |threads: usize| {
+        let out = tmp(&format!("threads-{threads}"));
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let o = pool
+            .install(|| fit(&request(&rows, &out, v.clone(), t.clone()), &mut |_| {}))
+            .unwrap();
+        // Inference over more rows than one block, on the same pool.
+        let raw = data(5000, 7);
+        let (mut mean, mut logvar) = (vec![0f32; 5000 * 2], vec![0f32; 5000 * 2]);
+        let mut s = Scratch::default();
+        pool.install(|| o.vae.encode_batch(&raw, &mut mean, &mut logvar, &mut s));
+        (
+            std::fs::read(out.join("model.safetensors")).unwrap(),
+            mean,
+            logvar,
+        )
+    };
+    let one = weights(1);
+    assert!(one == weights(2), "1 and 2 threads differ");
+    assert!(one == weights(3), "1 and 3 threads differ");
 }
