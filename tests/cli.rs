@@ -511,3 +511,28 @@ fn empty_or_overflowing_episode_ranges_are_refused() {
         &["0 trials"],
     );
 }
+
+/// Issue 15: a write that fails (a full disk; here the temporary name is taken by a
+/// directory) is an error naming the file, and nothing is left under the file's name.
+#[test]
+fn a_failed_episode_write_names_the_file_and_leaves_no_truncated_file() {
+    let out = temp_dir("write-fails");
+    std::fs::create_dir_all(out.join("episode_0.csv.tmp")).unwrap();
+    let o = out.display().to_string();
+    fails_with(
+        &[
+            "run",
+            "--model",
+            "assets/demo/model",
+            "--graph",
+            "assets/demo/graph",
+            "--no-certify",
+            "--plots",
+            "0",
+            "--out",
+            &o,
+        ],
+        &["episode_0.csv"],
+    );
+    assert!(!out.join("episode_0.csv").exists());
+}

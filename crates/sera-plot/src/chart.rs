@@ -91,23 +91,49 @@ pub type Chart2d<'a, 'b> = ChartContext<
     Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
 >;
 
-/// A white `size` bitmap at `path` (registers the font first).
+/// Where a figure goes: drawn into `NAME.tmp.png` beside it and renamed over `path` once
+/// complete, so that a full disk or a kill never leaves a truncated PNG under its name.
+#[derive(Debug, Clone)]
+pub struct Png {
+    tmp: std::path::PathBuf,
+    path: std::path::PathBuf,
+}
+
+impl Png {
+    /// The figure `path`.
+    pub fn at(path: &Path) -> Self {
+        Self {
+            tmp: path.with_extension("tmp.png"),
+            path: path.to_path_buf(),
+        }
+    }
+}
+
+/// A white `size` bitmap for `png` (registers the font first).
 ///
 /// # Errors
 /// [`PlotError::Font`], or [`PlotError::Draw`] when it cannot be filled.
-pub fn figure(path: &Path, size: (u32, u32)) -> Result<Area<'_>> {
+pub fn figure(png: &Png, size: (u32, u32)) -> Result<Area<'_>> {
     ensure_font()?;
-    let root = BitMapBackend::new(path, size).into_drawing_area();
+    let root = BitMapBackend::new(&png.tmp, size).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
     Ok(root)
 }
 
-/// Writes the figure.
+/// Writes the figure and moves it to its name.
 ///
 /// # Errors
-/// [`PlotError::Draw`] when the file cannot be written.
-pub fn present(root: &Area<'_>) -> Result<()> {
-    root.present().map_err(err)
+/// [`PlotError::Io`] naming the figure when it cannot be written.
+pub fn present(root: &Area<'_>, png: &Png) -> Result<()> {
+    let io = |source: std::io::Error| PlotError::Io {
+        path: png.path.clone(),
+        source: std::sync::Arc::new(source),
+    };
+    if let Err(e) = root.present() {
+        let _ = std::fs::remove_file(&png.tmp);
+        return Err(io(std::io::Error::other(e.to_string())));
+    }
+    std::fs::rename(&png.tmp, &png.path).map_err(io)
 }
 
 /// How a chart sits in its area and what its axes say. `Default`: 15 px margins, no
@@ -294,15 +320,25 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("sera-plot-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("f.png");
-        let root = figure(&path, (200, 150)).unwrap();
+        let png = Png::at(&path);
+        let root = figure(&png, (200, 150)).unwrap();
         let frame = Frame::titled("t", 12).axes("x", "y");
         let name = |x: &f64| format!("m{x}");
         chart(&root, &frame, 0.0..1.0, 0.0..2.0, Some(&name)).unwrap();
-        present(&root).unwrap();
+        present(&root, &png).unwrap();
         assert!(std::fs::metadata(&path).unwrap().len() > 100);
+        assert!(
+            !dir.join("f.tmp.png").exists(),
+            "the temporary file is renamed"
+        );
         let bad = dir.join("no/such/dir/f.png");
-        let root = figure(&bad, (50, 50)).unwrap();
-        assert!(matches!(present(&root), Err(PlotError::Draw(_))));
+        let png = Png::at(&bad);
+        let root = figure(&png, (50, 50)).unwrap();
+        let e = present(&root, &png).unwrap_err();
+        assert!(
+            matches!(e, PlotError::Io { .. }) && e.to_string().contains("no/such/dir/f.png"),
+            "{e}"
+        );
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

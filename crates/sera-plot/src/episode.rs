@@ -5,7 +5,7 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use crate::chart::{chart, err, figure, present, Frame, Result};
+use crate::chart::{chart, err, figure, present, Frame, Png, Result};
 
 /// `clearance.png` of an episode: the true arm–arm clearance, the distance arm_2 sensed to
 /// its remembered obstacle points and the safety distance S in force, over time; replans
@@ -22,7 +22,8 @@ pub fn clearance(out: &Path, result: &sera_sim::EpisodeResult) -> Result<()> {
         .fold(0.1, f64::max)
         .min(1.0)
         * 1.1;
-    let root = figure(out, (1000, 500))?;
+    let png = Png::at(out);
+    let root = figure(&png, (1000, 500))?;
     let frame = Frame::titled(
         format!(
             "{:?} — true clearance (black), sensed distance (blue), safety distance S (red)",
@@ -71,5 +72,5 @@ pub fn clearance(out: &Path, result: &sera_sim::EpisodeResult) -> Result<()> {
             .map_err(err)?;
         }
     }
-    present(&root)
+    present(&root, &png)
 }

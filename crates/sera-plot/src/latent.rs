@@ -5,7 +5,7 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use crate::chart::{chart, err, figure, legend, present, Area, Chart2d, Frame, Result};
+use crate::chart::{chart, err, figure, legend, present, Area, Chart2d, Frame, Png, Result};
 
 fn hull_path(h: &[[f64; 2]]) -> Vec<(f64, f64)> {
     h.iter().chain(h.first()).map(|p| (p[0], p[1])).collect()
@@ -32,7 +32,8 @@ pub fn latent(
     };
     {
         let path = dir.join("latent.png");
-        let root = figure(&path, (900, 850))?;
+        let png = Png::at(&path);
+        let root = figure(&png, (900, 850))?;
         let frame = Frame::titled(
             format!(
                 "Latent means of held-out samples: hull overlap {:.1}% of safe, {:.1}% of colliding",
@@ -78,11 +79,12 @@ pub fn latent(
         .label("colliding hull")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(3)));
         legend(&mut c, None, 0.85, 14)?;
-        present(&root)?;
+        present(&root, &png)?;
     }
     {
         let path = dir.join("latent_grid.png");
-        let root = figure(&path, (900, 850))?;
+        let png = Png::at(&path);
+        let root = figure(&png, (900, 850))?;
         let frame = Frame::titled(
             format!(
                 "Decoded latent grid: {:.1}% of points classified safe (green)",
@@ -119,7 +121,7 @@ pub fn latent(
             RED.stroke_width(2),
         )))
         .map_err(err)?;
-        present(&root)?;
+        present(&root, &png)?;
     }
     Ok(())
 }
@@ -175,7 +177,8 @@ pub fn roadmap(
     let p = decoded_safe(vae, latent_box, g);
     for (file, with_path) in [("graph.png", false), ("path.png", true)] {
         let out = dir.join(file);
-        let root = figure(&out, (900, 850))?;
+        let png = Png::at(&out);
+        let root = figure(&png, (900, 850))?;
         let caption = if with_path {
             format!(
                 "Shortest path (A*) across the roadmap: {} nodes",
@@ -222,7 +225,7 @@ pub fn roadmap(
                     .map_err(err)?;
             }
         }
-        present(&root)?;
+        present(&root, &png)?;
     }
     Ok(())
 }
@@ -242,7 +245,8 @@ pub fn episode(
     result: &sera_sim::EpisodeResult,
 ) -> Result<()> {
     let p = decoded_safe(vae, latent_box, 100);
-    let root = figure(out, (900, 850))?;
+    let png = Png::at(out);
+    let root = figure(&png, (900, 850))?;
     let mut c = latent_chart(
         &root,
         format!(
@@ -310,5 +314,5 @@ pub fn episode(
                 .map_err(err)?;
         }
     }
-    present(&root)
+    present(&root, &png)
 }

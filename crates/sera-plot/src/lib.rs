@@ -18,4 +18,4 @@ pub mod placement;
 pub mod report;
 pub mod table1;
 
-pub use chart::{ensure_font, Frame, PlotError};
+pub use chart::{ensure_font, Frame, PlotError, Png};

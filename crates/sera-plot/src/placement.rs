@@ -9,7 +9,7 @@ use sera_scene::Scene;
 use sera_sensors::placement::FaceContacts;
 use sera_sensors::{SensorSite, SensorsFile};
 
-use crate::chart::{chart, err, figure, histogram, legend, present, Frame, PlotError, Result};
+use crate::chart::{chart, err, figure, histogram, legend, present, Frame, PlotError, Png, Result};
 
 /// One face: the contact scatter in the face's planar coordinates with marginal histograms,
 /// the paper's site (mean, red cross) and the greedy sensors on the face (green triangles).
@@ -21,7 +21,8 @@ fn face_plot(
     greedy: &[(f64, f64)],
 ) -> Result<()> {
     let (hu, hv) = f.face.half_size_uv();
-    let root = figure(path, (900, 860))?;
+    let png = Png::at(path);
+    let root = figure(&png, (900, 860))?;
     let (top, bottom) = root.split_vertically(180);
     let (top_left, top_right) = top.split_horizontally(700);
     let (main, right) = bottom.split_horizontally(700);
@@ -106,12 +107,13 @@ fn face_plot(
             Rectangle::new([(0.0, y0), (c as f64, y0 + wv)], BLUE.mix(0.5).filled())
         }))
         .map_err(err)?;
-    present(&root)
+    present(&root, &png)
 }
 
 /// Coverage (share of held-out and training events detected) against the number of sensors.
 fn coverage_plot(path: &Path, report: &SensorsFile) -> Result<()> {
-    let root = figure(path, (900, 600))?;
+    let png = Png::at(path);
+    let root = figure(&png, (900, 600))?;
     let n = report
         .methods
         .iter()
@@ -156,7 +158,7 @@ fn coverage_plot(path: &Path, report: &SensorsFile) -> Result<()> {
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.mix(0.5)));
     }
     legend(&mut chart, Some(SeriesLabelPosition::LowerRight), 0.85, 14)?;
-    present(&root)
+    present(&root, &png)
 }
 
 /// Writes the placement figures into `dir` (`coverage.png`, and `face_*.png` for every

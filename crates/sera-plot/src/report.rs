@@ -315,10 +315,17 @@ pub fn write(
          <body>{body}<script type=\"application/json\" id=\"replay-data\">{data}</script><script>{JS}</script></body></html>",
         t = escape(title)
     );
-    std::fs::write(path, html).map_err(|source| PlotError::Io {
+    // Whole or not at all: written beside its name, then renamed over it.
+    let io = |source| PlotError::Io {
         path: path.to_path_buf(),
         source: std::sync::Arc::new(source),
-    })
+    };
+    let tmp = path.with_extension("html.tmp");
+    std::fs::write(&tmp, html).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        io(e)
+    })?;
+    std::fs::rename(&tmp, path).map_err(io)
 }
 
 const CSS: &str = "body{font-family:sans-serif;max-width:1000px;margin:2em auto;color:#222}\

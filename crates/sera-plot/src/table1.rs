@@ -7,7 +7,7 @@ use plotters::prelude::*;
 use sera_bench::table::{Scope, Table1};
 use sera_sim::{Behaviour, Mode, Outcome};
 
-use crate::chart::{chart, err, figure, present, Area, Chart2d, Frame, Result};
+use crate::chart::{chart, err, figure, present, Area, Chart2d, Frame, Png, Result};
 
 /// A chart with one column per method (labelled by name) and a value axis `0..y_max`.
 fn method_chart<'a, 'b>(
@@ -56,7 +56,8 @@ fn dots(
         .filter_map(value)
         .fold(1.0, f64::max)
         * 1.05;
-    let root = figure(path, (900, 500))?;
+    let png = Png::at(path);
+    let root = figure(&png, (900, 500))?;
     let mut c = method_chart(&root, caption, &names, y_max, y_desc)?;
     for (k, &m) in t.methods.iter().enumerate() {
         for (off, mode) in [(-0.15, Mode::A), (0.15, Mode::B)] {
@@ -82,7 +83,7 @@ fn dots(
             }
         }
     }
-    present(&root)
+    present(&root, &png)
 }
 
 /// Writes `sr.png`, `t.png` and `t_star.png` of `t` into `dir`.
@@ -93,7 +94,8 @@ pub fn table1(dir: &Path, t: &Table1) -> Result<()> {
     let names: Vec<String> = t.methods.iter().map(|m| m.name().to_string()).collect();
     {
         let out = dir.join("sr.png");
-        let root = figure(&out, (900, 500))?;
+        let png = Png::at(&out);
+        let root = figure(&png, (900, 500))?;
         let mut c = method_chart(
             &root,
             "SR, arm_1 scripted and random: all episodes (bars), certified only (dots); A blue, B orange",
@@ -133,7 +135,7 @@ pub fn table1(dir: &Path, t: &Table1) -> Result<()> {
                 }
             }
         }
-        present(&root)?;
+        present(&root, &png)?;
     }
     dots(
         &dir.join("t.png"),
