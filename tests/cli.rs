@@ -236,6 +236,25 @@ fn invalid_urdf_element_is_named() {
         &["fk", "--robot", &g, "--q", "0"],
         &["nan.urdf:6", "'xyz'", "zero"],
     );
+    // Issue 15: a joint that cannot move, and a number urdf-rs would report at line 0.
+    let v = write(
+        &d,
+        "velocity.urdf",
+        "<robot name=\"r\">\n<link name=\"a\"/>\n<link name=\"b\"/>\n<joint name=\"j\" type=\"revolute\">\n<parent link=\"a\"/><child link=\"b\"/>\n<limit lower=\"-1\" upper=\"1\" velocity=\"0\" effort=\"1\"/>\n</joint>\n</robot>\n",
+    );
+    fails_with(
+        &["fk", "--robot", &v, "--q", "0"],
+        &["velocity.urdf:6", "velocity = 0", "must be > 0"],
+    );
+    let m = write(
+        &d,
+        "mass.urdf",
+        "<robot name=\"r\">\n<link name=\"a\">\n<inertial><mass value=\"heavy\"/></inertial>\n</link>\n</robot>\n",
+    );
+    fails_with(
+        &["fk", "--robot", &m, "--q", ""],
+        &["mass.urdf:3", "'value'", "heavy"],
+    );
 }
 
 #[test]

@@ -140,6 +140,9 @@ fn prevalidate(text: &str, file: &str) -> Result<Lines> {
                             "radius" | "length" | "lower" | "upper" | "velocity" | "effort"
                         )
                         | ("mimic", "multiplier" | "offset")
+                        | ("mass", "value")
+                        | ("color", "rgba")
+                        | ("inertia" | "dynamics" | "safety_controller" | "calibration", _)
                 );
                 if numeric
                     && a.value()
@@ -194,7 +197,25 @@ fn prevalidate(text: &str, file: &str) -> Result<Lines> {
                     Some(l) if l.attribute("velocity").is_none() => {
                         return Err(invalid(l, element, "<limit> needs 'velocity'".into()))
                     }
-                    Some(_) => {}
+                    Some(l) => {
+                        // Parsed and finite (checked above); a joint that cannot move, or
+                        // one with a negative effort, is a typo, not a robot.
+                        let num = |a: &str| l.attribute(a).and_then(|v| v.trim().parse::<f64>().ok());
+                        if let Some(v) = num("velocity").filter(|v| *v <= 0.0) {
+                            return Err(invalid(
+                                l,
+                                element,
+                                format!("<limit> velocity = {v}: must be > 0 (rad/s or m/s)"),
+                            ));
+                        }
+                        if let Some(e) = num("effort").filter(|e| *e < 0.0) {
+                            return Err(invalid(
+                                l,
+                                element,
+                                format!("<limit> effort = {e}: must be >= 0"),
+                            ));
+                        }
+                    }
                 }
             }
         }

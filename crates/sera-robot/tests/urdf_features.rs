@@ -189,3 +189,33 @@ proptest! {
         prop_assert!((end.translation.vector.xy().norm() - end2.translation.vector.xy().norm()).abs() < 1e-12);
     }
 }
+
+/// Issue 15: a NaN or infinite vertex, and a scale of 0 or 1e308, are refused by the mesh
+/// reader by name (they once reached the collision library and tripped its assertions).
+#[test]
+fn non_finite_vertices_and_absurd_scales_are_refused_by_name() {
+    let dir = std::env::temp_dir().join(format!("sera-mesh-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let stl = |name: &str, v: &str| {
+        let p = dir.join(name);
+        std::fs::write(
+            &p,
+            format!("solid t\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex {v}\nendloop\nendfacet\nendsolid t\n"),
+        )
+        .unwrap();
+        p
+    };
+    let good = stl("good.stl", "0 1 0");
+    assert!(sera_robot::mesh::load_mesh(&good, [1.0; 3]).is_ok());
+    for (file, scale, needle) in [
+        (stl("nan.stl", "0 nan 0"), [1.0; 3], "vertex 2"),
+        (stl("inf.stl", "0 1 inf"), [1.0; 3], "not finite"),
+        (good.clone(), [0.0, 1.0, 1.0], "scale"),
+        (good.clone(), [1e308; 3], "scale"),
+        (good.clone(), [5e3; 3], "wrong units"),
+    ] {
+        let e = sera_robot::mesh::load_mesh(&file, scale).unwrap_err().to_string();
+        assert!(e.contains(file.file_name().unwrap().to_str().unwrap()) && e.contains(needle), "{e}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
