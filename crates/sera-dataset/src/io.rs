@@ -290,8 +290,9 @@ pub fn read_tables(
                         return Err(DatasetError::Format {
                             path: path.to_owned(),
                             message: format!(
-                                "column '{name}' has {} values, expected {rows}",
-                                data.len()
+                                "column '{name}' of row group {g} has {} values for {rows} rows: {} null or missing (every column needs a value in every row)",
+                                data.len(),
+                                rows.saturating_sub(data.len())
                             ),
                         });
                     }

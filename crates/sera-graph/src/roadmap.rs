@@ -973,6 +973,37 @@ impl Roadmap {
         if e.iter().any(|&i| i as usize >= n) {
             return Err(fmt("an edge names a node that does not exist".into()));
         }
+        // What planning relies on: nodes to plan through, finite configurations (latents
+        // may be NaN: decoded and joint-space roadmaps have none), probabilities, and
+        // positive finite edge lengths.
+        if n == 0 {
+            return Err(fmt("the roadmap holds no node".into()));
+        }
+        if let Some(i) = q.iter().chain(&qo).position(|x| !x.is_finite()) {
+            let (t, i) = if i < q.len() {
+                ("q", i)
+            } else {
+                ("q_other", i - q.len())
+            };
+            let d = if t == "q" { dof } else { other };
+            return Err(fmt(format!(
+                "tensor '{t}': node {} joint {} is not finite",
+                i / d.max(1),
+                i % d.max(1)
+            )));
+        }
+        if let Some(i) = sp.iter().position(|p| !(0.0..=1.0).contains(p)) {
+            return Err(fmt(format!(
+                "tensor 'safe_prob': node {i} has {}, not a probability",
+                sp[i]
+            )));
+        }
+        if let Some(k) = w.iter().position(|x| !(x.is_finite() && *x >= 0.0)) {
+            return Err(fmt(format!(
+                "tensor 'weights': edge {k} has length {}, not a finite length >= 0",
+                w[k]
+            )));
+        }
         Ok(Self {
             arm,
             nodes: (0..n)

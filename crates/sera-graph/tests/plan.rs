@@ -208,6 +208,39 @@ fn roadmaps_round_trip_through_their_file() {
         .unwrap_err()
         .to_string()
         .contains("roadmap.safetensors"));
+    // Issue 15: what planning relies on is checked where the file is read.
+    let bad = |edit: &dyn Fn(&mut Roadmap), needle: &str| {
+        let mut m = grid();
+        edit(&mut m);
+        m.save(&f).unwrap();
+        let e = Roadmap::load(&f).unwrap_err().to_string();
+        assert!(
+            e.contains("roadmap.safetensors") && e.contains(needle),
+            "{e}"
+        );
+    };
+    bad(
+        &|m| m.nodes[3].q[2] = f64::NAN,
+        "node 3 joint 2 is not finite",
+    );
+    bad(
+        &|m| m.nodes[1].q_other[0] = f64::INFINITY,
+        "'q_other': node 1",
+    );
+    bad(&|m| m.edges[0].2 = -1.0, "edge 0 has length -1");
+    bad(&|m| m.nodes[0].safe_prob = 2.0, "not a probability");
+    bad(
+        &|m| {
+            m.nodes.clear();
+            m.edges.clear();
+        },
+        "no node",
+    );
+    // NaN latents are what decoded and joint-space roadmaps hold: accepted.
+    let mut m = grid();
+    m.nodes[0].latent = [f64::NAN; 2];
+    m.save(&f).unwrap();
+    assert!(Roadmap::load(&f).is_ok());
     let (label, count) = components(5, &[(0, 1, 1.0), (3, 4, 1.0), (1, 2, 1.0)]);
     assert_eq!(count, 2);
     assert_eq!(label[0], label[2]);

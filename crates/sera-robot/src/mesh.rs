@@ -68,12 +68,19 @@ pub fn load_mesh(path: &Path, scale: [f64; 3]) -> Result<TriangleMesh> {
     }
     // A zero, negative-zero or huge scale, or a NaN vertex, would reach the collision
     // library as a degenerate or non-finite shape (which asserts): refuse it here, by name.
-    if let Some(s) = scale.iter().find(|s| !(s.is_finite() && **s != 0.0 && s.abs() <= 1e6)) {
+    if let Some(s) = scale
+        .iter()
+        .find(|s| !(s.is_finite() && **s != 0.0 && s.abs() <= 1e6))
+    {
         return bad(format!(
             "scale {scale:?}: {s} is not a finite, non-zero factor of at most 1e6"
         ));
     }
-    if let Some(i) = mesh.vertices.iter().position(|v| !v.iter().all(|x| x.is_finite())) {
+    if let Some(i) = mesh
+        .vertices
+        .iter()
+        .position(|v| !v.iter().all(|x| x.is_finite()))
+    {
         return bad(format!(
             "vertex {i} ({:?}) is not finite",
             mesh.vertices[i].coords.as_slice()
@@ -85,7 +92,11 @@ pub fn load_mesh(path: &Path, scale: [f64; 3]) -> Result<TriangleMesh> {
         v.z *= scale[2];
     }
     // Metres after scaling: a robot link is not a kilometre.
-    if let Some(i) = mesh.vertices.iter().position(|v| v.iter().any(|x| x.abs() > 1e3)) {
+    if let Some(i) = mesh
+        .vertices
+        .iter()
+        .position(|v| v.iter().any(|x| x.abs() > 1e3))
+    {
         return bad(format!(
             "vertex {i} lies {:.3e} m from its frame after scale {scale:?}: not a robot link (wrong units?)",
             mesh.vertices[i].coords.amax()

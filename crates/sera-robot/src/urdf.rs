@@ -142,7 +142,10 @@ fn prevalidate(text: &str, file: &str) -> Result<Lines> {
                         | ("mimic", "multiplier" | "offset")
                         | ("mass", "value")
                         | ("color", "rgba")
-                        | ("inertia" | "dynamics" | "safety_controller" | "calibration", _)
+                        | (
+                            "inertia" | "dynamics" | "safety_controller" | "calibration",
+                            _
+                        )
                 );
                 if numeric
                     && a.value()
@@ -200,7 +203,8 @@ fn prevalidate(text: &str, file: &str) -> Result<Lines> {
                     Some(l) => {
                         // Parsed and finite (checked above); a joint that cannot move, or
                         // one with a negative effort, is a typo, not a robot.
-                        let num = |a: &str| l.attribute(a).and_then(|v| v.trim().parse::<f64>().ok());
+                        let num =
+                            |a: &str| l.attribute(a).and_then(|v| v.trim().parse::<f64>().ok());
                         if let Some(v) = num("velocity").filter(|v| *v <= 0.0) {
                             return Err(invalid(
                                 l,

@@ -214,8 +214,13 @@ fn non_finite_vertices_and_absurd_scales_are_refused_by_name() {
         (good.clone(), [1e308; 3], "scale"),
         (good.clone(), [5e3; 3], "wrong units"),
     ] {
-        let e = sera_robot::mesh::load_mesh(&file, scale).unwrap_err().to_string();
-        assert!(e.contains(file.file_name().unwrap().to_str().unwrap()) && e.contains(needle), "{e}");
+        let e = sera_robot::mesh::load_mesh(&file, scale)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains(file.file_name().unwrap().to_str().unwrap()) && e.contains(needle),
+            "{e}"
+        );
     }
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -201,10 +201,16 @@ pub fn read_tensor(st: &SafeTensors, path: &Path, name: &str, shape: &[usize]) -
             t.shape()
         )));
     }
-    Ok(t.data()
+    let v: Vec<f32> = t
+        .data()
         .chunks_exact(4)
         .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-        .collect())
+        .collect();
+    // A NaN weight decodes every latent to NaN joints that compare as "valid".
+    if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+        return Err(mismatch(format!("value {i} is {}, not finite", v[i])));
+    }
+    Ok(v)
 }
 
 /// Builds a model of `config` from tensors named with `prefix`.

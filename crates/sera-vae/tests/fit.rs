@@ -428,3 +428,22 @@ fn training_does_not_depend_on_the_thread_count() {
     assert!(one == weights(2), "1 and 2 threads differ");
     assert!(one == weights(3), "1 and 3 threads differ");
 }
+
+/// Issue 15: a NaN weight in the model file is named where it is read (it once built a
+/// "300 nodes" roadmap of one repeated configuration).
+#[test]
+fn a_non_finite_weight_is_refused_where_the_model_is_read() {
+    let rows = data(600, 8);
+    let (v, mut t) = small();
+    t.epochs = 1;
+    let out = tmp("nan-weight");
+    let o = fit(&request(&rows, &out, v, t), &mut |_| {}).unwrap();
+    let mut vae = o.vae.clone();
+    vae.decoder[1].w[7] = f32::NAN;
+    sera_vae::save(&out, &vae, &o.card).unwrap();
+    let e = load(&out).unwrap_err().to_string();
+    assert!(
+        e.contains("decoder.1.weight") && e.contains("value 7 is NaN"),
+        "{e}"
+    );
+}
