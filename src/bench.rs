@@ -25,6 +25,83 @@ pub enum BenchCommand {
     Replan(ReplanArgs),
     /// The paper's Table 1: every method on the same seeded episodes, modes A and B.
     Table1(Box<crate::table1::Table1Args>),
+    /// The sensor-fault campaign: the same certified episodes with dropouts, a stuck
+    /// sensor, noise bursts and a slow period.
+    Faults(Box<FaultsArgs>),
+}
+
+/// `sera bench faults`.
+#[derive(Debug, Args)]
+pub struct FaultsArgs {
+    /// Model directory (the scene).
+    #[arg(long)]
+    pub model: PathBuf,
+    /// The roadmaps, networks, sensors and settings (every method alike).
+    #[command(flatten)]
+    pub inputs: crate::run_cmd::InputArgs,
+    /// Seeds per mode and arm_1 behaviour.
+    #[arg(long, default_value_t = 25)]
+    pub trials: u64,
+    /// First seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Time limit per arm_2 target (s of simulated time).
+    #[arg(long = "time-limit", default_value_t = 20.0)]
+    pub time_limit: f64,
+    /// Methods, comma-separated.
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "sera")]
+    pub methods: Vec<sera_bench::Method>,
+    /// arm_1 behaviours, comma-separated (certified ones: scripted, random).
+    #[arg(
+        long,
+        value_enum,
+        value_delimiter = ',',
+        default_value = "scripted,random"
+    )]
+    pub behaviours: Vec<crate::run_cmd::BehaviourArg>,
+    /// Where `faults.json` and `faults.md` go.
+    #[arg(long, default_value = "faults")]
+    pub out: PathBuf,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
+fn faults(a: &FaultsArgs) -> Result<()> {
+    use sera_sim::{Behaviour, Mode};
+    let exp = sera_bench::Experiment {
+        methods: a.methods.clone(),
+        modes: vec![Mode::A, Mode::B],
+        behaviours: a.behaviours.iter().map(|&b| Behaviour::from(b)).collect(),
+        first_seed: a.seed,
+        trials: a.trials,
+        time_limit_s: a.time_limit,
+        certify: true,
+        omniscient: sera_bench::OmniscientSettings::default(),
+        log_every: 10,
+        shard: sera_bench::Shard::ALL,
+        faults: sera_sim::SensorFaults::None,
+    };
+    exp.validate()?;
+    let loaded = a.inputs.load(&a.model, &exp.methods, a.seed)?;
+    let progress = sera_pipeline::Terminal::default();
+    let campaign = sera_pipeline::faults::run(
+        &loaded,
+        &exp,
+        &sera_sim::SensorFaults::CAMPAIGN,
+        a.threads,
+        &progress,
+    )?;
+    progress.finish();
+    campaign.write(&a.out)?;
+    print!("{}", campaign.markdown());
+    eprintln!(
+        "{} episodes in {:.0} s -> {}/faults.md, faults.json",
+        campaign.episodes.len(),
+        campaign.wall_s,
+        a.out.display()
+    );
+    Ok(())
 }
 
 /// A benchmark on a scene.
@@ -105,5 +182,6 @@ pub fn run(c: &BenchCommand) -> Result<()> {
             print_json(&replan::run(&scene, &roadmap, &a.settings)?)
         }
         BenchCommand::Table1(a) => crate::table1::run(a),
+        BenchCommand::Faults(a) => faults(a),
     }
 }

@@ -214,6 +214,7 @@ pub fn run(a: &RunArgs) -> Result<()> {
             certify: !a.no_certify,
             omniscient: OmniscientSettings::default(),
             log_every: 10,
+            faults: sera_sim::SensorFaults::None,
             shard: Shard::ALL,
         },
         out: a.out.clone(),

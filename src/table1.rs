@@ -113,6 +113,7 @@ pub fn run(a: &Table1Args) -> Result<()> {
         certify: true,
         omniscient: OmniscientSettings::default(),
         log_every: 10,
+        faults: sera_sim::SensorFaults::None,
         shard,
     };
     let model = a

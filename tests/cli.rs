@@ -555,3 +555,93 @@ fn a_failed_episode_write_names_the_file_and_leaves_no_truncated_file() {
     );
     assert!(!out.join("episode_0.csv").exists());
 }
+
+/// `sera bench faults`: one row per condition; its healthy condition is Table 1's sera on
+/// the same seeds, episode for episode (the scenarios drawn once, then only the sensors
+/// change), and the faulty conditions run the same scenarios.
+#[test]
+fn the_fault_campaign_runs_table1s_scenarios_under_every_condition() {
+    let out = temp_dir("faults");
+    let t1 = temp_dir("faults-t1");
+    let common = [
+        "--model",
+        "assets/demo/model",
+        "--graph",
+        "assets/demo/graph",
+        "--sera-graph",
+        "assets/demo/graph-6d",
+        "--trials",
+        "1",
+        "--seed",
+        "1000",
+        "--behaviours",
+        "scripted,random",
+        "--methods",
+        "sera",
+        "--threads",
+        "2",
+    ];
+    let o = sera(
+        &[
+            &["bench", "faults", "--out", &out.display().to_string()][..],
+            &common[..],
+        ]
+        .concat(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stdout(&o).contains("| dropout 30% | sera |"),
+        "{}",
+        stdout(&o)
+    );
+    let o = sera(
+        &[
+            &["bench", "table1", "--out", &t1.display().to_string()][..],
+            &common[..],
+        ]
+        .concat(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let f: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("faults.json")).unwrap()).unwrap();
+    let t: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(t1.join("table1.json")).unwrap()).unwrap();
+    let rows = f["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 6);
+    let eps = f["episodes"].as_array().unwrap();
+    assert_eq!(eps.len(), 6 * 4);
+    let healthy: Vec<&serde_json::Value> = eps
+        .iter()
+        .filter(|e| e[0]["kind"] == "none")
+        .map(|e| &e[1])
+        .collect();
+    let table: Vec<&serde_json::Value> = t["episodes"].as_array().unwrap().iter().collect();
+    assert_eq!(healthy.len(), table.len());
+    for (a, b) in healthy.iter().zip(&table) {
+        for k in [
+            "seed",
+            "mode",
+            "behaviour",
+            "outcome",
+            "execution_s",
+            "min_clearance_m",
+            "certified",
+            "replans",
+        ] {
+            assert_eq!(a[k], b[k], "{k}");
+        }
+    }
+    for row in rows {
+        let seeds: Vec<&serde_json::Value> = eps
+            .iter()
+            .filter(|e| e[0] == row["condition"])
+            .map(|e| &e[1]["seed"])
+            .collect();
+        assert_eq!(
+            seeds,
+            healthy.iter().map(|e| &e["seed"]).collect::<Vec<_>>(),
+            "{}",
+            row["name"]
+        );
+    }
+}

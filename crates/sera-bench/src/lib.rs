@@ -24,7 +24,7 @@ pub use method::{Inputs, Method, Needs};
 pub use omniscient::{
     certify, Certificate, OmniscientController, OmniscientSettings, SpaceTimeMap,
 };
-pub use runner::{run, Episode, Experiment, Shard};
+pub use runner::{draw, run, run_drawn, Drawn, Episode, Experiment, Shard};
 pub use table::Table1;
 
 /// Errors of the experiment layer.

@@ -10,6 +10,7 @@
 //! spread over many.
 
 use rayon::prelude::*;
+use sera_sim::SensorFaults;
 use serde::{Deserialize, Serialize};
 
 use sera_scene::Scene;
@@ -88,6 +89,9 @@ pub struct Experiment {
     pub log_every: usize,
     /// The slice of the scenarios to run.
     pub shard: Shard,
+    /// arm_2's sensor faults (healthy by default; `sera bench faults` runs the others).
+    #[serde(default, skip_serializing_if = "SensorFaults::is_none")]
+    pub faults: SensorFaults,
 }
 
 /// One scenario of an experiment.
@@ -134,7 +138,7 @@ impl Experiment {
         if self.methods.is_empty() || self.modes.is_empty() || self.behaviours.is_empty() {
             return bad("no method, mode or arm_1 behaviour to run".into());
         }
-        Ok(())
+        self.faults.validate().map_err(BenchError::Invalid)
     }
 
     /// Every scenario of the experiment, in canonical order (mode, behaviour, seed).
@@ -385,6 +389,25 @@ pub fn run(
 ) -> Result<Vec<Episode>, BenchError> {
     exp.validate()?;
     let drawn = draw(inputs.scene, exp, progress)?;
+    run_drawn(inputs, exp, drawn, progress, on_episode)
+}
+
+/// [`run`] on scenarios already drawn and certified by [`draw`] (for several runs of the
+/// same scenarios, e.g. one per sensor-fault condition); `exp.faults` is applied to them.
+///
+/// # Errors
+/// As [`run`].
+pub fn run_drawn(
+    inputs: &Inputs,
+    exp: &Experiment,
+    mut drawn: Vec<Drawn>,
+    progress: ProgressFn,
+    on_episode: EpisodeFn,
+) -> Result<Vec<Episode>, BenchError> {
+    exp.validate()?;
+    for d in &mut drawn {
+        d.scenario.sensor_faults = exp.faults.for_episode(inputs.sites.len(), d.scenario.seed);
+    }
     let jobs: Vec<(Method, usize)> = exp
         .methods
         .iter()

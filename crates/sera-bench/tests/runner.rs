@@ -23,6 +23,7 @@ fn experiment(shard: Shard) -> Experiment {
         certify: true,
         omniscient: OmniscientSettings::default(),
         log_every: 10,
+        faults: sera_sim::SensorFaults::None,
         shard,
     }
 }

@@ -23,6 +23,7 @@ pub mod dataset;
 pub mod demo;
 pub mod episodes;
 pub mod error;
+pub mod faults;
 pub mod graph;
 pub mod inputs;
 pub mod mpnet;

@@ -25,6 +25,13 @@ pub struct Faults {
     pub stuck_from_s: Option<f64>,
     /// A window `[from_s, to_s)` during which the noise is `sigma_m` instead.
     pub noise_burst: Option<NoiseBurst>,
+    /// A stuck sensor that gives no sign of it: its repeated value comes as an ordinary
+    /// reading ([`Status::Echo`], or [`Status::NoEcho`] when it had none), not as
+    /// [`Status::Stuck`] — the fault a controller has to catch by itself.
+    pub stuck_silent: bool,
+    /// The sensor reads this many times more slowly than its model's period says (the
+    /// controller, which plans with the model's period, is not told); `None` = 1.
+    pub period_factor: Option<f64>,
 }
 
 /// A noise burst.
@@ -117,9 +124,10 @@ impl SensorArray {
     pub fn poll(&mut self, t_s: f64, ctx: &QueryContext, out: &mut Vec<Reading>) {
         for i in 0..self.sites.len() {
             if t_s + 1e-12 >= self.next_due_s[i] {
-                self.next_due_s[i] += self.model.period_s();
+                let period = self.model.period_s() * self.faults[i].period_factor.unwrap_or(1.0);
+                self.next_due_s[i] += period;
                 if self.next_due_s[i] <= t_s {
-                    self.next_due_s[i] = t_s + self.model.period_s();
+                    self.next_due_s[i] = t_s + period;
                 }
                 out.push(self.read_one(i, t_s, ctx));
             }
@@ -144,7 +152,12 @@ impl SensorArray {
             status,
         };
         if faults.stuck_from_s.is_some_and(|t| t_s >= t) {
-            return reading(self.last[i], Status::Stuck);
+            let status = match (faults.stuck_silent, self.last[i]) {
+                (false, _) => Status::Stuck,
+                (true, Some(_)) => Status::Echo,
+                (true, None) => Status::NoEcho,
+            };
+            return reading(self.last[i], status);
         }
         if faults.dropout_probability > 0.0 && self.rng.random::<f64>() < faults.dropout_probability
         {

@@ -171,3 +171,35 @@ fn the_array_reads_at_its_period_with_noise_and_faults() {
     }
     assert_eq!(out, out2);
 }
+
+/// The silent faults of the campaign: a stuck sensor whose repeated value looks like an
+/// ordinary echo, and a sensor reading at half its model's rate.
+#[test]
+fn silent_faults_look_like_healthy_readings() {
+    let s = scene(&wall(1.0, 0.0, 0.5, [0.2, 0.2, 0.2], [0.0; 3]));
+    let site = front_sensor(&s);
+    let mut ctx = QueryContext::new(&s);
+    ctx.set_configuration(&[&[0.0]]);
+    let model = std::sync::Arc::new(UltrasonicModel::default());
+    let mut array = SensorArray::new(vec![site.clone(); 2], model, 7);
+    array.faults[0].stuck_from_s = Some(0.5);
+    array.faults[0].stuck_silent = true;
+    array.faults[1].period_factor = Some(2.0);
+    let mut out = Vec::new();
+    for k in 0..=2000 {
+        array.poll(k as f64 * 0.005, &ctx, &mut out);
+    }
+    let stuck: Vec<_> = out
+        .iter()
+        .filter(|r| r.sensor == 0 && r.time_s >= 0.5)
+        .collect();
+    assert!(!stuck.is_empty());
+    assert!(
+        stuck
+            .iter()
+            .all(|r| r.status == Status::Echo && r.range_m == stuck[0].range_m),
+        "a silent stuck sensor repeats one value as an ordinary echo"
+    );
+    // 10 s at twice the 50 ms period: 101 readings, not 201.
+    assert_eq!(out.iter().filter(|r| r.sensor == 1).count(), 101);
+}

@@ -46,6 +46,9 @@ pub const STANDING_M_S: f64 = 0.05;
 /// stands for a wide patch and is seen again before it matters.
 pub const PERSIST_RANGE_M: f64 = 0.2;
 
+/// How far back [`Perception::trust`] counts lost readings (s).
+pub const TRUST_WINDOW_S: f64 = 1.0;
+
 /// One echo of a sensor: time, range, sensor origin, sensor axis.
 type EchoRecord = (f64, f64, Point3<f64>, Vector3<f64>);
 
@@ -63,6 +66,9 @@ pub struct Perception {
     levers: Vec<Vec<f64>>,
     memory: Vec<Obstacle>,
     history: Vec<Vec<EchoRecord>>,
+    /// Per sensing step of the last second: (time, readings lost, readings) — how far the
+    /// sensors can be trusted now ([`Perception::trust`]).
+    losses: std::collections::VecDeque<(f64, u32, u32)>,
     /// The memory changed since this was last cleared.
     pub dirty: bool,
     /// The whole scene and the other arm's index (for the oracle).
@@ -124,6 +130,7 @@ impl Perception {
             levers,
             memory: Vec::new(),
             history: vec![Vec::new(); n],
+            losses: std::collections::VecDeque::new(),
             dirty: false,
             scene: Arc::new(scene.clone()),
             other: if arm == 0 { 1 } else { 0 },
@@ -273,6 +280,22 @@ impl Perception {
         };
         self.memory.retain(|o| t - o.seen <= keep(o));
         self.dirty |= self.memory.len() != before;
+        if !obs.readings.is_empty() {
+            let lost = obs
+                .readings
+                .iter()
+                .filter(|r| r.status == Status::Dropout)
+                .count();
+            self.losses
+                .push_back((t, lost as u32, obs.readings.len() as u32));
+        }
+        while self
+            .losses
+            .front()
+            .is_some_and(|l| t - l.0 > TRUST_WINDOW_S)
+        {
+            self.losses.pop_front();
+        }
         if s.blind || obs.readings.is_empty() {
             return;
         }
@@ -666,6 +689,7 @@ impl Perception {
         if scale <= 1e-3 && self.moves_away(s, ctx, q, &u, &active, current) {
             scale = 1.0;
         }
+        let scale = scale.min(self.trust());
         let stopped = scale <= 1e-3;
         let setpoint = if stopped {
             q.to_vec()
@@ -680,6 +704,22 @@ impl Perception {
             stopped,
             approached,
             min_distance_m: min_d,
+        }
+    }
+
+    /// The share of readings that arrived in the last [`TRUST_WINDOW_S`] (1 with none
+    /// lost): the governor moves no faster than this share of its speed, so that an array
+    /// losing readings — each lost reading a longer blind interval than the separation
+    /// distance assumes — slows the arm down in proportion.
+    pub fn trust(&self) -> f64 {
+        let (lost, all) = self
+            .losses
+            .iter()
+            .fold((0u32, 0u32), |(l, a), e| (l + e.1, a + e.2));
+        if all == 0 || lost == 0 {
+            1.0
+        } else {
+            1.0 - f64::from(lost) / f64::from(all)
         }
     }
 
@@ -727,6 +767,7 @@ impl Perception {
         {
             scale = 1.0;
         }
+        let scale = scale.min(self.trust());
         let stopped = scale <= 1e-3 && m > 1e-9;
         let approached = self.approached(s, current, t);
         let setpoint = if stopped {

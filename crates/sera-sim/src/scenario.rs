@@ -95,6 +95,10 @@ pub struct Scenario {
     pub adversary: Adversary,
     /// How many draws of this seed broke a rule of [`Scenario::rests`] and were redrawn.
     pub redraws: u32,
+    /// Each of arm_2's sensors' faults in this episode (empty: healthy; see
+    /// [`crate::SensorFaults`]).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub sensor_faults: Vec<sera_sensors::Faults>,
 }
 
 /// A configuration where arm_1 comes to rest, with the arm_2 targets arm_2 may still be
@@ -458,6 +462,7 @@ fn draw(
         time_limit_per_target_s: 20.0,
         adversary,
         redraws: redraw,
+        sensor_faults: Vec::new(),
     };
     // The rules themselves, checked on what was drawn (the checks above draw toward them).
     let clear = complete

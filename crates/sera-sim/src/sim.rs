@@ -179,6 +179,9 @@ pub fn run_episode(
     log_every: usize,
 ) -> EpisodeResult {
     let mut sensors = SensorArray::new(sites.to_vec(), model.clone(), scenario.seed);
+    if scenario.sensor_faults.len() == sites.len() {
+        sensors.faults = scenario.sensor_faults.clone();
+    }
     let arm2 = &scene.arms[ADAPTIVE];
     let solo2 = scene.only_arm(ADAPTIVE).ok();
     let mut ctx = QueryContext::new(scene);

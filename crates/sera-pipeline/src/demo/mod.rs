@@ -486,6 +486,7 @@ pub fn run(a: &DemoSettings, progress: &dyn Progress) -> Result<DemoOutcome> {
                         certify: false,
                         omniscient: OmniscientSettings::default(),
                         log_every: 10,
+                        faults: sera_sim::SensorFaults::None,
                         shard: Shard::ALL,
                     },
                     out: Some(dir.clone()),
@@ -529,6 +530,7 @@ pub fn run(a: &DemoSettings, progress: &dyn Progress) -> Result<DemoOutcome> {
             certify: true,
             omniscient: OmniscientSettings::default(),
             log_every: 10,
+            faults: sera_sim::SensorFaults::None,
             shard: Shard::ALL,
         };
         let loaded = crate::inputs::load(&inputs, &exp.methods, a.seed, progress)?;
