@@ -88,9 +88,7 @@ impl SensorFaults {
             SensorFaults::Dropout { probability: p } if !(0.0..=1.0).contains(&p) => {
                 bad("probability", p, "in [0, 1]")
             }
-            SensorFaults::NoiseBurst { sigma_m, .. }
-                if !(sigma_m.is_finite() && sigma_m >= 0.0 && sigma_m <= 1.0) =>
-            {
+            SensorFaults::NoiseBurst { sigma_m, .. } if !(0.0..=1.0).contains(&sigma_m) => {
                 bad("sigma_m", sigma_m, "in [0, 1] m")
             }
             SensorFaults::NoiseBurst { duration_s, .. }
