@@ -368,17 +368,29 @@ impl<'s> QueryContext<'s> {
             }
         }
         self.order = order;
+        let mut best = best.map(|(d, i, pa, pb)| (d, self.scene.pairs[i], Some(i), pa, pb));
+        // The pairs that can never touch: only those whose bound is below the distance found.
+        for &(far, bound) in &self.scene.far_pairs {
+            let d = best.as_ref().map_or(f64::INFINITY, |b| b.0);
+            if !mask.contains(far.kind) || bound >= d || self.sphere_gap(&far) >= d {
+                continue;
+            }
+            let (d_pair, pa, pb) = self.pair_points(&far);
+            if d_pair < d {
+                best = Some((d_pair, far, None, pa, pb));
+            }
+        }
         match best {
             None => Clearance {
                 distance_m: f64::INFINITY,
                 in_collision: false,
                 closest: None,
             },
-            Some((d, i, pa, pb)) => {
-                let pair = self.scene.pairs[i];
+            Some((d, pair, index, pa, pb)) => {
                 let closest = self.closest_pair(&pair, d, pa, pb);
                 // The SAT test decides contact for cuboids; keep both answers consistent.
-                let in_collision = d <= 0.0 || self.pair_intersects(i, &pair);
+                let in_collision =
+                    d <= 0.0 || index.is_some_and(|i| self.pair_intersects(i, &pair));
                 Clearance {
                     distance_m: if in_collision { 0.0 } else { d },
                     in_collision,

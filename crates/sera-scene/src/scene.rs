@@ -285,8 +285,15 @@ pub struct Scene {
     pub bodies: Vec<Body>,
     /// Pairs that queries check.
     pub pairs: Vec<Pair>,
-    /// Pairs excluded from checking, with the reason (`adjacent`, `base`, `allowed`).
+    /// Pairs excluded from checking, with the reason (`adjacent`, `base`, `allowed`,
+    /// `out_of_reach`).
     pub excluded: Vec<(LinkRef, LinkRef, &'static str)>,
+    /// The `out_of_reach` pairs, with a lower bound of their distance in any configuration:
+    /// they never touch, so collision checks skip them, but the nearest pair of a
+    /// configuration where every checked pair is far apart may be one of them — clearance
+    /// queries visit those whose bound is below the distance found, so the clearance is
+    /// exact.
+    pub far_pairs: Vec<(Pair, f64)>,
     /// The touch frame of a two-arm scene (arms ordered by role: [`OTHER`], [`ADAPTIVE`]).
     pub task: Option<TaskRegion>,
 }
@@ -621,6 +628,7 @@ impl Scene {
             bodies,
             pairs: Vec::new(),
             excluded: Vec::new(),
+            far_pairs: Vec::new(),
             task,
         };
         let mut allowed_set = HashSet::new();
@@ -679,7 +687,11 @@ impl Scene {
                 };
                 let reason = reason.or_else(|| {
                     let ((ca, ra), (cb, rb)) = (reach[i], reach[j]);
-                    ((ca - cb).norm() > ra + rb).then_some("out_of_reach")
+                    let gap = (ca - cb).norm() - ra - rb;
+                    (gap > 0.0).then(|| {
+                        scene.far_pairs.push((Pair { a: i, b: j, kind }, gap));
+                        "out_of_reach"
+                    })
                 });
                 match reason {
                     Some(r) => {

@@ -206,3 +206,133 @@ fn pairs_dropped_as_out_of_reach_never_meet() {
     );
     assert!(min_gap > 0.0);
 }
+
+/// The distance of a point to a box (half extents `h`, pose `pose`): exact (clamp).
+fn point_box(p: &Point3<f64>, pose: &Isometry3<f64>, h: &Vector3<f64>) -> f64 {
+    let l = pose.inverse_transform_point(p);
+    Vector3::new(
+        (l.x.abs() - h.x).max(0.0),
+        (l.y.abs() - h.y).max(0.0),
+        (l.z.abs() - h.z).max(0.0),
+    )
+    .norm()
+}
+
+/// The distance of two segments (closed form, clamped).
+fn segment_segment(p1: Point3<f64>, q1: Point3<f64>, p2: Point3<f64>, q2: Point3<f64>) -> f64 {
+    let (d1, d2, r) = (q1 - p1, q2 - p2, p1 - p2);
+    let (a, e, f) = (d1.dot(&d1), d2.dot(&d2), d2.dot(&r));
+    let (c, b) = (d1.dot(&r), d1.dot(&d2));
+    let denom = a * e - b * b;
+    let mut s = if denom > 1e-15 {
+        ((b * f - c * e) / denom).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let mut t = (b * s + f) / e;
+    if t < 0.0 {
+        t = 0.0;
+        s = (-c / a).clamp(0.0, 1.0);
+    } else if t > 1.0 {
+        t = 1.0;
+        s = ((b - c) / a).clamp(0.0, 1.0);
+    }
+    ((p1 + d1 * s) - (p2 + d2 * t)).norm()
+}
+
+/// The exact distance of two boxes apart: the nearest points of two convex polytopes are a
+/// vertex and the other's surface, or a point on an edge of each — every vertex against the
+/// other box and every edge against every edge (0 when they overlap).
+fn box_box(pa: &Isometry3<f64>, ha: &Vector3<f64>, pb: &Isometry3<f64>, hb: &Vector3<f64>) -> f64 {
+    let corners = |pose: &Isometry3<f64>, h: &Vector3<f64>| -> Vec<Point3<f64>> {
+        (0..8)
+            .map(|k| {
+                let s = |bit: usize| if k & (1 << bit) == 0 { -1.0 } else { 1.0 };
+                pose * Point3::new(s(0) * h.x, s(1) * h.y, s(2) * h.z)
+            })
+            .collect()
+    };
+    let edges = |c: &[Point3<f64>]| -> Vec<(Point3<f64>, Point3<f64>)> {
+        let mut v = Vec::new();
+        for i in 0..8 {
+            for bit in 0..3 {
+                if i & (1 << bit) == 0 {
+                    v.push((c[i], c[i | (1 << bit)]));
+                }
+            }
+        }
+        v
+    };
+    let (ca, cb) = (corners(pa, ha), corners(pb, hb));
+    let mut d = f64::INFINITY;
+    for p in &ca {
+        d = d.min(point_box(p, pb, hb));
+    }
+    for p in &cb {
+        d = d.min(point_box(p, pa, ha));
+    }
+    for (a0, a1) in edges(&ca) {
+        for (b0, b1) in edges(&cb) {
+            d = d.min(segment_segment(a0, a1, b0, b1));
+        }
+    }
+    // Overlap without a vertex inside or crossing edges (an edge through a face): parry says.
+    let overlap =
+        parry3d_f64::query::intersection_test(pa, &Cuboid::new(*ha), pb, &Cuboid::new(*hb));
+    if d > 0.0 && overlap.unwrap_or(false) {
+        return 0.0;
+    }
+    d
+}
+
+/// The arm–arm distance by brute force: every body of arm_1 against every body of arm_2
+/// (the built-in scene's bodies are boxes), exact, no pair dropped and no bound used.
+fn brute_arm_arm(scene: &Scene, qs: [&[f64]; 2]) -> f64 {
+    use sera_scene::Owner;
+    let poses: Vec<Vec<Isometry3<f64>>> = scene
+        .arms
+        .iter()
+        .zip(qs)
+        .map(|(a, q)| {
+            a.robot
+                .fk(q)
+                .unwrap()
+                .into_iter()
+                .map(|p| a.world_from_base * p)
+                .collect()
+        })
+        .collect();
+    let world = |b: &sera_scene::Body| match (b.owner, &b.cuboid) {
+        (Owner::Arm { arm, link }, Some(c)) => {
+            Some((arm, poses[arm][link.0] * b.frame_from_shape, c.half_extents))
+        }
+        (Owner::Arm { .. }, None) => {
+            panic!("the built-in scene's bodies are boxes: {}", b.description)
+        }
+        (Owner::Static { .. }, _) => None,
+    };
+    let mut best = f64::INFINITY;
+    for a in &scene.bodies {
+        for b in &scene.bodies {
+            if let (Some((0, pa, ha)), Some((1, pb, hb))) = (world(a), world(b)) {
+                best = best.min(box_box(&pa, &ha, &pb, &hb));
+            }
+        }
+    }
+    best
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(300))]
+
+    /// Issue 15: the clearance once skipped the pairs that can never touch, and read 0.5706 m
+    /// where the true minimum was 0.5677 m; it is exact now, far apart or near.
+    #[test]
+    fn the_arm_arm_clearance_is_the_brute_force_minimum(q1 in q6(), q2 in q6()) {
+        let scene = Scene::builtin("dual_manipulator_h").unwrap();
+        let mut ctx = QueryContext::new(&scene);
+        let c = ctx.clearance_with(&[&q1, &q2], PairMask::ARM_ARM);
+        let truth = brute_arm_arm(&scene, [&q1, &q2]);
+        prop_assert!((c.distance_m - truth).abs() < 1e-9, "clearance {} vs brute force {}", c.distance_m, truth);
+    }
+}
