@@ -209,15 +209,34 @@ pub fn write_table(path: &Path, format: Format, t: &Table) -> Result<()> {
 }
 
 /// Reads every value of a required column chunk into `v`.
+/// Reads `$rows` records of a column into `$v`; an optional column (as pandas writes them)
+/// is read with its definition levels, and a null in it is an error naming the column.
 macro_rules! read_values {
-    ($r:ident, $v:ident, $rows:expr, $path:expr) => {
-        while $v.len() < $rows {
+    ($r:ident, $v:ident, $rows:expr, $path:expr, $optional:expr, $name:expr) => {
+        let mut defs: Vec<i16> = Vec::new();
+        let mut records = 0;
+        while records < $rows {
             let (n, _, _) = $r
-                .read_records($rows - $v.len(), None, None, &mut $v)
+                .read_records(
+                    $rows - records,
+                    if $optional { Some(&mut defs) } else { None },
+                    None,
+                    &mut $v,
+                )
                 .map_err(pq_err($path))?;
             if n == 0 {
                 break;
             }
+            records += n;
+        }
+        if let Some(i) = defs.iter().position(|&d| d == 0) {
+            return Err(DatasetError::Format {
+                path: $path.to_owned(),
+                message: format!(
+                    "column '{}' row {i} is null: every column of a sera dataset needs a value in every row",
+                    $name
+                ),
+            });
         }
     };
 }
@@ -250,6 +269,7 @@ pub fn read_tables(
                 let mut columns = Vec::with_capacity(schema.len());
                 for ((name, kind), &ci) in schema.iter().zip(&index) {
                     let reader = rg.get_column_reader(ci).map_err(pq_err(path))?;
+                    let optional = descr.column(ci).max_def_level() > 0;
                     let wrong = || DatasetError::Format {
                         path: path.to_owned(),
                         message: format!("column '{name}' is not of type {kind:?}"),
@@ -257,27 +277,27 @@ pub fn read_tables(
                     let data = match (reader, kind) {
                         (ColumnReader::DoubleColumnReader(mut r), ColumnType::F64) => {
                             let mut v = Vec::with_capacity(rows);
-                            read_values!(r, v, rows, path);
+                            read_values!(r, v, rows, path, optional, name);
                             ColumnData::F64(v)
                         }
                         (ColumnReader::Int64ColumnReader(mut r), ColumnType::I64) => {
                             let mut v = Vec::with_capacity(rows);
-                            read_values!(r, v, rows, path);
+                            read_values!(r, v, rows, path, optional, name);
                             ColumnData::I64(v)
                         }
                         (ColumnReader::Int32ColumnReader(mut r), ColumnType::I32) => {
                             let mut v = Vec::with_capacity(rows);
-                            read_values!(r, v, rows, path);
+                            read_values!(r, v, rows, path, optional, name);
                             ColumnData::I32(v)
                         }
                         (ColumnReader::BoolColumnReader(mut r), ColumnType::Bool) => {
                             let mut v = Vec::with_capacity(rows);
-                            read_values!(r, v, rows, path);
+                            read_values!(r, v, rows, path, optional, name);
                             ColumnData::Bool(v)
                         }
                         (ColumnReader::ByteArrayColumnReader(mut r), ColumnType::Str) => {
                             let mut v: Vec<ByteArray> = Vec::with_capacity(rows);
-                            read_values!(r, v, rows, path);
+                            read_values!(r, v, rows, path, optional, name);
                             ColumnData::Str(
                                 v.iter()
                                     .map(|b| String::from_utf8_lossy(b.data()).into_owned())

@@ -380,3 +380,56 @@ fn vae_rows_and_collision_events_read_the_table_as_documented() {
     let e = vae_rows(&sera_dataset::Table::default(), &scene, 0).unwrap_err();
     assert!(e.to_string().contains("arm_1_joint1"), "{e}");
 }
+
+/// Issue 15: a Parquet column with nulls (written by another tool) is refused, naming the
+/// column and saying what is wrong.
+#[test]
+fn a_parquet_column_with_nulls_is_named() {
+    use parquet::data_type::DoubleType;
+    use parquet::file::properties::WriterProperties;
+    use parquet::file::writer::SerializedFileWriter;
+    use parquet::schema::parser::parse_message_type;
+    use std::sync::Arc;
+    let dir = tmp("nulls");
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("x.parquet");
+    let schema = Arc::new(parse_message_type("message m { OPTIONAL DOUBLE x; }").unwrap());
+    let file = std::fs::File::create(&path).unwrap();
+    let mut w =
+        SerializedFileWriter::new(file, schema, Arc::new(WriterProperties::builder().build()))
+            .unwrap();
+    let mut rg = w.next_row_group().unwrap();
+    let mut col = rg.next_column().unwrap().unwrap();
+    col.typed::<DoubleType>()
+        .write_batch(&[1.0, 3.0], Some(&[1, 0, 1]), None)
+        .unwrap();
+    col.close().unwrap();
+    rg.close().unwrap();
+    w.close().unwrap();
+    let x = [("x".to_string(), sera_dataset::ColumnType::F64)];
+    let e = read_table(&path, Format::Parquet, &x)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("column 'x' row 1 is null"), "{e}");
+    // Optional without a null (what pandas writes) reads as any other column.
+    let file = std::fs::File::create(&path).unwrap();
+    let schema = Arc::new(parse_message_type("message m { OPTIONAL DOUBLE x; }").unwrap());
+    let mut w =
+        SerializedFileWriter::new(file, schema, Arc::new(WriterProperties::builder().build()))
+            .unwrap();
+    let mut rg = w.next_row_group().unwrap();
+    let mut col = rg.next_column().unwrap().unwrap();
+    col.typed::<DoubleType>()
+        .write_batch(&[1.0, 2.0, 3.0], Some(&[1, 1, 1]), None)
+        .unwrap();
+    col.close().unwrap();
+    rg.close().unwrap();
+    w.close().unwrap();
+    assert_eq!(
+        read_table(&path, Format::Parquet, &x)
+            .unwrap()
+            .f64s("x")
+            .unwrap(),
+        &[1.0, 2.0, 3.0]
+    );
+}
