@@ -511,6 +511,19 @@ fn empty_or_overflowing_episode_ranges_are_refused() {
         ],
         &["0 trials"],
     );
+    fails_with(
+        &[
+            "run",
+            "--model",
+            &model,
+            "--graph",
+            &graph,
+            "--episodes",
+            "1000000000000",
+            "--no-certify",
+        ],
+        &["at most 10^7"],
+    );
     let out = temp_dir("trials0").display().to_string();
     fails_with(
         &[

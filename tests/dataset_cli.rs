@@ -161,6 +161,11 @@ fn bad_generate_settings_are_clear_errors() {
             ],
             "would leave shards empty",
         ),
+        // Once an endless loop over 10^15 chunks.
+        (
+            vec!["generate", "--samples", "10000000000000", "--out", &ds],
+            "at most 10^12",
+        ),
         // Placement settings out of range (issue 15), refused before the dataset is read.
         (
             vec!["place-sensors", "--data", &ds, "--target-share", "2"],

@@ -138,6 +138,24 @@ impl Experiment {
         if self.methods.is_empty() || self.modes.is_empty() || self.behaviours.is_empty() {
             return bad("no method, mode or arm_1 behaviour to run".into());
         }
+        // Every episode's record is held in memory: a bound that a typo cannot pass.
+        let episodes = (self.methods.len() * self.modes.len() * self.behaviours.len()) as u128
+            * u128::from(self.trials);
+        if episodes > 10_000_000 {
+            return bad(format!(
+                "{} trials x {} methods x {} modes x {} behaviours = {episodes} episodes: at most 10^7 in one run (use --shard)",
+                self.trials,
+                self.methods.len(),
+                self.modes.len(),
+                self.behaviours.len()
+            ));
+        }
+        if self.shard.count == 0 || self.shard.index >= self.shard.count {
+            return bad(format!(
+                "shard {}: expected i/n with 0 <= i < n",
+                self.shard
+            ));
+        }
         self.faults.validate().map_err(BenchError::Invalid)
     }
 

@@ -315,6 +315,18 @@ impl Table1 {
             ..first.experiment.clone()
         };
         let count = first.experiment.shard.count;
+        // More shards than tables: name the first missing one without allocating `count`
+        // flags (a file may say anything).
+        if count as usize > parts.len() {
+            let given: std::collections::HashSet<u32> = parts
+                .iter()
+                .map(|(_, t)| t.experiment.shard.index)
+                .collect();
+            let missing = (0..count).find(|i| !given.contains(i)).unwrap_or(0);
+            return Err(BenchError::Invalid(format!(
+                "--merge: shard {missing}/{count} is missing"
+            )));
+        }
         let mut seen = vec![false; count as usize];
         let mut episodes = Vec::new();
         let mut wall = 0.0;

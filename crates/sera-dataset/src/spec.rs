@@ -88,6 +88,18 @@ impl DatasetSpec {
         if self.chunk_rows == 0 {
             return bad("chunk_rows", "0".into(), "must be at least 1");
         }
+        // A limit of what a run can hold (1e12 rows is ~100 TB of Parquet), so that the
+        // chunk and row arithmetic never nears u64's range and no loop over chunks is endless.
+        if self.samples > 1_000_000_000_000 {
+            return bad("samples", self.samples.to_string(), "must be at most 10^12");
+        }
+        if self.chunk_rows > 100_000_000 {
+            return bad(
+                "chunk_rows",
+                self.chunk_rows.to_string(),
+                "must be at most 10^8 (one chunk is held in memory)",
+            );
+        }
         Ok(())
     }
 
