@@ -310,6 +310,7 @@ impl<'s> Generator<'s> {
 
 /// Counts of a table: rows, colliding rows, motions, rows with environment contact.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Counts {
     /// Rows.
     pub rows: u64,

@@ -64,6 +64,7 @@ impl Shard {
 
 /// `meta.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct DatasetMeta {
     /// `sera-dataset/1`.
     pub format_version: String,

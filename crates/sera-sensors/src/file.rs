@@ -14,6 +14,7 @@ use sera_scene::Scene;
 
 /// One placement method's result.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct MethodReport {
     /// Method name.
     pub method: String,
@@ -28,7 +29,7 @@ pub struct MethodReport {
 /// `sensors.json`. Only `sensors` is needed to read one (a hand-written file may hold
 /// nothing else); the rest records how the placement was made.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct SensorsFile {
     /// The dataset used.
     pub data: String,

@@ -25,6 +25,7 @@ pub const CONFIG_FILE: &str = "config.json";
 
 /// `config.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ModelCard {
     /// `sera-vae/1`.
     pub format_version: String,

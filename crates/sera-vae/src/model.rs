@@ -109,6 +109,7 @@ impl VaeConfig {
 
 /// Per-joint normalisation, saved with the model.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Normalizer {
     /// Means of the joint columns.
     pub mean: Vec<f32>,
