@@ -1,0 +1,402 @@
+//! `import sera`: sera's scene queries, VAE and roadmap planning from Python, on the
+//! library crates — no logic of its own. Batched queries take numpy arrays, release the GIL
+//! and run on every core; errors are Python exceptions with the command line's messages
+//! (`FileNotFoundError` for a missing file, `ValueError` for bad input).
+
+use numpy::ndarray::{Array1, Array2};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::exceptions::{PyFileNotFoundError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use rayon::prelude::*;
+use sera_scene::{PairMask, QueryContext};
+
+/// Every cause of `e`, joined as the command line prints it.
+fn chain(e: &dyn std::error::Error) -> String {
+    let mut s = e.to_string();
+    let mut cur = e.source();
+    while let Some(c) = cur {
+        s.push_str(": ");
+        s.push_str(&c.to_string());
+        cur = c.source();
+    }
+    s
+}
+
+/// A library error as the Python exception a user expects.
+fn py_err(e: &(dyn std::error::Error + 'static)) -> PyErr {
+    let mut cur: Option<&(dyn std::error::Error + 'static)> = Some(e);
+    while let Some(c) = cur {
+        if let Some(io) = c.downcast_ref::<std::io::Error>() {
+            if io.kind() == std::io::ErrorKind::NotFound {
+                return PyFileNotFoundError::new_err(chain(e));
+            }
+        }
+        cur = c.source();
+    }
+    let text = chain(e);
+    if text.contains("No such file") || text.contains("not found") {
+        return PyFileNotFoundError::new_err(text);
+    }
+    PyValueError::new_err(text)
+}
+
+/// JSON (from serde) as Python objects, through the `json` module.
+fn to_py<'py>(py: Python<'py>, v: &serde_json::Value) -> PyResult<Bound<'py, PyAny>> {
+    let json = py.import("json")?;
+    json.call_method1("loads", (v.to_string(),))
+}
+
+/// Two arms on a table: kinematics, collision and clearance.
+#[pyclass(module = "sera._sera", frozen)]
+struct Scene {
+    inner: sera_scene::Scene,
+}
+
+impl Scene {
+    fn dofs(&self) -> Vec<usize> {
+        self.inner.arms.iter().map(|a| a.robot.dof()).collect()
+    }
+
+    /// Rows of `q` (N, dof1 + dof2) as one joint vector per arm, checked.
+    fn rows(&self, q: &PyReadonlyArray2<'_, f64>) -> PyResult<Vec<Vec<f64>>> {
+        let dofs = self.dofs();
+        let width: usize = dofs.iter().sum();
+        let a = q.as_array();
+        if a.ncols() != width {
+            return Err(PyValueError::new_err(format!(
+                "configurations: expected shape (N, {width}) (the arms' {} joints side by side), got {:?}",
+                dofs.iter().map(|d| d.to_string()).collect::<Vec<_>>().join(" + "),
+                a.shape()
+            )));
+        }
+        let rows: Vec<Vec<f64>> = a.rows().into_iter().map(|r| r.to_vec()).collect();
+        for (i, r) in rows.iter().enumerate() {
+            let mut at = 0;
+            let mut qs: Vec<&[f64]> = Vec::new();
+            for d in &dofs {
+                qs.push(&r[at..at + d]);
+                at += d;
+            }
+            self.inner
+                .check_joints(&qs)
+                .map_err(|e| PyValueError::new_err(format!("row {i}: {}", chain(&e))))?;
+        }
+        Ok(rows)
+    }
+
+    fn split<'a>(&self, r: &'a [f64]) -> Vec<&'a [f64]> {
+        let mut at = 0;
+        self.dofs()
+            .into_iter()
+            .map(|d| {
+                let s = &r[at..at + d];
+                at += d;
+                s
+            })
+            .collect()
+    }
+}
+
+#[pymethods]
+impl Scene {
+    /// Loads `builtin:NAME` or a scene TOML file.
+    #[staticmethod]
+    fn load(spec: &str) -> PyResult<Self> {
+        sera_scene::Scene::load(spec)
+            .map(|inner| Self { inner })
+            .map_err(|e| py_err(&e))
+    }
+
+    /// The scene's name.
+    #[getter]
+    fn name(&self) -> String {
+        self.inner.name.clone()
+    }
+
+    /// The arms' names, in role order (the other arm first, the adaptive one second).
+    #[getter]
+    fn arms(&self) -> Vec<String> {
+        self.inner.arms.iter().map(|a| a.name.clone()).collect()
+    }
+
+    /// Joints of each arm.
+    #[getter]
+    fn dof(&self) -> Vec<usize> {
+        self.dofs()
+    }
+
+    /// World pose of every link of arm `arm` at `q`: {link: 4×4 matrix}.
+    fn fk<'py>(
+        &self,
+        py: Python<'py>,
+        arm: usize,
+        q: PyReadonlyArray1<'_, f64>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let a = self.inner.arms.get(arm).ok_or_else(|| {
+            PyValueError::new_err(format!(
+                "arm {arm}: the scene has {} arms",
+                self.inner.arms.len()
+            ))
+        })?;
+        let q = q.as_slice()?.to_vec();
+        let poses = a.robot.fk(&q).map_err(|e| py_err(&e))?;
+        let out = PyDict::new(py);
+        for (link, p) in a.robot.links.iter().zip(poses) {
+            let m = (a.world_from_base * p).to_homogeneous();
+            let arr = Array2::from_shape_fn((4, 4), |(i, j)| m[(i, j)]);
+            out.set_item(&link.name, arr.into_pyarray(py))?;
+        }
+        Ok(out)
+    }
+
+    /// Collision and clearance of one configuration, with the fields of `sera check --json`.
+    fn check<'py>(
+        &self,
+        py: Python<'py>,
+        q1: PyReadonlyArray1<'_, f64>,
+        q2: PyReadonlyArray1<'_, f64>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let (q1, q2) = (q1.as_slice()?.to_vec(), q2.as_slice()?.to_vec());
+        let qs: [&[f64]; 2] = [&q1, &q2];
+        self.inner
+            .check_joints(&qs)
+            .map_err(|e| PyValueError::new_err(chain(&e)))?;
+        let mut ctx = QueryContext::new(&self.inner);
+        let report = serde_json::json!({
+            "scene": self.inner.name,
+            "in_collision": ctx.in_collision_with(&qs, PairMask::ALL),
+            "clearance": ctx.clearance_with(&qs, PairMask::ALL),
+            "colliding_pairs": ctx.colliding_pairs(&qs, PairMask::ALL).iter()
+                .map(|(x, y, k)| serde_json::json!({"a": x.to_string(), "b": y.to_string(), "kind": k}))
+                .collect::<Vec<_>>(),
+        });
+        to_py(py, &report)
+    }
+
+    /// Whether each row of `q` (N, dof1 + dof2) collides (any pair: arms, table, self), on
+    /// every core, without the GIL.
+    fn in_collision<'py>(
+        &self,
+        py: Python<'py>,
+        q: PyReadonlyArray2<'_, f64>,
+    ) -> PyResult<Bound<'py, PyArray1<bool>>> {
+        let rows = self.rows(&q)?;
+        let out: Vec<bool> = py.allow_threads(|| {
+            rows.par_iter()
+                .map_init(
+                    || QueryContext::new(&self.inner),
+                    |ctx, r| ctx.in_collision_with(&self.split(r), PairMask::ALL),
+                )
+                .collect()
+        });
+        Ok(Array1::from(out).into_pyarray(py))
+    }
+
+    /// The clearance (m, 0 when colliding) of each row of `q` (N, dof1 + dof2) over every
+    /// pair, on every core, without the GIL.
+    fn clearance<'py>(
+        &self,
+        py: Python<'py>,
+        q: PyReadonlyArray2<'_, f64>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let rows = self.rows(&q)?;
+        let out: Vec<f64> = py.allow_threads(|| {
+            rows.par_iter()
+                .map_init(
+                    || QueryContext::new(&self.inner),
+                    |ctx, r| ctx.clearance_with(&self.split(r), PairMask::ALL).distance_m,
+                )
+                .collect()
+        });
+        Ok(Array1::from(out).into_pyarray(py))
+    }
+
+    fn __repr__(&self) -> String {
+        format!("Scene('{}', arms={:?})", self.inner.name, self.arms())
+    }
+}
+
+/// Two float32 arrays returned together (means and log-variances, or joints and P(safe)).
+type Pair2<'py, B> = PyResult<(Bound<'py, PyArray2<f32>>, Bound<'py, B>)>;
+
+/// A trained VAE (`sera train`'s directory).
+#[pyclass(module = "sera._sera", frozen)]
+struct Model {
+    vae: sera_vae::Vae,
+    card: sera_vae::ModelCard,
+}
+
+#[pymethods]
+impl Model {
+    /// Loads a model directory (`model.safetensors` + `config.json`).
+    #[staticmethod]
+    fn load(dir: &str) -> PyResult<Self> {
+        sera_vae::load(std::path::Path::new(dir))
+            .map(|(vae, card)| Self { vae, card })
+            .map_err(|e| py_err(&e))
+    }
+
+    /// Latent dimension.
+    #[getter]
+    fn latent(&self) -> usize {
+        self.vae.config.latent
+    }
+
+    /// The joint columns it was trained on.
+    #[getter]
+    fn joint_columns(&self) -> Vec<String> {
+        self.card.joint_columns.clone()
+    }
+
+    /// Posterior means and log-variances (N, latent) of raw rows (N, joints + 1: the
+    /// joints, then the flag, 1 safe / 0 colliding).
+    fn encode<'py>(
+        &self,
+        py: Python<'py>,
+        rows: PyReadonlyArray2<'_, f32>,
+    ) -> Pair2<'py, PyArray2<f32>> {
+        let (w, l) = (self.vae.config.width(), self.vae.config.latent);
+        let a = rows.as_array();
+        if a.ncols() != w {
+            return Err(PyValueError::new_err(format!(
+                "rows: expected shape (N, {w}) (joints then flag), got {:?}",
+                a.shape()
+            )));
+        }
+        let raw: Vec<f32> = a.iter().copied().collect();
+        if let Some(i) = raw.iter().position(|x| !x.is_finite()) {
+            return Err(PyValueError::new_err(format!(
+                "rows: value {i} is not finite"
+            )));
+        }
+        let n = a.nrows();
+        let (mut mean, mut logvar) = (vec![0f32; n * l], vec![0f32; n * l]);
+        py.allow_threads(|| {
+            self.vae.encode_batch(
+                &raw,
+                &mut mean,
+                &mut logvar,
+                &mut sera_vae::Scratch::default(),
+            )
+        });
+        let m = Array2::from_shape_vec((n, l), mean)
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let v = Array2::from_shape_vec((n, l), logvar)
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        Ok((m.into_pyarray(py), v.into_pyarray(py)))
+    }
+
+    /// Joints (N, joints) and the probability of "safe" (N,) decoded from latents
+    /// (N, latent).
+    fn decode<'py>(
+        &self,
+        py: Python<'py>,
+        z: PyReadonlyArray2<'_, f32>,
+    ) -> Pair2<'py, PyArray1<f32>> {
+        let (j, l) = (self.vae.config.joints, self.vae.config.latent);
+        let a = z.as_array();
+        if a.ncols() != l {
+            return Err(PyValueError::new_err(format!(
+                "z: expected shape (N, {l}), got {:?}",
+                a.shape()
+            )));
+        }
+        let zs: Vec<f32> = a.iter().copied().collect();
+        if let Some(i) = zs.iter().position(|x| !x.is_finite()) {
+            return Err(PyValueError::new_err(format!("z: value {i} is not finite")));
+        }
+        let n = a.nrows();
+        let (mut joints, mut flag) = (vec![0f32; n * j], vec![0f32; n]);
+        py.allow_threads(|| {
+            self.vae.decode_batch(
+                &zs,
+                &mut joints,
+                &mut flag,
+                &mut sera_vae::Scratch::default(),
+            )
+        });
+        let jt = Array2::from_shape_vec((n, j), joints)
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        Ok((jt.into_pyarray(py), Array1::from(flag).into_pyarray(py)))
+    }
+}
+
+/// A roadmap of the adaptive arm (`sera build-graph`'s directory) on its scene.
+#[pyclass(module = "sera._sera", frozen)]
+struct Roadmap {
+    roadmap: sera_graph::Roadmap,
+    scene: sera_scene::Scene,
+}
+
+#[pymethods]
+impl Roadmap {
+    /// Loads the roadmap in `dir` for `scene`.
+    #[staticmethod]
+    fn load(dir: &str, scene: &Scene) -> PyResult<Self> {
+        sera_bench::load::roadmap(&scene.inner, std::path::Path::new(dir))
+            .map(|roadmap| Self {
+                roadmap,
+                scene: scene.inner.clone(),
+            })
+            .map_err(|e| py_err(&e))
+    }
+
+    /// Nodes.
+    #[getter]
+    fn nodes(&self) -> usize {
+        self.roadmap.nodes.len()
+    }
+
+    /// Edges.
+    #[getter]
+    fn edges(&self) -> usize {
+        self.roadmap.edges.len()
+    }
+
+    /// A path from joint vector `start` to `goal` on the roadmap (A*, nothing blocked):
+    /// {"waypoints": (K, dof) array, "cost": joint-space length, "times": seconds at
+    /// 1 rad/s and 2 rad/s²}.
+    fn plan<'py>(
+        &self,
+        py: Python<'py>,
+        start: PyReadonlyArray1<'_, f64>,
+        goal: PyReadonlyArray1<'_, f64>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let arm = &self.scene.arms[self.roadmap.arm];
+        let (s, g) = (start.as_slice()?.to_vec(), goal.as_slice()?.to_vec());
+        for (name, q) in [("start", &s), ("goal", &g)] {
+            arm.robot
+                .check_joints(q)
+                .map_err(|e| PyValueError::new_err(format!("{name}: {}", chain(&e))))?;
+        }
+        let planner =
+            sera_graph::Planner::new(&self.roadmap, &self.scene).map_err(|e| py_err(&e))?;
+        let out = planner.plan(&s, &g, &vec![false; self.roadmap.nodes.len()], true);
+        if out.status != sera_graph::plan::PlanStatus::Solved {
+            return Err(PyValueError::new_err(format!("no plan: {:?}", out.status)));
+        }
+        let traj = sera_graph::Trajectory::new(out.waypoints.clone(), 1.0, 2.0);
+        let dof = arm.robot.dof();
+        let k = out.waypoints.len();
+        let flat: Vec<f64> = out.waypoints.iter().flatten().copied().collect();
+        let w = Array2::from_shape_vec((k, dof), flat)
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let d = PyDict::new(py);
+        d.set_item("waypoints", w.into_pyarray(py))?;
+        d.set_item("cost", out.cost)?;
+        d.set_item("times", Array1::from(traj.times.clone()).into_pyarray(py))?;
+        d.set_item("duration_s", traj.duration())?;
+        Ok(d)
+    }
+}
+
+/// The native module.
+#[pymodule]
+fn _sera(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<Scene>()?;
+    m.add_class::<Model>()?;
+    m.add_class::<Roadmap>()?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

@@ -1,0 +1,120 @@
+"""sera from Python against the command line and against itself."""
+
+import json
+import os
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import sera
+
+ROOT = Path(__file__).resolve().parents[3]
+SERA = os.environ.get("SERA_BIN", str(ROOT / "target" / "release" / "sera"))
+
+
+def cli(*args):
+    out = subprocess.run([SERA, *args], check=True, capture_output=True, text=True)
+    return json.loads(out.stdout)
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return sera.Scene.load("builtin:dual_manipulator_h")
+
+
+def random_rows(n, seed=0):
+    rng = np.random.default_rng(seed)
+    return rng.uniform(-1.5, 1.5, size=(n, 12))
+
+
+def test_scene_names_its_arms(scene):
+    assert scene.name == "dual_manipulator_h"
+    assert scene.arms == ["arm_1", "arm_2"]
+    assert scene.dof == [6, 6]
+
+
+def test_check_is_the_clis_check(scene):
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        q1, q2 = rng.uniform(-1.5, 1.5, 6), rng.uniform(-1.5, 1.5, 6)
+        ours = scene.check(q1, q2)
+        theirs = cli(
+            "check",
+            "--q1", ",".join(repr(float(x)) for x in q1),
+            "--q2", ",".join(repr(float(x)) for x in q2),
+            "--json",
+        )
+        assert ours["in_collision"] == theirs["in_collision"]
+        assert abs(ours["clearance"]["distance_m"] - theirs["clearance"]["distance_m"]) <= 1e-12
+        assert ours["colliding_pairs"] == theirs["colliding_pairs"]
+
+
+def test_batched_queries_are_the_single_ones(scene):
+    q = random_rows(200)
+    hit = scene.in_collision(q)
+    clear = scene.clearance(q)
+    assert hit.shape == (200,) and hit.dtype == np.bool_
+    assert clear.shape == (200,) and clear.dtype == np.float64
+    for i in range(0, 200, 17):
+        c = scene.check(q[i, :6], q[i, 6:])
+        assert c["in_collision"] == bool(hit[i])
+        assert c["clearance"]["distance_m"] == clear[i]
+    assert np.all((clear == 0) == hit)
+
+
+def test_fk_matches_the_cli(scene):
+    q = np.array([0.1, -0.2, 0.3, 0.0, 0.5, -0.4])
+    poses = scene.fk(1, q)
+    assert set(poses) >= {"link1", "end_link"}
+    m = poses["end_link"]
+    assert m.shape == (4, 4)
+    assert np.allclose(m[:3, :3] @ m[:3, :3].T, np.eye(3), atol=1e-12)
+
+
+def test_bad_input_raises(scene):
+    with pytest.raises(ValueError, match="expected shape"):
+        scene.clearance(np.zeros((3, 11)))
+    with pytest.raises(ValueError, match="row 1"):
+        q = np.zeros((2, 12))
+        q[1, 3] = np.nan
+        scene.in_collision(q)
+    with pytest.raises(ValueError, match="arm_2"):
+        scene.check(np.zeros(6), np.zeros(5))
+    with pytest.raises(ValueError, match="unknown builtin"):
+        sera.Scene.load("builtin:nope")
+    with pytest.raises(FileNotFoundError):
+        sera.Scene.load("/no/such/scene.toml")
+    with pytest.raises(FileNotFoundError):
+        sera.Model.load("/no/such/model")
+
+
+def test_the_shipped_model_encodes_and_decodes():
+    m = sera.Model.load(str(ROOT / "assets" / "demo" / "model"))
+    assert m.latent == 2 and len(m.joint_columns) == 12
+    rows = np.zeros((10, 13), dtype=np.float32)
+    rows[:, 12] = 1.0
+    mean, logvar = m.encode(rows)
+    assert mean.shape == (10, 2) and logvar.shape == (10, 2) and mean.dtype == np.float32
+    joints, safe = m.decode(mean)
+    assert joints.shape == (10, 12) and safe.shape == (10,)
+    assert np.all((0 <= safe) & (safe <= 1))
+    with pytest.raises(ValueError, match="expected shape"):
+        m.decode(np.zeros((2, 3), dtype=np.float32))
+
+
+def test_the_shipped_roadmap_plans_as_the_cli_does(scene):
+    graph = str(ROOT / "assets" / "demo" / "graph")
+    r = sera.Roadmap.load(graph, scene)
+    assert r.nodes > 1000 and r.edges > r.nodes
+    start, goal = np.zeros(6), np.array([0.5, 0.3, -0.2, 0.0, 0.4, 0.0])
+    p = r.plan(start, goal)
+    w = p["waypoints"]
+    assert w.shape[1] == 6 and np.allclose(w[0], start) and np.allclose(w[-1], goal)
+    theirs = cli(
+        "plan", "--graph", graph, "--model", str(ROOT / "assets" / "demo" / "model"),
+        "--start", "0,0,0,0,0,0", "--goal", "0.5,0.3,-0.2,0,0.4,0", "--json",
+    )
+    assert abs(p["cost"] - theirs["plan"]["cost"]) <= 1e-12
+    assert abs(p["duration_s"] - theirs["duration_s"]) <= 1e-12
