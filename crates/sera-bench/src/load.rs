@@ -22,18 +22,7 @@ fn file(path: &Path, e: impl std::fmt::Display) -> BenchError {
         message: e.to_string(),
     }
 }
-
-/// An error and every cause under it, `: `-separated (the causes say what the OS or the
-/// parser found; a typed error's own message often names only the file).
-fn chain(e: &dyn std::error::Error) -> String {
-    let mut s = e.to_string();
-    let mut cause = e.source();
-    while let Some(c) = cause {
-        s = format!("{s}: {c}");
-        cause = c.source();
-    }
-    s
-}
+use sera_robot::chain;
 
 /// The scene a model (in `dir`, its card `card`) was trained on: a two-arm scene with roles
 /// and a task region, which every method needs.

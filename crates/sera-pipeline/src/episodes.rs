@@ -11,18 +11,7 @@ use sera_sim::{EpisodeResult, Scenario};
 
 use crate::error::{create_dir, write_json, PipelineError, Result};
 use crate::progress::Progress;
-
-/// Every cause of `e`, joined as "outer: inner: …".
-pub fn chain(e: &dyn std::error::Error) -> String {
-    let mut s = e.to_string();
-    let mut cur = e.source();
-    while let Some(c) = cur {
-        s.push_str(": ");
-        s.push_str(&c.to_string());
-        cur = c.source();
-    }
-    s
-}
+pub use sera_robot::chain;
 
 /// Runs `exp` on `loaded` (on the current rayon pool), reporting each stage's progress;
 /// `on_episode` sees every finished episode (and may write its files).

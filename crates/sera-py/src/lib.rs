@@ -9,19 +9,8 @@ use pyo3::exceptions::{PyFileNotFoundError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use rayon::prelude::*;
+use sera_robot::chain;
 use sera_scene::{PairMask, QueryContext};
-
-/// Every cause of `e`, joined as the command line prints it.
-fn chain(e: &dyn std::error::Error) -> String {
-    let mut s = e.to_string();
-    let mut cur = e.source();
-    while let Some(c) = cur {
-        s.push_str(": ");
-        s.push_str(&c.to_string());
-        cur = c.source();
-    }
-    s
-}
 
 /// A library error as the Python exception a user expects.
 fn py_err(e: &(dyn std::error::Error + 'static)) -> PyErr {

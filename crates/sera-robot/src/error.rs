@@ -143,3 +143,16 @@ pub enum RobotError {
 
 /// `Result` with [`RobotError`].
 pub type Result<T> = std::result::Result<T, RobotError>;
+
+/// Every cause of `e`, joined as "outer: inner: …" — how the command line, the pipeline and
+/// the Python exceptions print an error (one place, in the lowest crate).
+pub fn chain(e: &dyn std::error::Error) -> String {
+    let mut s = e.to_string();
+    let mut cur = e.source();
+    while let Some(c) = cur {
+        s.push_str(": ");
+        s.push_str(&c.to_string());
+        cur = c.source();
+    }
+    s
+}

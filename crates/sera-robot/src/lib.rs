@@ -25,7 +25,7 @@ mod model;
 mod urdf;
 
 pub use builtin::{builtin, load_robot, BUILTIN_ROBOTS, MANIPULATOR_H_URDF};
-pub use error::{Result, RobotError};
+pub use error::{chain, Result, RobotError};
 pub use ik::{IkSettings, IkSolution, IkSolver, IkTarget};
 pub use model::{
     Collision, Geometry, Joint, JointId, JointKind, JointLimits, Link, LinkId, Mimic, RobotModel,
