@@ -110,8 +110,25 @@ fn save(target: &str, kind: &str, data: &[u8], message: &str) -> PathBuf {
 
 /// Runs `data` through `target` in `scratch`: `Err(message)` when it panicked.
 pub fn run_one(target: &Target, data: &[u8], scratch: &Path) -> Result<(), String> {
-    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| (target.run)(data, scratch)))
-        .map_err(|_| LAST_PANIC.lock().map(|m| m.clone()).unwrap_or_default())
+    if let Ok(mut m) = LAST_PANIC.lock() {
+        m.clear();
+    }
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| (target.run)(data, scratch))).map_err(
+        |payload| {
+            // The hook's line has the location; the payload, the message.
+            let hooked = LAST_PANIC.lock().map(|m| m.clone()).unwrap_or_default();
+            let message = payload
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| payload.downcast_ref::<String>().cloned())
+                .unwrap_or_default();
+            if hooked.is_empty() {
+                message
+            } else {
+                hooked
+            }
+        },
+    )
 }
 
 fn scratch_dir(target: &Target) -> PathBuf {

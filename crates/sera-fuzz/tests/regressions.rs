@@ -20,3 +20,20 @@ fn seeds_regressions_and_a_short_fuzz_of_every_target_run_without_a_panic() {
         assert!(r.crashes.is_empty(), "{}: {:?}", t.name, r.crashes);
     }
 }
+
+/// The harness sees a panic (and names it): a target that panics on a byte is caught.
+#[test]
+fn a_panicking_target_is_caught_with_its_message() {
+    fn fragile(data: &[u8], _: &std::path::Path) {
+        assert!(!data.contains(&b'!'), "a bang in the input");
+    }
+    let t = sera_fuzz::Target {
+        name: "fragile",
+        what: "panics on '!'",
+        run: fragile,
+    };
+    let dir = std::env::temp_dir();
+    assert!(sera_fuzz::run_one(&t, b"calm", &dir).is_ok());
+    let e = sera_fuzz::run_one(&t, b"loud!", &dir).unwrap_err();
+    assert!(e.contains("a bang in the input"), "{e}");
+}
