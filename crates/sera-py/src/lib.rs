@@ -380,12 +380,169 @@ impl Roadmap {
     }
 }
 
+/// SERA's controller, for a loop of the user's own (another simulator, a real robot): each
+/// control cycle, the arm's joints, its target and the sensors' new ranges in, the next
+/// setpoint out. The sensors are those of a sensors file (`sera place-sensors`) or one per
+/// link face; their order is the order of the ranges.
+#[pyclass(module = "sera._sera", unsendable)]
+struct Controller {
+    // Declared first, dropped first: it borrows `roadmap`.
+    inner: sera_sim::SeraController<'static>,
+    roadmap: std::sync::Arc<sera_graph::Roadmap>,
+    sensors: usize,
+    dof: usize,
+}
+
+#[pymethods]
+impl Controller {
+    /// `sensor`: "ultrasonic" (the paper's) or "tof"; `settings`: a settings JSON file of
+    /// `sera run --settings`.
+    #[new]
+    #[pyo3(signature = (scene, roadmap, sensors=None, sensor="ultrasonic", settings=None))]
+    fn new(
+        scene: &Scene,
+        roadmap: &Roadmap,
+        sensors: Option<&str>,
+        sensor: &str,
+        settings: Option<&str>,
+    ) -> PyResult<Self> {
+        let model: sera_sensors::Sensor = match sensor {
+            "ultrasonic" => std::sync::Arc::new(sera_sensors::UltrasonicModel::default()),
+            "tof" => std::sync::Arc::new(sera_sensors::TofModel::default()),
+            other => {
+                return Err(PyValueError::new_err(format!(
+                    "sensor '{other}': one of ultrasonic, tof"
+                )))
+            }
+        };
+        let sites =
+            sera_bench::load::sites(&scene.inner, sensors.map(std::path::Path::new), "faces")
+                .map_err(|e| py_err(&e))?;
+        let settings = match settings {
+            Some(p) => {
+                sera_bench::load::settings(std::path::Path::new(p)).map_err(|e| py_err(&e))?
+            }
+            None => sera_sim::SeraSettings::default(),
+        };
+        let shared = std::sync::Arc::new(roadmap.roadmap.clone());
+        // SAFETY: the roadmap lives on the heap behind `shared`, which this struct keeps
+        // and never replaces; `inner` is declared before it and so dropped before it.
+        let borrowed: &'static sera_graph::Roadmap = unsafe { &*std::sync::Arc::as_ptr(&shared) };
+        let n = sites.len();
+        let dof = scene.inner.arms[roadmap.roadmap.arm].robot.dof();
+        let inner = sera_sim::SeraController::new(&scene.inner, borrowed, sites, model, settings)
+            .map_err(|e| py_err(&e))?;
+        Ok(Self {
+            inner,
+            roadmap: shared,
+            sensors: n,
+            dof,
+        })
+    }
+
+    /// How many sensors (the length of `ranges`).
+    #[getter]
+    fn sensors(&self) -> usize {
+        self.sensors
+    }
+
+    /// The next setpoint (joint vector) at time `t` (s) from joints `q` toward `target`
+    /// (the `target_index`-th of the task); `ranges`: this cycle's new readings, one per
+    /// sensor (m; NaN = no echo), or `None` when no sensor read in this cycle.
+    #[pyo3(signature = (t, q, target, target_index=0, ranges=None))]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        t: f64,
+        q: PyReadonlyArray1<'_, f64>,
+        target: PyReadonlyArray1<'_, f64>,
+        target_index: usize,
+        ranges: Option<PyReadonlyArray1<'_, f64>>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let (q, target) = (q.as_slice()?.to_vec(), target.as_slice()?.to_vec());
+        for (name, v) in [("q", &q), ("target", &target)] {
+            if v.len() != self.dof || v.iter().any(|x| !x.is_finite()) {
+                return Err(PyValueError::new_err(format!(
+                    "{name}: expected {} finite joint values, got {v:?}",
+                    self.dof
+                )));
+            }
+        }
+        if !t.is_finite() {
+            return Err(PyValueError::new_err(format!("t = {t}: not a finite time")));
+        }
+        let mut readings = Vec::new();
+        if let Some(r) = ranges {
+            let r = r.as_slice()?;
+            if r.len() != self.sensors {
+                return Err(PyValueError::new_err(format!(
+                    "ranges: expected {} (one per sensor), got {}",
+                    self.sensors,
+                    r.len()
+                )));
+            }
+            for (i, &x) in r.iter().enumerate() {
+                if x.is_nan() {
+                    readings.push(sera_sensors::Reading {
+                        sensor: i,
+                        time_s: t,
+                        range_m: None,
+                        status: sera_sensors::Status::NoEcho,
+                    });
+                } else if x.is_finite() && x >= 0.0 {
+                    readings.push(sera_sensors::Reading {
+                        sensor: i,
+                        time_s: t,
+                        range_m: Some(x),
+                        status: sera_sensors::Status::Echo,
+                    });
+                } else {
+                    return Err(PyValueError::new_err(format!(
+                        "ranges[{i}] = {x}: a range is >= 0 m, or NaN for no echo"
+                    )));
+                }
+            }
+        }
+        let obs = sera_sim::Observation {
+            t,
+            q: &q,
+            target: &target,
+            target_index,
+            readings: &readings,
+            other_q: None,
+        };
+        use sera_sim::Controller as _;
+        let setpoint = self.inner.step(&obs);
+        Ok(Array1::from(setpoint).into_pyarray(py))
+    }
+
+    /// The controller's state: sensed distance, safety distance, speed scale, stopped,
+    /// evading, and its counters.
+    fn telemetry<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        use sera_sim::Controller as _;
+        let t = self.inner.telemetry();
+        let s = self.inner.stats();
+        let d = PyDict::new(py);
+        d.set_item("sensed_distance_m", t.sensed_distance_m)?;
+        d.set_item("safety_m", t.safety_m)?;
+        d.set_item("speed_scale", t.speed_scale)?;
+        d.set_item("stopped", t.stopped)?;
+        d.set_item("evading", t.evading)?;
+        d.set_item("replans", s.replans)?;
+        d.set_item("stops", s.stops)?;
+        d.set_item("obstacles", self.inner.obstacles().len())?;
+        d.set_item("roadmap_nodes", self.roadmap.nodes.len())?;
+        Ok(d)
+    }
+}
+
 /// The native module.
 #[pymodule]
 fn _sera(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Scene>()?;
     m.add_class::<Model>()?;
     m.add_class::<Roadmap>()?;
+    m.add_class::<Controller>()?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

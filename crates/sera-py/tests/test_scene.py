@@ -118,3 +118,57 @@ def test_the_shipped_roadmap_plans_as_the_cli_does(scene):
     )
     assert abs(p["cost"] - theirs["plan"]["cost"]) <= 1e-12
     assert abs(p["duration_s"] - theirs["duration_s"]) <= 1e-12
+
+
+def shipped_controller(scene):
+    graph = str(ROOT / "assets" / "demo" / "graph")
+    return sera.Controller(scene, sera.Roadmap.load(graph, scene))
+
+
+def test_a_controller_with_nothing_sensed_drives_to_its_target(scene):
+    c = shipped_controller(scene)
+    assert c.sensors == 42
+    q = np.zeros(6)
+    target = np.array([0.5, 0.3, -0.2, 0.0, 0.4, 0.0])
+    nothing = np.full(42, np.nan)
+    dt = 0.005
+    for k in range(6000):
+        ranges = nothing if k % 10 == 0 else None  # a reading every 50 ms
+        q = c.step(k * dt, q, target, 0, ranges)
+        assert q.shape == (6,) and np.all(np.isfinite(q))
+        if np.abs(q - target).max() < 1e-6:
+            break
+    assert np.abs(q - target).max() < 1e-6, f"not there after {k} cycles: {q}"
+
+
+def test_a_controller_surrounded_by_echoes_does_not_drive_into_them(scene):
+    c = shipped_controller(scene)
+    q = np.zeros(6)
+    target = np.array([0.5, 0.3, -0.2, 0.0, 0.4, 0.0])
+    near = np.full(42, 0.03)  # something 3 cm off every face
+    moved = 0.0
+    for k in range(400):
+        new = c.step(k * 0.005, q, target, 0, near if k % 10 == 0 else None)
+        moved = max(moved, float(np.abs(new - q).max()))
+        q = new
+    free = shipped_controller(scene)
+    q_free = np.zeros(6)
+    for k in range(400):
+        q_free = free.step(k * 0.005, q_free, target, 0, np.full(42, np.nan) if k % 10 == 0 else None)
+    assert np.abs(q).max() < 0.25 * np.abs(q_free).max(), (q, q_free)
+    t = c.telemetry()
+    assert t["obstacles"] > 0 and t["sensed_distance_m"] < 0.1
+
+
+def test_controller_inputs_are_checked(scene):
+    c = shipped_controller(scene)
+    with pytest.raises(ValueError, match="one per sensor"):
+        c.step(0.0, np.zeros(6), np.zeros(6), 0, np.zeros(5))
+    with pytest.raises(ValueError, match="ranges\\[2\\]"):
+        r = np.full(42, np.nan)
+        r[2] = -1.0
+        c.step(0.0, np.zeros(6), np.zeros(6), 0, r)
+    with pytest.raises(ValueError, match="expected 6"):
+        c.step(0.0, np.zeros(5), np.zeros(6))
+    with pytest.raises(ValueError, match="sensor 'radar'"):
+        sera.Controller(scene, sera.Roadmap.load(str(ROOT / "assets" / "demo" / "graph"), scene), sensor="radar")

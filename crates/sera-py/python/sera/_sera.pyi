@@ -1,4 +1,4 @@
-from typing import Any, Dict, List, Tuple
+from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
 import numpy.typing as npt
@@ -58,3 +58,28 @@ class Roadmap:
         self, start: npt.NDArray[np.float64], goal: npt.NDArray[np.float64]
     ) -> Dict[str, Any]:
         """{"waypoints": (K, dof), "cost", "times": (K,), "duration_s"}."""
+
+class Controller:
+    """SERA's controller for a loop of your own: joints, target and new ranges in, setpoint out."""
+
+    def __init__(
+        self,
+        scene: Scene,
+        roadmap: Roadmap,
+        sensors: Optional[str] = None,
+        sensor: str = "ultrasonic",
+        settings: Optional[str] = None,
+    ) -> None: ...
+    @property
+    def sensors(self) -> int:
+        """How many sensors: the length of ``ranges``."""
+    def step(
+        self,
+        t: float,
+        q: npt.NDArray[np.float64],
+        target: npt.NDArray[np.float64],
+        target_index: int = 0,
+        ranges: Optional[npt.NDArray[np.float64]] = None,
+    ) -> npt.NDArray[np.float64]:
+        """The next setpoint; ``ranges``: one per sensor (m, NaN = no echo) when they read."""
+    def telemetry(self) -> Dict[str, Any]: ...
