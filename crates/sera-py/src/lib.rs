@@ -536,6 +536,50 @@ impl Controller {
     }
 }
 
+/// Generates a labelled dataset into `out` (what `sera generate` writes: Parquet, or CSV
+/// with `csv=True`) and returns its `meta.json` as a dict. The GIL is released while it runs.
+#[pyfunction]
+#[pyo3(signature = (scene, samples, out, seed=0, csv=false, threads=None))]
+fn generate<'py>(
+    py: Python<'py>,
+    scene: &str,
+    samples: u64,
+    out: &str,
+    seed: u64,
+    csv: bool,
+    threads: Option<usize>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let loaded = sera_scene::Scene::load(scene).map_err(|e| py_err(&e))?;
+    let spec = sera_dataset::DatasetSpec {
+        samples,
+        seed,
+        ..sera_dataset::DatasetSpec::default()
+    };
+    let opts = sera_dataset::run::RunOptions {
+        out: out.into(),
+        format: if csv {
+            sera_dataset::io::Format::Csv
+        } else {
+            sera_dataset::io::Format::Parquet
+        },
+        shard: None,
+        resume: false,
+        command: vec!["python".into(), "sera.generate".into()],
+        scene_spec: scene.into(),
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.unwrap_or(0))
+        .build()
+        .map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let meta = py
+        .allow_threads(|| {
+            pool.install(|| sera_dataset::run::generate(&loaded, &spec, &opts, &|_, _| {}))
+        })
+        .map_err(|e| py_err(&e))?;
+    let v = serde_json::to_value(&meta).map_err(|e| PyValueError::new_err(e.to_string()))?;
+    to_py(py, &v)
+}
+
 /// The native module.
 #[pymodule]
 fn _sera(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -543,6 +587,7 @@ fn _sera(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Model>()?;
     m.add_class::<Roadmap>()?;
     m.add_class::<Controller>()?;
+    m.add_function(wrap_pyfunction!(generate, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

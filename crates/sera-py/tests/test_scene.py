@@ -172,3 +172,16 @@ def test_controller_inputs_are_checked(scene):
         c.step(0.0, np.zeros(5), np.zeros(6))
     with pytest.raises(ValueError, match="sensor 'radar'"):
         sera.Controller(scene, sera.Roadmap.load(str(ROOT / "assets" / "demo" / "graph"), scene), sensor="radar")
+
+
+def test_generate_writes_the_clis_bytes(tmp_path):
+    ours, theirs = tmp_path / "py", tmp_path / "cli"
+    meta = sera.generate("builtin:dual_manipulator_h", 3000, str(ours), seed=5, csv=True)
+    subprocess.run(
+        [SERA, "generate", "--samples", "3000", "--seed", "5", "--csv", "--out", str(theirs)],
+        check=True, capture_output=True,
+    )
+    assert meta["counts"]["rows"] == 3000 and meta["complete"]
+    assert (ours / "samples.csv").read_bytes() == (theirs / "samples.csv").read_bytes()
+    with pytest.raises(ValueError, match="samples"):
+        sera.generate("builtin:dual_manipulator_h", 0, str(tmp_path / "zero"))

@@ -11,6 +11,6 @@ messages of the ``sera`` command line.
 True
 """
 
-from ._sera import Controller, Model, Roadmap, Scene, __version__
+from ._sera import Controller, Model, Roadmap, Scene, __version__, generate
 
-__all__ = ["Scene", "Model", "Roadmap", "Controller", "__version__"]
+__all__ = ["Scene", "Model", "Roadmap", "Controller", "generate", "__version__"]

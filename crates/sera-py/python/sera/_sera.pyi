@@ -83,3 +83,8 @@ class Controller:
     ) -> npt.NDArray[np.float64]:
         """The next setpoint; ``ranges``: one per sensor (m, NaN = no echo) when they read."""
     def telemetry(self) -> Dict[str, Any]: ...
+
+def generate(
+    scene: str, samples: int, out: str, seed: int = 0, csv: bool = False, threads: Optional[int] = None
+) -> Dict[str, Any]:
+    """What ``sera generate`` writes into ``out``; returns its ``meta.json``."""
