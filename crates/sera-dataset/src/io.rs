@@ -241,6 +241,102 @@ macro_rules! read_values {
     };
 }
 
+thread_local! {
+    /// Set while this thread reads a Parquet file: a panic then is the reader's, reported
+    /// as an error, and not printed.
+    static IN_PARQUET: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Wraps the process's panic hook (once) so that the Parquet reader's panics, caught and
+/// turned into errors by [`read_tables`], print nothing; every other panic prints as before.
+fn quiet_parquet_panics() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let previous = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            if !IN_PARQUET.with(|q| q.get()) {
+                previous(info);
+            }
+        }));
+    });
+}
+
+/// The Parquet half of [`read_tables`] (which catches the reader's panics).
+fn read_parquet(
+    path: &Path,
+    schema: &[(String, ColumnType)],
+    each: &mut dyn FnMut(Table) -> Result<()>,
+) -> Result<()> {
+    let file = File::open(path).map_err(io(path))?;
+    let reader = SerializedFileReader::new(file).map_err(pq_err(path))?;
+    let descr = reader.metadata().file_metadata().schema_descr_ptr();
+    let names: Vec<String> = (0..descr.num_columns())
+        .map(|i| descr.column(i).name().to_owned())
+        .collect();
+    let index = column_positions(path, schema, &names, "")?;
+    for g in 0..reader.num_row_groups() {
+        let rg = reader.get_row_group(g).map_err(pq_err(path))?;
+        let rows = rg.metadata().num_rows() as usize;
+        let mut columns = Vec::with_capacity(schema.len());
+        for ((name, kind), &ci) in schema.iter().zip(&index) {
+            let reader = rg.get_column_reader(ci).map_err(pq_err(path))?;
+            let optional = descr.column(ci).max_def_level() > 0;
+            let wrong = || DatasetError::Format {
+                path: path.to_owned(),
+                message: format!("column '{name}' is not of type {kind:?}"),
+            };
+            let data = match (reader, kind) {
+                (ColumnReader::DoubleColumnReader(mut r), ColumnType::F64) => {
+                    let mut v = Vec::with_capacity(rows);
+                    read_values!(r, v, rows, path, optional, name);
+                    ColumnData::F64(v)
+                }
+                (ColumnReader::Int64ColumnReader(mut r), ColumnType::I64) => {
+                    let mut v = Vec::with_capacity(rows);
+                    read_values!(r, v, rows, path, optional, name);
+                    ColumnData::I64(v)
+                }
+                (ColumnReader::Int32ColumnReader(mut r), ColumnType::I32) => {
+                    let mut v = Vec::with_capacity(rows);
+                    read_values!(r, v, rows, path, optional, name);
+                    ColumnData::I32(v)
+                }
+                (ColumnReader::BoolColumnReader(mut r), ColumnType::Bool) => {
+                    let mut v = Vec::with_capacity(rows);
+                    read_values!(r, v, rows, path, optional, name);
+                    ColumnData::Bool(v)
+                }
+                (ColumnReader::ByteArrayColumnReader(mut r), ColumnType::Str) => {
+                    let mut v: Vec<ByteArray> = Vec::with_capacity(rows);
+                    read_values!(r, v, rows, path, optional, name);
+                    ColumnData::Str(
+                        v.iter()
+                            .map(|b| String::from_utf8_lossy(b.data()).into_owned())
+                            .collect(),
+                    )
+                }
+                _ => return Err(wrong()),
+            };
+            if data.len() != rows {
+                return Err(DatasetError::Format {
+                    path: path.to_owned(),
+                    message: format!(
+                        "column '{name}' of row group {g} has {} values for {rows} rows: {} null or missing (every column needs a value in every row)",
+                        data.len(),
+                        rows.saturating_sub(data.len())
+                    ),
+                });
+            }
+            columns.push(Column {
+                name: name.clone(),
+                data,
+            });
+        }
+        each(Table { columns })?;
+    }
+    Ok(())
+}
+
 /// Reads a file, calling `each` with every row group (Parquet) or with blocks of up to
 /// `block_rows` rows (CSV), checked against `schema`.
 ///
@@ -256,74 +352,27 @@ pub fn read_tables(
 ) -> Result<()> {
     match format {
         Format::Parquet => {
-            let file = File::open(path).map_err(io(path))?;
-            let reader = SerializedFileReader::new(file).map_err(pq_err(path))?;
-            let descr = reader.metadata().file_metadata().schema_descr_ptr();
-            let names: Vec<String> = (0..descr.num_columns())
-                .map(|i| descr.column(i).name().to_owned())
-                .collect();
-            let index = column_positions(path, schema, &names, "")?;
-            for g in 0..reader.num_row_groups() {
-                let rg = reader.get_row_group(g).map_err(pq_err(path))?;
-                let rows = rg.metadata().num_rows() as usize;
-                let mut columns = Vec::with_capacity(schema.len());
-                for ((name, kind), &ci) in schema.iter().zip(&index) {
-                    let reader = rg.get_column_reader(ci).map_err(pq_err(path))?;
-                    let optional = descr.column(ci).max_def_level() > 0;
-                    let wrong = || DatasetError::Format {
-                        path: path.to_owned(),
-                        message: format!("column '{name}' is not of type {kind:?}"),
-                    };
-                    let data = match (reader, kind) {
-                        (ColumnReader::DoubleColumnReader(mut r), ColumnType::F64) => {
-                            let mut v = Vec::with_capacity(rows);
-                            read_values!(r, v, rows, path, optional, name);
-                            ColumnData::F64(v)
-                        }
-                        (ColumnReader::Int64ColumnReader(mut r), ColumnType::I64) => {
-                            let mut v = Vec::with_capacity(rows);
-                            read_values!(r, v, rows, path, optional, name);
-                            ColumnData::I64(v)
-                        }
-                        (ColumnReader::Int32ColumnReader(mut r), ColumnType::I32) => {
-                            let mut v = Vec::with_capacity(rows);
-                            read_values!(r, v, rows, path, optional, name);
-                            ColumnData::I32(v)
-                        }
-                        (ColumnReader::BoolColumnReader(mut r), ColumnType::Bool) => {
-                            let mut v = Vec::with_capacity(rows);
-                            read_values!(r, v, rows, path, optional, name);
-                            ColumnData::Bool(v)
-                        }
-                        (ColumnReader::ByteArrayColumnReader(mut r), ColumnType::Str) => {
-                            let mut v: Vec<ByteArray> = Vec::with_capacity(rows);
-                            read_values!(r, v, rows, path, optional, name);
-                            ColumnData::Str(
-                                v.iter()
-                                    .map(|b| String::from_utf8_lossy(b.data()).into_owned())
-                                    .collect(),
-                            )
-                        }
-                        _ => return Err(wrong()),
-                    };
-                    if data.len() != rows {
-                        return Err(DatasetError::Format {
-                            path: path.to_owned(),
-                            message: format!(
-                                "column '{name}' of row group {g} has {} values for {rows} rows: {} null or missing (every column needs a value in every row)",
-                                data.len(),
-                                rows.saturating_sub(data.len())
-                            ),
-                        });
-                    }
-                    columns.push(Column {
-                        name: name.clone(),
-                        data,
-                    });
-                }
-                each(Table { columns })?;
-            }
-            Ok(())
+            // The Parquet reader panics on some malformed files (found by fuzzing: negative
+            // column offsets, missing dictionaries, indices past a page): a file a user gives
+            // is an error naming it, never a crash.
+            let each = &mut each;
+            quiet_parquet_panics();
+            IN_PARQUET.with(|q| q.set(true));
+            let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                read_parquet(path, schema, each)
+            }));
+            IN_PARQUET.with(|q| q.set(false));
+            result.unwrap_or_else(|payload| {
+                let why = payload
+                    .downcast_ref::<&str>()
+                    .map(|s| s.to_string())
+                    .or_else(|| payload.downcast_ref::<String>().cloned())
+                    .unwrap_or_else(|| "unknown".into());
+                Err(DatasetError::Format {
+                    path: path.to_owned(),
+                    message: format!("malformed Parquet file (the reader failed: {why})"),
+                })
+            })
         }
         Format::Csv => {
             let file = File::open(path).map_err(io(path))?;

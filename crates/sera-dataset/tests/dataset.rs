@@ -433,3 +433,36 @@ fn a_parquet_column_with_nulls_is_named() {
         &[1.0, 2.0, 3.0]
     );
 }
+
+/// Found by fuzzing (`fuzz/regressions/dataset-parquet/`): Parquet files on which the
+/// Parquet reader itself panics are an error naming the file.
+#[test]
+fn parquet_files_the_reader_chokes_on_are_errors() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fuzz/regressions/dataset-parquet");
+    let meta: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(
+            Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("../../fuzz/fixtures/data-parquet/meta.json"),
+        )
+        .unwrap(),
+    )
+    .unwrap();
+    let columns: Vec<(String, sera_dataset::ColumnType)> =
+        serde_json::from_value(meta["columns"].clone()).unwrap();
+    let mut n = 0;
+    for f in std::fs::read_dir(&dir).unwrap() {
+        let p = f.unwrap().path();
+        if p.extension().is_some_and(|x| x == "txt") {
+            continue;
+        }
+        let e = read_table(&p, Format::Parquet, &columns)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains(p.file_name().unwrap().to_str().unwrap()) && e.contains("arquet"),
+            "{e}"
+        );
+        n += 1;
+    }
+    assert!(n >= 4, "{n} regression files");
+}
