@@ -60,7 +60,9 @@ const TREE: &str = r#"<?xml version="1.0"?>
 "#;
 
 fn load_tree() -> sera_robot::RobotModel {
-    let d = temp_dir("tree");
+    // One directory per test thread: two tests writing one file raced (CI saw "no triangles").
+    let thread = format!("{:?}", std::thread::current().id()).replace(['(', ')'], "");
+    let d = temp_dir(&format!("tree-{thread}"));
     std::fs::write(
         d.join("my_pkg/meshes/tri.obj"),
         "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\nf 1 2 4\nf 1 3 4\nf 2 3 4\n",
