@@ -580,6 +580,78 @@ fn generate<'py>(
     to_py(py, &v)
 }
 
+/// Closed-loop episodes of one method against arm_1 in sera's simulator (what `sera run`
+/// runs): seeds `seed … seed + episodes - 1` of `mode` ("a" | "b") and `behaviour`
+/// ("scripted" | "random" | "adversarial" | "still"); returns one record per episode (the
+/// fields of `sera run --json`'s `episodes_detail`). The GIL is released while they run.
+#[pyfunction]
+#[pyo3(signature = (model, graph, mode="a", behaviour="scripted", seed=0, episodes=1, method="sera", sera_graph=None, certify=false, time_limit=20.0, threads=None))]
+#[allow(clippy::too_many_arguments)]
+fn run_episodes<'py>(
+    py: Python<'py>,
+    model: &str,
+    graph: &str,
+    mode: &str,
+    behaviour: &str,
+    seed: u64,
+    episodes: u64,
+    method: &str,
+    sera_graph: Option<&str>,
+    certify: bool,
+    time_limit: f64,
+    threads: Option<usize>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let bad = |m: String| PyValueError::new_err(m);
+    let mode = match mode {
+        "a" | "A" => sera_sim::Mode::A,
+        "b" | "B" => sera_sim::Mode::B,
+        m => return Err(bad(format!("mode '{m}': a or b"))),
+    };
+    let behaviour = match behaviour {
+        "scripted" => sera_sim::Behaviour::Scripted,
+        "random" => sera_sim::Behaviour::Random,
+        "adversarial" => sera_sim::Behaviour::Adversarial,
+        "still" => sera_sim::Behaviour::Still,
+        b => {
+            return Err(bad(format!(
+                "behaviour '{b}': scripted, random, adversarial or still"
+            )))
+        }
+    };
+    let method = sera_bench::Method::parse(method).map_err(|e| py_err(&e))?;
+    let inputs = sera_pipeline::inputs::InputRequest {
+        graph: Some(graph.into()),
+        sera_graph: sera_graph.map(Into::into),
+        ..sera_pipeline::inputs::InputRequest::new(model.into())
+    };
+    let loaded = sera_pipeline::inputs::load(&inputs, &[method], seed, &sera_pipeline::Silent)
+        .map_err(|e| py_err(&e))?;
+    let req = sera_pipeline::episodes::RunRequest {
+        loaded: &loaded,
+        exp: sera_bench::Experiment {
+            methods: vec![method],
+            modes: vec![mode],
+            behaviours: vec![behaviour],
+            first_seed: seed,
+            trials: episodes,
+            time_limit_s: time_limit,
+            certify,
+            omniscient: Default::default(),
+            log_every: 10,
+            shard: sera_bench::Shard::ALL,
+            faults: sera_sim::SensorFaults::None,
+        },
+        out: None,
+        plots: 0,
+        threads,
+    };
+    let ran = py
+        .allow_threads(|| sera_pipeline::episodes::run(&req, &sera_pipeline::Silent))
+        .map_err(|e| py_err(&e))?;
+    let v = serde_json::to_value(&ran.episodes).map_err(|e| bad(e.to_string()))?;
+    to_py(py, &v)
+}
+
 /// The native module.
 #[pymodule]
 fn _sera(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -588,6 +660,7 @@ fn _sera(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Roadmap>()?;
     m.add_class::<Controller>()?;
     m.add_function(wrap_pyfunction!(generate, m)?)?;
+    m.add_function(wrap_pyfunction!(run_episodes, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

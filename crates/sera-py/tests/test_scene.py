@@ -185,3 +185,16 @@ def test_generate_writes_the_clis_bytes(tmp_path):
     assert (ours / "samples.csv").read_bytes() == (theirs / "samples.csv").read_bytes()
     with pytest.raises(ValueError, match="samples"):
         sera.generate("builtin:dual_manipulator_h", 0, str(tmp_path / "zero"))
+
+
+def test_run_episodes_is_sera_run(tmp_path):
+    model, graph = str(ROOT / "assets" / "demo" / "model"), str(ROOT / "assets" / "demo" / "graph")
+    ours = sera.run_episodes(model, graph, mode="b", behaviour="scripted", seed=1001, episodes=2)
+    theirs = cli("run", "--model", model, "--graph", graph, "--mode", "b", "--behaviour", "scripted",
+                 "--seed", "1001", "--episodes", "2", "--no-certify", "--json")["episodes_detail"]
+    assert len(ours) == len(theirs) == 2
+    for a, b in zip(ours, theirs):
+        for k in ("seed", "outcome", "execution_s", "replans", "stops", "min_clearance_m", "targets_reached"):
+            assert a[k] == b[k], k
+    with pytest.raises(ValueError, match="mode 'c'"):
+        sera.run_episodes(model, graph, mode="c")

@@ -12,5 +12,22 @@ True
 """
 
 from ._sera import Controller, Model, Roadmap, Scene, __version__, generate
+from ._sera import run_episodes as _run_episodes
 
-__all__ = ["Scene", "Model", "Roadmap", "Controller", "generate", "__version__"]
+__all__ = ["Scene", "Model", "Roadmap", "Controller", "generate", "run_episodes", "__version__"]
+
+
+def run_episodes(model, graph, **kwargs):
+    """Closed-loop episodes in sera's simulator (what ``sera run`` runs): a list of episode
+    records, or a ``pandas.DataFrame`` of them when ``as_frame=True`` and pandas is installed.
+
+    Keywords: ``mode`` ("a" | "b"), ``behaviour``, ``seed``, ``episodes``, ``method``,
+    ``sera_graph``, ``certify``, ``time_limit``, ``threads``.
+    """
+    as_frame = kwargs.pop("as_frame", False)
+    records = _run_episodes(model, graph, **kwargs)
+    if as_frame:
+        import pandas
+
+        return pandas.DataFrame.from_records(records)
+    return records

@@ -88,3 +88,18 @@ def generate(
     scene: str, samples: int, out: str, seed: int = 0, csv: bool = False, threads: Optional[int] = None
 ) -> Dict[str, Any]:
     """What ``sera generate`` writes into ``out``; returns its ``meta.json``."""
+
+def run_episodes(
+    model: str,
+    graph: str,
+    mode: str = "a",
+    behaviour: str = "scripted",
+    seed: int = 0,
+    episodes: int = 1,
+    method: str = "sera",
+    sera_graph: Optional[str] = None,
+    certify: bool = False,
+    time_limit: float = 20.0,
+    threads: Optional[int] = None,
+) -> List[Dict[str, Any]]:
+    """Episode records, the fields of ``sera run --json``'s ``episodes_detail``."""
