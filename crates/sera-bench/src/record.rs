@@ -113,19 +113,8 @@ pub fn write_episode(
     let mut episode = serde_json::json!({"scenario": sc, "result": r, "record": e});
     let timing = split_wall_clock(&mut episode);
     // Each file whole or not at all: written beside its name, then renamed over it.
-    let write = |name: String, text: String| {
-        let path = dir.join(&name);
-        let tmp = dir.join(format!("{name}.tmp"));
-        let file = |e: std::io::Error| BenchError::File {
-            path: path.clone(),
-            message: e.to_string(),
-        };
-        std::fs::write(&tmp, text).map_err(|e| {
-            let _ = std::fs::remove_file(&tmp);
-            file(e)
-        })?;
-        std::fs::rename(&tmp, &path).map_err(file)
-    };
+    let write =
+        |name: String, text: String| crate::table::write_atomic(&dir.join(name), text.as_bytes());
     let json = |v: &Value| serde_json::to_string(v).unwrap_or_default();
     write(format!("episode_{seed}.json"), json(&episode))?;
     write(format!("episode_{seed}.timing.json"), json(&timing))?;

@@ -405,7 +405,7 @@ pub fn run(
     progress: ProgressFn,
     on_episode: EpisodeFn,
 ) -> Result<Vec<Episode>, BenchError> {
-    exp.validate()?;
+    // `draw` validates the experiment before anything runs.
     let drawn = draw(inputs.scene, exp, progress)?;
     run_drawn(inputs, exp, drawn, progress, on_episode)
 }

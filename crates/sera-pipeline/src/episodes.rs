@@ -11,7 +11,7 @@ use sera_sim::{EpisodeResult, Scenario};
 
 use crate::error::{create_dir, write_json, PipelineError, Result};
 use crate::progress::Progress;
-pub use sera_robot::chain;
+use sera_robot::chain;
 
 /// Runs `exp` on `loaded` (on the current rayon pool), reporting each stage's progress;
 /// `on_episode` sees every finished episode (and may write its files).

@@ -549,7 +549,6 @@ fn generate<'py>(
     csv: bool,
     threads: Option<usize>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let loaded = sera_scene::Scene::load(scene).map_err(|e| py_err(&e))?;
     let spec = sera_dataset::DatasetSpec {
         samples,
         seed,
@@ -567,13 +566,9 @@ fn generate<'py>(
         command: vec!["python".into(), "sera.generate".into()],
         scene_spec: scene.into(),
     };
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads.unwrap_or(0))
-        .build()
-        .map_err(|e| PyValueError::new_err(e.to_string()))?;
     let meta = py
         .allow_threads(|| {
-            pool.install(|| sera_dataset::run::generate(&loaded, &spec, &opts, &|_, _| {}))
+            sera_pipeline::dataset::generate(&spec, &opts, threads, &sera_pipeline::Silent)
         })
         .map_err(|e| py_err(&e))?;
     let v = serde_json::to_value(&meta).map_err(|e| PyValueError::new_err(e.to_string()))?;
