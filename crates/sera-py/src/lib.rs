@@ -10,10 +10,13 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use rayon::prelude::*;
 use sera_robot::chain;
+use sera_robot::nalgebra;
 use sera_scene::{PairMask, QueryContext};
 
+mod episode;
+
 /// A library error as the Python exception a user expects.
-fn py_err(e: &(dyn std::error::Error + 'static)) -> PyErr {
+pub(crate) fn py_err(e: &(dyn std::error::Error + 'static)) -> PyErr {
     let mut cur: Option<&(dyn std::error::Error + 'static)> = Some(e);
     while let Some(c) = cur {
         if let Some(io) = c.downcast_ref::<std::io::Error>() {
@@ -31,18 +34,27 @@ fn py_err(e: &(dyn std::error::Error + 'static)) -> PyErr {
 }
 
 /// JSON (from serde) as Python objects, through the `json` module.
-fn to_py<'py>(py: Python<'py>, v: &serde_json::Value) -> PyResult<Bound<'py, PyAny>> {
+pub(crate) fn to_py<'py>(py: Python<'py>, v: &serde_json::Value) -> PyResult<Bound<'py, PyAny>> {
     let json = py.import("json")?;
     json.call_method1("loads", (v.to_string(),))
 }
 
 /// Two arms on a table: kinematics, collision and clearance.
 #[pyclass(module = "sera._sera", frozen)]
-struct Scene {
-    inner: sera_scene::Scene,
+pub(crate) struct Scene {
+    pub(crate) inner: sera_scene::Scene,
 }
 
 impl Scene {
+    fn arm(&self, arm: usize) -> PyResult<&sera_scene::Arm> {
+        self.inner.arms.get(arm).ok_or_else(|| {
+            PyValueError::new_err(format!(
+                "arm {arm}: the scene has {} arms",
+                self.inner.arms.len()
+            ))
+        })
+    }
+
     fn dofs(&self) -> Vec<usize> {
         self.inner.arms.iter().map(|a| a.robot.dof()).collect()
     }
@@ -199,6 +211,67 @@ impl Scene {
                 .collect()
         });
         Ok(Array1::from(out).into_pyarray(py))
+    }
+
+    /// The world pose of arm `arm`'s root link (4×4), where another simulator places the
+    /// arm's URDF.
+    fn base<'py>(&self, py: Python<'py>, arm: usize) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let a = self.arm(arm)?;
+        Ok(matrix(&a.world_from_base).into_pyarray(py))
+    }
+
+    /// Arm `arm`'s joint limits (rad): (lower, upper).
+    #[allow(clippy::type_complexity)]
+    fn joint_limits<'py>(
+        &self,
+        py: Python<'py>,
+        arm: usize,
+    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
+        let r = &self.arm(arm)?.robot;
+        let lim = |f: fn(&sera_robot::JointLimits) -> f64| -> Vec<f64> {
+            r.dof_joints
+                .iter()
+                .map(|j| f(&r.joints[j.0].limits))
+                .collect()
+        };
+        Ok((
+            Array1::from(lim(|l| l.lower)).into_pyarray(py),
+            Array1::from(lim(|l| l.upper)).into_pyarray(py),
+        ))
+    }
+
+    /// Arm `arm`'s joint names, in the order of its joint vector.
+    fn joint_names(&self, arm: usize) -> PyResult<Vec<String>> {
+        let r = &self.arm(arm)?.robot;
+        Ok(r.dof_joints
+            .iter()
+            .map(|j| r.joints[j.0].name.clone())
+            .collect())
+    }
+
+    /// Arm `arm`'s end-effector link (the one targets are for).
+    fn end_link(&self, arm: usize) -> PyResult<String> {
+        let a = self.arm(arm)?;
+        Ok(a.robot.links[a.end_link.0].name.clone())
+    }
+
+    /// The static boxes (the table): a list of (name, full sizes, world pose 4×4).
+    #[allow(clippy::type_complexity)]
+    fn boxes<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> Vec<(String, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>)> {
+        self.inner
+            .statics
+            .iter()
+            .map(|b| {
+                (
+                    b.name.clone(),
+                    Array1::from(b.size.as_slice().to_vec()).into_pyarray(py),
+                    matrix(&b.world_from_box).into_pyarray(py),
+                )
+            })
+            .collect()
     }
 
     fn __repr__(&self) -> String {
@@ -380,6 +453,41 @@ impl Roadmap {
     }
 }
 
+/// A sensor kind's model: "ultrasonic" (the paper's) or "tof".
+pub(crate) fn sensor_model(kind: &str) -> PyResult<sera_sensors::Sensor> {
+    match kind {
+        "ultrasonic" => Ok(std::sync::Arc::new(sera_sensors::UltrasonicModel::default())),
+        "tof" => Ok(std::sync::Arc::new(sera_sensors::TofModel::default())),
+        other => Err(PyValueError::new_err(format!(
+            "sensor '{other}': one of ultrasonic, tof"
+        ))),
+    }
+}
+
+/// A sensor model's parameters as a dict (see `Controller.sensor_model`).
+pub(crate) fn model_dict<'py>(
+    py: Python<'py>,
+    m: &sera_sensors::Sensor,
+) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("kind", m.kind())?;
+    d.set_item("period_s", m.period_s())?;
+    d.set_item("half_angle_rad", m.half_angle_rad())?;
+    d.set_item("min_range_m", m.min_range_m())?;
+    d.set_item("max_range_m", m.max_range_m())?;
+    d.set_item("noise_sigma_m", m.noise_sigma_m())?;
+    let b = m.bundle();
+    let a = Array2::from_shape_fn((b.len(), 3), |(k, i)| b[k][i]);
+    d.set_item("bundle", a.into_pyarray(py))?;
+    Ok(d)
+}
+
+/// A pose as a 4×4 array.
+fn matrix(p: &nalgebra::Isometry3<f64>) -> Array2<f64> {
+    let m = p.to_homogeneous();
+    Array2::from_shape_fn((4, 4), |(i, j)| m[(i, j)])
+}
+
 /// SERA's controller, for a loop of the user's own (another simulator, a real robot): each
 /// control cycle, the arm's joints, its target and the sensors' new ranges in, the next
 /// setpoint out. The sensors are those of a sensors file (`sera place-sensors`) or one per
@@ -389,7 +497,9 @@ struct Controller {
     // Declared first, dropped first: it borrows `roadmap`.
     inner: sera_sim::SeraController<'static>,
     roadmap: std::sync::Arc<sera_graph::Roadmap>,
-    sensors: usize,
+    sites: Vec<sera_sensors::SensorSite>,
+    model: sera_sensors::Sensor,
+    arm: sera_scene::Arm,
     dof: usize,
 }
 
@@ -406,15 +516,7 @@ impl Controller {
         sensor: &str,
         settings: Option<&str>,
     ) -> PyResult<Self> {
-        let model: sera_sensors::Sensor = match sensor {
-            "ultrasonic" => std::sync::Arc::new(sera_sensors::UltrasonicModel::default()),
-            "tof" => std::sync::Arc::new(sera_sensors::TofModel::default()),
-            other => {
-                return Err(PyValueError::new_err(format!(
-                    "sensor '{other}': one of ultrasonic, tof"
-                )))
-            }
-        };
+        let model = sensor_model(sensor)?;
         let sites =
             sera_bench::load::sites(&scene.inner, sensors.map(std::path::Path::new), "faces")
                 .map_err(|e| py_err(&e))?;
@@ -428,14 +530,22 @@ impl Controller {
         // SAFETY: the roadmap lives on the heap behind `shared`, which this struct keeps
         // and never replaces; `inner` is declared before it and so dropped before it.
         let borrowed: &'static sera_graph::Roadmap = unsafe { &*std::sync::Arc::as_ptr(&shared) };
-        let n = sites.len();
-        let dof = scene.inner.arms[roadmap.roadmap.arm].robot.dof();
-        let inner = sera_sim::SeraController::new(&scene.inner, borrowed, sites, model, settings)
-            .map_err(|e| py_err(&e))?;
+        let arm = scene.arm(roadmap.roadmap.arm)?.clone();
+        let dof = arm.robot.dof();
+        let inner = sera_sim::SeraController::new(
+            &scene.inner,
+            borrowed,
+            sites.clone(),
+            model.clone(),
+            settings,
+        )
+        .map_err(|e| py_err(&e))?;
         Ok(Self {
             inner,
             roadmap: shared,
-            sensors: n,
+            sites,
+            model,
+            arm,
             dof,
         })
     }
@@ -443,13 +553,51 @@ impl Controller {
     /// How many sensors (the length of `ranges`).
     #[getter]
     fn sensors(&self) -> usize {
-        self.sensors
+        self.sites.len()
+    }
+
+    /// Each sensor's name (`arm_2/link3/+x@(…)`) and link, in the order of `ranges`.
+    fn sensor_names(&self) -> Vec<(String, String)> {
+        self.sites
+            .iter()
+            .map(|s| (s.name.clone(), self.arm.robot.links[s.link.0].name.clone()))
+            .collect()
+    }
+
+    /// Each sensor's pose in the world with arm_2 at `q` (N, 4, 4): origin on its link's
+    /// face, boresight along the frame's x axis — where another simulator casts its rays.
+    fn sensor_frames<'py>(
+        &self,
+        py: Python<'py>,
+        q: PyReadonlyArray1<'_, f64>,
+    ) -> PyResult<Bound<'py, numpy::PyArray3<f64>>> {
+        let q = episode::joints("q", q.as_slice()?, self.dof)?;
+        let poses = self.arm.robot.fk(&q).map_err(|e| py_err(&e))?;
+        let frames: Vec<nalgebra::Matrix4<f64>> = self
+            .sites
+            .iter()
+            .map(|s| {
+                (self.arm.world_from_base * poses[s.link.0] * s.link_from_sensor).to_homogeneous()
+            })
+            .collect();
+        let a = numpy::ndarray::Array3::from_shape_fn((frames.len(), 4, 4), |(k, i, j)| {
+            frames[k][(i, j)]
+        });
+        Ok(a.into_pyarray(py))
+    }
+
+    /// The sensor model's parameters (`kind`, `period_s`, `half_angle_rad`, `min_range_m`,
+    /// `max_range_m`, `noise_sigma_m`, and `bundle`: the ray directions sera casts in the
+    /// sensor frame, (K, 3)).
+    fn sensor_model<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        model_dict(py, &self.model)
     }
 
     /// The next setpoint (joint vector) at time `t` (s) from joints `q` toward `target`
     /// (the `target_index`-th of the task); `ranges`: this cycle's new readings, one per
     /// sensor (m; NaN = no echo), or `None` when no sensor read in this cycle.
-    #[pyo3(signature = (t, q, target, target_index=0, ranges=None))]
+    #[pyo3(signature = (t, q, target, target_index=0, ranges=None, read=None))]
+    #[allow(clippy::too_many_arguments)]
     fn step<'py>(
         &mut self,
         py: Python<'py>,
@@ -458,50 +606,71 @@ impl Controller {
         target: PyReadonlyArray1<'_, f64>,
         target_index: usize,
         ranges: Option<PyReadonlyArray1<'_, f64>>,
+        read: Option<PyReadonlyArray1<'_, i64>>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let (q, target) = (q.as_slice()?.to_vec(), target.as_slice()?.to_vec());
-        for (name, v) in [("q", &q), ("target", &target)] {
-            if v.len() != self.dof || v.iter().any(|x| !x.is_finite()) {
-                return Err(PyValueError::new_err(format!(
-                    "{name}: expected {} finite joint values, got {v:?}",
-                    self.dof
-                )));
-            }
-        }
+        let q = episode::joints("q", q.as_slice()?, self.dof)?;
+        let target = episode::joints("target", target.as_slice()?, self.dof)?;
         if !t.is_finite() {
             return Err(PyValueError::new_err(format!("t = {t}: not a finite time")));
         }
-        let mut readings = Vec::new();
-        if let Some(r) = ranges {
-            let r = r.as_slice()?;
-            if r.len() != self.sensors {
-                return Err(PyValueError::new_err(format!(
-                    "ranges: expected {} (one per sensor), got {}",
-                    self.sensors,
-                    r.len()
-                )));
-            }
-            for (i, &x) in r.iter().enumerate() {
-                if x.is_nan() {
-                    readings.push(sera_sensors::Reading {
-                        sensor: i,
-                        time_s: t,
-                        range_m: None,
-                        status: sera_sensors::Status::NoEcho,
-                    });
-                } else if x.is_finite() && x >= 0.0 {
-                    readings.push(sera_sensors::Reading {
-                        sensor: i,
-                        time_s: t,
-                        range_m: Some(x),
-                        status: sera_sensors::Status::Echo,
-                    });
-                } else {
+        let n = self.sites.len();
+        let ranges: Vec<f64> = match &ranges {
+            Some(r) => r.as_slice()?.to_vec(),
+            None => Vec::new(),
+        };
+        let which: Vec<usize> = match &read {
+            Some(idx) => {
+                let idx = idx.as_slice()?;
+                if idx.len() != ranges.len() {
                     return Err(PyValueError::new_err(format!(
-                        "ranges[{i}] = {x}: a range is >= 0 m, or NaN for no echo"
+                        "read: {} sensor indices for {} ranges",
+                        idx.len(),
+                        ranges.len()
                     )));
                 }
+                let mut w = Vec::with_capacity(idx.len());
+                for (k, &i) in idx.iter().enumerate() {
+                    match usize::try_from(i) {
+                        Ok(i) if i < n => w.push(i),
+                        _ => {
+                            return Err(PyValueError::new_err(format!(
+                                "read[{k}] = {i}: a sensor index in 0..{n}"
+                            )))
+                        }
+                    }
+                }
+                w
             }
+            None if ranges.is_empty() => Vec::new(),
+            None if ranges.len() == n => (0..n).collect(),
+            None => {
+                return Err(PyValueError::new_err(format!(
+                    "ranges: expected {n} (one per sensor), got {} (or give `read`)",
+                    ranges.len()
+                )))
+            }
+        };
+        let min_range = self.model.min_range_m();
+        let mut readings = Vec::with_capacity(which.len());
+        for (k, (&i, &x)) in which.iter().zip(&ranges).enumerate() {
+            let (range_m, status) = if x.is_nan() {
+                (None, sera_sensors::Status::NoEcho)
+            } else if x.is_finite() && x >= min_range {
+                (Some(x), sera_sensors::Status::Echo)
+            } else if x.is_finite() && x >= 0.0 {
+                (None, sera_sensors::Status::BelowMinRange)
+            } else {
+                return Err(PyValueError::new_err(format!(
+                    "ranges[{k}] = {x}: a range is >= 0 m (below {min_range} m: something \
+                     inside the blind zone), or NaN for no echo"
+                )));
+            };
+            readings.push(sera_sensors::Reading {
+                sensor: i,
+                time_s: t,
+                range_m,
+                status,
+            });
         }
         let obs = sera_sim::Observation {
             t,
@@ -530,6 +699,8 @@ impl Controller {
         d.set_item("evading", t.evading)?;
         d.set_item("replans", s.replans)?;
         d.set_item("stops", s.stops)?;
+        d.set_item("evasions", s.evasions)?;
+        d.set_item("compute_s", s.plan_ns as f64 / 1e9)?;
         d.set_item("obstacles", self.inner.obstacles().len())?;
         d.set_item("roadmap_nodes", self.roadmap.nodes.len())?;
         Ok(d)
@@ -597,22 +768,7 @@ fn run_episodes<'py>(
     threads: Option<usize>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let bad = |m: String| PyValueError::new_err(m);
-    let mode = match mode {
-        "a" | "A" => sera_sim::Mode::A,
-        "b" | "B" => sera_sim::Mode::B,
-        m => return Err(bad(format!("mode '{m}': a or b"))),
-    };
-    let behaviour = match behaviour {
-        "scripted" => sera_sim::Behaviour::Scripted,
-        "random" => sera_sim::Behaviour::Random,
-        "adversarial" => sera_sim::Behaviour::Adversarial,
-        "still" => sera_sim::Behaviour::Still,
-        b => {
-            return Err(bad(format!(
-                "behaviour '{b}': scripted, random, adversarial or still"
-            )))
-        }
-    };
+    let (mode, behaviour) = (episode::mode(mode)?, episode::behaviour(behaviour)?);
     let method = sera_bench::Method::parse(method).map_err(|e| py_err(&e))?;
     let inputs = sera_pipeline::inputs::InputRequest {
         graph: Some(graph.into()),
@@ -656,6 +812,10 @@ fn _sera(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Controller>()?;
     m.add_function(wrap_pyfunction!(generate, m)?)?;
     m.add_function(wrap_pyfunction!(run_episodes, m)?)?;
+    m.add_class::<episode::Scenario>()?;
+    m.add_class::<episode::Arm1>()?;
+    m.add_class::<episode::Sensors>()?;
+    m.add_function(wrap_pyfunction!(episode::move_toward, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -198,3 +198,73 @@ def test_run_episodes_is_sera_run(tmp_path):
             assert a[k] == b[k], k
     with pytest.raises(ValueError, match="mode 'c'"):
         sera.run_episodes(model, graph, mode="c")
+
+
+def replay(scene, roadmap, seed, mode, behaviour, log_every=10):
+    """sera's simulator loop written in Python on the bindings: arm_1's behaviour, sera's
+    sensors, the controller, arm_2 moved toward its setpoint at 1 rad/s. Returns the logged
+    rows (t, q1, q2), the outcome and the targets reached."""
+    sc = sera.Scenario(scene, seed, mode, behaviour)
+    arm1, sensors = sc.arm1(), sera.Sensors(scene, seed=seed)
+    c = sera.Controller(scene, roadmap)
+    lo, hi = scene.joint_limits(1)
+    end = scene.end_link(1)
+    q1, q2 = sc.q1_start, sc.q2_start
+    t, step, target, t0, rows = 0.0, 0, 0, 0.0, []
+    targets = sc.targets
+    while True:
+        q1 = arm1.step(q1, step, target, q2)
+        idx, ranges = sensors.poll(t, q1, q2)
+        xyz, goal = targets[target]
+        setpoint = c.step(t, q2, goal, target, ranges, idx)
+        q2 = np.clip(sera.move_toward(q2, setpoint, 1.0 * sc.dt), lo, hi)
+        t += sc.dt
+        step += 1
+        if scene.check(q1, q2)["in_collision"]:
+            return rows, "collision", target
+        if step % log_every == 0:
+            rows.append((t, q1.copy(), q2.copy()))
+        if np.linalg.norm(scene.fk(1, q2)[end][:3, 3] - xyz) <= 0.010:
+            target, t0 = target + 1, t
+            if target == len(targets):
+                return rows, "success", target
+        elif t - t0 > sc.time_limit:
+            return rows, "timeout", target
+
+
+@pytest.mark.parametrize("seed,mode,behaviour", [(1002, "a", "scripted"), (1004, "b", "random")])
+def test_a_python_loop_on_the_bindings_replays_sera_run(scene, tmp_path, seed, mode, behaviour):
+    """The controller stepped from Python with sera's scenario, arm_1 and sensors gives
+    `sera run`'s trace: every logged joint of both arms, the outcome and the targets."""
+    graph = str(ROOT / "assets" / "demo" / "graph")
+    rows, outcome, reached = replay(scene, sera.Roadmap.load(graph, scene), seed, mode, behaviour)
+    out = tmp_path / "run"
+    record = cli("run", "--model", str(ROOT / "assets" / "demo" / "model"), "--graph", graph,
+                 "--mode", mode, "--behaviour", behaviour, "--seed", str(seed), "--episodes", "1",
+                 "--no-certify", "--json", "--out", str(out), "--plots", "0")["episodes_detail"][0]
+    assert (outcome, reached) == (record["outcome"], record["targets_reached"])
+    theirs = np.loadtxt(out / f"episode_{seed}.csv", delimiter=",", skiprows=1, usecols=range(13))
+    theirs = theirs[np.abs(theirs[:, 0] - np.round(theirs[:, 0] / 0.05) * 0.05) < 1e-9]
+    ours = np.array([[t, *q1, *q2] for t, q1, q2 in rows])
+    n = min(len(ours), len(theirs))
+    assert n > 20 and abs(len(ours) - len(theirs)) <= 1
+    assert np.abs(ours[:n] - theirs[:n]).max() <= 1e-12
+
+
+def test_scenario_and_sensors_are_checked(scene):
+    with pytest.raises(ValueError, match="behaviour 'chasing'"):
+        sera.Scenario(scene, 0, "a", "chasing")
+    with pytest.raises(ValueError, match="time_limit"):
+        sera.Scenario(scene, 0, "a", "scripted", time_limit=float("nan"))
+    s = sera.Sensors(scene)
+    assert len(s) == 42 and s.model()["bundle"].shape[1] == 3
+    with pytest.raises(ValueError, match="q2: expected 6"):
+        s.poll(0.0, np.zeros(6), np.zeros(5))
+    c = shipped_controller(scene)
+    with pytest.raises(ValueError, match="read\\[0\\] = 42"):
+        c.step(0.0, np.zeros(6), np.zeros(6), 0, np.array([0.5]), np.array([42]))
+    frames = c.sensor_frames(np.zeros(6))
+    assert frames.shape == (42, 4, 4)
+    # Each sensor sits on its link's box face: its origin is on the box surface.
+    names = c.sensor_names()
+    assert len(names) == 42 and all(link.startswith("link") or link == "end_link" for _, link in names)

@@ -11,10 +11,33 @@ messages of the ``sera`` command line.
 True
 """
 
-from ._sera import Controller, Model, Roadmap, Scene, __version__, generate
+from ._sera import (
+    Arm1,
+    Controller,
+    Model,
+    Roadmap,
+    Scenario,
+    Scene,
+    Sensors,
+    __version__,
+    generate,
+    move_toward,
+)
 from ._sera import run_episodes as _run_episodes
 
-__all__ = ["Scene", "Model", "Roadmap", "Controller", "generate", "run_episodes", "__version__"]
+__all__ = [
+    "Scene",
+    "Model",
+    "Roadmap",
+    "Controller",
+    "Scenario",
+    "Arm1",
+    "Sensors",
+    "generate",
+    "move_toward",
+    "run_episodes",
+    "__version__",
+]
 
 
 def run_episodes(model, graph, **kwargs):
