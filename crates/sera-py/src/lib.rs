@@ -175,19 +175,22 @@ impl Scene {
         to_py(py, &report)
     }
 
-    /// Whether each row of `q` (N, dof1 + dof2) collides (any pair: arms, table, self), on
-    /// every core, without the GIL.
+    /// Whether each row of `q` (N, dof1 + dof2) collides (any pair: arms, table, self; with
+    /// `arms_only` the two arms' link pairs only), on every core, without the GIL.
+    #[pyo3(signature = (q, arms_only=false))]
     fn in_collision<'py>(
         &self,
         py: Python<'py>,
         q: PyReadonlyArray2<'_, f64>,
+        arms_only: bool,
     ) -> PyResult<Bound<'py, PyArray1<bool>>> {
         let rows = self.rows(&q)?;
+        let mask = if arms_only { PairMask::ARM_ARM } else { PairMask::ALL };
         let out: Vec<bool> = py.allow_threads(|| {
             rows.par_iter()
                 .map_init(
                     || QueryContext::new(&self.inner),
-                    |ctx, r| ctx.in_collision_with(&self.split(r), PairMask::ALL),
+                    |ctx, r| ctx.in_collision_with(&self.split(r), mask),
                 )
                 .collect()
         });
@@ -195,18 +198,21 @@ impl Scene {
     }
 
     /// The clearance (m, 0 when colliding) of each row of `q` (N, dof1 + dof2) over every
-    /// pair, on every core, without the GIL.
+    /// pair (with `arms_only` between the two arms), on every core, without the GIL.
+    #[pyo3(signature = (q, arms_only=false))]
     fn clearance<'py>(
         &self,
         py: Python<'py>,
         q: PyReadonlyArray2<'_, f64>,
+        arms_only: bool,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let rows = self.rows(&q)?;
+        let mask = if arms_only { PairMask::ARM_ARM } else { PairMask::ALL };
         let out: Vec<f64> = py.allow_threads(|| {
             rows.par_iter()
                 .map_init(
                     || QueryContext::new(&self.inner),
-                    |ctx, r| ctx.clearance_with(&self.split(r), PairMask::ALL).distance_m,
+                    |ctx, r| ctx.clearance_with(&self.split(r), mask).distance_m,
                 )
                 .collect()
         });

@@ -22,9 +22,9 @@ class Scene:
         """World pose (4×4) of every link of arm ``arm`` at ``q``."""
     def check(self, q1: npt.NDArray[np.float64], q2: npt.NDArray[np.float64]) -> Dict[str, Any]:
         """The fields of ``sera check --json``."""
-    def in_collision(self, q: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_]:
+    def in_collision(self, q: npt.NDArray[np.float64], arms_only: bool = False) -> npt.NDArray[np.bool_]:
         """Rows (N, dof1 + dof2) → (N,) collision flags, in parallel."""
-    def clearance(self, q: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    def clearance(self, q: npt.NDArray[np.float64], arms_only: bool = False) -> npt.NDArray[np.float64]:
         """Rows (N, dof1 + dof2) → (N,) clearances in metres (0 when colliding), in parallel."""
     def base(self, arm: int) -> npt.NDArray[np.float64]:
         """World pose (4×4) of arm ``arm``'s root link: where another simulator places its URDF."""
