@@ -68,20 +68,16 @@ pub struct FaultsArgs {
 }
 
 fn faults(a: &FaultsArgs) -> Result<()> {
-    use sera_sim::{Behaviour, Mode};
-    let exp = sera_bench::Experiment {
-        methods: a.methods.clone(),
-        modes: vec![Mode::A, Mode::B],
-        behaviours: a.behaviours.iter().map(|&b| Behaviour::from(b)).collect(),
-        first_seed: a.seed,
-        trials: a.trials,
-        time_limit_s: a.time_limit,
-        certify: true,
-        omniscient: sera_bench::OmniscientSettings::default(),
-        log_every: 10,
-        shard: sera_bench::Shard::ALL,
-        faults: sera_sim::SensorFaults::None,
-    };
+    let exp = sera_bench::Experiment::table1(
+        a.methods.clone(),
+        a.behaviours
+            .iter()
+            .map(|&b| sera_sim::Behaviour::from(b))
+            .collect(),
+        a.seed,
+        a.trials,
+        a.time_limit,
+    );
     exp.validate()?;
     let loaded = a.inputs.load(&a.model, &exp.methods, a.seed)?;
     let progress = sera_pipeline::Terminal::default();

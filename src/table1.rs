@@ -6,10 +6,10 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use sera_bench::{Experiment, Method, OmniscientSettings, Shard, Table1};
+use sera_bench::{Experiment, Method, Shard, Table1};
 use sera_pipeline::table1::{default_methods, TableSources};
 use sera_pipeline::Terminal;
-use sera_sim::{Behaviour, Mode};
+use sera_sim::Behaviour;
 
 use crate::run_cmd::BehaviourArg;
 
@@ -104,17 +104,14 @@ pub fn run(a: &Table1Args) -> Result<()> {
         first
     });
     let exp = Experiment {
-        methods,
-        modes: vec![Mode::A, Mode::B],
-        behaviours: a.behaviours.iter().map(|&b| Behaviour::from(b)).collect(),
-        first_seed: a.seed,
-        trials: a.trials,
-        time_limit_s: a.time_limit,
-        certify: true,
-        omniscient: OmniscientSettings::default(),
-        log_every: 10,
-        faults: sera_sim::SensorFaults::None,
         shard,
+        ..Experiment::table1(
+            methods,
+            a.behaviours.iter().map(|&b| Behaviour::from(b)).collect(),
+            a.seed,
+            a.trials,
+            a.time_limit,
+        )
     };
     let model = a
         .model

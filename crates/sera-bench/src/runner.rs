@@ -106,6 +106,32 @@ pub struct ScenarioKey {
 }
 
 impl Experiment {
+    /// Table 1's protocol (SPEC.md): `methods` on modes A and B of `behaviours`, seeds
+    /// `first_seed ..` (`trials` per mode and behaviour), every scenario certified, healthy
+    /// sensors, the whole range of seeds — what `sera bench table1`, `sera bench faults` and
+    /// `sera.table1` run.
+    pub fn table1(
+        methods: Vec<Method>,
+        behaviours: Vec<Behaviour>,
+        first_seed: u64,
+        trials: u64,
+        time_limit_s: f64,
+    ) -> Self {
+        Self {
+            methods,
+            modes: vec![Mode::A, Mode::B],
+            behaviours,
+            first_seed,
+            trials,
+            time_limit_s,
+            certify: true,
+            omniscient: OmniscientSettings::default(),
+            log_every: 10,
+            shard: Shard::ALL,
+            faults: SensorFaults::None,
+        }
+    }
+
     /// Checks what can be checked before anything runs: a positive, finite time limit, at
     /// least one method, mode, behaviour and trial, and seeds `first_seed .. first_seed +
     /// trials` that fit in a u64.

@@ -185,7 +185,11 @@ impl Scene {
         arms_only: bool,
     ) -> PyResult<Bound<'py, PyArray1<bool>>> {
         let rows = self.rows(&q)?;
-        let mask = if arms_only { PairMask::ARM_ARM } else { PairMask::ALL };
+        let mask = if arms_only {
+            PairMask::ARM_ARM
+        } else {
+            PairMask::ALL
+        };
         let out: Vec<bool> = py.allow_threads(|| {
             rows.par_iter()
                 .map_init(
@@ -207,7 +211,11 @@ impl Scene {
         arms_only: bool,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let rows = self.rows(&q)?;
-        let mask = if arms_only { PairMask::ARM_ARM } else { PairMask::ALL };
+        let mask = if arms_only {
+            PairMask::ARM_ARM
+        } else {
+            PairMask::ALL
+        };
         let out: Vec<f64> = py.allow_threads(|| {
             rows.par_iter()
                 .map_init(
@@ -809,6 +817,78 @@ fn run_episodes<'py>(
     to_py(py, &v)
 }
 
+/// Table 1 (what `sera bench table1` runs): `methods` (comma-separated; default: sera,
+/// sera-paper, drrt, mpnet when `mpnet` is given, sera-joint, omniscient) on modes A and B of
+/// `behaviours`, `trials` certified seeds per cell from `seed`. Returns the table as a dict
+/// (the fields of `table1.json`: `cells`, `certified`, `episodes`, … and `markdown`); with
+/// `out`, also writes `table1.json`, `table1.md` and its figures there. The GIL is released
+/// while it runs.
+#[pyfunction]
+#[pyo3(signature = (model, graph, sera_graph=None, mpnet=None, trials=100, seed=0, behaviours="scripted,random,adversarial", methods=None, time_limit=20.0, out=None, threads=None))]
+#[allow(clippy::too_many_arguments)]
+fn table1<'py>(
+    py: Python<'py>,
+    model: &str,
+    graph: &str,
+    sera_graph: Option<&str>,
+    mpnet: Option<&str>,
+    trials: u64,
+    seed: u64,
+    behaviours: &str,
+    methods: Option<&str>,
+    time_limit: f64,
+    out: Option<&str>,
+    threads: Option<usize>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let behaviours = behaviours
+        .split(',')
+        .map(|b| episode::behaviour(b.trim()))
+        .collect::<PyResult<Vec<_>>>()?;
+    let mut methods = match methods {
+        Some(m) => m
+            .split(',')
+            .map(|m| sera_bench::Method::parse(m.trim()).map_err(|e| py_err(&e)))
+            .collect::<PyResult<Vec<_>>>()?,
+        None => sera_pipeline::table1::default_methods(mpnet.is_some()),
+    };
+    let mut seen = Vec::new();
+    methods.retain(|m| {
+        let first = !seen.contains(m);
+        seen.push(*m);
+        first
+    });
+    let exp = sera_bench::Experiment::table1(methods, behaviours, seed, trials, time_limit);
+    exp.validate().map_err(|e| py_err(&e))?;
+    let inputs = sera_pipeline::inputs::InputRequest {
+        graph: Some(graph.into()),
+        sera_graph: sera_graph.map(Into::into),
+        mpnet: mpnet.map(Into::into),
+        ..sera_pipeline::inputs::InputRequest::new(model.into())
+    };
+    let sources = sera_pipeline::table1::TableSources {
+        model: Some(model.into()),
+        graph: Some(graph.into()),
+        sera_graph: sera_graph.map(Into::into),
+        mpnet: mpnet.map(Into::into),
+    };
+    let table = py
+        .allow_threads(
+            || -> Result<sera_bench::Table1, sera_pipeline::PipelineError> {
+                let silent = &sera_pipeline::Silent;
+                let loaded = sera_pipeline::inputs::load(&inputs, &exp.methods, seed, silent)?;
+                let t = sera_pipeline::table1::run(&loaded, exp, &sources, threads, silent)?;
+                if let Some(out) = out {
+                    sera_pipeline::table1::write(&t, std::path::Path::new(out))?;
+                }
+                Ok(t)
+            },
+        )
+        .map_err(|e| py_err(&e))?;
+    let mut v = serde_json::to_value(&table).map_err(|e| PyValueError::new_err(e.to_string()))?;
+    v["markdown"] = serde_json::Value::String(table.markdown());
+    to_py(py, &v)
+}
+
 /// The native module.
 #[pymodule]
 fn _sera(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -818,6 +898,7 @@ fn _sera(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Controller>()?;
     m.add_function(wrap_pyfunction!(generate, m)?)?;
     m.add_function(wrap_pyfunction!(run_episodes, m)?)?;
+    m.add_function(wrap_pyfunction!(table1, m)?)?;
     m.add_class::<episode::Scenario>()?;
     m.add_class::<episode::Arm1>()?;
     m.add_class::<episode::Sensors>()?;

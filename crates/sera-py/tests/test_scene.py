@@ -268,3 +268,25 @@ def test_scenario_and_sensors_are_checked(scene):
     # Each sensor sits on its link's box face: its origin is on the box surface.
     names = c.sensor_names()
     assert len(names) == 42 and all(link.startswith("link") or link == "end_link" for _, link in names)
+
+
+def test_table1_is_sera_bench_table1(tmp_path):
+    """sera.table1 runs `sera bench table1`'s experiment: the same cells and episodes."""
+    model, graph = str(ROOT / "assets" / "demo" / "model"), str(ROOT / "assets" / "demo" / "graph")
+    ours = sera.table1(model, graph, trials=2, seed=1000, behaviours="scripted",
+                       methods="sera,omniscient", out=str(tmp_path / "py"))
+    subprocess.run([SERA, "bench", "table1", "--model", model, "--graph", graph, "--trials", "2",
+                    "--seed", "1000", "--behaviours", "scripted", "--methods", "sera,omniscient",
+                    "--out", str(tmp_path / "cli")], check=True, capture_output=True)
+    theirs = json.loads((tmp_path / "cli" / "table1.json").read_text())
+    assert (tmp_path / "py" / "table1.md").exists() and "| A | scripted |" in ours["markdown"]
+    key = lambda e: (e["method"], e["mode"], e["seed"])  # noqa: E731
+    a, b = sorted(ours["episodes"], key=key), sorted(theirs["episodes"], key=key)
+    assert len(a) == len(b) == 8
+    for x, y in zip(a, b):
+        for k in ("outcome", "certified", "t_star_s", "execution_s", "targets_reached", "min_clearance_m"):
+            assert x[k] == y[k], (k, x, y)
+    with pytest.raises(ValueError, match="behaviour 'x'"):
+        sera.table1(model, graph, behaviours="scripted,x")
+    with pytest.raises(ValueError, match="trial"):
+        sera.table1(model, graph, trials=0)

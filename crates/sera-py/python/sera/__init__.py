@@ -24,6 +24,7 @@ from ._sera import (
     move_toward,
 )
 from ._sera import run_episodes as _run_episodes
+from ._sera import table1 as _table1
 
 __all__ = [
     "Scene",
@@ -36,6 +37,7 @@ __all__ = [
     "generate",
     "move_toward",
     "run_episodes",
+    "table1",
     "__version__",
 ]
 
@@ -54,3 +56,21 @@ def run_episodes(model, graph, **kwargs):
 
         return pandas.DataFrame.from_records(records)
     return records
+
+
+def table1(model, graph, **kwargs):
+    """Table 1 as ``sera bench table1`` runs it: a dict with the fields of ``table1.json``
+    (``cells``, ``certified``, ``episodes``, ``configuration``, …) and ``markdown``; with
+    ``as_frame=True`` (pandas installed) a ``pandas.DataFrame`` of its cells instead.
+
+    Keywords: ``sera_graph``, ``mpnet``, ``trials``, ``seed``, ``behaviours``
+    ("scripted,random,adversarial"), ``methods`` (comma-separated), ``time_limit``, ``out``
+    (also write ``table1.json``, ``table1.md`` and the figures there), ``threads``.
+    """
+    as_frame = kwargs.pop("as_frame", False)
+    table = _table1(model, graph, **kwargs)
+    if as_frame:
+        import pandas
+
+        return pandas.json_normalize(table["cells"])
+    return table

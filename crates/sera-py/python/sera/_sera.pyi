@@ -180,3 +180,18 @@ def run_episodes(
     threads: Optional[int] = None,
 ) -> List[Dict[str, Any]]:
     """Episode records, the fields of ``sera run --json``'s ``episodes_detail``."""
+
+def table1(
+    model: str,
+    graph: str,
+    sera_graph: Optional[str] = None,
+    mpnet: Optional[str] = None,
+    trials: int = 100,
+    seed: int = 0,
+    behaviours: str = "scripted,random,adversarial",
+    methods: Optional[str] = None,
+    time_limit: float = 20.0,
+    out: Optional[str] = None,
+    threads: Optional[int] = None,
+) -> Dict[str, Any]:
+    """The fields of ``table1.json`` and ``markdown``; ``out``: also write the table's files."""
