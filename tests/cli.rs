@@ -658,3 +658,85 @@ fn the_fault_campaign_runs_table1s_scenarios_under_every_condition() {
         );
     }
 }
+
+/// Issue 15 (checked sizes): sizes that no machine can hold — a roadmap of 10^12 samples or
+/// neighbours (an allocation abort before), MPNet demonstrations whose seeds pass u64::MAX
+/// (an empty range), a latent map of 10^10 × 10^10 points — are refused with the flag, the
+/// value and the allowed range (exit 2), before anything is allocated.
+#[test]
+fn sizes_past_what_fits_are_refused_not_aborted() {
+    let model = "assets/demo/model";
+    let out = temp_dir("sizes").display().to_string();
+    fails_with(
+        &[
+            "build-graph",
+            "--model",
+            model,
+            "--samples",
+            "1000000000000",
+            "--out",
+            &out,
+        ],
+        &["samples = 1000000000000", "at most 10000000"],
+    );
+    fails_with(
+        &[
+            "build-graph",
+            "--model",
+            model,
+            "--k",
+            "100000000000",
+            "--out",
+            &out,
+        ],
+        &["k = 100000000000", "at most 1000"],
+    );
+    fails_with(
+        &[
+            "build-graph",
+            "--model",
+            model,
+            "--decoded",
+            "100000000000",
+            "--out",
+            &out,
+        ],
+        &["--decoded 100000000000", "at most"],
+    );
+    fails_with(
+        &[
+            "train-mpnet",
+            "--seed",
+            "18446744073709551615",
+            "--demos",
+            "50",
+            "--out",
+            &out,
+        ],
+        &["--demos 50", "fit in a u64"],
+    );
+    fails_with(
+        &[
+            "train-mpnet",
+            "--demos",
+            "50",
+            "--epochs",
+            "0",
+            "--out",
+            &out,
+        ],
+        &["--epochs 0"],
+    );
+    fails_with(
+        &[
+            "evaluate-vae",
+            "--model",
+            model,
+            "--data",
+            &out,
+            "--grid",
+            "10000000000",
+        ],
+        &["--grid 10000000000", "1 to 4096"],
+    );
+}

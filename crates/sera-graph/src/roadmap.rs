@@ -77,6 +77,11 @@ pub struct BuildSettings {
     pub latent_box: Option<[f64; 4]>,
 }
 
+/// The most latent samples a build may start from.
+pub const MAX_SAMPLES: usize = 10_000_000;
+/// The most neighbours per node.
+pub const MAX_NEIGHBOURS: usize = 1_000;
+
 impl BuildSettings {
     /// Checks the settings and the latent box `b` a build samples: at least one sample and
     /// one neighbour (with no neighbour every node is its own component and densification
@@ -91,6 +96,20 @@ impl BuildSettings {
                 "samples = {} and k = {}: both must be at least 1",
                 self.samples, self.k
             )));
+        }
+        // Upper bounds keep every allocation (nodes × neighbours × dof) in memory: a roadmap
+        // past them is out of reach of one machine, and asking for one is an error, not an
+        // abort on a failed allocation.
+        for (field, v, max) in [
+            ("samples", self.samples, MAX_SAMPLES),
+            ("k", self.k, MAX_NEIGHBOURS),
+            ("joint_k", self.joint_k, MAX_NEIGHBOURS),
+            ("max_rounds", self.max_rounds, 64),
+            ("samples_per_gap", self.samples_per_gap, 100_000),
+        ] {
+            if v > max {
+                return Err(GraphError::Invalid(format!("{field} = {v}: at most {max}")));
+            }
         }
         let [x0, x1, y0, y1] = b;
         let ok =

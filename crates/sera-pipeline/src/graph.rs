@@ -99,6 +99,32 @@ fn save(
 /// # Errors
 /// The model, settings out of range, or the outputs.
 pub fn build(req: &BuildRequest, progress: &dyn Progress) -> Result<Built> {
+    use sera_graph::roadmap::{MAX_NEIGHBOURS, MAX_SAMPLES};
+    let sizes = match &req.kind {
+        RoadmapKind::Decoded { samples, k, .. } => {
+            vec![
+                ("--decoded", *samples, MAX_SAMPLES),
+                ("--k", *k, MAX_NEIGHBOURS),
+            ]
+        }
+        RoadmapKind::Latent {
+            enrich,
+            joint_nodes,
+            ..
+        } => vec![
+            ("--joint-nodes", *joint_nodes, MAX_SAMPLES),
+            (
+                "--enrich-nodes",
+                enrich.as_ref().map_or(0, |e| e.1),
+                MAX_SAMPLES,
+            ),
+        ],
+    };
+    for (flag, v, max) in sizes {
+        if v > max {
+            return Err(PipelineError::Invalid(format!("{flag} {v}: at most {max}")));
+        }
+    }
     let (vae, card) =
         sera_vae::load(&req.model).ctx(|| format!("loading model {}", req.model.display()))?;
     let scene = sera_bench::load::model_scene(&card, &req.model)?;

@@ -54,6 +54,18 @@ pub struct MpnetTrained {
 /// # Errors
 /// Fewer than 10 demonstrations, the scene, the sensors, or the output directory.
 pub fn train(req: &MpnetRequest, progress: &dyn Progress) -> Result<MpnetTrained> {
+    if req.seed.checked_add(req.demos).is_none() || req.demos > 10_000_000 {
+        return Err(PipelineError::Invalid(format!(
+            "--demos {} from --seed {}: at most 10,000,000 demonstrations, whose seeds fit in a u64",
+            req.demos, req.seed
+        )));
+    }
+    if req.epochs == 0 || req.epochs > 1_000_000 {
+        return Err(PipelineError::Invalid(format!(
+            "--epochs {}: 1 to 1,000,000",
+            req.epochs
+        )));
+    }
     if req.demos < 10 {
         return Err(PipelineError::Invalid(format!(
             "--demos {}: at least 10 are needed",

@@ -142,6 +142,11 @@ pub struct Evaluation {
 /// # Errors
 /// The model, a dataset it was not trained on, or the outputs.
 pub fn evaluate(model: &Path, data: &Path, grid: usize, plots: bool) -> Result<Evaluation> {
+    if !(1..=4096).contains(&grid) {
+        return Err(PipelineError::Invalid(format!(
+            "--grid {grid}: 1 to 4096 points per side of the latent map"
+        )));
+    }
     let (vae, card) = sera_vae::load(model).ctx(|| format!("loading model {}", model.display()))?;
     let max_rows = card.provenance["dataset"]["max_rows"].as_u64().unwrap_or(0) as usize;
     let rows = crate::dataset::vae_rows(data, max_rows)?;

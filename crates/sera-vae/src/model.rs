@@ -65,11 +65,21 @@ impl VaeConfig {
         if self.latent == 0 {
             return bad("latent", "0".into(), "at least 1");
         }
-        if self.hidden.contains(&0) {
+        if self.hidden.contains(&0)
+            || self.hidden.iter().any(|&h| h > 65_536)
+            || self.hidden.len() > 16
+        {
             return bad(
                 "hidden",
                 format!("{:?}", self.hidden),
-                "every layer at least 1 unit",
+                "at most 16 layers of 1 to 65,536 units",
+            );
+        }
+        if self.latent > 1_024 || self.joints > 1_024 {
+            return bad(
+                "latent",
+                format!("latent {}, joints {}", self.latent, self.joints),
+                "at most 1,024 each",
             );
         }
         for (field, v) in [("beta", self.beta), ("flag_weight", self.flag_weight)] {

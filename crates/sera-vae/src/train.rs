@@ -58,14 +58,14 @@ impl TrainConfig {
         if !(lr.is_finite() && lr > 0.0 && lr <= 1.0) {
             return bad("learning_rate", lr.to_string(), "finite, in (0, 1]");
         }
-        if self.batch_size == 0 {
-            return bad("batch_size", "0".into(), "at least 1");
+        if self.batch_size == 0 || self.batch_size > 1_000_000 {
+            return bad("batch_size", self.batch_size.to_string(), "1 to 1,000,000");
         }
         if !(1..=64).contains(&self.parts) {
             return bad("parts", self.parts.to_string(), "1 to 64");
         }
-        if self.epochs == 0 {
-            return bad("epochs", "0".into(), "at least 1");
+        if self.epochs == 0 || self.epochs > 1_000_000 {
+            return bad("epochs", self.epochs.to_string(), "1 to 1,000,000");
         }
         let v = self.validation_share;
         if !(v > 0.0 && v < 1.0) {

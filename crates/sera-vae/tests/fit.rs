@@ -297,6 +297,31 @@ fn out_of_range_settings_are_named_before_training() {
             t.clone(),
             "latent",
         ),
+        // Sizes past what fits in memory: an error, not an allocation abort.
+        (
+            VaeConfig {
+                hidden: vec![64, 100_000_000, 16],
+                ..v.clone()
+            },
+            t.clone(),
+            "hidden",
+        ),
+        (
+            VaeConfig {
+                latent: 1 << 40,
+                ..v.clone()
+            },
+            t.clone(),
+            "latent",
+        ),
+        (
+            v.clone(),
+            TrainConfig {
+                batch_size: usize::MAX,
+                ..t.clone()
+            },
+            "batch_size",
+        ),
         (
             VaeConfig {
                 beta: f64::INFINITY,
