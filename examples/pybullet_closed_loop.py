@@ -105,20 +105,34 @@ class World:
         self.probe = p.createMultiBody(0, probe, basePosition=[0, 0, -1], physicsClientId=self.client)
         p.setCollisionFilterGroupMask(self.probe, -1, 0, 0, physicsClientId=self.client)
 
-    def buried(self, point, own):
-        """Whether `point` lies inside a body other than link `own` = (body, link)."""
-        p.resetBasePositionAndOrientation(self.probe, list(point), [0, 0, 0, 1], physicsClientId=self.client)
+    def nearest(self, origin, axis, half_angle, max_range, own):
+        """The sensor model's exact part: the nearest point of each body to the sensor's
+        origin (PyBullet's `getClosestPoints` from a point probe), when it lies inside the
+        cone — the nearest surface there, which a bundle of rays can pass beside (a thin
+        link). Returns (distance, (body, link)), (0, None) for an origin inside a body other
+        than its own link, or (inf, None)."""
+        p.resetBasePositionAndOrientation(self.probe, list(origin), [0, 0, 0, 1], physicsClientId=self.client)
+        best, by = math.inf, None
+        cos_a = math.cos(half_angle)
         for body in [a["body"] for a in self.arms] + self.boxes:
-            for c in p.getClosestPoints(self.probe, body, 0.0, physicsClientId=self.client):
+            for c in p.getClosestPoints(self.probe, body, max_range, physicsClientId=self.client):
+                if (body, c[4]) == own:
+                    continue
                 # The probe's centre is inside when its surface is more than its radius in.
-                if c[8] < -PROBE_M and (body, c[4]) != own:
-                    return True
-        return False
+                if c[8] < -PROBE_M:
+                    return 0.0, None
+                v = np.array(c[6]) - origin
+                d = float(np.linalg.norm(v))
+                if 0.0 < d < best and v @ axis >= d * cos_a:
+                    best, by = d, (body, c[4])
+        return best, by
 
-    def sense(self, frames, bundle, max_range, own):
-        """The noise-free range each sensor (world frames (N, 4, 4), boresight x) reads: the
-        nearest ray hit of its cone's bundle within `max_range` (inf: nothing; 0: its origin
-        inside another body), and what it hit ((body, link) or None)."""
+    def sense(self, frames, bundle, half_angle, max_range, own):
+        """The noise-free range each sensor (world frames (N, 4, 4), boresight x) reads, as
+        sera's sensor model defines it: the nearest surface inside its cone within
+        `max_range` — the nearest point of a body when it is inside the cone, else the
+        nearest hit of the cone's ray bundle (inf: nothing; 0: its origin inside another
+        body) — and what it heard ((body, link) or None)."""
         origins = frames[:, :3, 3]
         dirs = np.einsum("nij,kj->nki", frames[:, :3, :3], bundle)
         starts = origins[:, None, :] + RAY_START_M * dirs
@@ -128,11 +142,11 @@ class World:
         length, k = max_range - RAY_START_M, len(bundle)
         dist, who = [], []
         for s in range(len(frames)):
-            if self.buried(origins[s], own[s]):
+            best, by = self.nearest(origins[s], frames[s, :3, 0], half_angle, max_range, own[s])
+            if best == 0.0:
                 dist.append(0.0)
                 who.append(None)
                 continue
-            best, by = math.inf, None
             for r, h in enumerate(hits[s * k:(s + 1) * k]):
                 if h[0] < 0 or h[2] >= 1.0:
                     continue
@@ -246,7 +260,7 @@ def episode(scene, roadmap, urdf, seed, mode, behaviour, time_limit=20.0):
         ranges = read = None
         if step % period == 0:
             frames = ctrl.sensor_frames(q2)
-            dist, who = world.sense(frames, bundle, model["max_range_m"], own)
+            dist, who = world.sense(frames, bundle, model["half_angle_rad"], model["max_range_m"], own)
             ranges = np.full(len(frames), np.nan)
             for s, d in enumerate(dist):
                 if who[s] is not None and who[s][0] == world.arms[0]["body"]:

@@ -43,7 +43,8 @@ def test_pybullet_sensors_read_what_seras_sensors_read(scene, roadmap, tmp_path)
             continue
         world.set_joints(0, q1)
         world.set_joints(1, q2)
-        dist, _ = world.sense(ctrl.sensor_frames(q2), np.asarray(model["bundle"]), model["max_range_m"], own)
+        dist, _ = world.sense(ctrl.sensor_frames(q2), np.asarray(model["bundle"]), model["half_angle_rad"],
+                              model["max_range_m"], own)
         ours = np.array([np.nan if d > model["max_range_m"] else (0.0 if d < model["min_range_m"] else d)
                          for d in dist])
         _, theirs = sera.Sensors(scene).poll(0.0, q1, q2)
