@@ -41,7 +41,8 @@ REACHED_M = 0.010  # SPEC.md: a target is reached within 10 mm
 JOINT_SPEED = 1.0  # rad/s, SPEC.md's execution speed
 MOVING_RAD_S = 0.01 * JOINT_SPEED  # SPEC.md: arm_2 "moving" above 1 % of its limit
 RAY_START_M = 0.001  # rays start 1 mm off the face, outside the sensor's own link
-PROBE_M = 1e-4  # radius of the sphere that tests whether a sensor's origin is inside a body
+PROBE_M = 1e-4
+DISAGREE_M = 0.02  # two noisy readings (σ = 3 mm each) of one surface differ by less (4.7σ)  # radius of the sphere that tests whether a sensor's origin is inside a body
 
 
 def collision_only_urdf(tmp: Path) -> str:
@@ -238,6 +239,10 @@ def episode(scene, roadmap, urdf, seed, mode, behaviour, time_limit=20.0):
     bundle = np.asarray(model["bundle"])  # the cone's rays as the sensor model specifies them
     period = max(1, round(model["period_s"] / dt))
     rng = np.random.default_rng(seed)
+    # sera's own sensor model on the same true state, for the record only (never shown to
+    # the controller): how often PyBullet's reading differs from what sera's would be.
+    truth = sera.Sensors(scene, seed=seed)
+    disagree, readings = 0, 0
     arm1 = sc.arm1()
     lo, hi = scene.joint_limits(1)
     end = scene.end_link(1)
@@ -271,6 +276,12 @@ def episode(scene, roadmap, urdf, seed, mode, behaviour, time_limit=20.0):
                     noisy = d + rng.normal(0.0, model["noise_sigma_m"])
                     ranges[s] = np.nan if noisy > model["max_range_m"] else max(noisy, model["min_range_m"])
             read = np.arange(len(frames))
+            _, theirs = truth.poll(t, q1, q2)
+            differ = np.isnan(ranges) != np.isnan(theirs)
+            both = ~np.isnan(ranges) & ~np.isnan(theirs)
+            differ[both] = np.abs(ranges[both] - theirs[both]) > DISAGREE_M
+            disagree += int(differ.sum())
+            readings += len(ranges)
         xyz, goal = targets[target]
         setpoint = ctrl.step(t, q2, goal, target, ranges, read)
         before = ref.copy()
@@ -308,7 +319,8 @@ def episode(scene, roadmap, urdf, seed, mode, behaviour, time_limit=20.0):
             "targets_reached": target, "targets": len(targets), "execution_s": t,
             "compute_s": tel["compute_s"], "t_total_s": t + tel["compute_s"],
             "replans": tel["replans"], "stops": tel["stops"], "min_clearance_m": min_clear,
-            "contact": contact, "sensors_on": sorted(set(links_of))}
+            "contact": contact, "readings": readings,
+            "readings_unlike_seras": disagree}
 
 
 def summarise(rows, key):
@@ -352,11 +364,12 @@ def main(argv=None):
                     ours["wall_s"] = time.perf_counter() - t0
                     ours["certified"] = rec["certified"]
                     ours["sera_sim"] = {k: rec[k] for k in ("outcome", "targets_reached", "execution_s",
-                                                            "t_total_s", "fault", "min_clearance_m")}
+                                                            "t_total_s", "fault", "min_clearance_m", "stops",
+                                                            "replans")}
                     out["episodes"].append(ours)
                     print(f"{mode.upper()} {behaviour:8} seed {rec['seed']}: pybullet {ours['outcome']:9} "
                           f"T {ours['t_total_s']:6.2f} s | sera's simulator {rec['outcome']:9} "
-                          f"T {rec['t_total_s']:6.2f} s"
+                          f"T {rec['t_total_s']:6.2f} s | readings unlike sera's {ours['readings_unlike_seras']}"
                           + (f" | contact {ours['contact']['arm_1']}–{ours['contact']['arm_2']} "
                              f"({ours['contact']['fault']})" if ours["contact"] else ""), flush=True)
     eps = out["episodes"]
@@ -368,11 +381,14 @@ def main(argv=None):
         pb = summarise(rows, "t_total_s")
         ss = summarise([dict(e["sera_sim"], fault=e["sera_sim"]["fault"]) for e in rows], "t_total_s")
         same = sum(1 for e in rows if e["outcome"] == e["sera_sim"]["outcome"])
-        out["summary"][mode] = {"pybullet": pb, "sera_sim": ss, "same_outcome": same, "certified": cert}
+        share = sum(e["readings_unlike_seras"] for e in rows) / max(1, sum(e["readings"] for e in rows))
+        out["summary"][mode] = {"pybullet": pb, "sera_sim": ss, "same_outcome": same, "certified": cert,
+                                "readings_unlike_seras_share": share}
         for name, s in (("PyBullet", pb), ("sera's own", ss)):
             print(f"| {mode} | {name} | {s['episodes']} ({cert}) | {s['success_pct']:.1f} | "
                   f"{s['collisions']} ({s['collisions_arm2_moving']}) | {s['timeouts']} | {s['t_mean_s']:.2f} |")
         print(f"| {mode} | same outcome | {same} of {len(rows)} | | | | |")
+        print(f"| {mode} | PyBullet readings unlike sera's model's | {100 * share:.2f} % | | | | |")
     if a.json:
         Path(a.json).write_text(json.dumps(out, indent=1))
     return out

@@ -608,8 +608,9 @@ impl Controller {
     }
 
     /// The next setpoint (joint vector) at time `t` (s) from joints `q` toward `target`
-    /// (the `target_index`-th of the task); `ranges`: this cycle's new readings, one per
-    /// sensor (m; NaN = no echo), or `None` when no sensor read in this cycle.
+    /// (the `target_index`-th of the task); `ranges`: this cycle's new readings (m; NaN = no
+    /// echo, below the minimum range = something in the blind zone), one per sensor or, with
+    /// `read`, those of the sensors it names; `None` when no sensor read in this cycle.
     #[pyo3(signature = (t, q, target, target_index=0, ranges=None, read=None))]
     #[allow(clippy::too_many_arguments)]
     fn step<'py>(
