@@ -196,11 +196,14 @@ class World:
         return np.array([x[0] for x in s]), np.array([x[1] for x in s])
 
     def command(self, arm, q, qd):
+        """Position control toward `q` (feed-forward `qd`), torques capped at the URDF's
+        efforts and joint rates at SPEC.md's 1 rad/s (without the cap the PD catching up
+        on its lag drives the joints up to 1.4 rad/s)."""
         a = self.arms[arm]
-        p.setJointMotorControlArray(a["body"], a["joints"], p.POSITION_CONTROL, targetPositions=list(q),
-                                    targetVelocities=list(qd), forces=a["efforts"],
-                                    positionGains=[0.3] * len(q), velocityGains=[1.0] * len(q),
-                                    physicsClientId=self.client)
+        for k, j in enumerate(a["joints"]):
+            p.setJointMotorControl2(a["body"], j, p.POSITION_CONTROL, targetPosition=q[k],
+                                    targetVelocity=qd[k], force=a["efforts"][k], positionGain=0.3,
+                                    velocityGain=1.0, maxVelocity=JOINT_SPEED, physicsClientId=self.client)
 
     def link_position(self, arm, link):
         a = self.arms[arm]
@@ -276,7 +279,8 @@ def episode(scene, roadmap, urdf, seed, mode, behaviour, time_limit=20.0):
                     noisy = d + rng.normal(0.0, model["noise_sigma_m"])
                     ranges[s] = np.nan if noisy > model["max_range_m"] else max(noisy, model["min_range_m"])
             read = np.arange(len(frames))
-            _, theirs = truth.poll(t, q1, q2)
+            # At the k-th period exactly (sera's array keeps its own schedule of periods).
+            _, theirs = truth.poll((step // period) * model["period_s"] + 1e-9, q1, q2)
             differ = np.isnan(ranges) != np.isnan(theirs)
             both = ~np.isnan(ranges) & ~np.isnan(theirs)
             differ[both] = np.abs(ranges[both] - theirs[both]) > DISAGREE_M
