@@ -232,8 +232,10 @@ def link_name(world, arm, index):
     return next((n for n, j in world.arms[arm]["links"].items() if j == index), str(index))
 
 
-def episode(scene, roadmap, urdf, seed, mode, behaviour, time_limit=20.0):
-    """One episode in PyBullet; its record."""
+def episode(scene, roadmap, urdf, seed, mode, behaviour, time_limit=20.0, arm2="position"):
+    """One episode in PyBullet; its record. `arm2`: "position" (PyBullet's motors follow the
+    reference; the controller is told the measured joints) or "kinematic" (arm_2 set to the
+    reference each step, as sera's own simulator moves it: an ablation of the dynamics)."""
     sc = sera.Scenario(scene, seed, mode, behaviour, time_limit)
     dt = sc.dt
     world = World(scene, dt, urdf)
@@ -291,8 +293,11 @@ def episode(scene, roadmap, urdf, seed, mode, behaviour, time_limit=20.0):
         before = ref.copy()
         ref = np.clip(sera.move_toward(ref, setpoint, JOINT_SPEED * dt), lo, hi)
         # Hold the reference near the measured joints so that a blocked arm does not wind up.
-        ref = np.clip(ref, q2 - 0.05, q2 + 0.05)
-        world.command(1, ref, (ref - before) / dt)
+        if arm2 == "kinematic":
+            world.set_joints(1, ref, (ref - before) / dt)
+        else:
+            ref = np.clip(ref, q2 - 0.05, q2 + 0.05)
+            world.command(1, ref, (ref - before) / dt)
         p.stepSimulation(physicsClientId=world.client)
         t += dt
         step += 1
@@ -348,6 +353,8 @@ def main(argv=None):
     ap.add_argument("--modes", default="a,b")
     ap.add_argument("--behaviours", default="scripted,random")
     ap.add_argument("--time-limit", type=float, default=20.0)
+    ap.add_argument("--arm2", choices=["position", "kinematic"], default="position",
+                    help="arm_2 by PyBullet's position control, or set to the reference each step")
     ap.add_argument("--json", help="write every episode and the summary here")
     a = ap.parse_args(argv)
     if a.trials < 1:
@@ -364,7 +371,7 @@ def main(argv=None):
                                            certify=True, time_limit=a.time_limit)
                 for rec in theirs:
                     t0 = time.perf_counter()
-                    ours = episode(scene, roadmap, urdf, rec["seed"], mode, behaviour, a.time_limit)
+                    ours = episode(scene, roadmap, urdf, rec["seed"], mode, behaviour, a.time_limit, a.arm2)
                     ours["wall_s"] = time.perf_counter() - t0
                     ours["certified"] = rec["certified"]
                     ours["sera_sim"] = {k: rec[k] for k in ("outcome", "targets_reached", "execution_s",
