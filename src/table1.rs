@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use clap::Args;
 use sera_bench::{Experiment, Method, Shard, Table1};
-use sera_pipeline::table1::{default_methods, TableSources};
+use sera_pipeline::table1::TableSources;
 use sera_pipeline::Terminal;
 use sera_sim::Behaviour;
 
@@ -92,17 +92,7 @@ pub fn run(a: &Table1Args) -> Result<()> {
         .map(Shard::parse)
         .transpose()?
         .unwrap_or(Shard::ALL);
-    let mut methods = a
-        .methods
-        .clone()
-        .unwrap_or_else(|| default_methods(a.inputs.mpnet.is_some()));
-    // A method named twice runs once, where it was first named.
-    let mut seen = Vec::new();
-    methods.retain(|m| {
-        let first = !seen.contains(m);
-        seen.push(*m);
-        first
-    });
+    let methods = sera_pipeline::table1::methods(a.methods.clone(), a.inputs.mpnet.is_some());
     let exp = Experiment {
         shard,
         ..Experiment::table1(

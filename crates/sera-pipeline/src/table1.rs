@@ -35,6 +35,26 @@ pub fn default_methods(with_mpnet: bool) -> Vec<Method> {
     m
 }
 
+/// The methods a table runs: those `named` (a method named twice runs once, where it was
+/// first named), else [`default_methods`].
+///
+/// ```
+/// use sera_bench::Method;
+/// let m = sera_pipeline::table1::methods(Some(vec![Method::Drrt, Method::Sera, Method::Drrt]), false);
+/// assert_eq!(m, vec![Method::Drrt, Method::Sera]);
+/// assert_eq!(sera_pipeline::table1::methods(None, false), sera_pipeline::table1::default_methods(false));
+/// ```
+pub fn methods(named: Option<Vec<Method>>, with_mpnet: bool) -> Vec<Method> {
+    let mut methods = named.unwrap_or_else(|| default_methods(with_mpnet));
+    let mut seen = Vec::new();
+    methods.retain(|m| {
+        let first = !seen.contains(m);
+        seen.push(*m);
+        first
+    });
+    methods
+}
+
 /// Runs `exp` on `loaded` on `threads` workers and returns the table.
 ///
 /// # Errors

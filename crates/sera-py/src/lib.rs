@@ -845,19 +845,14 @@ fn table1<'py>(
         .split(',')
         .map(|b| episode::behaviour(b.trim()))
         .collect::<PyResult<Vec<_>>>()?;
-    let mut methods = match methods {
-        Some(m) => m
-            .split(',')
-            .map(|m| sera_bench::Method::parse(m.trim()).map_err(|e| py_err(&e)))
-            .collect::<PyResult<Vec<_>>>()?,
-        None => sera_pipeline::table1::default_methods(mpnet.is_some()),
-    };
-    let mut seen = Vec::new();
-    methods.retain(|m| {
-        let first = !seen.contains(m);
-        seen.push(*m);
-        first
-    });
+    let named = methods
+        .map(|m| {
+            m.split(',')
+                .map(|m| sera_bench::Method::parse(m.trim()).map_err(|e| py_err(&e)))
+                .collect::<PyResult<Vec<_>>>()
+        })
+        .transpose()?;
+    let methods = sera_pipeline::table1::methods(named, mpnet.is_some());
     let exp = sera_bench::Experiment::table1(methods, behaviours, seed, trials, time_limit);
     exp.validate().map_err(|e| py_err(&e))?;
     let inputs = sera_pipeline::inputs::InputRequest {
