@@ -76,70 +76,73 @@ def world_poses(scene, boxes, q):
     return poses
 
 
-class Fcl:
-    name = "python-fcl"
+class Managers:
+    """One library's objects for the boxes and a dynamic AABB-tree manager per arm; the
+    subclasses name the library's box, transform and manager, and how it answers."""
+
+    name = ""
 
     def __init__(self, boxes):
-        import fcl
-
-        self.fcl = fcl
-        self.objs = [fcl.CollisionObject(fcl.Box(*size), fcl.Transform()) for _, _, size, _ in boxes]
-        self.arm = [a for a, _, _, _ in boxes]
-        self.m = [fcl.DynamicAABBTreeCollisionManager() for _ in range(2)]
-        for o, a in zip(self.objs, self.arm):
+        self.lib = self.module()
+        self.objs = [self.lib.CollisionObject(self.lib.Box(*size), self.transform(np.eye(4)))
+                     for _, _, size, _ in boxes]
+        self.m = [self.lib.DynamicAABBTreeCollisionManager() for _ in range(2)]
+        for o, (a, _, _, _) in zip(self.objs, boxes):
             self.m[a].registerObject(o)
         for m in self.m:
             m.setup()
 
     def set(self, poses):
         for o, p in zip(self.objs, poses):
-            o.setTransform(self.fcl.Transform(p[:3, :3], p[:3, 3]))
+            o.setTransform(self.transform(p))
         for m in self.m:
             m.update()
 
+
+class Fcl(Managers):
+    name = "python-fcl"
+
+    def module(self):
+        import fcl
+
+        return fcl
+
+    def transform(self, p):
+        return self.lib.Transform(p[:3, :3], p[:3, 3])
+
     def collide(self, poses):
         self.set(poses)
-        data = self.fcl.CollisionData()
-        self.m[0].collide(self.m[1], data, self.fcl.defaultCollisionCallback)
+        data = self.lib.CollisionData()
+        self.m[0].collide(self.m[1], data, self.lib.defaultCollisionCallback)
         return data.result.is_collision
 
     def distance(self, poses):
         self.set(poses)
-        data = self.fcl.DistanceData()
-        self.m[0].distance(self.m[1], data, self.fcl.defaultDistanceCallback)
+        data = self.lib.DistanceData()
+        self.m[0].distance(self.m[1], data, self.lib.defaultDistanceCallback)
         return max(data.result.min_distance, 0.0)
 
 
-class Coal:
+class Coal(Managers):
     name = "coal"
 
-    def __init__(self, boxes):
+    def module(self):
         import coal
 
-        self.coal = coal
-        self.objs = [coal.CollisionObject(coal.Box(*size), coal.Transform3s()) for _, _, size, _ in boxes]
-        self.arm = [a for a, _, _, _ in boxes]
-        self.m = [coal.DynamicAABBTreeCollisionManager() for _ in range(2)]
-        for o, a in zip(self.objs, self.arm):
-            self.m[a].registerObject(o)
-        for m in self.m:
-            m.setup()
+        return coal
 
-    def set(self, poses):
-        for o, p in zip(self.objs, poses):
-            o.setTransform(self.coal.Transform3s(p[:3, :3].copy(), p[:3, 3].copy()))
-        for m in self.m:
-            m.update()
+    def transform(self, p):
+        return self.lib.Transform3s(p[:3, :3].copy(), p[:3, 3].copy())
 
     def collide(self, poses):
         self.set(poses)
-        cb = self.coal.CollisionCallBackDefault()
+        cb = self.lib.CollisionCallBackDefault()
         self.m[0].collide(self.m[1], cb)
         return cb.data.result.isCollision()
 
     def distance(self, poses):
         self.set(poses)
-        cb = self.coal.DistanceCallBackDefault()
+        cb = self.lib.DistanceCallBackDefault()
         self.m[0].distance(self.m[1], cb)
         return max(cb.data.result.min_distance, 0.0)
 
