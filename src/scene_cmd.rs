@@ -89,6 +89,61 @@ pub fn check(a: &CheckArgs) -> Result<()> {
 pub enum SceneCommand {
     /// Every collision shape (type, size or mesh, world pose) at a configuration.
     Export(ExportArgs),
+    /// Compute the allowed-collision matrix (MoveIt's rules: adjacent, always, never in N
+    /// samples) and write it as TOML for the scene's `[collision] acm` key.
+    Acm(AcmArgs),
+}
+
+/// `sera scene acm`.
+#[derive(Debug, Args)]
+pub struct AcmArgs {
+    /// `builtin:dual_manipulator_h` or a TOML scene file (an `acm` key in it is ignored:
+    /// the matrix is computed afresh).
+    #[arg(long, default_value = "builtin:dual_manipulator_h")]
+    scene: String,
+    /// Where to write the matrix.
+    #[arg(long)]
+    out: std::path::PathBuf,
+    /// Configurations sampled per arm.
+    #[arg(long, default_value_t = 10_000)]
+    samples: usize,
+    /// Seed of the sampler.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// A pair in collision in at least this share of the samples is disabled as `always`.
+    #[arg(long, default_value_t = 0.95)]
+    always_fraction: f64,
+}
+
+/// `sera scene acm`: samples, classifies, writes `--out` and prints a JSON summary.
+fn acm(a: &AcmArgs) -> Result<()> {
+    let scene = sera_scene::Scene::load_without_acm(&a.scene)
+        .with_context(|| format!("loading scene {}", a.scene))?;
+    let settings = sera_scene::AcmSettings {
+        samples: a.samples,
+        seed: a.seed,
+        always_fraction: a.always_fraction,
+    };
+    let report = sera_scene::compute_acm(&scene, &settings)?;
+    sera_pipeline::error::write_atomic(&a.out, report.file.to_toml().as_bytes())
+        .with_context(|| format!("writing {}", a.out.display()))?;
+    let count =
+        |r: sera_scene::acm::AcmReason| report.file.pairs.iter().filter(|p| p.reason == r).count();
+    print_json(&json!({
+        "scene": scene.name,
+        "out": a.out,
+        "samples": a.samples,
+        "seed": a.seed,
+        "always_fraction": a.always_fraction,
+        "disabled": {
+            "adjacent": count(sera_scene::acm::AcmReason::Adjacent),
+            "always": count(sera_scene::acm::AcmReason::Always),
+            "never": count(sera_scene::acm::AcmReason::Never),
+        },
+        "checked": report.checked,
+        "colliding_share_before": report.colliding_share_before,
+        "colliding_share_after": report.colliding_share_after,
+    }))
 }
 
 /// `sera scene export`.
@@ -104,6 +159,7 @@ pub struct ExportArgs {
 /// Dispatches `sera scene …`.
 pub fn run(c: &SceneCommand) -> Result<()> {
     match c {
+        SceneCommand::Acm(a) => acm(a),
         SceneCommand::Export(a) => {
             let (scene, qs) = a.config.load()?;
             let refs: Vec<&[f64]> = qs.iter().map(|v| v.as_slice()).collect();

@@ -8,7 +8,9 @@ use nalgebra::{Isometry3, Point3, Vector3};
 use parry3d_f64::shape::{Ball, Capsule, Cuboid, Cylinder, SharedShape};
 use sera_robot::{Geometry, LinkId};
 
+use crate::bound::{BoundCapsule, HullMap};
 use crate::error::{Result, SceneError};
+use std::sync::Arc;
 
 /// How mesh collision geometry is represented.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
@@ -56,8 +58,18 @@ pub struct Body {
     /// Bit `d` set when DoF `d` of the owning arm moves this body (its chain's joints);
     /// 0 for static bodies.
     pub dof_mask: u64,
+    /// Bit `j` set when movable joint `j` of the owning arm's robot is in this body's chain
+    /// (all bits when the robot has more than 64 joints): with a mimic joint, one DoF moves
+    /// two joints, so two bodies sharing a DoF need not move rigidly together.
+    pub joint_mask: u64,
     /// A short description for reports: `box 0.054x0.054x0.126`, `mesh path`, ...
     pub description: String,
+    /// For a convex hull: the same hull with vertex adjacency, whose support points the
+    /// narrow phase uses (same answers, fewer vertices read; [`crate::bound`]).
+    pub hull: Option<Arc<HullMap>>,
+    /// For a convex hull: capsules whose union contains it (shape frame; one to three,
+    /// [`BoundCapsule::fit_pieces`]), the tighter broad phase.
+    pub capsules: Vec<BoundCapsule>,
 }
 
 impl Body {
@@ -131,6 +143,13 @@ impl Body {
         let sphere_center = aabb.center();
         let sphere_radius = aabb.half_extents().norm();
         let cuboid = shape.as_cuboid().copied();
+        let hull = shape
+            .as_convex_polyhedron()
+            .map(|h| Arc::new(HullMap::new(h)));
+        let capsules = hull
+            .as_ref()
+            .map(|h| BoundCapsule::fit_pieces(h, 3))
+            .unwrap_or_default();
         Self {
             owner,
             frame_from_shape,
@@ -139,7 +158,46 @@ impl Body {
             sphere_center,
             sphere_radius,
             dof_mask: 0,
+            joint_mask: 0,
             description,
+            hull,
+            capsules,
+        }
+    }
+
+    /// The support map one narrow-phase call uses: the climbing hull (warm-started within
+    /// the call), or the shape's own.
+    #[inline]
+    pub fn support_map(&self) -> Support<'_> {
+        match &self.hull {
+            Some(h) => Support::Hull(crate::bound::WarmHull::new(h)),
+            None => match self.shape.as_support_map() {
+                Some(m) => Support::Shape(m),
+                None => Support::None,
+            },
+        }
+    }
+}
+
+/// What [`Body::support_map`] gives.
+#[allow(missing_debug_implementations)]
+pub enum Support<'a> {
+    /// A convex hull, climbing.
+    Hull(crate::bound::WarmHull<'a>),
+    /// The shape's own support map (cuboids, balls, …).
+    Shape(&'a dyn parry3d_f64::shape::SupportMap),
+    /// No support map (a triangle mesh).
+    None,
+}
+
+impl Support<'_> {
+    /// As a trait object, when there is one.
+    #[inline]
+    pub fn get(&self) -> Option<&dyn parry3d_f64::shape::SupportMap> {
+        match self {
+            Support::Hull(h) => Some(h),
+            Support::Shape(m) => Some(*m),
+            Support::None => None,
         }
     }
 }

@@ -25,7 +25,9 @@
 //! # Ok::<(), sera_scene::SceneError>(())
 //! ```
 
+pub mod acm;
 mod body;
+pub mod bound;
 mod error;
 mod export;
 pub mod obb;
@@ -33,7 +35,8 @@ mod query;
 mod scene;
 mod swept;
 
-pub use body::{Body, MeshMode, Owner};
+pub use acm::{compute_acm, AcmFile, AcmReport, AcmSettings};
+pub use body::{Body, MeshMode, Owner, Support};
 pub use error::{Result, SceneError};
 pub use export::{export_shapes, ShapeExport};
 pub use query::{Clearance, ClosestPair, QueryContext};

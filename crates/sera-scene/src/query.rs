@@ -11,7 +11,7 @@
 //!    [`QueryContext::clearance`], where pairs are visited in order of their sphere lower
 //!    bound and skipped as soon as that bound exceeds the best distance found.
 
-use nalgebra::{Isometry3, Point3};
+use nalgebra::{Isometry3, Point3, Unit, Vector3};
 use parry3d_f64::query::{self, details, ClosestPoints};
 use parry3d_f64::shape::Shape;
 use serde::Serialize;
@@ -66,6 +66,14 @@ pub struct QueryContext<'s> {
     /// `pose_stamp[i] == stamp` when `body_world[i]` is up to date.
     pose_stamp: Vec<u64>,
     stamp: u64,
+    /// Bounding capsules of every body, flattened: body `i` owns
+    /// `cap_start[i]..cap_start[i + 1]`; segment ends in the link frame (statics: world) with
+    /// the radius, and the ends in the world at the last configuration.
+    cap_start: Vec<u32>,
+    cap_in_link: Vec<(Point3<f64>, Point3<f64>, f64)>,
+    cap_world: Vec<(Point3<f64>, Point3<f64>)>,
+    /// Per pair: 1 when both bodies have capsules, 2 for a capsule against a static cuboid.
+    pair_cap: Vec<u8>,
 }
 
 impl<'s> QueryContext<'s> {
@@ -84,6 +92,14 @@ impl<'s> QueryContext<'s> {
             .map(|b| b.frame_from_shape * b.sphere_center)
             .collect();
         let sphere_world = center_in_link.clone();
+        let mut cap_start = vec![0u32];
+        let mut cap_in_link = Vec::new();
+        for b in &scene.bodies {
+            for c in &b.capsules {
+                cap_in_link.push((b.frame_from_shape * c.a, b.frame_from_shape * c.b, c.radius));
+            }
+            cap_start.push(cap_in_link.len() as u32);
+        }
         Self {
             scene,
             link_poses,
@@ -104,6 +120,21 @@ impl<'s> QueryContext<'s> {
                 .collect(),
             pose_stamp: vec![0; scene.bodies.len()],
             stamp: 0,
+            cap_start,
+            cap_world: cap_in_link.iter().map(|c| (c.0, c.1)).collect(),
+            cap_in_link,
+            pair_cap: scene
+                .pairs
+                .iter()
+                .map(|p| {
+                    let (a, b) = (&scene.bodies[p.a], &scene.bodies[p.b]);
+                    match (!a.capsules.is_empty(), !b.capsules.is_empty(), b.owner) {
+                        (true, true, _) => 1,
+                        (true, false, Owner::Static { .. }) if b.cuboid.is_some() => 2,
+                        _ => 0,
+                    }
+                })
+                .collect(),
         }
     }
 
@@ -148,8 +179,131 @@ impl<'s> QueryContext<'s> {
         self.stamp += 1;
         for (i, body) in self.scene.bodies.iter().enumerate() {
             if let Owner::Arm { arm, link } = body.owner {
-                self.sphere_world[i] = self.link_poses[arm][link.0] * self.center_in_link[i];
+                let pose = &self.link_poses[arm][link.0];
+                self.sphere_world[i] = pose * self.center_in_link[i];
+                for c in self.cap_start[i] as usize..self.cap_start[i + 1] as usize {
+                    let (a, b, _) = &self.cap_in_link[c];
+                    self.cap_world[c] = (pose * a, pose * b);
+                }
             }
+        }
+    }
+
+    /// The capsules of body `i` (indices into `cap_in_link` / `cap_world`).
+    #[inline]
+    fn caps(&self, i: usize) -> std::ops::Range<usize> {
+        self.cap_start[i] as usize..self.cap_start[i + 1] as usize
+    }
+
+    /// A lower bound of pair `k`'s distance from the bodies' capsules (`-inf` when the pair
+    /// has none), with a direction (world, first body toward the second) likely to
+    /// separate the pair: for two bodies the smallest segment–segment distance less both
+    /// radii over their capsules, along that closest pair; against a static cuboid, per
+    /// capsule the largest gap along one of the box's axes less the radius, the smallest
+    /// over the capsules, along that axis.
+    #[inline]
+    fn capsule_bound(&self, k: usize, p: &Pair) -> (f64, Option<Vector3<f64>>) {
+        match self.pair_cap[k] {
+            1 => {
+                let mut best = (f64::INFINITY, None);
+                for i in self.caps(p.a) {
+                    let (a0, a1) = &self.cap_world[i];
+                    let ra = self.cap_in_link[i].2;
+                    for j in self.caps(p.b) {
+                        let (b0, b1) = &self.cap_world[j];
+                        let (x, y) = crate::bound::segment_closest(a0, a1, b0, b1);
+                        let gap = (y - x).norm() - ra - self.cap_in_link[j].2;
+                        if gap < best.0 {
+                            best = (gap, Some((x, y)));
+                        }
+                    }
+                }
+                let dir = best
+                    .1
+                    .and_then(|(x, y)| Unit::try_new(y - x, 1e-12).map(Unit::into_inner));
+                (best.0, dir)
+            }
+            2 => {
+                let b = &self.scene.bodies[p.b];
+                let Some(cb) = &b.cuboid else {
+                    return (f64::NEG_INFINITY, None);
+                };
+                let mut worst = (f64::INFINITY, Vector3::zeros());
+                for i in self.caps(p.a) {
+                    let (a0, a1) = &self.cap_world[i];
+                    let (u, v) = (
+                        b.frame_from_shape.inverse_transform_point(a0),
+                        b.frame_from_shape.inverse_transform_point(a1),
+                    );
+                    let (mut gap, mut axis) = (f64::NEG_INFINITY, Vector3::zeros());
+                    for ax in 0..3 {
+                        let (lo, hi) = (u[ax].min(v[ax]), u[ax].max(v[ax]));
+                        let h = cb.half_extents[ax];
+                        // Capsule beyond the box's +e face: the box lies toward -e from it.
+                        if lo - h > gap {
+                            gap = lo - h;
+                            axis = Vector3::zeros();
+                            axis[ax] = -1.0;
+                        }
+                        if -h - hi > gap {
+                            gap = -h - hi;
+                            axis = Vector3::zeros();
+                            axis[ax] = 1.0;
+                        }
+                    }
+                    let gap = gap - self.cap_in_link[i].2;
+                    if gap < worst.0 {
+                        worst = (gap, axis);
+                    }
+                }
+                (worst.0, Some(b.frame_from_shape.rotation * worst.1))
+            }
+            _ => (f64::NEG_INFINITY, None),
+        }
+    }
+
+    /// The capsule lower bound of [`Self::capsule_bound`].
+    #[inline]
+    pub(crate) fn capsule_gap(&self, k: usize, p: &Pair) -> f64 {
+        self.capsule_bound(k, p).0
+    }
+
+    /// The direction of [`Self::capsule_bound`].
+    #[inline]
+    fn candidate_axis(&self, k: usize, p: &Pair) -> Option<Vector3<f64>> {
+        self.capsule_bound(k, p).1
+    }
+
+    /// The separating-axis gap of pair `k` along [`Self::candidate_axis`] (poses must be
+    /// current): a lower bound of its distance, `-inf` for pairs without capsules.
+    #[inline]
+    pub(crate) fn pair_axis_gap(&self, k: usize, p: &Pair) -> f64 {
+        if self.pair_cap[k] == 0 {
+            return f64::NEG_INFINITY;
+        }
+        let (a, b) = (&self.scene.bodies[p.a], &self.scene.bodies[p.b]);
+        let (sa, sb) = (a.support_map(), b.support_map());
+        match (sa.get(), sb.get()) {
+            (Some(ma), Some(mb)) => axis_gap(
+                self.candidate_axis(k, p),
+                &self.body_world[p.a],
+                ma,
+                &self.body_world[p.b],
+                mb,
+            ),
+            _ => f64::NEG_INFINITY,
+        }
+    }
+
+    /// The lower bound of pair `k`'s distance that queries order and prune by: the larger
+    /// of the sphere and capsule bounds.
+    #[inline]
+    pub(crate) fn lower_bound(&self, k: usize, p: &Pair) -> f64 {
+        let s = self.sphere_gap(p);
+        if self.pair_cap[k] == 0 {
+            s
+        } else {
+            s.max(self.capsule_gap(k, p))
         }
     }
 
@@ -191,15 +345,21 @@ impl<'s> QueryContext<'s> {
         }
     }
 
-    /// Sphere test, then the exact test (body poses computed on demand).
+    /// Sphere test, capsule test, then the exact test (body poses computed on demand).
     #[inline]
     fn pair_intersects(&mut self, k: usize, p: &Pair) -> bool {
-        self.spheres_meet(k, p) && self.narrow_intersects(p)
+        self.spheres_meet(k, p) && self.capsules_meet(k, p) && self.narrow_intersects(k, p)
     }
 
-    /// The exact test of a pair whose spheres meet.
+    /// `false` when the pair's capsules prove it apart (`true` without capsules).
+    #[inline(always)]
+    fn capsules_meet(&self, k: usize, p: &Pair) -> bool {
+        self.pair_cap[k] == 0 || self.capsule_gap(k, p) <= 0.0
+    }
+
+    /// The exact test of pair `k`, whose bounding volumes meet.
     #[inline(never)]
-    fn narrow_intersects(&mut self, p: &Pair) -> bool {
+    fn narrow_intersects(&mut self, k: usize, p: &Pair) -> bool {
         let (a, b) = (&self.scene.bodies[p.a], &self.scene.bodies[p.b]);
         self.ensure_pose(p.a);
         self.ensure_pose(p.b);
@@ -208,8 +368,27 @@ impl<'s> QueryContext<'s> {
             (Some(ca), Some(cb)) => {
                 crate::obb::cuboids_overlap(pa, &ca.half_extents, pb, &cb.half_extents)
             }
-            _ => query::intersection_test(pa, &*a.shape, pb, &*b.shape).unwrap_or(true),
+            _ => match (a.support_map().get(), b.support_map().get()) {
+                (Some(ma), Some(mb)) if a.hull.is_some() || b.hull.is_some() => {
+                    // Separating-axis proof along the bounding capsules' own axis: an exact
+                    // "apart" from two support points, no GJK.
+                    if axis_gap(self.candidate_axis(k, p), pa, ma, pb, mb) > 0.0 {
+                        return false;
+                    }
+                    details::intersection_test_support_map_support_map(&pa.inv_mul(pb), ma, mb)
+                }
+                (Some(ma), Some(mb)) => {
+                    details::intersection_test_support_map_support_map(&pa.inv_mul(pb), ma, mb)
+                }
+                _ => query::intersection_test(pa, &*a.shape, pb, &*b.shape).unwrap_or(true),
+            },
         }
+    }
+
+    /// Whether pair `k` of [`Scene::pairs`] touches or overlaps at the configuration last set.
+    pub(crate) fn pair_in_collision(&mut self, k: usize) -> bool {
+        let p = self.scene.pairs[k];
+        self.pair_intersects(k, &p)
     }
 
     /// `true` when any pair selected by `mask` touches or overlaps (early exit).
@@ -223,7 +402,11 @@ impl<'s> QueryContext<'s> {
     pub fn in_collision_current(&mut self, mask: PairMask) -> bool {
         let scene = self.scene;
         for (k, p) in scene.pairs.iter().enumerate() {
-            if mask.contains(p.kind) && self.spheres_meet(k, p) && self.narrow_intersects(p) {
+            if mask.contains(p.kind)
+                && self.spheres_meet(k, p)
+                && self.capsules_meet(k, p)
+                && self.narrow_intersects(k, p)
+            {
                 return true;
             }
         }
@@ -275,7 +458,8 @@ impl<'s> QueryContext<'s> {
     pub(crate) fn pair_distance(&self, p: &Pair) -> f64 {
         let (a, b) = (&self.scene.bodies[p.a], &self.scene.bodies[p.b]);
         let (pa, pb) = (&self.body_world[p.a], &self.body_world[p.b]);
-        match (a.shape.as_support_map(), b.shape.as_support_map()) {
+        let (sa, sb) = (a.support_map(), b.support_map());
+        match (sa.get(), sb.get()) {
             (Some(ma), Some(mb)) => {
                 details::distance_support_map_support_map(&pa.inv_mul(pb), ma, mb)
             }
@@ -304,7 +488,8 @@ impl<'s> QueryContext<'s> {
         let (a, b) = (&self.scene.bodies[p.a], &self.scene.bodies[p.b]);
         let (pa, pb) = (&self.body_world[p.a], &self.body_world[p.b]);
         let pos12 = pa.inv_mul(pb);
-        if let (Some(ma), Some(mb)) = (a.shape.as_support_map(), b.shape.as_support_map()) {
+        let (sa, sb) = (a.support_map(), b.support_map());
+        if let (Some(ma), Some(mb)) = (sa.get(), sb.get()) {
             match details::closest_points_support_map_support_map(&pos12, ma, mb, f64::MAX) {
                 ClosestPoints::WithinMargin(p1, p2) => {
                     return ((p1 - pos12 * p2).norm(), p1, p2);
@@ -332,7 +517,7 @@ impl<'s> QueryContext<'s> {
         self.order.clear();
         for (i, p) in self.scene.pairs.iter().enumerate() {
             if mask.contains(p.kind) {
-                let gap = self.sphere_gap(p);
+                let gap = self.lower_bound(i, p);
                 self.order.push((gap, i as u32));
             }
         }
@@ -359,7 +544,7 @@ impl<'s> QueryContext<'s> {
                 break;
             }
             let pair = &self.scene.pairs[i as usize];
-            if self.face_gap(pair) >= d {
+            if self.face_gap(pair) >= d || self.pair_axis_gap(i as usize, pair) >= d {
                 continue;
             }
             let (d_pair, pa, pb) = self.pair_points(pair);
@@ -443,6 +628,29 @@ impl<'s> QueryContext<'s> {
             b_in_link: bl,
         }
     }
+}
+
+/// The gap between two support-mapped shapes along the unit direction `n` (world, from
+/// the first toward the second): a lower bound of their distance, positive only when `n`
+/// separates them; `-inf` without a direction.
+#[inline]
+fn axis_gap(
+    n: Option<Vector3<f64>>,
+    pa: &Isometry3<f64>,
+    ma: &dyn parry3d_f64::shape::SupportMap,
+    pb: &Isometry3<f64>,
+    mb: &dyn parry3d_f64::shape::SupportMap,
+) -> f64 {
+    let Some(n) = n else {
+        return f64::NEG_INFINITY;
+    };
+    let (na, nb) = (
+        pa.rotation.inverse_transform_vector(&n),
+        pb.rotation.inverse_transform_vector(&-n),
+    );
+    let top_a = (pa * ma.local_support_point(&na)).coords.dot(&n);
+    let bottom_b = (pb * mb.local_support_point(&nb)).coords.dot(&n);
+    bottom_b - top_a
 }
 
 /// Points for shapes without support maps (triangle meshes), through parry's dispatcher.

@@ -40,6 +40,9 @@ pub struct Arm {
     /// Per link, per DoF: the displacement bound of [`RobotModel::displacement_bounds`]
     /// for this link's collision bodies.
     pub displacement_bounds: Vec<Vec<f64>>,
+    /// Per DoF: the joints it drives (bit `j` for joint `j`; its own and the joints that
+    /// mimic it), as [`crate::Body::joint_mask`] counts them.
+    pub dof_joint_masks: Vec<u64>,
 }
 
 /// A static box (e.g. the table).
@@ -239,6 +242,10 @@ pub struct ArmEntry {
     /// `adaptive`; one given, the other arm takes the other role).
     #[serde(default)]
     pub role: Option<Role>,
+    /// An SRDF whose `<disable_collisions>` pairs (this arm's links) are not checked
+    /// (relative to the scene file).
+    #[serde(default)]
+    pub srdf: Option<PathBuf>,
 }
 
 /// One `[[box]]` of a scene file.
@@ -270,6 +277,10 @@ pub struct CollisionEntry {
     /// Search path for `package://` meshes (relative to the scene file).
     #[serde(default)]
     pub package_paths: Vec<PathBuf>,
+    /// An allowed-collision matrix written by `sera scene acm` (relative to the scene file):
+    /// its pairs are not checked.
+    #[serde(default)]
+    pub acm: Option<PathBuf>,
 }
 
 /// A built scene, ready for queries (see [`crate::QueryContext`]).
@@ -285,8 +296,8 @@ pub struct Scene {
     pub bodies: Vec<Body>,
     /// Pairs that queries check.
     pub pairs: Vec<Pair>,
-    /// Pairs excluded from checking, with the reason (`adjacent`, `base`, `allowed`,
-    /// `out_of_reach`).
+    /// Pairs excluded from checking, with the reason: `adjacent`, `base`, `allowed` (the
+    /// scene's list), `srdf`, `always` / `never` (an ACM of [`crate::acm`]), `out_of_reach`.
     pub excluded: Vec<(LinkRef, LinkRef, &'static str)>,
     /// The `out_of_reach` pairs, with a lower bound of their distance in any configuration:
     /// they never touch, so collision checks skip them, but the nearest pair of a
@@ -297,6 +308,10 @@ pub struct Scene {
     /// The touch frame of a two-arm scene (arms ordered by role: [`OTHER`], [`ADAPTIVE`]).
     pub task: Option<TaskRegion>,
 }
+
+/// A pair not to check, why (as [`Scene::excluded`] names it), and where it was written
+/// (for errors).
+type Allowed = ([String; 2], &'static str, String);
 
 fn isometry(xyz: [f64; 3], rpy: [f64; 3]) -> Isometry3<f64> {
     Isometry3::from_parts(
@@ -336,6 +351,31 @@ impl Scene {
                     source,
                 })?;
                 Self::from_toml_str(&text, spec, path.parent())
+            }
+        }
+    }
+
+    /// [`Scene::load`] without the scene file's `[collision] acm` (an ACM is computed from
+    /// the scene as it is without one; its SRDFs and `allowed` pairs still apply).
+    ///
+    /// # Errors
+    /// As [`Scene::load`].
+    pub fn load_without_acm(spec: &str) -> Result<Self> {
+        match spec.strip_prefix("builtin:") {
+            Some(name) => Self::builtin(name),
+            None => {
+                let path = Path::new(spec);
+                let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
+                    path: path.to_owned(),
+                    source,
+                })?;
+                let mut parsed: SceneFile =
+                    toml::from_str(&text).map_err(|e| SceneError::Toml {
+                        file: spec.to_owned(),
+                        message: e.to_string(),
+                    })?;
+                parsed.collision.acm = None;
+                Self::from_file(&parsed, spec, path.parent())
             }
         }
     }
@@ -434,6 +474,7 @@ impl Scene {
                 world_from_base: isometry(a.xyz, a.rpy),
                 end_link,
                 displacement_bounds: Vec::new(),
+                dof_joint_masks: Vec::new(),
             });
         }
         let mut statics = Vec::new();
@@ -463,11 +504,44 @@ impl Scene {
             });
         }
         let task = Self::task_of(f, &arms, file)?;
+        let mut allowed: Vec<Allowed> = f
+            .collision
+            .allowed
+            .iter()
+            .enumerate()
+            .map(|(i, p)| (p.clone(), "allowed", format!("collision.allowed[{i}]")))
+            .collect();
+        for (ai, a) in f.arms.iter().enumerate() {
+            if let Some(srdf) = &a.srdf {
+                let path = resolve(srdf);
+                for (i, (x, y)) in crate::acm::read_srdf_disabled(&path)?
+                    .into_iter()
+                    .enumerate()
+                {
+                    allowed.push((
+                        [format!("{}/{x}", a.name), format!("{}/{y}", a.name)],
+                        "srdf",
+                        format!("arm[{ai}].srdf {}: disable_collisions #{i}", path.display()),
+                    ));
+                }
+            }
+        }
+        if let Some(acm) = &f.collision.acm {
+            let path = resolve(acm);
+            let m = crate::acm::AcmFile::read(&path)?;
+            for (i, p) in m.pairs.into_iter().enumerate() {
+                allowed.push((
+                    [p.a, p.b],
+                    p.reason.as_str(),
+                    format!("collision.acm {}: disable[{i}]", path.display()),
+                ));
+            }
+        }
         Self::assemble(
             f.name.clone(),
             arms,
             statics,
-            &f.collision.allowed,
+            &allowed,
             f.collision.mesh_mode,
             file,
             task,
@@ -575,7 +649,7 @@ impl Scene {
         name: String,
         mut arms: Vec<Arm>,
         statics: Vec<StaticBox>,
-        allowed: &[[String; 2]],
+        allowed: &[Allowed],
         mesh_mode: MeshMode,
         file: &str,
         task: Option<TaskRegion>,
@@ -605,6 +679,13 @@ impl Scene {
                         if let Some(d) = dof.filter(|&d| d < 64) {
                             body.dof_mask |= 1 << d;
                         }
+                        if dof.is_some() {
+                            body.joint_mask |= if robot.joints.len() <= 64 {
+                                1 << j.0
+                            } else {
+                                u64::MAX
+                            };
+                        }
                     }
                     let center_in_link = body.frame_from_shape * body.sphere_center;
                     reach[li] = reach[li].max(center_in_link.coords.norm() + body.sphere_radius);
@@ -612,6 +693,19 @@ impl Scene {
                 }
             }
             arm.displacement_bounds = robot.displacement_bounds(&reach);
+            arm.dof_joint_masks = vec![0; robot.dof()];
+            for (j, joint) in robot.joints.iter().enumerate() {
+                let dof = joint
+                    .dof_index
+                    .or_else(|| joint.mimic.and_then(|m| robot.joints[m.master.0].dof_index));
+                if let Some(d) = dof {
+                    arm.dof_joint_masks[d] |= if robot.joints.len() <= 64 {
+                        1 << j
+                    } else {
+                        u64::MAX
+                    };
+                }
+            }
         }
         for (si, s) in statics.iter().enumerate() {
             bodies.push(Body::new(
@@ -631,19 +725,19 @@ impl Scene {
             far_pairs: Vec::new(),
             task,
         };
-        let mut allowed_set = HashSet::new();
-        for (i, [a, b]) in allowed.iter().enumerate() {
+        let mut allowed_set = std::collections::HashMap::new();
+        for ([a, b], why, field) in allowed {
             for n in [a, b] {
                 if !scene.has_ref(n) {
                     return Err(SceneError::Invalid {
                         scene: file.to_owned(),
-                        field: format!("collision.allowed[{i}]"),
+                        field: field.clone(),
                         message: format!("'{n}' names no arm link or box"),
                     });
                 }
             }
-            allowed_set.insert((a.clone(), b.clone()));
-            allowed_set.insert((b.clone(), a.clone()));
+            allowed_set.entry((a.clone(), b.clone())).or_insert(*why);
+            allowed_set.entry((b.clone(), a.clone())).or_insert(*why);
         }
         let base: Vec<Vec<LinkId>> = scene.arms.iter().map(|a| a.robot.base_links()).collect();
         let reach = scene.reach_spheres();
@@ -662,7 +756,9 @@ impl Scene {
                 };
                 let (ra, rb) = (scene.owner_ref(oa), scene.owner_ref(ob));
                 let reason = match (kind, oa, ob) {
-                    _ if allowed_set.contains(&(ra.to_string(), rb.to_string())) => Some("allowed"),
+                    _ if allowed_set.contains_key(&(ra.to_string(), rb.to_string())) => {
+                        allowed_set.get(&(ra.to_string(), rb.to_string())).copied()
+                    }
                     (
                         PairKind::SelfCollision,
                         Owner::Arm { arm, link: la },
@@ -834,16 +930,22 @@ impl Scene {
                 message: format!("no arm {arm} (the scene has {})", self.arms.len()),
             })?;
         let name = kept.name.clone();
-        let allowed: Vec<[String; 2]> = self
+        let allowed: Vec<Allowed> = self
             .excluded
             .iter()
             .filter(|(a, b, why)| {
-                *why == "allowed"
+                matches!(*why, "allowed" | "srdf" | "always" | "never")
                     && [a, b]
                         .iter()
                         .all(|r| r.arm.as_deref().is_none_or(|n| n == name))
             })
-            .map(|(a, b, _)| [a.to_string(), b.to_string()])
+            .map(|(a, b, why)| {
+                (
+                    [a.to_string(), b.to_string()],
+                    *why,
+                    format!("excluded ({why})"),
+                )
+            })
             .collect();
         // Rebuild without the link-length bounds of the removed arms.
         let mut one = kept;

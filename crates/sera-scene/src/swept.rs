@@ -25,6 +25,10 @@ use crate::body::Owner;
 use crate::query::QueryContext;
 use crate::scene::{LinkRef, PairMask};
 
+/// A pair whose separating-axis gap exceeds the contact distance by this much advances by
+/// that gap instead of its exact distance (a smaller, still safe step, for far less work).
+const AXIS_STEP_M: f64 = 0.01;
+
 /// Settings of the swept check.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SweptSettings {
@@ -118,7 +122,23 @@ impl QueryContext<'_> {
                 let (ma, mb) = (scene.bodies[p.a].dof_mask, scene.bodies[p.b].dof_mask);
                 match p.kind {
                     crate::scene::PairKind::SelfCollision => {
-                        let shared = ma & mb;
+                        // A DoF moves both rigidly only when it drives the same joints in
+                        // both chains (a mimic joint drives a second one: the fingers).
+                        let (ba, bb) = (&scene.bodies[p.a], &scene.bodies[p.b]);
+                        let masks = match ba.owner {
+                            Owner::Arm { arm, .. } => scene.arms[arm].dof_joint_masks.as_slice(),
+                            Owner::Static { .. } => &[],
+                        };
+                        let mut shared = 0u64;
+                        for (d, &jm) in masks.iter().enumerate().take(64) {
+                            let bit = 1u64 << d;
+                            if ma & mb & bit != 0
+                                && jm != u64::MAX
+                                && ba.joint_mask & jm == bb.joint_mask & jm
+                            {
+                                shared |= bit;
+                            }
+                        }
                         speed(p.a, ma & !shared) + speed(p.b, mb & !shared)
                     }
                     _ => speed(p.a, u64::MAX) + speed(p.b, u64::MAX),
@@ -141,16 +161,25 @@ impl QueryContext<'_> {
             states += 1;
             let remaining = 1.0 - t;
             let mut step = f64::INFINITY;
-            for (p, &rel) in scene.pairs.iter().zip(&rel_speed) {
+            for (k, (p, &rel)) in scene.pairs.iter().zip(&rel_speed).enumerate() {
                 if !mask.contains(p.kind) {
                     continue;
                 }
                 if rel == 0.0 && t > 0.0 {
                     continue; // this pair's distance cannot change along the segment
                 }
-                let gap = self.sphere_gap(p);
+                let gap = self.lower_bound(k, p);
                 if gap > near && gap - rel * remaining > margin {
-                    continue; // the spheres cannot come within the margin before the end
+                    continue; // the bounds cannot come within the margin before the end
+                }
+                // A separating axis far enough apart bounds the step without the exact
+                // distance (any lower bound keeps the guarantee).
+                let gap = gap.max(self.pair_axis_gap(k, p));
+                if gap > near + AXIS_STEP_M {
+                    if rel > 0.0 {
+                        step = step.min((gap - margin) / rel);
+                    }
+                    continue;
                 }
                 let d = self.pair_distance(p);
                 if d <= near {

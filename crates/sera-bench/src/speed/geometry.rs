@@ -43,6 +43,10 @@ pub struct GeometryReport {
     pub swept_checks_per_s: f64,
     /// Share of pool configurations in collision (any pair).
     pub pool_collision_share: f64,
+    /// The same three figures on a pool of collision-free configurations only (random
+    /// draws kept when free; segments start there): where a planner's checks say "free"
+    /// and no early exit helps.
+    pub free: FreeFigures,
     /// Threads used (1).
     pub threads: usize,
     /// Pool size.
@@ -51,6 +55,29 @@ pub struct GeometryReport {
     pub seed: u64,
     /// Batches per figure.
     pub batches: usize,
+}
+
+/// Figures on collision-free configurations.
+#[derive(Debug, Clone, Serialize)]
+pub struct FreeFigures {
+    /// Collision-free configurations found (of at most 200 draws per kept one).
+    pub pool: usize,
+    /// Median ns per `in_collision`.
+    pub in_collision_ns_median: f64,
+    /// Median ns per `clearance`.
+    pub clearance_ns_median: f64,
+    /// Median ns per swept check of a 0.05 rad-per-joint segment from a free start.
+    pub swept_ns_median: f64,
+    /// Share of those segments found free.
+    pub swept_free_share: f64,
+}
+
+/// A segment of at most 0.05 rad per joint from `q`, inside the robot's limits.
+fn nudge(robot: &sera_robot::RobotModel, q: &[f64], rng: &mut ChaCha8Rng) -> Vec<f64> {
+    q.iter()
+        .zip(robot.dof_limits())
+        .map(|(v, (lo, hi))| (v + rng.random_range(-0.05..0.05)).clamp(lo, hi))
+        .collect()
 }
 
 /// Runs the geometry benchmark on `scene` (two arms).
@@ -99,27 +126,76 @@ pub fn run(scene: &Scene, a: &GeometrySettings) -> Result<GeometryReport, BenchE
         let (q1, q2) = &pool[i % n];
         std::hint::black_box(ctx.clearance(std::hint::black_box(q1), q2));
     });
-    let segments: Vec<_> = pool
-        .iter()
-        .map(|(q1, q2)| {
-            let step = |q: &Vec<f64>, rng: &mut ChaCha8Rng| -> Vec<f64> {
-                q.iter()
-                    .map(|v| (v + rng.random_range(-0.05..0.05)).clamp(-1.5, 1.5))
-                    .collect()
-            };
-            (
-                q1.clone(),
-                q2.clone(),
-                step(q1, &mut rng),
-                step(q2, &mut rng),
-            )
-        })
-        .collect();
+    let segments_from = |pool: &[(Vec<f64>, Vec<f64>)], rng: &mut ChaCha8Rng| -> Vec<_> {
+        pool.iter()
+            .map(|(q1, q2)| {
+                (
+                    q1.clone(),
+                    q2.clone(),
+                    nudge(arm1, q1, rng),
+                    nudge(arm2, q2, rng),
+                )
+            })
+            .collect::<Vec<_>>()
+    };
+    let segments = segments_from(&pool, &mut rng);
     let settings = SweptSettings::default();
     let swept_ns = time_ns(a.batches.min(7), 500, |i| {
         let (a1, a2, b1, b2) = &segments[i % n];
         std::hint::black_box(ctx.swept_check(&[a1, a2], &[b1, b2], PairMask::ALL, &settings));
     });
+    let mut free_pool = Vec::new();
+    let mut draws = 0usize;
+    while free_pool.len() < a.pool && draws < 200 * a.pool {
+        draws += 1;
+        let (q1, q2) = (
+            arm1.random_configuration(&mut rng),
+            arm2.random_configuration(&mut rng),
+        );
+        if !ctx.in_collision(&q1, &q2) {
+            free_pool.push((q1, q2));
+        }
+    }
+    let free = if free_pool.is_empty() {
+        FreeFigures {
+            pool: 0,
+            in_collision_ns_median: f64::NAN,
+            clearance_ns_median: f64::NAN,
+            swept_ns_median: f64::NAN,
+            swept_free_share: f64::NAN,
+        }
+    } else {
+        let m = free_pool.len();
+        let segments = segments_from(&free_pool, &mut rng);
+        let swept_free = segments
+            .iter()
+            .filter(|(a1, a2, b1, b2)| {
+                ctx.swept_check(&[a1, a2], &[b1, b2], PairMask::ALL, &settings)
+                    .is_free()
+            })
+            .count();
+        FreeFigures {
+            pool: m,
+            in_collision_ns_median: time_ns(a.batches, 10_000, |i| {
+                let (q1, q2) = &free_pool[i % m];
+                std::hint::black_box(ctx.in_collision(std::hint::black_box(q1), q2));
+            }),
+            clearance_ns_median: time_ns(a.batches, 4_000, |i| {
+                let (q1, q2) = &free_pool[i % m];
+                std::hint::black_box(ctx.clearance(std::hint::black_box(q1), q2));
+            }),
+            swept_ns_median: time_ns(a.batches.min(7), 500, |i| {
+                let (a1, a2, b1, b2) = &segments[i % m];
+                std::hint::black_box(ctx.swept_check(
+                    &[a1, a2],
+                    &[b1, b2],
+                    PairMask::ALL,
+                    &settings,
+                ));
+            }),
+            swept_free_share: swept_free as f64 / m as f64,
+        }
+    };
     Ok(GeometryReport {
         scene: scene.name.clone(),
         fk_per_s: 1e9 / fk_ns,
@@ -130,6 +206,7 @@ pub fn run(scene: &Scene, a: &GeometrySettings) -> Result<GeometryReport, BenchE
         clearance_ns_median: clear_ns,
         swept_checks_per_s: 1e9 / swept_ns,
         pool_collision_share: hits as f64 / n as f64,
+        free,
         threads: 1,
         pool: n,
         seed: a.seed,

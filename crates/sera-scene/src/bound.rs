@@ -1,0 +1,486 @@
+//! Fast geometry for mesh links: an outer capsule per hull, and a hill-climbing support map.
+//!
+//! A mesh link's exact shape is the convex hull of its vertices (often 100–500 of them).
+//! parry's GJK asks a [`ConvexPolyhedron`] for its support point by scanning every vertex,
+//! which is most of a mesh scene's query time. Two things make those queries cheap without
+//! changing any answer:
+//!
+//! * [`BoundCapsule`]: a capsule fitted to the hull's vertices along their principal axis,
+//!   with a radius and segment chosen so that **every vertex is inside** (checked when it is
+//!   built); a capsule is convex, so it contains the whole hull. Two capsules apart (a
+//!   segment–segment distance) prove the hulls apart, and their gap is a lower bound of the
+//!   hulls' distance: the broad phase and the order in which clearance visits pairs.
+//! * [`HullMap`]: the same hull with its vertex adjacency, whose support point climbs from
+//!   the best of a few precomputed extreme vertices to the vertex no neighbour beats. On a
+//!   convex polytope a vertex that beats all its neighbours along a direction is a global
+//!   maximum, so the support value is the scan's own; only a handful of vertices are read.
+
+use nalgebra::{Point3, Vector3};
+use parry3d_f64::shape::{ConvexPolyhedron, SupportMap};
+
+/// A capsule (segment `a`–`b`, radius) containing a set of points.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BoundCapsule {
+    /// One end of the axis segment (shape frame).
+    pub a: Point3<f64>,
+    /// The other end.
+    pub b: Point3<f64>,
+    /// Radius.
+    pub radius: f64,
+}
+
+impl BoundCapsule {
+    /// The capsule along the points' principal axis (largest spread) whose radius is the
+    /// largest distance of a point from that axis, with the shortest segment that still
+    /// covers every point; `None` for no points.
+    pub fn fit(points: &[Point3<f64>]) -> Option<Self> {
+        if points.is_empty() {
+            return None;
+        }
+        let n = points.len() as f64;
+        let mean = points.iter().fold(Vector3::zeros(), |s, p| s + p.coords) / n;
+        let mut cov = nalgebra::Matrix3::zeros();
+        for p in points {
+            let d = p.coords - mean;
+            cov += d * d.transpose();
+        }
+        let eig = cov.symmetric_eigen();
+        let (k, _) =
+            eig.eigenvalues
+                .iter()
+                .enumerate()
+                .fold((0, f64::NEG_INFINITY), |best, (i, &v)| {
+                    if v > best.1 {
+                        (i, v)
+                    } else {
+                        best
+                    }
+                });
+        let axis = eig.eigenvectors.column(k).normalize();
+        let axis = if axis.iter().all(|v| v.is_finite()) {
+            axis
+        } else {
+            Vector3::z()
+        };
+        Self::fit_along(points, &axis)
+    }
+
+    /// The capsule along the unit `axis` through the points' mean, as in [`Self::fit`].
+    pub fn fit_along(points: &[Point3<f64>], axis: &Vector3<f64>) -> Option<Self> {
+        if points.is_empty() {
+            return None;
+        }
+        let axis = *axis;
+        let n = points.len() as f64;
+        let mean = points.iter().fold(Vector3::zeros(), |s, p| s + p.coords) / n;
+        let centre = Point3::from(mean);
+        let (mut radius, mut axial) = (0.0f64, Vec::with_capacity(points.len()));
+        for p in points {
+            let d = p - centre;
+            let t = d.dot(&axis);
+            let r = (d - axis * t).norm();
+            radius = radius.max(r);
+            axial.push((t, r));
+        }
+        // Round the radius up so that the coverage test below holds in floating point.
+        let radius = radius * (1.0 + 1e-9) + 1e-12;
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for &(t, r) in &axial {
+            let s = (radius * radius - r * r).max(0.0).sqrt();
+            hi = hi.max(t - s);
+            lo = lo.min(t + s);
+        }
+        let (lo, hi) = (lo.min(hi), lo.max(hi));
+        let cap = Self {
+            a: centre + axis * lo,
+            b: centre + axis * hi,
+            radius,
+        };
+        // Proof by construction, checked: every point inside.
+        let covered = points
+            .iter()
+            .all(|p| cap.point_distance(p) <= radius * 1e-9 + 1e-12);
+        if covered {
+            Some(cap)
+        } else {
+            // Not reached for finite input; a sphere around the points is always valid.
+            let r = points
+                .iter()
+                .map(|p| (p - centre).norm())
+                .fold(0.0, f64::max);
+            Some(Self {
+                a: centre,
+                b: centre,
+                radius: r * (1.0 + 1e-9) + 1e-12,
+            })
+        }
+    }
+
+    /// Up to `max_pieces` capsules whose union contains the hull: the hull is cut into slabs
+    /// across its principal axis, and each slab's piece (a convex polytope whose vertices
+    /// are the hull's vertices inside the slab and the points where hull edges cross its
+    /// planes) gets the capsule of [`BoundCapsule::fit`]. More pieces are kept only while
+    /// they shrink the cover (each radius² times its slab's length) by a fifth each.
+    pub fn fit_pieces(hull: &HullMap, max_pieces: usize) -> Vec<Self> {
+        let Some(one) = Self::fit(hull.points()) else {
+            return Vec::new();
+        };
+        let axis = {
+            let d = one.b - one.a;
+            if d.norm() > 1e-12 {
+                d.normalize()
+            } else {
+                return vec![one];
+            }
+        };
+        let t: Vec<f64> = hull.points().iter().map(|p| p.coords.dot(&axis)).collect();
+        let (t0, t1) = t
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+                (a.min(v), b.max(v))
+            });
+        // The cost of a cover: each capsule's cross-section over the slab it covers (the
+        // caps beyond a slab overlap the neighbours, so the plain volume sum would punish
+        // any split).
+        let mut best = vec![one];
+        let mut best_volume = one.radius * one.radius * (t1 - t0);
+        for k in 2..=max_pieces.max(1) {
+            let cuts: Vec<f64> = (0..=k)
+                .map(|i| t0 + (t1 - t0) * i as f64 / k as f64)
+                .collect();
+            let mut pieces = Vec::with_capacity(k);
+            for w in cuts.windows(2) {
+                let (lo, hi) = (w[0], w[1]);
+                let mut pts: Vec<Point3<f64>> = hull
+                    .points()
+                    .iter()
+                    .zip(&t)
+                    .filter(|(_, &ti)| ti >= lo && ti <= hi)
+                    .map(|(p, _)| *p)
+                    .collect();
+                for (u, v) in hull.edges() {
+                    let (pu, pv, tu, tv) = (
+                        hull.points()[u as usize],
+                        hull.points()[v as usize],
+                        t[u as usize],
+                        t[v as usize],
+                    );
+                    for c in [lo, hi] {
+                        if (tu - c) * (tv - c) < 0.0 {
+                            let s = (c - tu) / (tv - tu);
+                            pts.push(pu + (pv - pu) * s);
+                        }
+                    }
+                }
+                match Self::fit_along(&pts, &axis) {
+                    Some(c) => pieces.push(c),
+                    None => break,
+                }
+            }
+            if pieces.len() != k {
+                break;
+            }
+            let volume: f64 = pieces
+                .iter()
+                .map(|c| c.radius * c.radius * (t1 - t0) / k as f64)
+                .sum();
+            if volume < 0.8 * best_volume {
+                best = pieces;
+                best_volume = volume;
+            } else {
+                break;
+            }
+        }
+        best
+    }
+
+    /// Signed distance of a point to the capsule surface (negative inside).
+    pub fn point_distance(&self, p: &Point3<f64>) -> f64 {
+        let ab = self.b - self.a;
+        let l2 = ab.norm_squared();
+        let t = if l2 > 0.0 {
+            ((p - self.a).dot(&ab) / l2).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        (p - (self.a + ab * t)).norm() - self.radius
+    }
+
+    /// Volume (m³).
+    pub fn volume(&self) -> f64 {
+        let r = self.radius;
+        std::f64::consts::PI * r * r * ((self.b - self.a).norm() + 4.0 / 3.0 * r)
+    }
+}
+
+/// The distance between two segments `p0–p1` and `q0–q1`.
+#[inline]
+pub fn segment_distance(
+    p0: &Point3<f64>,
+    p1: &Point3<f64>,
+    q0: &Point3<f64>,
+    q1: &Point3<f64>,
+) -> f64 {
+    let (a, b) = segment_closest(p0, p1, q0, q1);
+    (a - b).norm()
+}
+
+/// The closest points of two segments `p0–p1` and `q0–q1` (one on each).
+pub fn segment_closest(
+    p0: &Point3<f64>,
+    p1: &Point3<f64>,
+    q0: &Point3<f64>,
+    q1: &Point3<f64>,
+) -> (Point3<f64>, Point3<f64>) {
+    let d1 = p1 - p0;
+    let d2 = q1 - q0;
+    let r = p0 - q0;
+    let a = d1.norm_squared();
+    let e = d2.norm_squared();
+    let f = d2.dot(&r);
+    let eps = 1e-18;
+    let (s, t);
+    if a <= eps && e <= eps {
+        return (*p0, *q0);
+    }
+    if a <= eps {
+        s = 0.0;
+        t = (f / e).clamp(0.0, 1.0);
+    } else {
+        let c = d1.dot(&r);
+        if e <= eps {
+            t = 0.0;
+            s = (-c / a).clamp(0.0, 1.0);
+        } else {
+            let b = d1.dot(&d2);
+            let denom = a * e - b * b;
+            let mut s0 = if denom > eps * a * e {
+                ((b * f - c * e) / denom).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            let mut t0 = (b * s0 + f) / e;
+            if t0 < 0.0 {
+                t0 = 0.0;
+                s0 = (-c / a).clamp(0.0, 1.0);
+            } else if t0 > 1.0 {
+                t0 = 1.0;
+                s0 = ((b - c) / a).clamp(0.0, 1.0);
+            }
+            s = s0;
+            t = t0;
+        }
+    }
+    (p0 + d1 * s, q0 + d2 * t)
+}
+
+/// A convex hull with vertex adjacency, for support points by hill climbing.
+#[derive(Debug, Clone)]
+pub struct HullMap {
+    points: Vec<Point3<f64>>,
+    /// CSR adjacency: neighbours of vertex `i` are `adj[start[i]..start[i + 1]]`.
+    start: Vec<u32>,
+    adj: Vec<u32>,
+    /// Extreme vertices along 26 directions (the cube's faces, edges and corners), with
+    /// the unit directions: the climb starts from the one best aligned with the query.
+    seeds: Vec<(Vector3<f64>, u32)>,
+}
+
+impl HullMap {
+    /// From parry's polyhedron (its vertices and the polygon edges of its faces).
+    pub fn new(hull: &ConvexPolyhedron) -> Self {
+        let points = hull.points().to_vec();
+        let n = points.len();
+        let mut nb: Vec<Vec<u32>> = vec![Vec::new(); n];
+        let ring = hull.vertices_adj_to_face();
+        for f in hull.faces() {
+            let (s, m) = (
+                f.first_vertex_or_edge as usize,
+                f.num_vertices_or_edges as usize,
+            );
+            for k in 0..m {
+                let (u, v) = (ring[s + k], ring[s + (k + 1) % m]);
+                if (u as usize) < n && (v as usize) < n && u != v {
+                    nb[u as usize].push(v);
+                    nb[v as usize].push(u);
+                }
+            }
+        }
+        let mut start = Vec::with_capacity(n + 1);
+        let mut adj = Vec::new();
+        for list in &mut nb {
+            list.sort_unstable();
+            list.dedup();
+            start.push(adj.len() as u32);
+            adj.extend_from_slice(list);
+        }
+        start.push(adj.len() as u32);
+        let mut seeds = Vec::new();
+        for x in -1i32..=1 {
+            for y in -1i32..=1 {
+                for z in -1i32..=1 {
+                    if x == 0 && y == 0 && z == 0 {
+                        continue;
+                    }
+                    let d = Vector3::new(f64::from(x), f64::from(y), f64::from(z)).normalize();
+                    seeds.push((d, scan(&points, &d)));
+                }
+            }
+        }
+        Self {
+            points,
+            start,
+            adj,
+            seeds,
+        }
+    }
+
+    /// The hull's vertices.
+    pub fn points(&self) -> &[Point3<f64>] {
+        &self.points
+    }
+
+    /// The hull's edges, each once (`u < v`).
+    pub fn edges(&self) -> impl Iterator<Item = (u32, u32)> + '_ {
+        (0..self.points.len() as u32).flat_map(move |u| {
+            let (s, e) = (
+                self.start[u as usize] as usize,
+                self.start[u as usize + 1] as usize,
+            );
+            self.adj[s..e]
+                .iter()
+                .filter(move |&&v| v > u)
+                .map(move |&v| (u, v))
+        })
+    }
+
+    /// Index of a vertex maximising `dir · v`.
+    #[inline]
+    pub fn support_index(&self, dir: &Vector3<f64>) -> u32 {
+        let mut best = self.seeds[0].1;
+        let mut best_align = f64::NEG_INFINITY;
+        for (d, i) in &self.seeds {
+            let a = d.dot(dir);
+            if a > best_align {
+                best_align = a;
+                best = *i;
+            }
+        }
+        self.climb(best, dir)
+    }
+
+    /// From vertex `from`, the neighbour-beating vertex along `dir` (a global maximum).
+    #[inline]
+    pub fn climb(&self, from: u32, dir: &Vector3<f64>) -> u32 {
+        let mut best = from;
+        let mut value = self.points[best as usize].coords.dot(dir);
+        loop {
+            let (s, e) = (
+                self.start[best as usize] as usize,
+                self.start[best as usize + 1] as usize,
+            );
+            let mut moved = false;
+            for &j in &self.adj[s..e] {
+                let v = self.points[j as usize].coords.dot(dir);
+                if v > value {
+                    value = v;
+                    best = j;
+                    moved = true;
+                }
+            }
+            if !moved {
+                return best;
+            }
+        }
+    }
+}
+
+/// A hull queried by one narrow-phase call: each support point climbs from the previous
+/// answer (GJK's successive directions are close), so a call reads a few vertices per
+/// iteration. Built per call, never shared: the answers are those of [`HullMap`].
+#[derive(Debug)]
+pub struct WarmHull<'a> {
+    hull: &'a HullMap,
+    last: std::cell::Cell<u32>,
+}
+
+impl<'a> WarmHull<'a> {
+    /// Starts at the hull's first seed.
+    #[inline]
+    pub fn new(hull: &'a HullMap) -> Self {
+        Self {
+            hull,
+            last: std::cell::Cell::new(u32::MAX),
+        }
+    }
+}
+
+impl SupportMap for WarmHull<'_> {
+    #[inline]
+    fn local_support_point(&self, dir: &Vector3<f64>) -> Point3<f64> {
+        let last = self.last.get();
+        let i = if last == u32::MAX {
+            self.hull.support_index(dir)
+        } else {
+            self.hull.climb(last, dir)
+        };
+        self.last.set(i);
+        self.hull.points[i as usize]
+    }
+}
+
+/// Linear scan (the reference the climb must equal).
+fn scan(points: &[Point3<f64>], dir: &Vector3<f64>) -> u32 {
+    let mut best = 0u32;
+    let mut value = f64::NEG_INFINITY;
+    for (i, p) in points.iter().enumerate() {
+        let v = p.coords.dot(dir);
+        if v > value {
+            value = v;
+            best = i as u32;
+        }
+    }
+    best
+}
+
+impl SupportMap for HullMap {
+    #[inline]
+    fn local_support_point(&self, dir: &Vector3<f64>) -> Point3<f64> {
+        self.points[self.support_index(dir) as usize]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn segment_distance_analytic() {
+        let o = Point3::origin();
+        let x = Point3::new(1.0, 0.0, 0.0);
+        // Parallel segments one apart.
+        let d = segment_distance(
+            &o,
+            &x,
+            &Point3::new(0.0, 1.0, 0.0),
+            &Point3::new(1.0, 1.0, 0.0),
+        );
+        assert!((d - 1.0).abs() < 1e-15);
+        // Crossing at right angles, 0.5 apart in z.
+        let d = segment_distance(
+            &Point3::new(-1.0, 0.0, 0.0),
+            &x,
+            &Point3::new(0.0, -1.0, 0.5),
+            &Point3::new(0.0, 1.0, 0.5),
+        );
+        assert!((d - 0.5).abs() < 1e-15);
+        // End to end along a line.
+        let d = segment_distance(
+            &o,
+            &x,
+            &Point3::new(3.0, 0.0, 0.0),
+            &Point3::new(4.0, 0.0, 0.0),
+        );
+        assert!((d - 2.0).abs() < 1e-15);
+    }
+}

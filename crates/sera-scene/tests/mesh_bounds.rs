@@ -1,0 +1,194 @@
+//! The fast geometry of mesh links (`sera_scene::bound`) against plain parry queries.
+//!
+//! * Every hull point lies inside its bounding capsule (and inside one of the pieces).
+//! * The hill-climbing support point reaches the maximum of a linear scan.
+//! * On the shipped UR5 and Panda scenes: `in_collision` equals parry's own intersection
+//!   test over the scene's pairs (never a false "free"), `clearance` equals the minimum of
+//!   parry's distance over every pair, and a swept segment called free has no colliding
+//!   state among 64 evenly spaced ones.
+
+use std::path::PathBuf;
+
+use nalgebra::{Point3, Vector3};
+use parry3d_f64::query;
+use parry3d_f64::shape::ConvexPolyhedron;
+use proptest::prelude::*;
+use rand::SeedableRng;
+use sera_scene::bound::{BoundCapsule, HullMap};
+use sera_scene::{PairMask, QueryContext, Scene, SweptSettings};
+
+fn cloud() -> impl Strategy<Value = Vec<Point3<f64>>> {
+    (
+        proptest::collection::vec((-1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64), 5..80),
+        (0.01..0.5f64, 0.01..0.5f64, 0.01..0.5f64),
+    )
+        .prop_map(|(pts, (sx, sy, sz))| {
+            pts.into_iter()
+                .map(|(x, y, z)| Point3::new(x * sx + 0.3 * y, y * sy, z * sz - 0.2 * x))
+                .collect()
+        })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(200))]
+
+    #[test]
+    fn capsules_contain_the_hull(pts in cloud(), w in proptest::collection::vec(0.0..1.0f64, 80)) {
+        let Some(hull) = ConvexPolyhedron::from_convex_hull(&pts) else { return Ok(()); };
+        let map = HullMap::new(&hull);
+        let one = BoundCapsule::fit(hull.points()).unwrap();
+        for p in hull.points() {
+            prop_assert!(one.point_distance(p) <= 1e-9, "vertex {p:?} outside by {}", one.point_distance(p));
+        }
+        let pieces = BoundCapsule::fit_pieces(&map, 3);
+        prop_assert!(!pieces.is_empty() && pieces.len() <= 3);
+        // Points of the hull (convex combinations of its vertices) are inside some piece.
+        let v = hull.points();
+        for k in 0..40 {
+            let (i, j, l) = (k % v.len(), (k * 7 + 3) % v.len(), (k * 13 + 5) % v.len());
+            let (a, b) = (w[k], w[k + 40]);
+            let p = v[i] + (v[j] - v[i]) * a + (v[l] - v[i]) * ((1.0 - a) * b);
+            let inside = pieces.iter().map(|c| c.point_distance(&p)).fold(f64::INFINITY, f64::min);
+            prop_assert!(inside <= 1e-9, "hull point {p:?} outside every piece by {inside}");
+        }
+    }
+
+    #[test]
+    fn climbing_support_equals_the_scan(pts in cloud(), dirs in proptest::collection::vec((-1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64), 20)) {
+        let Some(hull) = ConvexPolyhedron::from_convex_hull(&pts) else { return Ok(()); };
+        let map = HullMap::new(&hull);
+        for (x, y, z) in dirs {
+            let d = Vector3::new(x, y, z);
+            let scan = hull.points().iter().map(|p| p.coords.dot(&d)).fold(f64::NEG_INFINITY, f64::max);
+            let climbed = map.points()[map.support_index(&d) as usize].coords.dot(&d);
+            prop_assert!((scan - climbed).abs() <= 1e-12 * (1.0 + scan.abs()), "scan {scan} climb {climbed}");
+        }
+    }
+}
+
+fn shipped(name: &str) -> Scene {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../assets/scenes")
+        .join(name);
+    Scene::load(path.to_str().unwrap()).unwrap()
+}
+
+/// parry's own answers over the scene's checked pairs (`far_pairs` too for distances).
+fn reference(ctx: &QueryContext<'_>, scene: &Scene) -> (bool, f64) {
+    let mut hit = false;
+    let mut best = f64::INFINITY;
+    let pairs = scene
+        .pairs
+        .iter()
+        .copied()
+        .chain(scene.far_pairs.iter().map(|f| f.0));
+    for (n, p) in pairs.enumerate() {
+        let (a, b) = (&scene.bodies[p.a], &scene.bodies[p.b]);
+        let (pa, pb) = (ctx.body_pose(p.a), ctx.body_pose(p.b));
+        let d = query::distance(pa, &*a.shape, pb, &*b.shape).unwrap();
+        if n < scene.pairs.len() && query::intersection_test(pa, &*a.shape, pb, &*b.shape).unwrap()
+        {
+            hit = true;
+        }
+        best = best.min(d);
+    }
+    (hit, if hit { 0.0 } else { best })
+}
+
+fn agree_with_parry(name: &str, configs: usize) {
+    let scene = shipped(name);
+    let mut ctx = QueryContext::new(&scene);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(17);
+    let (mut hits, mut free) = (0, 0);
+    for _ in 0..configs {
+        let q1 = scene.arms[0].robot.random_configuration(&mut rng);
+        let q2 = scene.arms[1].robot.random_configuration(&mut rng);
+        let fast = ctx.in_collision(&q1, &q2);
+        let c = ctx.clearance(&q1, &q2);
+        ctx.set_configuration(&[&q1, &q2]);
+        let (hit, d) = reference(&ctx, &scene);
+        assert_eq!(
+            fast, hit,
+            "{name}: in_collision {fast}, parry {hit} (distance {d}) at {q1:?} {q2:?}"
+        );
+        assert_eq!(c.in_collision, hit, "{name}: clearance flag");
+        assert!(
+            (c.distance_m - d).abs() <= 1e-9,
+            "{name}: clearance {} vs parry {d} at {q1:?} {q2:?}",
+            c.distance_m
+        );
+        if hit {
+            hits += 1;
+        } else {
+            free += 1;
+        }
+    }
+    // Both answers were exercised.
+    assert!(
+        hits > configs / 20 && free > configs / 20,
+        "{name}: {hits} hits, {free} free"
+    );
+}
+
+#[test]
+fn ur5_pair_queries_equal_parry() {
+    agree_with_parry("dual_ur5.toml", 600);
+}
+
+#[test]
+fn panda_pair_queries_equal_parry() {
+    agree_with_parry("dual_panda.toml", 600);
+}
+
+#[test]
+fn swept_free_segments_have_no_colliding_state() {
+    for name in ["dual_ur5.toml", "dual_panda.toml"] {
+        let scene = shipped(name);
+        let mut ctx = QueryContext::new(&scene);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let (mut checked, mut called_free) = (0, 0);
+        while checked < 150 {
+            let a1 = scene.arms[0].robot.random_configuration(&mut rng);
+            let a2 = scene.arms[1].robot.random_configuration(&mut rng);
+            if ctx.in_collision(&a1, &a2) {
+                continue;
+            }
+            let nudge =
+                |q: &[f64], r: &mut rand_chacha::ChaCha8Rng, robot: &sera_robot::RobotModel| {
+                    use rand::Rng;
+                    q.iter()
+                        .zip(robot.dof_limits())
+                        .map(|(v, (lo, hi))| (v + r.random_range(-0.3..0.3)).clamp(lo, hi))
+                        .collect::<Vec<f64>>()
+                };
+            let b1 = nudge(&a1, &mut rng, &scene.arms[0].robot);
+            let b2 = nudge(&a2, &mut rng, &scene.arms[1].robot);
+            checked += 1;
+            let out = ctx.swept_check(
+                &[&a1, &a2],
+                &[&b1, &b2],
+                PairMask::ALL,
+                &SweptSettings::default(),
+            );
+            if !out.is_free() {
+                continue;
+            }
+            called_free += 1;
+            for s in 0..=64 {
+                let t = f64::from(s) / 64.0;
+                let q1: Vec<f64> = a1.iter().zip(&b1).map(|(x, y)| x + t * (y - x)).collect();
+                let q2: Vec<f64> = a2.iter().zip(&b2).map(|(x, y)| x + t * (y - x)).collect();
+                ctx.set_configuration(&[&q1, &q2]);
+                let (hit, _) = reference(&ctx, &scene);
+                if hit {
+                    let pairs = ctx.colliding_pairs(&[&q1, &q2], PairMask::ALL);
+                    panic!("{name}: swept free but parry finds contact at t = {t}: {pairs:?} a {a1:?} {a2:?} b {b1:?} {b2:?}");
+                }
+            }
+        }
+        assert!(
+            called_free > 30,
+            "{name}: only {called_free} of 150 segments free"
+        );
+    }
+}
