@@ -89,8 +89,8 @@ pub fn check(a: &CheckArgs) -> Result<()> {
 pub enum SceneCommand {
     /// Every collision shape (type, size or mesh, world pose) at a configuration.
     Export(ExportArgs),
-    /// Compute the allowed-collision matrix (MoveIt's rules: adjacent, always, never in N
-    /// samples) and write it as TOML for the scene's `[collision] acm` key.
+    /// Compute the allowed-collision matrix (MoveIt's rules: adjacent, in collision by
+    /// default, always, never in N samples) and write it as TOML for the scene's `[collision] acm` key.
     Acm(AcmArgs),
 }
 
@@ -137,6 +137,7 @@ fn acm(a: &AcmArgs) -> Result<()> {
         "always_fraction": a.always_fraction,
         "disabled": {
             "adjacent": count(sera_scene::acm::AcmReason::Adjacent),
+            "default": count(sera_scene::acm::AcmReason::Default),
             "always": count(sera_scene::acm::AcmReason::Always),
             "never": count(sera_scene::acm::AcmReason::Never),
         },

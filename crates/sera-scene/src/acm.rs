@@ -56,6 +56,8 @@ impl Default for AcmSettings {
 pub enum AcmReason {
     /// Joined by one joint.
     Adjacent,
+    /// In collision in the default configuration.
+    Default,
     /// In collision in (nearly) every sample.
     Always,
     /// In collision in none of the samples.
@@ -67,6 +69,7 @@ impl AcmReason {
     pub fn as_str(self) -> &'static str {
         match self {
             AcmReason::Adjacent => "adjacent",
+            AcmReason::Default => "default",
             AcmReason::Always => "always",
             AcmReason::Never => "never",
         }
@@ -158,6 +161,8 @@ pub fn compute_acm(scene: &Scene, settings: &AcmSettings) -> Result<AcmReport> {
     }
     // Link pairs (a link may have several bodies) of the self and arm–static kinds.
     let mut link_pairs: Vec<(String, String)> = Vec::new();
+    // Per link pair: both of one arm (the only pairs `default` and `always` may disable).
+    let mut within_arm: Vec<bool> = Vec::new();
     let mut of_pair: Vec<Option<usize>> = Vec::with_capacity(scene.pairs.len());
     for p in &scene.pairs {
         if p.kind == PairKind::ArmArm {
@@ -170,13 +175,36 @@ pub fn compute_acm(scene: &Scene, settings: &AcmSettings) -> Result<AcmReport> {
             Some(k) => k,
             None => {
                 link_pairs.push((a, b));
+                within_arm.push(p.kind == PairKind::SelfCollision);
                 link_pairs.len() - 1
             }
         };
         of_pair.push(Some(k));
     }
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(settings.seed);
     let mut ctx = QueryContext::new(scene);
+    // The default configuration first.
+    let zero: Vec<Vec<f64>> = scene
+        .arms
+        .iter()
+        .map(|a| {
+            a.robot
+                .dof_limits()
+                .iter()
+                .map(|&(lo, hi)| 0.0f64.clamp(lo.min(hi), hi.max(lo)))
+                .collect()
+        })
+        .collect();
+    let refs: Vec<&[f64]> = zero.iter().map(Vec::as_slice).collect();
+    ctx.set_configuration(&refs);
+    let mut in_default = vec![false; link_pairs.len()];
+    for (i, of) in of_pair.iter().enumerate() {
+        if let Some(k) = *of {
+            if !in_default[k] && ctx.pair_in_collision(i) {
+                in_default[k] = true;
+            }
+        }
+    }
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(settings.seed);
     let mut counts = vec![0usize; link_pairs.len()];
     let mut hit = vec![false; link_pairs.len()];
     let mut hits_per_sample: Vec<Vec<u32>> = Vec::with_capacity(settings.samples);
@@ -223,7 +251,9 @@ pub fn compute_acm(scene: &Scene, settings: &AcmSettings) -> Result<AcmReport> {
         let c = counts[k];
         let reason = if c == 0 {
             Some(AcmReason::Never)
-        } else if c as f64 >= settings.always_fraction * n as f64 {
+        } else if in_default[k] && within_arm[k] {
+            Some(AcmReason::Default)
+        } else if within_arm[k] && c as f64 >= settings.always_fraction * n as f64 {
             Some(AcmReason::Always)
         } else {
             None
@@ -285,8 +315,9 @@ impl AcmFile {
         let body = toml::to_string(self).unwrap_or_default();
         format!(
             "# Allowed-collision matrix of scene '{}' (sera scene acm): link pairs never checked.\n\
-             # adjacent: joined by one joint; always: in collision in >= {} of {} sampled\n\
-             # configurations; never: in none of them. Reference it from the scene file with\n\
+             # adjacent: joined by one joint; default: in collision at every joint = 0 (clamped\n\
+             # to its limits); always: in collision in >= {} of {} sampled configurations;\n\
+             # never: in none of them. Reference it from the scene file with\n\
              # [collision] acm = \"<this file>\".\n{body}",
             self.scene, self.always_fraction, self.samples
         )

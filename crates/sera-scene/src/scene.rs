@@ -297,7 +297,7 @@ pub struct Scene {
     /// Pairs that queries check.
     pub pairs: Vec<Pair>,
     /// Pairs excluded from checking, with the reason: `adjacent`, `base`, `allowed` (the
-    /// scene's list), `srdf`, `always` / `never` (an ACM of [`crate::acm`]), `out_of_reach`.
+    /// scene's list), `srdf`, `default` / `always` / `never` (an ACM of [`crate::acm`]), `out_of_reach`.
     pub excluded: Vec<(LinkRef, LinkRef, &'static str)>,
     /// The `out_of_reach` pairs, with a lower bound of their distance in any configuration:
     /// they never touch, so collision checks skip them, but the nearest pair of a
@@ -934,7 +934,7 @@ impl Scene {
             .excluded
             .iter()
             .filter(|(a, b, why)| {
-                matches!(*why, "allowed" | "srdf" | "always" | "never")
+                matches!(*why, "allowed" | "srdf" | "default" | "always" | "never")
                     && [a, b]
                         .iter()
                         .all(|r| r.arm.as_deref().is_none_or(|n| n == name))

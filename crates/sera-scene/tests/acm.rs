@@ -34,7 +34,8 @@ fn computed_matrix_follows_the_rules_and_is_seeded() {
     for p in &report.file.pairs {
         match p.reason {
             AcmReason::Never => assert_eq!(p.colliding, 0, "{p:?}"),
-            AcmReason::Always => assert!(p.colliding >= 1900, "{p:?}"),
+            AcmReason::Always => assert!(p.colliding >= 1900 && p.b != "table", "{p:?}"),
+            AcmReason::Default => assert!(p.b != "table", "{p:?}"),
             AcmReason::Adjacent => {
                 let (arm, a) = p.a.split_once('/').unwrap();
                 let (_, b) = p.b.split_once('/').unwrap();
