@@ -740,3 +740,50 @@ fn sizes_past_what_fits_are_refused_not_aborted() {
         &["--grid 10000000000", "1 to 4096"],
     );
 }
+
+#[test]
+fn scene_acm_writes_a_matrix_the_scene_file_loads() {
+    let dir = temp_dir("acm");
+    let out = dir.join("ur5.acm.toml");
+    let scene = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/scenes/dual_ur5.toml");
+    let o = sera(&[
+        "scene",
+        "acm",
+        "--scene",
+        scene.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--samples",
+        "400",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let report: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(report["samples"], 400);
+    assert_eq!(report["disabled"]["adjacent"], 12);
+    let file = sera_scene::AcmFile::read(&out).unwrap();
+    assert_eq!(file.samples, 400);
+    assert!(file.pairs.len() >= 12);
+    // A scene file naming it loads, with fewer pairs checked than without.
+    let urdf = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/robots/ur5/ur5.urdf");
+    let text = std::fs::read_to_string(&scene)
+        .unwrap()
+        .replace("../robots/ur5/ur5.urdf", urdf.to_str().unwrap())
+        .replace("dual_ur5.acm.toml", "ur5.acm.toml");
+    let path = write(&dir, "scene.toml", &text);
+    let with = sera_scene::Scene::load(&path).unwrap();
+    let without = sera_scene::Scene::load_without_acm(&path).unwrap();
+    assert!(with.pairs.len() < without.pairs.len());
+    fails_with(
+        &[
+            "scene",
+            "acm",
+            "--scene",
+            scene.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--samples",
+            "0",
+        ],
+        &["samples", "0"],
+    );
+}
