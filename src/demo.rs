@@ -1,4 +1,4 @@
-//! `sera demo`: the whole pipeline on the built-in scene ([`sera_pipeline::demo`]), stage
+//! `sera demo`: the whole pipeline on the built-in scene (or `--scene FILE`) ([`sera_pipeline::demo`]), stage
 //! by stage, ending in a self-contained `report.html`.
 
 use std::path::PathBuf;
@@ -14,6 +14,10 @@ pub struct DemoArgs {
     /// Where the report and every stage's files go.
     #[arg(long, default_value = "sera-demo")]
     pub out: PathBuf,
+    /// The scene: `builtin:dual_manipulator_h` or a TOML scene file with two arms (roles and
+    /// task region from the file). Another scene than the built-in needs `--from-scratch`.
+    #[arg(long, default_value = "builtin:dual_manipulator_h")]
+    pub scene: String,
     /// Re-run every stage (train the VAE and MPNet instead of using the shipped models).
     #[arg(long)]
     pub from_scratch: bool,
@@ -46,6 +50,7 @@ pub struct DemoArgs {
 pub fn run(a: &DemoArgs) -> Result<()> {
     let settings = DemoSettings {
         out: a.out.clone(),
+        scene: a.scene.clone(),
         from_scratch: a.from_scratch,
         samples: a.samples,
         episodes: a.episodes,

@@ -98,7 +98,8 @@ pub enum SceneCommand {
 #[derive(Debug, Args)]
 pub struct AcmArgs {
     /// `builtin:dual_manipulator_h` or a TOML scene file (an `acm` key in it is ignored:
-    /// the matrix is computed afresh).
+    /// the matrix is computed afresh; with `mesh_mode = "obb"` on the meshes' convex hulls,
+    /// which the boxes only approximate).
     #[arg(long, default_value = "builtin:dual_manipulator_h")]
     scene: String,
     /// Where to write the matrix.
@@ -117,7 +118,7 @@ pub struct AcmArgs {
 
 /// `sera scene acm`: samples, classifies, writes `--out` and prints a JSON summary.
 fn acm(a: &AcmArgs) -> Result<()> {
-    let scene = sera_scene::Scene::load_without_acm(&a.scene)
+    let scene = sera_scene::Scene::load_for_acm(&a.scene)
         .with_context(|| format!("loading scene {}", a.scene))?;
     let settings = sera_scene::AcmSettings {
         samples: a.samples,
@@ -131,6 +132,7 @@ fn acm(a: &AcmArgs) -> Result<()> {
         |r: sera_scene::acm::AcmReason| report.file.pairs.iter().filter(|p| p.reason == r).count();
     print_json(&json!({
         "scene": scene.name,
+        "geometry": format!("{:?}", scene.mesh_mode),
         "out": a.out,
         "samples": a.samples,
         "seed": a.seed,

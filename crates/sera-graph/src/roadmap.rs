@@ -472,12 +472,23 @@ impl<'a> Builder<'a> {
                 main_tree.add(&n.latent, i as u64);
             }
             let mut gaps: Vec<([f64; 2], [f64; 2], f64)> = Vec::new();
-            for c in 1..count {
-                let best = nodes
+            // Nodes grouped by component once (in index order, as a filter per component
+            // would visit them): with thousands of components a scan per component was
+            // quadratic — minutes on a 10,000-node mesh-robot roadmap.
+            let mut members: Vec<Vec<usize>> = vec![Vec::new(); count];
+            for (i, &c) in label.iter().enumerate() {
+                members[c].push(i);
+            }
+            // At most `samples` new points a round: the gaps of the largest components first
+            // (labels are by size). A roadmap that falls apart into thousands of pieces (a
+            // poorly trained model of a large robot) otherwise decoded components × 60
+            // points a round and ran out of memory.
+            let most = (s.samples / s.samples_per_gap.max(1)).max(1);
+            for group in members.iter().skip(1).take(most) {
+                let best = group
                     .iter()
-                    .enumerate()
-                    .filter(|(i, _)| label[*i] == c)
-                    .map(|(_, n)| {
+                    .map(|&i| &nodes[i])
+                    .map(|n| {
                         let nb = main_tree.nearest_one::<SquaredEuclidean>(&n.latent);
                         (n.latent, nodes[nb.item as usize].latent, nb.distance)
                     })

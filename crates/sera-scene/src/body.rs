@@ -21,6 +21,11 @@ pub enum MeshMode {
     ConvexHull,
     /// The triangle mesh itself.
     TriMesh,
+    /// An oriented box containing every vertex (the smaller of the box along the vertices'
+    /// principal axes and the box along the link frame's axes): the planar-faced model the
+    /// SERA paper mounts sensors on, as sera's built-in Manipulator-H is of ROBOTIS' meshes.
+    /// Conservative: the box contains the mesh.
+    Obb,
 }
 
 /// Who a body belongs to.
@@ -67,6 +72,10 @@ pub struct Body {
     /// For a convex hull: the same hull with vertex adjacency, whose support points the
     /// narrow phase uses (same answers, fewer vertices read; [`crate::bound`]).
     pub hull: Option<Arc<HullMap>>,
+    /// The box whose faces sensors are mounted on, `(frame_from_box, half_extents)` in the
+    /// owner's frame: a cuboid itself, or the oriented box of a hull's vertices
+    /// ([`crate::bound::fit_obb`]); `None` for other shapes.
+    pub face_box: Option<(Isometry3<f64>, Vector3<f64>)>,
     /// For a convex hull: capsules whose union contains it (shape frame; one to three,
     /// [`BoundCapsule::fit_pieces`]), the tighter broad phase.
     pub capsules: Vec<BoundCapsule>,
@@ -104,9 +113,32 @@ impl Body {
                 SharedShape::new(Capsule::new_z(length / 2.0, *radius)),
                 format!("capsule r={radius} l={length}"),
             ),
+            Geometry::Mesh { path, mesh } if mesh_mode == MeshMode::Obb => {
+                let (box_pose, half) =
+                    crate::bound::fit_obb(&mesh.vertices).ok_or_else(|| SceneError::Shape {
+                        link: link_name.to_owned(),
+                        path: path.clone(),
+                        message: "no vertices".into(),
+                    })?;
+                let body = Self::new(
+                    owner,
+                    frame_from_shape * box_pose,
+                    SharedShape::cuboid(half.x, half.y, half.z),
+                    format!(
+                        "box {:.4}x{:.4}x{:.4} (oriented box of mesh {})",
+                        2.0 * half.x,
+                        2.0 * half.y,
+                        2.0 * half.z,
+                        path.display()
+                    ),
+                );
+                return Ok(body);
+            }
             Geometry::Mesh { path, mesh } => {
                 let shape = match mesh_mode {
-                    MeshMode::ConvexHull => SharedShape::convex_hull(&mesh.vertices),
+                    MeshMode::ConvexHull | MeshMode::Obb => {
+                        SharedShape::convex_hull(&mesh.vertices)
+                    }
                     MeshMode::TriMesh => {
                         SharedShape::trimesh(mesh.vertices.clone(), mesh.triangles.clone()).ok()
                     }
@@ -150,6 +182,12 @@ impl Body {
             .as_ref()
             .map(|h| BoundCapsule::fit_pieces(h, 3))
             .unwrap_or_default();
+        let face_box = match (&cuboid, &hull) {
+            (Some(c), _) => Some((frame_from_shape, c.half_extents)),
+            (None, Some(h)) => crate::bound::fit_obb(h.points())
+                .map(|(pose, half)| (frame_from_shape * pose, half)),
+            _ => None,
+        };
         Self {
             owner,
             frame_from_shape,
@@ -162,6 +200,7 @@ impl Body {
             description,
             hull,
             capsules,
+            face_box,
         }
     }
 

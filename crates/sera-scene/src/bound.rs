@@ -213,6 +213,58 @@ impl BoundCapsule {
     }
 }
 
+/// An oriented box containing `points`: the smaller (by volume) of the box along their
+/// principal axes and the box along the frame's own axes. Returns the box centre's pose
+/// and half extents; `None` for no points.
+pub fn fit_obb(points: &[Point3<f64>]) -> Option<(nalgebra::Isometry3<f64>, Vector3<f64>)> {
+    if points.is_empty() {
+        return None;
+    }
+    let n = points.len() as f64;
+    let mean = points.iter().fold(Vector3::zeros(), |s, p| s + p.coords) / n;
+    let mut cov = nalgebra::Matrix3::zeros();
+    for p in points {
+        let d = p.coords - mean;
+        cov += d * d.transpose();
+    }
+    let mut axes = cov.symmetric_eigen().eigenvectors;
+    if axes.determinant() < 0.0 {
+        let flipped = -axes.column(2);
+        axes.set_column(2, &flipped);
+    }
+    let pca = nalgebra::Rotation3::from_matrix_unchecked(axes);
+    let pca = if pca.matrix().iter().all(|v| v.is_finite()) {
+        nalgebra::UnitQuaternion::from_rotation_matrix(&pca)
+    } else {
+        nalgebra::UnitQuaternion::identity()
+    };
+    let mut best: Option<(f64, nalgebra::Isometry3<f64>, Vector3<f64>)> = None;
+    for rot in [pca, nalgebra::UnitQuaternion::identity()] {
+        let (mut lo, mut hi) = (
+            Vector3::repeat(f64::INFINITY),
+            Vector3::repeat(f64::NEG_INFINITY),
+        );
+        for p in points {
+            let l = rot.inverse_transform_vector(&p.coords);
+            lo = lo.inf(&l);
+            hi = hi.sup(&l);
+        }
+        // Half extents rounded up so that every point stays inside in floating point, and
+        // never zero (a flat mesh still gets a box).
+        let half = ((hi - lo) * 0.5).map(|h| h * (1.0 + 1e-9) + 1e-9);
+        let centre = rot * ((lo + hi) * 0.5);
+        let volume = half.x * half.y * half.z;
+        if best.as_ref().is_none_or(|b| volume < b.0) {
+            best = Some((
+                volume,
+                nalgebra::Isometry3::from_parts(centre.into(), rot),
+                half,
+            ));
+        }
+    }
+    best.map(|(_, pose, half)| (pose, half))
+}
+
 /// The distance between two segments `p0–p1` and `q0–q1`.
 #[inline]
 pub fn segment_distance(

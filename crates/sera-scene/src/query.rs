@@ -153,6 +153,14 @@ impl<'s> QueryContext<'s> {
         &self.body_world[i]
     }
 
+    /// Distance from body `i` (at the last configuration set) to the world point `p`; 0
+    /// inside.
+    pub fn body_point_distance(&self, i: usize, p: &Point3<f64>) -> f64 {
+        self.scene.bodies[i]
+            .shape
+            .distance_to_point(&self.body_world[i], p, true)
+    }
+
     /// Sets the joint values (one DoF vector per arm) and updates every pose.
     ///
     /// Unchecked, for hot loops: validate user input with [`Scene::check_joints`].

@@ -246,6 +246,11 @@ pub struct ArmEntry {
     /// (relative to the scene file).
     #[serde(default)]
     pub srdf: Option<PathBuf>,
+    /// Narrower position limits for some joints, `{ joint_name = [lower, upper] }` (rad or
+    /// m), inside the URDF's own: e.g. a UR5's shoulder kept above the table, as a cell's
+    /// `joint_limits.yaml` would.
+    #[serde(default)]
+    pub limits: std::collections::BTreeMap<String, [f64; 2]>,
 }
 
 /// One `[[box]]` of a scene file.
@@ -307,6 +312,8 @@ pub struct Scene {
     pub far_pairs: Vec<(Pair, f64)>,
     /// The touch frame of a two-arm scene (arms ordered by role: [`OTHER`], [`ADAPTIVE`]).
     pub task: Option<TaskRegion>,
+    /// How the scene's meshes are represented.
+    pub mesh_mode: MeshMode,
 }
 
 /// A pair not to check, why (as [`Scene::excluded`] names it), and where it was written
@@ -361,6 +368,26 @@ impl Scene {
     /// # Errors
     /// As [`Scene::load`].
     pub fn load_without_acm(spec: &str) -> Result<Self> {
+        Self::load_edited(spec, |f| f.collision.acm = None)
+    }
+
+    /// The scene an ACM is computed on: [`Scene::load_without_acm`], and with
+    /// [`MeshMode::Obb`] the meshes' convex hulls instead of their boxes — the boxes overlap
+    /// where the meshes never do (as the built-in scene's link1–link3), and the link names
+    /// are the same, so the box scene loads the matrix.
+    ///
+    /// # Errors
+    /// As [`Scene::load`].
+    pub fn load_for_acm(spec: &str) -> Result<Self> {
+        Self::load_edited(spec, |f| {
+            f.collision.acm = None;
+            if f.collision.mesh_mode == MeshMode::Obb {
+                f.collision.mesh_mode = MeshMode::ConvexHull;
+            }
+        })
+    }
+
+    fn load_edited(spec: &str, edit: impl FnOnce(&mut SceneFile)) -> Result<Self> {
         match spec.strip_prefix("builtin:") {
             Some(name) => Self::builtin(name),
             None => {
@@ -374,7 +401,7 @@ impl Scene {
                         file: spec.to_owned(),
                         message: e.to_string(),
                     })?;
-                parsed.collision.acm = None;
+                edit(&mut parsed);
                 Self::from_file(&parsed, spec, path.parent())
             }
         }
@@ -460,6 +487,35 @@ impl Scene {
                     loaded.push((spec, r.clone()));
                     r
                 }
+            };
+            let robot = if a.limits.is_empty() {
+                robot
+            } else {
+                let mut narrowed = (*robot).clone();
+                for (joint, &[lo, hi]) in &a.limits {
+                    let field = format!("arm[{i}].limits.{joint}");
+                    let Some(j) = narrowed.joints.iter_mut().find(|j| j.name == *joint) else {
+                        return Err(invalid(field, format!("no joint '{joint}' in {}", a.urdf)));
+                    };
+                    if j.dof_index.is_none() {
+                        return Err(invalid(
+                            field,
+                            "not a movable joint with its own DoF (fixed or mimic)".into(),
+                        ));
+                    }
+                    let (ulo, uhi) = (j.limits.lower, j.limits.upper);
+                    if !(lo.is_finite() && hi.is_finite() && lo <= hi && lo >= ulo && hi <= uhi) {
+                        return Err(invalid(
+                            field,
+                            format!(
+                                "[{lo}, {hi}] must be finite, rising and inside the URDF's [{ulo}, {uhi}]"
+                            ),
+                        ));
+                    }
+                    j.limits.lower = lo;
+                    j.limits.upper = hi;
+                }
+                Arc::new(narrowed)
             };
             let end_link = match &a.end_link {
                 Some(n) => robot.link_id(n).map_err(|source| SceneError::Robot {
@@ -724,6 +780,7 @@ impl Scene {
             excluded: Vec::new(),
             far_pairs: Vec::new(),
             task,
+            mesh_mode,
         };
         let mut allowed_set = std::collections::HashMap::new();
         for ([a, b], why, field) in allowed {
@@ -955,7 +1012,7 @@ impl Scene {
             vec![one],
             self.statics.clone(),
             &allowed,
-            MeshMode::ConvexHull,
+            self.mesh_mode,
             &self.name,
             None,
         )

@@ -20,7 +20,7 @@ pub struct Face {
     pub arm: usize,
     /// The link.
     pub link: LinkId,
-    /// Index of the cuboid body in `scene.bodies`.
+    /// Index of the body in `scene.bodies` (a cuboid, or a hull with its box).
     pub body: usize,
     /// Box axis of the normal (0 = x, 1 = y, 2 = z of the box frame).
     pub axis: usize,
@@ -125,11 +125,14 @@ impl Face {
     }
 }
 
-/// Every face of every cuboid of `arm`'s links (links without a cuboid have none).
+/// Every face of the box of every body of `arm`'s links: a cuboid's own faces, or those of
+/// the oriented box around a mesh hull (a sensor then sits on that box's face, at most the
+/// box's gap off the mesh, like a sensor on a bracket). Other shapes have none.
 pub fn link_faces(scene: &Scene, arm: usize) -> Vec<Face> {
     let mut out = Vec::new();
     for (i, b) in scene.bodies.iter().enumerate() {
-        let (Owner::Arm { arm: a, link }, Some(c)) = (b.owner, &b.cuboid) else {
+        let (Owner::Arm { arm: a, link }, Some((link_from_box, half))) = (b.owner, &b.face_box)
+        else {
             continue;
         };
         if a != arm {
@@ -143,8 +146,8 @@ pub fn link_faces(scene: &Scene, arm: usize) -> Vec<Face> {
                     body: i,
                     axis,
                     positive,
-                    half_extents: c.half_extents,
-                    link_from_box: b.frame_from_shape,
+                    half_extents: *half,
+                    link_from_box: *link_from_box,
                 });
             }
         }

@@ -59,8 +59,9 @@ pub struct Perception {
     model: Sensor,
     /// The arm alone with the table: the known geometry.
     known: Arc<Scene>,
-    /// The known geometry's arm bodies (index, half extents) for point distances.
-    arm_boxes: Vec<(usize, Vector3<f64>)>,
+    /// The known geometry's arm bodies (index, half extents of a cuboid, `None` for another
+    /// shape) for point distances.
+    arm_boxes: Vec<(usize, Option<Vector3<f64>>)>,
     bundle: Vec<Vector3<f64>>,
     /// Lever bounds of the arm's links (per link, per joint).
     levers: Vec<Vec<f64>>,
@@ -113,9 +114,9 @@ impl Perception {
             .bodies
             .iter()
             .enumerate()
-            .filter_map(|(i, b)| match (b.owner, b.cuboid) {
-                (Owner::Arm { .. }, Some(c)) => Some((i, c.half_extents)),
-                _ => None,
+            .filter_map(|(i, b)| match b.owner {
+                Owner::Arm { .. } => Some((i, b.cuboid.map(|c| c.half_extents))),
+                Owner::Static { .. } => None,
             })
             .collect();
         let levers = scene.arms[arm].displacement_bounds.clone();
@@ -580,9 +581,12 @@ impl Perception {
     fn point_distance(&self, ctx: &QueryContext, p: &Point3<f64>) -> f64 {
         self.arm_boxes
             .iter()
-            .map(|(i, h)| {
-                let local = ctx.body_pose(*i).inverse_transform_point(p);
-                (local.coords.abs() - h).map(|x| x.max(0.0)).norm()
+            .map(|(i, h)| match h {
+                Some(h) => {
+                    let local = ctx.body_pose(*i).inverse_transform_point(p);
+                    (local.coords.abs() - h).map(|x| x.max(0.0)).norm()
+                }
+                None => ctx.body_point_distance(*i, p),
             })
             .fold(f64::INFINITY, f64::min)
     }

@@ -37,6 +37,9 @@ use crate::progress::Progress;
 pub struct DemoSettings {
     /// Where the report and every stage's files go.
     pub out: PathBuf,
+    /// The scene (`builtin:dual_manipulator_h` or a TOML file); another than the built-in
+    /// needs `from_scratch`.
+    pub scene: String,
     /// Re-run every stage (train the VAE and MPNet instead of using the shipped models).
     pub from_scratch: bool,
     /// Dataset rows (the shipped model belongs to the 100,000 rows of seed 0).
@@ -61,6 +64,7 @@ impl Default for DemoSettings {
     fn default() -> Self {
         Self {
             out: "sera-demo".into(),
+            scene: BUILTIN.into(),
             from_scratch: false,
             samples: 100_000,
             episodes: 2,
@@ -73,6 +77,9 @@ impl Default for DemoSettings {
         }
     }
 }
+
+/// The scene the shipped models belong to.
+pub const BUILTIN: &str = "builtin:dual_manipulator_h";
 
 /// The shipped models, embedded: (directory, file name, bytes).
 pub const SHIPPED: [(&str, &str, &[u8]); 10] = [
@@ -243,7 +250,24 @@ impl Layout {
 /// (naming the stage).
 pub fn run(a: &DemoSettings, progress: &dyn Progress) -> Result<DemoOutcome> {
     let out = &a.out;
+    if a.scene != BUILTIN && !a.from_scratch {
+        return Err(PipelineError::Invalid(format!(
+            "--scene {}: the shipped models belong to {BUILTIN}; add --from-scratch to build every stage for this scene",
+            a.scene
+        )));
+    }
+    // Fail before any stage on a scene that cannot be loaded or is not a two-arm task.
+    let scene = sera_scene::Scene::load(&a.scene)
+        .map_err(|e| PipelineError::Invalid(format!("--scene {}: {e}", a.scene)))?;
+    scene
+        .task_region()
+        .map_err(|e| PipelineError::Invalid(format!("--scene {}: {e}", a.scene)))?;
     create_dir(out)?;
+    let scene_flag = if a.scene == BUILTIN {
+        String::new()
+    } else {
+        format!(" --scene {}", a.scene)
+    };
     if !(a.from_scratch || (a.samples == 100_000 && a.seed == 0)) {
         return Err(PipelineError::Invalid(format!(
             "--samples {} --seed {}: the shipped model belongs to 100,000 rows of seed 0; add --from-scratch to train on others",
@@ -271,7 +295,7 @@ pub fn run(a: &DemoSettings, progress: &dyn Progress) -> Result<DemoOutcome> {
     }
     // 1. Dataset.
     let line = format!(
-        "generate --samples {} --seed {} --out {}{threads}",
+        "generate{scene_flag} --samples {} --seed {} --out {}{threads}",
         a.samples,
         a.seed,
         s(&l.data)
@@ -288,7 +312,7 @@ pub fn run(a: &DemoSettings, progress: &dyn Progress) -> Result<DemoOutcome> {
             shard: None,
             resume: false,
             command: a.command.clone(),
-            scene_spec: "builtin:dual_manipulator_h".into(),
+            scene_spec: a.scene.clone(),
         };
         let meta = crate::dataset::generate(&spec, &opts, a.threads, progress)?;
         Ok(crate::dataset::DatasetSummary {
@@ -431,7 +455,7 @@ pub fn run(a: &DemoSettings, progress: &dyn Progress) -> Result<DemoOutcome> {
     // 5. MPNet.
     if a.from_scratch {
         let line = format!(
-            "train-mpnet --out {} --demos {} --seed {}{threads}",
+            "train-mpnet{scene_flag} --out {} --demos {} --seed {}{threads}",
             s(&l.mpnet),
             a.mpnet_demos,
             a.seed
@@ -439,7 +463,7 @@ pub fn run(a: &DemoSettings, progress: &dyn Progress) -> Result<DemoOutcome> {
         st.run("MPNet training", &line, || {
             let req = crate::mpnet::MpnetRequest {
                 out: l.mpnet.clone(),
-                scene: "builtin:dual_manipulator_h".into(),
+                scene: a.scene.clone(),
                 sensors: None,
                 demos: a.mpnet_demos,
                 epochs: 60,

@@ -21,13 +21,15 @@ pub(super) fn parts(
     episodes: &[(String, String, PathBuf)],
 ) -> Result<(Vec<Section>, Vec<serde_json::Value>)> {
     let out = &a.out;
-    let scene = sera_scene::Scene::builtin("dual_manipulator_h")?;
+    let scene = sera_scene::Scene::load(&a.scene)?;
     let mut sections = Vec::new();
     sections.push(Section {
         heading: "What ran".into(),
         paragraphs: vec![format!(
-            "sera demo{} on the built-in scene (two ROBOTIS Manipulator-H arms across a shared table). Every stage is one of sera's subcommands; their output directories are beside this report in {}.",
+            "sera demo{}{} on {}. Every stage is one of sera's subcommands; their output directories are beside this report in {}.",
+            if a.scene == super::BUILTIN { String::new() } else { format!(" --scene {}", a.scene) },
             if a.from_scratch { " --from-scratch" } else { "" },
+            if a.scene == super::BUILTIN { "the built-in scene (two ROBOTIS Manipulator-H arms across a shared table)".to_owned() } else { format!("scene '{}' ({})", scene.name, scene.arms.iter().map(|x| format!("{}: {}, {} DoF", x.name, x.robot.name, x.robot.dof())).collect::<Vec<_>>().join("; ")) },
             out.display()
         )],
         tables: Vec::new(),
