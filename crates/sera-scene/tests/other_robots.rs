@@ -3,7 +3,6 @@
 
 use std::path::PathBuf;
 
-use parry3d_f64::query::PointQuery;
 use rand::SeedableRng;
 use sera_robot::Geometry;
 use sera_scene::{Owner, QueryContext, Scene};
