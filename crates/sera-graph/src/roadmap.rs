@@ -247,7 +247,6 @@ fn largest_component(nodes: Vec<Node>, edges: &[Edge]) -> (Vec<Node>, Vec<Edge>,
 }
 
 /// Builds roadmaps from a VAE on a scene.
-#[derive(Debug)]
 pub struct Builder<'a> {
     vae: &'a Vae,
     scene: &'a Scene,
@@ -256,7 +255,23 @@ pub struct Builder<'a> {
     arm_scene: Scene,
     /// Where the arm's joints sit in a decoded row.
     offset: usize,
+    /// Told `(edges checked, edges to check)` while edges are swept-checked.
+    progress: Option<&'a EdgeProgress<'a>>,
 }
+
+impl std::fmt::Debug for Builder<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Builder")
+            .field("arm", &self.arm)
+            .field("offset", &self.offset)
+            .field("scene", &self.scene.name)
+            .field("progress", &self.progress.is_some())
+            .finish_non_exhaustive()
+    }
+}
+
+/// A progress callback for the edge checks: `(checked, total)` of the current batch.
+pub type EdgeProgress<'p> = dyn Fn(u64, u64) + Sync + 'p;
 
 impl<'a> Builder<'a> {
     /// A builder for `arm` of `scene` (the VAE's joint columns are the scene's arms in order).
@@ -281,7 +296,14 @@ impl<'a> Builder<'a> {
             arm,
             arm_scene,
             offset,
+            progress: None,
         })
+    }
+
+    /// Reports the swept checks of candidate edges (the long part of a build) to `f`.
+    pub fn with_progress(mut self, f: &'a EdgeProgress<'a>) -> Self {
+        self.progress = Some(f);
+        self
     }
 
     /// The latent roadmap needs a 2-D latent.
@@ -391,7 +413,7 @@ impl<'a> Builder<'a> {
     /// The candidate pairs whose straight joint-space motion passes the swept check against
     /// the table and the arm itself, weighted by joint-space length (checked in parallel).
     fn checked_edges(&self, nodes: &[Node], candidates: &[(u32, u32)]) -> Vec<Edge> {
-        checked_edges(&self.arm_scene, nodes, candidates)
+        checked_edges(&self.arm_scene, nodes, candidates, self.progress)
     }
 
     /// A roadmap of what the decoder makes of its prior, in any latent dimension: `samples`
@@ -426,7 +448,8 @@ impl<'a> Builder<'a> {
             nodes: Vec::new(),
             edges: Vec::new(),
         };
-        join_in_joint_space(self.scene, &mut map, &nodes, k)?;
+        let robot = &self.scene.arms[self.arm].robot;
+        join_with(&self.arm_scene, robot, &mut map, &nodes, k, self.progress);
         if map.nodes.is_empty() {
             return Err(GraphError::Invalid(format!(
                 "none of {samples} decoded prior samples is a valid safe configuration"
@@ -615,28 +638,48 @@ impl Builder<'_> {
     /// Returns how many nodes and edges were added; the largest component is kept.
     pub fn enrich(&self, map: &mut Roadmap, extra: &[Node], k: usize) -> (usize, usize) {
         let robot = &self.scene.arms[self.arm].robot;
-        join_with(&self.arm_scene, robot, map, extra, k)
+        join_with(&self.arm_scene, robot, map, extra, k, self.progress)
     }
 }
 
 /// The candidate edges whose straight joint-space motion passes the swept check against the
 /// table and the arm itself (`arm_scene` = the arm alone with the statics), weighted by
 /// joint distance.
-fn checked_edges(arm_scene: &Scene, nodes: &[Node], candidates: &[(u32, u32)]) -> Vec<Edge> {
+fn checked_edges(
+    arm_scene: &Scene,
+    nodes: &[Node],
+    candidates: &[(u32, u32)],
+    progress: Option<&EdgeProgress<'_>>,
+) -> Vec<Edge> {
     let settings = SweptSettings::default();
-    candidates
+    let total = candidates.len() as u64;
+    let step = (total / 100).max(1);
+    let done = std::sync::atomic::AtomicU64::new(0);
+    let edges = candidates
         .par_iter()
         .map_init(
             || QueryContext::new(arm_scene),
             |ctx, &(a, b)| {
                 let (qa, qb) = (&nodes[a as usize].q, &nodes[b as usize].q);
-                ctx.swept_check(&[qa], &[qb], PairMask::ALL, &settings)
+                let edge = ctx
+                    .swept_check(&[qa], &[qb], PairMask::ALL, &settings)
                     .is_free()
-                    .then(|| (a, b, distance(qa, qb)))
+                    .then(|| (a, b, distance(qa, qb)));
+                if let Some(f) = progress {
+                    let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+                    if n % step == 0 {
+                        f(n, total);
+                    }
+                }
+                edge
             },
         )
         .flatten()
-        .collect()
+        .collect();
+    if let Some(f) = progress {
+        f(total, total);
+    }
+    edges
 }
 
 /// Nodes of the planning arm from labelled rows (`joints…, flag`, `width` numbers each, the
@@ -721,7 +764,7 @@ pub fn join_in_joint_space(
         .only_arm(map.arm)
         .map_err(|e| GraphError::Invalid(e.to_string()))?;
     let robot = &scene.arms[map.arm].robot;
-    Ok(join_with(&arm_scene, robot, map, extra, k))
+    Ok(join_with(&arm_scene, robot, map, extra, k, None))
 }
 
 fn join_with(
@@ -730,6 +773,7 @@ fn join_with(
     map: &mut Roadmap,
     extra: &[Node],
     k: usize,
+    progress: Option<&EdgeProgress<'_>>,
 ) -> (usize, usize) {
     let valid: Vec<Node> = extra
         .par_iter()
@@ -766,7 +810,7 @@ fn join_with(
         .collect();
     candidates.sort_unstable();
     candidates.dedup();
-    let added = checked_edges(arm_scene, nodes, &candidates);
+    let added = checked_edges(arm_scene, nodes, &candidates, progress);
     let n_added = (map.nodes.len() - start, added.len());
     map.edges.extend(added);
     let (nodes, edges, _) = largest_component(std::mem::take(&mut map.nodes), &map.edges);

@@ -129,7 +129,8 @@ pub fn build(req: &BuildRequest, progress: &dyn Progress) -> Result<Built> {
         sera_vae::load(&req.model).ctx(|| format!("loading model {}", req.model.display()))?;
     let scene = sera_bench::load::model_scene(&card, &req.model)?;
     let arm = sera_scene::ADAPTIVE;
-    let builder = Builder::new(&vae, &scene, arm)?;
+    let report_edges = |done: u64, total: u64| progress.update("edges swept-checked", done, total);
+    let builder = Builder::new(&vae, &scene, arm)?.with_progress(&report_edges);
     let (settings, enrich, joint_nodes, joint_space) = match &req.kind {
         &RoadmapKind::Decoded { samples, k, seed } => {
             let t0 = std::time::Instant::now();

@@ -43,6 +43,8 @@ pub struct Arm {
     /// Per DoF: the joints it drives (bit `j` for joint `j`; its own and the joints that
     /// mimic it), as [`crate::Body::joint_mask`] counts them.
     pub dof_joint_masks: Vec<u64>,
+    /// The scene file's `start` configuration, checked against the robot.
+    pub start: Option<Vec<f64>>,
 }
 
 /// A static box (e.g. the table).
@@ -246,6 +248,10 @@ pub struct ArmEntry {
     /// (relative to the scene file).
     #[serde(default)]
     pub srdf: Option<PathBuf>,
+    /// Where the arm starts each episode (DoF order; default: see
+    /// [`Scene::start_configuration`]).
+    #[serde(default)]
+    pub start: Option<Vec<f64>>,
     /// Narrower position limits for some joints, `{ joint_name = [lower, upper] }` (rad or
     /// m), inside the URDF's own: e.g. a UR5's shoulder kept above the table, as a cell's
     /// `joint_limits.yaml` would.
@@ -524,6 +530,11 @@ impl Scene {
                 })?,
                 None => robot.default_tip(),
             };
+            if let Some(q) = &a.start {
+                robot
+                    .check_joints(q)
+                    .map_err(|e| invalid(format!("arm[{i}].start"), e.to_string()))?;
+            }
             arms.push(Arm {
                 name: a.name.clone(),
                 robot,
@@ -531,6 +542,7 @@ impl Scene {
                 end_link,
                 displacement_bounds: Vec::new(),
                 dof_joint_masks: Vec::new(),
+                start: a.start.clone(),
             });
         }
         let mut statics = Vec::new();
@@ -684,6 +696,38 @@ impl Scene {
             ));
         }
         Ok(Some(region))
+    }
+
+    /// Where arm `arm` starts an episode: the scene file's `start`, or else turned away from
+    /// the other arm about its first joint (−1.2 rad for the `other` arm, +1.2 for the
+    /// adaptive one) with the rest of sera's Manipulator-H start (−0.3, 0.6, 0, 0.3, 0) for
+    /// a 6-DoF arm, or every other joint at 0 — each clamped to the joint's limits.
+    ///
+    /// # Panics
+    /// For an arm index out of range.
+    pub fn start_configuration(&self, arm: usize) -> Vec<f64> {
+        let a = &self.arms[arm];
+        if let Some(q) = &a.start {
+            return q.clone();
+        }
+        let limits = a.robot.dof_limits();
+        let turn = if arm == OTHER { -1.2 } else { 1.2 };
+        let rest: &[f64] = if limits.len() == 6 {
+            &[-0.3, 0.6, 0.0, 0.3, 0.0]
+        } else {
+            &[]
+        };
+        limits
+            .iter()
+            .enumerate()
+            .map(|(k, &(lo, hi))| {
+                let v = match k {
+                    0 => turn,
+                    _ => rest.get(k - 1).copied().unwrap_or(0.0),
+                };
+                v.clamp(lo.min(hi), hi.max(lo))
+            })
+            .collect()
     }
 
     /// The touch frame.

@@ -269,7 +269,8 @@ pub const PARK_CLEARANCE_M: f64 = 0.10;
 /// up (and returns a scenario without targets, which callers report).
 pub const MAX_DRAWS: u32 = 64;
 
-/// A seeded episode: both arms start turned away (joint1 = ∓1.2 rad), arm_2's targets are
+/// A seeded episode: both arms start at [`Scene::start_configuration`] (by default turned
+/// away, joint1 = ∓1.2 rad), arm_2's targets are
 /// reachable touch-frame points, each reached from the previous one by a straight
 /// joint-space motion free of the table and of arm_2 itself; arm_1's scripted targets park its end effector *across
 /// arm_2's way* — where arm_2's end effector passes on its straight joint-space motion from
@@ -326,8 +327,8 @@ fn draw(
         .expect("scenarios need a two-arm scene (its task region)");
     let mut rng = stream(seed, 0, redraw);
     let n = Scenario::targets_of(mode);
-    let q1_start = vec![-1.2, -0.3, 0.6, 0.0, 0.3, 0.0];
-    let q2_start = vec![1.2, -0.3, 0.6, 0.0, 0.3, 0.0];
+    let q1_start = scene.start_configuration(OTHER);
+    let q2_start = scene.start_configuration(ADAPTIVE);
     let mut arm2_targets = Vec::new();
     let mut arm1_targets: Vec<Vec<f64>> = Vec::new();
     let mut prev = q2_start.clone();
