@@ -787,3 +787,46 @@ fn scene_acm_writes_a_matrix_the_scene_file_loads() {
         &["samples", "0"],
     );
 }
+
+#[test]
+fn demo_on_another_scene_needs_from_scratch_and_bad_starts_are_named() {
+    let scene = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/scenes/dual_ur5.toml");
+    let dir = temp_dir("demo-scene");
+    fails_with(
+        &[
+            "demo",
+            "--scene",
+            scene.to_str().unwrap(),
+            "--out",
+            dir.join("out").to_str().unwrap(),
+        ],
+        &["--from-scratch", "dual_ur5.toml"],
+    );
+    let text = std::fs::read_to_string(&scene)
+        .unwrap()
+        .replace(
+            "start = [-1.2, -1.57, 1.2, -1.57, -1.57, 0.0]",
+            "start = [-1.2, -1.57, 1.2]",
+        )
+        .replace(
+            "../robots/ur5/ur5.urdf",
+            PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+                .join("assets/robots/ur5/ur5.urdf")
+                .to_str()
+                .unwrap(),
+        )
+        .replace("acm = \"dual_ur5.acm.toml\"", "");
+    let path = write(&dir, "bad_start.toml", &text);
+    fails_with(
+        &[
+            "check",
+            "--scene",
+            &path,
+            "--q1",
+            "0,0,0,0,0,0",
+            "--q2",
+            "0,0,0,0,0,0",
+        ],
+        &["arm[0].start", "3"],
+    );
+}

@@ -514,7 +514,8 @@ fn adversary(
                 let v = if k == 0 {
                     side * rng.random_range(0.5..1.5)
                 } else {
-                    x + rng.random_range(-spread[k]..=spread[k])
+                    let w = spread.get(k).copied().unwrap_or(0.6);
+                    x + rng.random_range(-w..=w)
                 };
                 let (lo, hi) = limits.get(k).copied().unwrap_or((-1.5, 1.5));
                 v.clamp(lo, hi)
@@ -532,11 +533,38 @@ fn adversary(
         start = Some(q);
         break;
     }
-    let links: Vec<String> = ["link3", "link4", "link5", "link6"]
+    let mut links: Vec<String> = ["link3", "link4", "link5", "link6"]
         .iter()
         .filter(|l| scene.arms[ADAPTIVE].robot.link_id(l).is_ok())
         .map(|l| l.to_string())
         .collect();
+    if links.is_empty() {
+        // Another robot: its links with geometry past the base and the first moving link,
+        // up to four, by depth along the chain (the upper arm to the wrist, as
+        // link3–link6 of a Manipulator-H).
+        let robot = &scene.arms[ADAPTIVE].robot;
+        let base = robot.base_links();
+        let mut by_depth: Vec<(usize, usize, String)> = robot
+            .links
+            .iter()
+            .enumerate()
+            .filter(|(i, l)| !l.collisions.is_empty() && !base.contains(&sera_robot::LinkId(*i)))
+            .map(|(i, l)| {
+                (
+                    robot.chain_to(sera_robot::LinkId(i)).len(),
+                    i,
+                    l.name.clone(),
+                )
+            })
+            .collect();
+        by_depth.sort();
+        links = by_depth
+            .into_iter()
+            .skip(1)
+            .take(4)
+            .map(|(_, _, n)| n)
+            .collect();
+    }
     let aim = match rng.random_range(0..3) {
         0 => Aim::EndEffector,
         1 => Aim::Ahead {
