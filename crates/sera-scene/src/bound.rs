@@ -34,16 +34,7 @@ impl BoundCapsule {
     /// largest distance of a point from that axis, with the shortest segment that still
     /// covers every point; `None` for no points.
     pub fn fit(points: &[Point3<f64>]) -> Option<Self> {
-        if points.is_empty() {
-            return None;
-        }
-        let n = points.len() as f64;
-        let mean = points.iter().fold(Vector3::zeros(), |s, p| s + p.coords) / n;
-        let mut cov = nalgebra::Matrix3::zeros();
-        for p in points {
-            let d = p.coords - mean;
-            cov += d * d.transpose();
-        }
+        let (_, cov) = moments(points)?;
         let eig = cov.symmetric_eigen();
         let (k, _) =
             eig.eigenvalues
@@ -213,20 +204,26 @@ impl BoundCapsule {
     }
 }
 
-/// An oriented box containing `points`: the smaller (by volume) of the box along their
-/// principal axes and the box along the frame's own axes. Returns the box centre's pose
-/// and half extents; `None` for no points.
-pub fn fit_obb(points: &[Point3<f64>]) -> Option<(nalgebra::Isometry3<f64>, Vector3<f64>)> {
+/// The mean of `points` and their scatter matrix (the principal axes are its
+/// eigenvectors); `None` for no points.
+fn moments(points: &[Point3<f64>]) -> Option<(Vector3<f64>, nalgebra::Matrix3<f64>)> {
     if points.is_empty() {
         return None;
     }
-    let n = points.len() as f64;
-    let mean = points.iter().fold(Vector3::zeros(), |s, p| s + p.coords) / n;
+    let mean = points.iter().fold(Vector3::zeros(), |s, p| s + p.coords) / points.len() as f64;
     let mut cov = nalgebra::Matrix3::zeros();
     for p in points {
         let d = p.coords - mean;
         cov += d * d.transpose();
     }
+    Some((mean, cov))
+}
+
+/// An oriented box containing `points`: the smaller (by volume) of the box along their
+/// principal axes and the box along the frame's own axes. Returns the box centre's pose
+/// and half extents; `None` for no points.
+pub fn fit_obb(points: &[Point3<f64>]) -> Option<(nalgebra::Isometry3<f64>, Vector3<f64>)> {
+    let (_, cov) = moments(points)?;
     let mut axes = cov.symmetric_eigen().eigenvectors;
     if axes.determinant() < 0.0 {
         let flipped = -axes.column(2);

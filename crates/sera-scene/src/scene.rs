@@ -355,17 +355,7 @@ impl Scene {
     /// # Errors
     /// Any [`SceneError`] from reading or building the scene.
     pub fn load(spec: &str) -> Result<Self> {
-        match spec.strip_prefix("builtin:") {
-            Some(name) => Self::builtin(name),
-            None => {
-                let path = Path::new(spec);
-                let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
-                    path: path.to_owned(),
-                    source,
-                })?;
-                Self::from_toml_str(&text, spec, path.parent())
-            }
-        }
+        Self::load_edited(spec, |_| {})
     }
 
     /// [`Scene::load`] without the scene file's `[collision] acm` (an ACM is computed from
