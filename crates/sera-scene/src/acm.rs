@@ -196,14 +196,18 @@ pub fn compute_acm(scene: &Scene, settings: &AcmSettings) -> Result<AcmReport> {
         .collect();
     let refs: Vec<&[f64]> = zero.iter().map(Vec::as_slice).collect();
     ctx.set_configuration(&refs);
-    let mut in_default = vec![false; link_pairs.len()];
-    for (i, of) in of_pair.iter().enumerate() {
-        if let Some(k) = *of {
-            if !in_default[k] && ctx.pair_in_collision(i) {
-                in_default[k] = true;
+    // Marks the link pairs in collision at the configuration last set.
+    let mark = |ctx: &mut QueryContext, hit: &mut [bool]| {
+        for (i, of) in of_pair.iter().enumerate() {
+            if let Some(k) = *of {
+                if !hit[k] && ctx.pair_in_collision(i) {
+                    hit[k] = true;
+                }
             }
         }
-    }
+    };
+    let mut in_default = vec![false; link_pairs.len()];
+    mark(&mut ctx, &mut in_default);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(settings.seed);
     let mut counts = vec![0usize; link_pairs.len()];
     let mut hit = vec![false; link_pairs.len()];
@@ -217,13 +221,7 @@ pub fn compute_acm(scene: &Scene, settings: &AcmSettings) -> Result<AcmReport> {
         let refs: Vec<&[f64]> = qs.iter().map(Vec::as_slice).collect();
         ctx.set_configuration(&refs);
         hit.iter_mut().for_each(|h| *h = false);
-        for (i, of) in of_pair.iter().enumerate() {
-            if let Some(k) = *of {
-                if !hit[k] && ctx.pair_in_collision(i) {
-                    hit[k] = true;
-                }
-            }
-        }
+        mark(&mut ctx, &mut hit);
         let mut these = Vec::new();
         for (k, &h) in hit.iter().enumerate() {
             if h {

@@ -270,48 +270,41 @@ impl<'s> QueryContext<'s> {
         }
     }
 
-    /// The capsule lower bound of [`Self::capsule_bound`].
-    #[inline]
-    pub(crate) fn capsule_gap(&self, k: usize, p: &Pair) -> f64 {
-        self.capsule_bound(k, p).0
-    }
-
     /// The direction of [`Self::capsule_bound`].
     #[inline]
     fn candidate_axis(&self, k: usize, p: &Pair) -> Option<Vector3<f64>> {
         self.capsule_bound(k, p).1
     }
 
-    /// The separating-axis gap of pair `k` along [`Self::candidate_axis`] (poses must be
-    /// current): a lower bound of its distance, `-inf` for pairs without capsules.
+    /// The separating-axis gap of pair `k` along `dir` (a direction of
+    /// [`Self::capsule_bound`]; poses must be current): a lower bound of its distance, `-inf`
+    /// for pairs without capsules or a direction.
     #[inline]
-    pub(crate) fn pair_axis_gap(&self, k: usize, p: &Pair) -> f64 {
+    pub(crate) fn pair_axis_gap(&self, k: usize, p: &Pair, dir: Option<Vector3<f64>>) -> f64 {
         if self.pair_cap[k] == 0 {
             return f64::NEG_INFINITY;
         }
         let (a, b) = (&self.scene.bodies[p.a], &self.scene.bodies[p.b]);
         let (sa, sb) = (a.support_map(), b.support_map());
         match (sa.get(), sb.get()) {
-            (Some(ma), Some(mb)) => axis_gap(
-                self.candidate_axis(k, p),
-                &self.body_world[p.a],
-                ma,
-                &self.body_world[p.b],
-                mb,
-            ),
+            (Some(ma), Some(mb)) => {
+                axis_gap(dir, &self.body_world[p.a], ma, &self.body_world[p.b], mb)
+            }
             _ => f64::NEG_INFINITY,
         }
     }
 
     /// The lower bound of pair `k`'s distance that queries order and prune by: the larger
-    /// of the sphere and capsule bounds.
+    /// of the sphere and capsule bounds, with the capsules' candidate separating direction
+    /// (for [`Self::pair_axis_gap`]).
     #[inline]
-    pub(crate) fn lower_bound(&self, k: usize, p: &Pair) -> f64 {
+    pub(crate) fn lower_bound(&self, k: usize, p: &Pair) -> (f64, Option<Vector3<f64>>) {
         let s = self.sphere_gap(p);
         if self.pair_cap[k] == 0 {
-            s
+            (s, None)
         } else {
-            s.max(self.capsule_gap(k, p))
+            let (c, dir) = self.capsule_bound(k, p);
+            (s.max(c), dir)
         }
     }
 
@@ -356,18 +349,24 @@ impl<'s> QueryContext<'s> {
     /// Sphere test, capsule test, then the exact test (body poses computed on demand).
     #[inline]
     fn pair_intersects(&mut self, k: usize, p: &Pair) -> bool {
-        self.spheres_meet(k, p) && self.capsules_meet(k, p) && self.narrow_intersects(k, p)
+        self.spheres_meet(k, p) && self.capsules_then_narrow(k, p)
     }
 
-    /// `false` when the pair's capsules prove it apart (`true` without capsules).
+    /// The capsule test (skipped without capsules), then the exact test, which starts from
+    /// the capsules' separating direction: the capsule bound is computed once.
     #[inline(always)]
-    fn capsules_meet(&self, k: usize, p: &Pair) -> bool {
-        self.pair_cap[k] == 0 || self.capsule_gap(k, p) <= 0.0
+    fn capsules_then_narrow(&mut self, k: usize, p: &Pair) -> bool {
+        if self.pair_cap[k] == 0 {
+            return self.narrow_intersects(p, None);
+        }
+        let (gap, dir) = self.capsule_bound(k, p);
+        gap <= 0.0 && self.narrow_intersects(p, dir)
     }
 
-    /// The exact test of pair `k`, whose bounding volumes meet.
+    /// The exact test of a pair whose bounding volumes meet (`dir`: a direction likely to
+    /// separate it, tried first on hulls).
     #[inline(never)]
-    fn narrow_intersects(&mut self, k: usize, p: &Pair) -> bool {
+    fn narrow_intersects(&mut self, p: &Pair, dir: Option<Vector3<f64>>) -> bool {
         let (a, b) = (&self.scene.bodies[p.a], &self.scene.bodies[p.b]);
         self.ensure_pose(p.a);
         self.ensure_pose(p.b);
@@ -380,7 +379,7 @@ impl<'s> QueryContext<'s> {
                 (Some(ma), Some(mb)) if a.hull.is_some() || b.hull.is_some() => {
                     // Separating-axis proof along the bounding capsules' own axis: an exact
                     // "apart" from two support points, no GJK.
-                    if axis_gap(self.candidate_axis(k, p), pa, ma, pb, mb) > 0.0 {
+                    if axis_gap(dir, pa, ma, pb, mb) > 0.0 {
                         return false;
                     }
                     details::intersection_test_support_map_support_map(&pa.inv_mul(pb), ma, mb)
@@ -410,11 +409,7 @@ impl<'s> QueryContext<'s> {
     pub fn in_collision_current(&mut self, mask: PairMask) -> bool {
         let scene = self.scene;
         for (k, p) in scene.pairs.iter().enumerate() {
-            if mask.contains(p.kind)
-                && self.spheres_meet(k, p)
-                && self.capsules_meet(k, p)
-                && self.narrow_intersects(k, p)
-            {
+            if mask.contains(p.kind) && self.spheres_meet(k, p) && self.capsules_then_narrow(k, p) {
                 return true;
             }
         }
@@ -525,7 +520,7 @@ impl<'s> QueryContext<'s> {
         self.order.clear();
         for (i, p) in self.scene.pairs.iter().enumerate() {
             if mask.contains(p.kind) {
-                let gap = self.lower_bound(i, p);
+                let gap = self.lower_bound(i, p).0;
                 self.order.push((gap, i as u32));
             }
         }
@@ -552,7 +547,9 @@ impl<'s> QueryContext<'s> {
                 break;
             }
             let pair = &self.scene.pairs[i as usize];
-            if self.face_gap(pair) >= d || self.pair_axis_gap(i as usize, pair) >= d {
+            if self.face_gap(pair) >= d
+                || self.pair_axis_gap(i as usize, pair, self.candidate_axis(i as usize, pair)) >= d
+            {
                 continue;
             }
             let (d_pair, pa, pb) = self.pair_points(pair);

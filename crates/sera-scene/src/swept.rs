@@ -168,13 +168,13 @@ impl QueryContext<'_> {
                 if rel == 0.0 && t > 0.0 {
                     continue; // this pair's distance cannot change along the segment
                 }
-                let gap = self.lower_bound(k, p);
+                let (gap, dir) = self.lower_bound(k, p);
                 if gap > near && gap - rel * remaining > margin {
                     continue; // the bounds cannot come within the margin before the end
                 }
                 // A separating axis far enough apart bounds the step without the exact
                 // distance (any lower bound keeps the guarantee).
-                let gap = gap.max(self.pair_axis_gap(k, p));
+                let gap = gap.max(self.pair_axis_gap(k, p, dir));
                 if gap > near + AXIS_STEP_M {
                     if rel > 0.0 {
                         step = step.min((gap - margin) / rel);
