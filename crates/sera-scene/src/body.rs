@@ -204,12 +204,11 @@ impl Body {
         }
     }
 
-    /// The support map one narrow-phase call uses: the climbing hull (warm-started within
-    /// the call), or the shape's own.
+    /// The support map narrow-phase calls use: the climbing hull, or the shape's own.
     #[inline]
     pub fn support_map(&self) -> Support<'_> {
         match &self.hull {
-            Some(h) => Support::Hull(crate::bound::WarmHull::new(h)),
+            Some(h) => Support::Hull(h),
             None => match self.shape.as_support_map() {
                 Some(m) => Support::Shape(m),
                 None => Support::None,
@@ -222,7 +221,7 @@ impl Body {
 #[allow(missing_debug_implementations)]
 pub enum Support<'a> {
     /// A convex hull, climbing.
-    Hull(crate::bound::WarmHull<'a>),
+    Hull(&'a crate::bound::HullMap),
     /// The shape's own support map (cuboids, balls, …).
     Shape(&'a dyn parry3d_f64::shape::SupportMap),
     /// No support map (a triangle mesh).
@@ -234,7 +233,7 @@ impl Support<'_> {
     #[inline]
     pub fn get(&self) -> Option<&dyn parry3d_f64::shape::SupportMap> {
         match self {
-            Support::Hull(h) => Some(h),
+            Support::Hull(h) => Some(*h),
             Support::Shape(m) => Some(*m),
             Support::None => None,
         }

@@ -11,7 +11,8 @@
 //!   segment–segment distance) prove the hulls apart, and their gap is a lower bound of the
 //!   hulls' distance: the broad phase and the order in which clearance visits pairs.
 //! * [`HullMap`]: the same hull with its vertex adjacency, whose support point climbs from
-//!   the best of a few precomputed extreme vertices to the vertex no neighbour beats. On a
+//!   a precomputed extreme vertex of a nearby direction (a cube map of 1,536 directions)
+//!   to the vertex no neighbour beats. On a
 //!   convex polytope a vertex that beats all its neighbours along a direction is a global
 //!   maximum, so the support value is the scan's own; only a handful of vertices are read.
 
@@ -331,8 +332,54 @@ pub struct HullMap {
     start: Vec<u32>,
     adj: Vec<u32>,
     /// Extreme vertices along 26 directions (the cube's faces, edges and corners), with
-    /// the unit directions: the climb starts from the one best aligned with the query.
+    /// the unit directions: the climb starts from the one best aligned with the query
+    /// when the hull has no [`Self::cells`] table.
     seeds: Vec<(Vector3<f64>, u32)>,
+    /// A cube map of directions: per face of the unit cube (`±x, ±y, ±z`) a `CELLS ×
+    /// CELLS` grid, each cell holding the extreme vertex along its centre's direction.
+    /// A query direction finds its cell with a few comparisons and one division, and the
+    /// climb from there is a step or two: the table only chooses where the climb starts,
+    /// so it never changes an answer. Empty for hulls of more than `u16::MAX` vertices.
+    cells: Vec<u16>,
+}
+
+/// Cells per cube-face side of [`HullMap`]'s direction table (6 × 16² cells, 3 KiB a hull).
+const CELLS: usize = 16;
+
+/// The cube-map cell of a direction: the face of its largest component, then the two
+/// other components over that one, each in `[-1, 1]`, on a `CELLS`-wide grid. `None` for
+/// a zero or non-finite direction.
+#[inline]
+fn cell_of(d: &Vector3<f64>) -> Option<usize> {
+    let (ax, ay, az) = (d.x.abs(), d.y.abs(), d.z.abs());
+    let (face, m, u, v) = if ax >= ay && ax >= az {
+        (usize::from(d.x < 0.0), ax, d.y, d.z)
+    } else if ay >= az {
+        (2 + usize::from(d.y < 0.0), ay, d.x, d.z)
+    } else {
+        (4 + usize::from(d.z < 0.0), az, d.x, d.y)
+    };
+    if !(m > 0.0 && m.is_finite()) {
+        return None;
+    }
+    let h = 0.5 * CELLS as f64 / m;
+    // `u / m` lies in [-1, 1]; NaN components land on cell 0 (`as` saturates).
+    let cu = ((u * h + 0.5 * CELLS as f64) as usize).min(CELLS - 1);
+    let cv = ((v * h + 0.5 * CELLS as f64) as usize).min(CELLS - 1);
+    Some((face * CELLS + cu) * CELLS + cv)
+}
+
+/// The direction through the centre of cube-map cell `c` (the inverse of [`cell_of`]).
+fn cell_direction(c: usize) -> Vector3<f64> {
+    let (face, rest) = (c / (CELLS * CELLS), c % (CELLS * CELLS));
+    let centre = |i: usize| (i as f64 + 0.5) / CELLS as f64 * 2.0 - 1.0;
+    let (u, v) = (centre(rest / CELLS), centre(rest % CELLS));
+    let s = if face % 2 == 0 { 1.0 } else { -1.0 };
+    match face / 2 {
+        0 => Vector3::new(s, u, v),
+        1 => Vector3::new(u, s, v),
+        _ => Vector3::new(u, v, s),
+    }
 }
 
 impl HullMap {
@@ -376,11 +423,19 @@ impl HullMap {
                 }
             }
         }
+        let cells = if n <= usize::from(u16::MAX) {
+            (0..6 * CELLS * CELLS)
+                .map(|c| scan(&points, &cell_direction(c)) as u16)
+                .collect()
+        } else {
+            Vec::new()
+        };
         Self {
             points,
             start,
             adj,
             seeds,
+            cells,
         }
     }
 
@@ -406,6 +461,18 @@ impl HullMap {
     /// Index of a vertex maximising `dir · v`.
     #[inline]
     pub fn support_index(&self, dir: &Vector3<f64>) -> u32 {
+        if !self.cells.is_empty() {
+            if let Some(c) = cell_of(dir) {
+                return self.climb(u32::from(self.cells[c]), dir);
+            }
+        }
+        self.support_index_from_seeds(dir)
+    }
+
+    /// [`Self::support_index`] climbing from the best-aligned of the 26 seeds (the path of
+    /// hulls without a cell table).
+    #[inline]
+    fn support_index_from_seeds(&self, dir: &Vector3<f64>) -> u32 {
         let mut best = self.seeds[0].1;
         let mut best_align = f64::NEG_INFINITY;
         for (d, i) in &self.seeds {
@@ -441,40 +508,6 @@ impl HullMap {
                 return best;
             }
         }
-    }
-}
-
-/// A hull queried by one narrow-phase call: each support point climbs from the previous
-/// answer (GJK's successive directions are close), so a call reads a few vertices per
-/// iteration. Built per call, never shared: the answers are those of [`HullMap`].
-#[derive(Debug)]
-pub struct WarmHull<'a> {
-    hull: &'a HullMap,
-    last: std::cell::Cell<u32>,
-}
-
-impl<'a> WarmHull<'a> {
-    /// Starts at the hull's first seed.
-    #[inline]
-    pub fn new(hull: &'a HullMap) -> Self {
-        Self {
-            hull,
-            last: std::cell::Cell::new(u32::MAX),
-        }
-    }
-}
-
-impl SupportMap for WarmHull<'_> {
-    #[inline]
-    fn local_support_point(&self, dir: &Vector3<f64>) -> Point3<f64> {
-        let last = self.last.get();
-        let i = if last == u32::MAX {
-            self.hull.support_index(dir)
-        } else {
-            self.hull.climb(last, dir)
-        };
-        self.last.set(i);
-        self.hull.points[i as usize]
     }
 }
 
@@ -531,5 +564,51 @@ mod tests {
             &Point3::new(4.0, 0.0, 0.0),
         );
         assert!((d - 2.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn every_cell_centre_falls_in_its_own_cell() {
+        for c in 0..6 * CELLS * CELLS {
+            let d = cell_direction(c);
+            assert_eq!(cell_of(&d), Some(c), "cell {c}");
+            // Scaling a direction keeps its cell.
+            assert_eq!(cell_of(&(d * 1e-3)), Some(c));
+        }
+        assert_eq!(cell_of(&Vector3::zeros()), None);
+        assert_eq!(cell_of(&Vector3::new(f64::NAN, 0.0, 0.0)), None);
+    }
+
+    #[test]
+    fn both_starts_of_the_climb_reach_the_scan_maximum() {
+        // A sphere-like hull: a fine ring of latitudes (many vertices of near-equal value).
+        let mut pts = Vec::new();
+        for i in 0..12 {
+            let lat = -1.4 + 2.8 * f64::from(i) / 11.0;
+            for j in 0..24 {
+                let lon = std::f64::consts::TAU * f64::from(j) / 24.0;
+                pts.push(Point3::new(
+                    lat.cos() * lon.cos(),
+                    0.5 * lat.cos() * lon.sin(),
+                    0.3 * lat.sin(),
+                ));
+            }
+        }
+        let hull = ConvexPolyhedron::from_convex_hull(&pts).expect("hull");
+        let map = HullMap::new(&hull);
+        assert!(!map.cells.is_empty());
+        let mut k = 0u32;
+        for _ in 0..2000 {
+            // A deterministic spread of directions (an LCG), including tiny components.
+            let mut next = || {
+                k = k.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                f64::from(k) / f64::from(u32::MAX) * 2.0 - 1.0
+            };
+            let d = Vector3::new(next(), next() * 1e-3, next());
+            let best = map.points()[scan(map.points(), &d) as usize].coords.dot(&d);
+            for i in [map.support_index(&d), map.support_index_from_seeds(&d)] {
+                let v = map.points()[i as usize].coords.dot(&d);
+                assert!((best - v).abs() <= 1e-12, "{d:?}: scan {best} climb {v}");
+            }
+        }
     }
 }

@@ -12,6 +12,7 @@
 //!    bound and skipped as soon as that bound exceeds the best distance found.
 
 use nalgebra::{Isometry3, Point3, Unit, Vector3};
+use parry3d_f64::query::gjk::{GJKResult, VoronoiSimplex};
 use parry3d_f64::query::{self, details, ClosestPoints};
 use parry3d_f64::shape::Shape;
 use serde::Serialize;
@@ -59,7 +60,13 @@ pub struct QueryContext<'s> {
     body_world: Vec<Isometry3<f64>>,
     pub(crate) sphere_world: Vec<Point3<f64>>,
     center_in_link: Vec<Point3<f64>>,
-    order: Vec<(f64, u32)>,
+    /// The pairs in the order `in_collision` visits them ([`Scene::collision_order`], or
+    /// the pairs' own order when that is not a permutation of them).
+    collision_order: Vec<u32>,
+    /// The clearance search's queue (kept to reuse its allocation).
+    heap: std::collections::BinaryHeap<Staged>,
+    /// Per pair: the capsules' separating direction found by the clearance search.
+    pair_dir: Vec<Option<Vector3<f64>>>,
     /// Per pair: squared sum of the bounding-sphere radii (`NaN` for pairs with a static
     /// box, which use the sphere-vs-box test).
     pair_r2: Vec<f64>,
@@ -106,7 +113,13 @@ impl<'s> QueryContext<'s> {
             body_world,
             sphere_world,
             center_in_link,
-            order: Vec::with_capacity(scene.pairs.len()),
+            collision_order: if is_permutation(&scene.collision_order, scene.pairs.len()) {
+                scene.collision_order.clone()
+            } else {
+                (0..scene.pairs.len() as u32).collect()
+            },
+            heap: std::collections::BinaryHeap::with_capacity(2 * scene.pairs.len()),
+            pair_dir: vec![None; scene.pairs.len()],
             pair_r2: scene
                 .pairs
                 .iter()
@@ -270,12 +283,6 @@ impl<'s> QueryContext<'s> {
         }
     }
 
-    /// The direction of [`Self::capsule_bound`].
-    #[inline]
-    fn candidate_axis(&self, k: usize, p: &Pair) -> Option<Vector3<f64>> {
-        self.capsule_bound(k, p).1
-    }
-
     /// The separating-axis gap of pair `k` along `dir` (a direction of
     /// [`Self::capsule_bound`]; poses must be current): a lower bound of its distance, `-inf`
     /// for pairs without capsules or a direction.
@@ -382,7 +389,14 @@ impl<'s> QueryContext<'s> {
                     if axis_gap(dir, pa, ma, pb, mb) > 0.0 {
                         return false;
                     }
-                    details::intersection_test_support_map_support_map(&pa.inv_mul(pb), ma, mb)
+                    details::intersection_test_support_map_support_map_with_params(
+                        &pa.inv_mul(pb),
+                        ma,
+                        mb,
+                        &mut VoronoiSimplex::new(),
+                        local_direction(pa, dir).map(Unit::new_unchecked),
+                    )
+                    .0
                 }
                 (Some(ma), Some(mb)) => {
                     details::intersection_test_support_map_support_map(&pa.inv_mul(pb), ma, mb)
@@ -408,12 +422,14 @@ impl<'s> QueryContext<'s> {
     /// [`QueryContext::set_configuration`].
     pub fn in_collision_current(&mut self, mask: PairMask) -> bool {
         let scene = self.scene;
-        for (k, p) in scene.pairs.iter().enumerate() {
-            if mask.contains(p.kind) && self.spheres_meet(k, p) && self.capsules_then_narrow(k, p) {
-                return true;
-            }
-        }
-        false
+        let order = std::mem::take(&mut self.collision_order);
+        let hit = order.iter().any(|&k| {
+            let k = k as usize;
+            let p = &scene.pairs[k];
+            mask.contains(p.kind) && self.spheres_meet(k, p) && self.capsules_then_narrow(k, p)
+        });
+        self.collision_order = order;
+        hit
     }
 
     /// Fast path of a two-arm scene: is anything (arm–arm, arm–table, self) in collision?
@@ -458,13 +474,24 @@ impl<'s> QueryContext<'s> {
 
     /// Exact distance of one pair (0 when overlapping), no points: the swept check's query.
     #[inline]
-    pub(crate) fn pair_distance(&self, p: &Pair) -> f64 {
+    pub(crate) fn pair_distance(&self, p: &Pair, dir: Option<Vector3<f64>>) -> f64 {
         let (a, b) = (&self.scene.bodies[p.a], &self.scene.bodies[p.b]);
         let (pa, pb) = (&self.body_world[p.a], &self.body_world[p.b]);
         let (sa, sb) = (a.support_map(), b.support_map());
         match (sa.get(), sb.get()) {
             (Some(ma), Some(mb)) => {
-                details::distance_support_map_support_map(&pa.inv_mul(pb), ma, mb)
+                let pos12 = pa.inv_mul(pb);
+                match details::closest_points_support_map_support_map_with_params(
+                    &pos12,
+                    ma,
+                    mb,
+                    f64::MAX,
+                    &mut VoronoiSimplex::new(),
+                    local_direction(pa, dir),
+                ) {
+                    GJKResult::ClosestPoints(p1, p2, _) => (p1 - p2).norm(),
+                    _ => 0.0,
+                }
             }
             _ => query::distance(pa, &*a.shape, pb, &*b.shape).unwrap_or(0.0),
         }
@@ -487,14 +514,24 @@ impl<'s> QueryContext<'s> {
     }
 
     /// Signed distance and the two points in each shape's own frame.
-    fn pair_points(&self, p: &Pair) -> (f64, Point3<f64>, Point3<f64>) {
+    fn pair_points(&self, p: &Pair, dir: Option<Vector3<f64>>) -> (f64, Point3<f64>, Point3<f64>) {
         let (a, b) = (&self.scene.bodies[p.a], &self.scene.bodies[p.b]);
         let (pa, pb) = (&self.body_world[p.a], &self.body_world[p.b]);
         let pos12 = pa.inv_mul(pb);
         let (sa, sb) = (a.support_map(), b.support_map());
         if let (Some(ma), Some(mb)) = (sa.get(), sb.get()) {
-            match details::closest_points_support_map_support_map(&pos12, ma, mb, f64::MAX) {
-                ClosestPoints::WithinMargin(p1, p2) => {
+            match details::closest_points_support_map_support_map_with_params(
+                &pos12,
+                ma,
+                mb,
+                f64::MAX,
+                &mut VoronoiSimplex::new(),
+                local_direction(pa, dir),
+            ) {
+                // GJK's second point is in the first shape's frame (the distance is
+                // computed as parry's own closest-points query leads to, bit for bit).
+                GJKResult::ClosestPoints(p1, p2, _) => {
+                    let p2 = pos12.inverse_transform_point(&p2);
                     return ((p1 - pos12 * p2).norm(), p1, p2);
                 }
                 _ => {
@@ -517,47 +554,50 @@ impl<'s> QueryContext<'s> {
     /// [`QueryContext::clearance_with`] at the configuration last set with
     /// [`QueryContext::set_configuration`] (saves the FK when several queries share it).
     pub fn clearance_current(&mut self, mask: PairMask) -> Clearance {
-        self.order.clear();
+        // Best first over lower bounds that tighten in stages, each paid for only while the
+        // pair can still be the closest: every pair enters with its sphere bound; popping
+        // the smallest bound refines it (capsules, then a separating axis or the boxes'
+        // face gap) and puts it back, or, once refined, computes the exact distance. The
+        // search ends when the smallest bound left is no smaller than the best distance.
+        let mut heap = std::mem::take(&mut self.heap).into_vec();
+        heap.clear();
         for (i, p) in self.scene.pairs.iter().enumerate() {
             if mask.contains(p.kind) {
-                let gap = self.lower_bound(i, p).0;
-                self.order.push((gap, i as u32));
+                heap.push(Staged::new(self.sphere_gap(p), i, Stage::Sphere));
             }
         }
-        // Exact distance of the pair with the smallest bound first; then only pairs whose
-        // bound is below that distance can matter: sort just those and visit them in order,
-        // stopping when the bound exceeds the best distance found.
-        let mut order = std::mem::take(&mut self.order);
+        let mut heap = std::collections::BinaryHeap::from(heap);
         let mut best: Option<(f64, usize, Point3<f64>, Point3<f64>)> = None;
-        if let Some(first) = order
-            .iter()
-            .enumerate()
-            .min_by(|x, y| x.1 .0.total_cmp(&y.1 .0))
-            .map(|(k, _)| k)
-        {
-            let i = order.swap_remove(first).1 as usize;
-            let (d, pa, pb) = self.pair_points(&self.scene.pairs[i]);
-            best = Some((d, i, pa, pb));
-            order.retain(|x| x.0 < d);
-            order.sort_unstable_by(|x, y| x.0.total_cmp(&y.0));
-        }
-        for &(gap, i) in &order {
-            let Some((d, ..)) = best else { break };
-            if gap >= d {
+        while let Some(top) = heap.pop() {
+            let d = best.as_ref().map_or(f64::INFINITY, |b| b.0);
+            if top.bound >= d {
                 break;
             }
-            let pair = &self.scene.pairs[i as usize];
-            if self.face_gap(pair) >= d
-                || self.pair_axis_gap(i as usize, pair, self.candidate_axis(i as usize, pair)) >= d
-            {
-                continue;
-            }
-            let (d_pair, pa, pb) = self.pair_points(pair);
-            if d_pair < d {
-                best = Some((d_pair, i as usize, pa, pb));
+            let k = top.pair as usize;
+            let pair = &self.scene.pairs[k];
+            match top.stage {
+                Stage::Sphere if self.pair_cap[k] != 0 => {
+                    let (c, dir) = self.capsule_bound(k, pair);
+                    self.pair_dir[k] = dir;
+                    heap.push(Staged::new(top.bound.max(c), k, Stage::Capsule));
+                }
+                Stage::Sphere => {
+                    let g = self.face_gap(pair);
+                    heap.push(Staged::new(top.bound.max(g), k, Stage::Refined));
+                }
+                Stage::Capsule => {
+                    let g = self.pair_axis_gap(k, pair, self.pair_dir[k]);
+                    heap.push(Staged::new(top.bound.max(g), k, Stage::Refined));
+                }
+                Stage::Refined => {
+                    let (d_pair, pa, pb) = self.pair_points(pair, self.pair_dir[k]);
+                    if d_pair < d {
+                        best = Some((d_pair, k, pa, pb));
+                    }
+                }
             }
         }
-        self.order = order;
+        self.heap = heap;
         let mut best = best.map(|(d, i, pa, pb)| (d, self.scene.pairs[i], Some(i), pa, pb));
         // The pairs that can never touch: only those whose bound is below the distance found.
         for &(far, bound) in &self.scene.far_pairs {
@@ -565,7 +605,7 @@ impl<'s> QueryContext<'s> {
             if !mask.contains(far.kind) || bound >= d || self.sphere_gap(&far) >= d {
                 continue;
             }
-            let (d_pair, pa, pb) = self.pair_points(&far);
+            let (d_pair, pa, pb) = self.pair_points(&far, None);
             if d_pair < d {
                 best = Some((d_pair, far, None, pa, pb));
             }
@@ -633,6 +673,104 @@ impl<'s> QueryContext<'s> {
             b_in_link: bl,
         }
     }
+}
+
+/// Whether `order` lists each of `0..n` once.
+fn is_permutation(order: &[u32], n: usize) -> bool {
+    let mut seen = vec![false; n];
+    order.len() == n
+        && order
+            .iter()
+            .all(|&k| (k as usize) < n && !std::mem::replace(&mut seen[k as usize], true))
+}
+
+/// The pairs of `scene` (indices), most often colliding first on `samples` random
+/// configurations within the limits (a fixed seed: the same scene gives the same order);
+/// ties keep the pairs' own order.
+pub(crate) fn collision_order(scene: &Scene, samples: usize) -> Vec<u32> {
+    use rand::SeedableRng;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+    let mut ctx = QueryContext::new(scene);
+    let mut hits = vec![0usize; scene.pairs.len()];
+    let mut qs: Vec<Vec<f64>> = Vec::new();
+    for _ in 0..samples {
+        qs.clear();
+        qs.extend(
+            scene
+                .arms
+                .iter()
+                .map(|a| a.robot.random_configuration(&mut rng)),
+        );
+        let refs: Vec<&[f64]> = qs.iter().map(Vec::as_slice).collect();
+        ctx.set_configuration_lazy(&refs);
+        for (k, h) in hits.iter_mut().enumerate() {
+            *h += usize::from(ctx.pair_in_collision(k));
+        }
+    }
+    let mut order: Vec<u32> = (0..scene.pairs.len() as u32).collect();
+    order.sort_by_key(|&k| std::cmp::Reverse(hits[k as usize]));
+    order
+}
+
+/// How far a pair's lower bound in the clearance search has been tightened.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Stage {
+    /// The bounding spheres' gap (or the sphere against a static box).
+    Sphere,
+    /// With the bounding capsules' gap.
+    Capsule,
+    /// With the separating-axis gap (or the boxes' face gap): next is the exact distance.
+    Refined,
+}
+
+/// A pair in the clearance search, ordered so that the smallest bound pops first from
+/// [`std::collections::BinaryHeap`] (a max-heap); ties go to the lower pair index.
+#[derive(Debug, Clone, Copy)]
+struct Staged {
+    bound: f64,
+    pair: u32,
+    stage: Stage,
+}
+
+impl Staged {
+    #[inline]
+    fn new(bound: f64, pair: usize, stage: Stage) -> Self {
+        Self {
+            bound,
+            pair: pair as u32,
+            stage,
+        }
+    }
+}
+
+impl PartialEq for Staged {
+    fn eq(&self, other: &Self) -> bool {
+        self.cmp(other) == std::cmp::Ordering::Equal
+    }
+}
+
+impl Eq for Staged {}
+
+impl PartialOrd for Staged {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl Ord for Staged {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        other
+            .bound
+            .total_cmp(&self.bound)
+            .then(other.pair.cmp(&self.pair))
+    }
+}
+
+/// A world direction from a pair's first body toward its second, in the first body's frame
+/// (where GJK starts its search: toward the closest points of two separated shapes).
+#[inline]
+fn local_direction(pa: &Isometry3<f64>, dir: Option<Vector3<f64>>) -> Option<Vector3<f64>> {
+    dir.map(|n| pa.rotation.inverse_transform_vector(&n))
 }
 
 /// The gap between two support-mapped shapes along the unit direction `n` (world, from

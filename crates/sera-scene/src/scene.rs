@@ -316,11 +316,21 @@ pub struct Scene {
     /// queries visit those whose bound is below the distance found, so the clearance is
     /// exact.
     pub far_pairs: Vec<(Pair, f64)>,
+    /// The order in which [`crate::QueryContext::in_collision_with`] visits [`Self::pairs`]
+    /// (indices): most often colliding first, as counted on a fixed sample of random
+    /// configurations when the scene is built, so that a colliding configuration is
+    /// usually found at its first few pairs. Only the work changes, never an answer; a
+    /// list that is not a permutation of the pairs (after editing them) is ignored.
+    pub collision_order: Vec<u32>,
     /// The touch frame of a two-arm scene (arms ordered by role: [`OTHER`], [`ADAPTIVE`]).
     pub task: Option<TaskRegion>,
     /// How the scene's meshes are represented.
     pub mesh_mode: MeshMode,
 }
+
+/// Random configurations on which a scene counts how often each pair collides (for
+/// [`Scene::collision_order`]): about 5 ms of a mesh scene's build.
+const COLLISION_ORDER_SAMPLES: usize = 1000;
 
 /// A pair not to check, why (as [`Scene::excluded`] names it), and where it was written
 /// (for errors).
@@ -813,6 +823,7 @@ impl Scene {
             pairs: Vec::new(),
             excluded: Vec::new(),
             far_pairs: Vec::new(),
+            collision_order: Vec::new(),
             task,
             mesh_mode,
         };
@@ -896,6 +907,7 @@ impl Scene {
             PairKind::SelfCollision => 1,
             PairKind::ArmStatic => 2,
         });
+        scene.collision_order = crate::query::collision_order(&scene, COLLISION_ORDER_SAMPLES);
         Ok(scene)
     }
 

@@ -181,7 +181,7 @@ impl QueryContext<'_> {
                     }
                     continue;
                 }
-                let d = self.pair_distance(p);
+                let d = self.pair_distance(p, dir);
                 if d <= near {
                     return SweptOutcome::Collision {
                         t,

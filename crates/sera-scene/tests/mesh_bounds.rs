@@ -141,6 +141,37 @@ fn panda_pair_queries_equal_parry() {
 }
 
 #[test]
+fn the_collision_order_is_a_permutation_and_an_edited_pair_list_is_still_checked_whole() {
+    let scene = shipped("dual_ur5.toml");
+    let mut order = scene.collision_order.clone();
+    order.sort_unstable();
+    assert_eq!(order, (0..scene.pairs.len() as u32).collect::<Vec<_>>());
+    // Dropping pairs leaves a stale order: every remaining pair must still be checked.
+    let mut edited = scene.clone();
+    edited
+        .pairs
+        .retain(|p| p.kind != sera_scene::PairKind::SelfCollision);
+    assert!(edited.pairs.len() < scene.pairs.len());
+    let mut ctx = QueryContext::new(&edited);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let mut hits = 0;
+    for _ in 0..300 {
+        let q1 = edited.arms[0].robot.random_configuration(&mut rng);
+        let q2 = edited.arms[1].robot.random_configuration(&mut rng);
+        let fast = ctx.in_collision(&q1, &q2);
+        ctx.set_configuration(&[&q1, &q2]);
+        let truth = edited.pairs.iter().any(|p| {
+            let (a, b) = (&edited.bodies[p.a], &edited.bodies[p.b]);
+            query::intersection_test(ctx.body_pose(p.a), &*a.shape, ctx.body_pose(p.b), &*b.shape)
+                .unwrap()
+        });
+        assert_eq!(fast, truth, "at {q1:?} {q2:?}");
+        hits += usize::from(truth);
+    }
+    assert!(hits > 10 && hits < 290, "{hits} of 300 collide");
+}
+
+#[test]
 fn swept_free_segments_have_no_colliding_state() {
     for name in ["dual_ur5.toml", "dual_panda.toml"] {
         let scene = shipped(name);
