@@ -172,8 +172,6 @@ impl Body {
         description: String,
     ) -> Self {
         let aabb = shape.compute_local_aabb();
-        let sphere_center = aabb.center();
-        let sphere_radius = aabb.half_extents().norm();
         let cuboid = shape.as_cuboid().copied();
         let hull = shape
             .as_convex_polyhedron()
@@ -182,6 +180,18 @@ impl Body {
             .as_ref()
             .map(|h| BoundCapsule::fit_pieces(h, 3))
             .unwrap_or_default();
+        let (sphere_center, sphere_radius) = match &hull {
+            Some(h) => crate::bound::bounding_sphere(
+                h.points(),
+                &[
+                    aabb.center(),
+                    capsules
+                        .first()
+                        .map_or(aabb.center(), |c| nalgebra::center(&c.a, &c.b)),
+                ],
+            ),
+            None => (aabb.center(), aabb.half_extents().norm()),
+        };
         let face_box = match (&cuboid, &hull) {
             (Some(c), _) => Some((frame_from_shape, c.half_extents)),
             (None, Some(h)) => crate::bound::fit_obb(h.points())

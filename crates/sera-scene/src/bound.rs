@@ -275,6 +275,26 @@ pub fn segment_distance(
     (a - b).norm()
 }
 
+/// A sphere containing every point: of the candidate centres, the one whose farthest point
+/// is nearest, with that distance (rounded up) as the radius. For a hull's vertices it
+/// contains the hull, and it is much tighter than the sphere around the hull's bounding box
+/// (whose corners lie outside a rounded link).
+pub fn bounding_sphere(points: &[Point3<f64>], centres: &[Point3<f64>]) -> (Point3<f64>, f64) {
+    let mut mean = Vector3::zeros();
+    for p in points {
+        mean += p.coords;
+    }
+    let mean = Point3::from(mean / points.len().max(1) as f64);
+    let mut best = (mean, f64::INFINITY);
+    for c in centres.iter().chain(std::iter::once(&mean)) {
+        let r = points.iter().map(|p| (p - c).norm()).fold(0.0f64, f64::max);
+        if r < best.1 {
+            best = (*c, r);
+        }
+    }
+    (best.0, best.1 * (1.0 + 1e-9) + 1e-12)
+}
+
 /// The closest points of two segments `p0–p1` and `q0–q1` (one on each).
 pub fn segment_closest(
     p0: &Point3<f64>,

@@ -1,6 +1,7 @@
 //! The fast geometry of mesh links (`sera_scene::bound`) against plain parry queries.
 //!
-//! * Every hull point lies inside its bounding capsule (and inside one of the pieces).
+//! * Every hull point lies inside its bounding capsule (and inside one of the pieces), and
+//!   every vertex inside its bounding sphere.
 //! * The hill-climbing support point reaches the maximum of a linear scan.
 //! * On the shipped UR5 and Panda scenes: `in_collision` equals parry's own intersection
 //!   test over the scene's pairs (never a false "free"), `clearance` equals the minimum of
@@ -51,6 +52,19 @@ proptest! {
             let inside = pieces.iter().map(|c| c.point_distance(&p)).fold(f64::INFINITY, f64::min);
             prop_assert!(inside <= 1e-9, "hull point {p:?} outside every piece by {inside}");
         }
+    }
+
+    #[test]
+    fn the_bounding_sphere_contains_every_vertex(pts in cloud()) {
+        let Some(hull) = ConvexPolyhedron::from_convex_hull(&pts) else { return Ok(()); };
+        let v = hull.points();
+        let aabb = parry3d_f64::bounding_volume::details::local_point_cloud_aabb_ref(v);
+        let (c, r) = sera_scene::bound::bounding_sphere(v, &[aabb.center()]);
+        for p in v {
+            prop_assert!((p - c).norm() <= r, "vertex {p:?} outside ({} > {r})", (p - c).norm());
+        }
+        // Never looser than the sphere around the box.
+        prop_assert!(r <= aabb.half_extents().norm() * (1.0 + 1e-9) + 1e-12);
     }
 
     #[test]
