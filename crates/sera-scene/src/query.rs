@@ -618,9 +618,12 @@ impl<'s> QueryContext<'s> {
             },
             Some((d, pair, index, pa, pb)) => {
                 let closest = self.closest_pair(&pair, d, pa, pb);
-                // The SAT test decides contact for cuboids; keep both answers consistent.
-                let in_collision =
-                    d <= 0.0 || index.is_some_and(|i| self.pair_intersects(i, &pair));
+                // `in_collision`'s own test (SAT for cuboids, GJK's intersection test for
+                // hulls) decides touching contact; keep both answers consistent. Beyond
+                // `CONTACT_DOUBT_M` no test can call the pair touching.
+                let in_collision = d <= 0.0
+                    || (d < CONTACT_DOUBT_M
+                        && index.is_some_and(|i| self.pair_intersects(i, &pair)));
                 Clearance {
                     distance_m: if in_collision { 0.0 } else { d },
                     in_collision,
@@ -674,6 +677,10 @@ impl<'s> QueryContext<'s> {
         }
     }
 }
+
+/// A distance below which clearance asks `in_collision`'s own test whether the nearest
+/// pair touches (the exact tests agree to about 1e-9 m; a micrometre leaves a wide margin).
+const CONTACT_DOUBT_M: f64 = 1e-6;
 
 /// Whether `order` lists each of `0..n` once.
 fn is_permutation(order: &[u32], n: usize) -> bool {
