@@ -386,8 +386,17 @@ impl<'s> QueryContext<'s> {
                 (Some(ma), Some(mb)) if a.hull.is_some() || b.hull.is_some() => {
                     // Separating-axis proof along the bounding capsules' own axis: an exact
                     // "apart" from two support points, no GJK.
-                    if axis_gap(dir, pa, ma, pb, mb) > 0.0 {
+                    let (gap, deepest) = axis_gap_and_point(dir, pa, ma, pb, mb);
+                    if gap > 0.0 {
                         return false;
+                    }
+                    // Against a box, the first body's point deepest toward it (the support
+                    // point along the same axis) inside the box proves the contact.
+                    if let (Some(cb), Some(x)) = (&b.cuboid, deepest) {
+                        let c = pb.inverse_transform_point(&x);
+                        if (c.coords.abs() - cb.half_extents).iter().all(|&v| v <= 0.0) {
+                            return true;
+                        }
                     }
                     details::intersection_test_support_map_support_map_with_params(
                         &pa.inv_mul(pb),
@@ -404,6 +413,27 @@ impl<'s> QueryContext<'s> {
                 _ => query::intersection_test(pa, &*a.shape, pb, &*b.shape).unwrap_or(true),
             },
         }
+    }
+
+    /// [`Self::pair_intersects`] of pair `k` (poses current), with the cost of the stages
+    /// it went through in rough nanoseconds — sphere 3, capsules 50, separating axis 70,
+    /// GJK 700 — a fixed model rather than a clock, so that the order built on it is the
+    /// same on every run.
+    fn pair_test_cost(&mut self, k: usize, p: &Pair) -> (bool, usize) {
+        if !self.spheres_meet(k, p) {
+            return (false, 3);
+        }
+        if self.pair_cap[k] == 0 {
+            return (self.narrow_intersects(p, None), 3 + 700);
+        }
+        let (gap, dir) = self.capsule_bound(k, p);
+        if gap > 0.0 {
+            return (false, 53);
+        }
+        if self.pair_axis_gap(k, p, dir) > 0.0 {
+            return (false, 123);
+        }
+        (self.narrow_intersects(p, dir), 823)
     }
 
     /// Whether pair `k` of [`Scene::pairs`] touches or overlaps at the configuration last set.
@@ -691,14 +721,15 @@ fn is_permutation(order: &[u32], n: usize) -> bool {
             .all(|&k| (k as usize) < n && !std::mem::replace(&mut seen[k as usize], true))
 }
 
-/// The pairs of `scene` (indices), most often colliding first on `samples` random
-/// configurations within the limits (a fixed seed: the same scene gives the same order);
-/// ties keep the pairs' own order.
+/// The pairs of `scene` (indices), by decreasing collision rate per unit of test cost on
+/// `samples` random configurations within the limits (a fixed seed: the same scene gives
+/// the same order); ties keep the pairs' own order.
 pub(crate) fn collision_order(scene: &Scene, samples: usize) -> Vec<u32> {
     use rand::SeedableRng;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
     let mut ctx = QueryContext::new(scene);
     let mut hits = vec![0usize; scene.pairs.len()];
+    let mut cost = vec![0usize; scene.pairs.len()];
     let mut qs: Vec<Vec<f64>> = Vec::new();
     for _ in 0..samples {
         qs.clear();
@@ -709,13 +740,18 @@ pub(crate) fn collision_order(scene: &Scene, samples: usize) -> Vec<u32> {
                 .map(|a| a.robot.random_configuration(&mut rng)),
         );
         let refs: Vec<&[f64]> = qs.iter().map(Vec::as_slice).collect();
-        ctx.set_configuration_lazy(&refs);
-        for (k, h) in hits.iter_mut().enumerate() {
-            *h += usize::from(ctx.pair_in_collision(k));
+        ctx.set_configuration(&refs);
+        for (k, p) in scene.pairs.iter().enumerate() {
+            let (hit, c) = ctx.pair_test_cost(k, p);
+            hits[k] += usize::from(hit);
+            cost[k] += c;
         }
     }
+    // Testing pairs one by one until the first hit costs least in expectation when they
+    // go by decreasing hit rate per unit of cost (for independent tests).
     let mut order: Vec<u32> = (0..scene.pairs.len() as u32).collect();
-    order.sort_by_key(|&k| std::cmp::Reverse(hits[k as usize]));
+    let rate = |k: u32| hits[k as usize] as f64 / cost[k as usize].max(1) as f64;
+    order.sort_by(|&x, &y| rate(y).total_cmp(&rate(x)));
     order
 }
 
@@ -791,16 +827,29 @@ fn axis_gap(
     pb: &Isometry3<f64>,
     mb: &dyn parry3d_f64::shape::SupportMap,
 ) -> f64 {
+    axis_gap_and_point(n, pa, ma, pb, mb).0
+}
+
+/// [`axis_gap`], with the first shape's support point along `n` (world): its point
+/// farthest toward the second.
+#[inline]
+fn axis_gap_and_point(
+    n: Option<Vector3<f64>>,
+    pa: &Isometry3<f64>,
+    ma: &dyn parry3d_f64::shape::SupportMap,
+    pb: &Isometry3<f64>,
+    mb: &dyn parry3d_f64::shape::SupportMap,
+) -> (f64, Option<Point3<f64>>) {
     let Some(n) = n else {
-        return f64::NEG_INFINITY;
+        return (f64::NEG_INFINITY, None);
     };
     let (na, nb) = (
         pa.rotation.inverse_transform_vector(&n),
         pb.rotation.inverse_transform_vector(&-n),
     );
-    let top_a = (pa * ma.local_support_point(&na)).coords.dot(&n);
+    let top = pa * ma.local_support_point(&na);
     let bottom_b = (pb * mb.local_support_point(&nb)).coords.dot(&n);
-    bottom_b - top_a
+    (bottom_b - top.coords.dot(&n), Some(top))
 }
 
 /// Points for shapes without support maps (triangle meshes), through parry's dispatcher.
