@@ -329,8 +329,9 @@ pub struct Scene {
 }
 
 /// Random configurations on which a scene counts how often each pair collides (for
-/// [`Scene::collision_order`]): about 5 ms of a mesh scene's build.
-const COLLISION_ORDER_SAMPLES: usize = 1000;
+/// [`Scene::collision_order`]): about 1.5 ms of a mesh scene's build (scenario generation
+/// builds one-arm scenes per seed, so this stays small).
+const COLLISION_ORDER_SAMPLES: usize = 256;
 
 /// A pair not to check, why (as [`Scene::excluded`] names it), and where it was written
 /// (for errors).

@@ -33,6 +33,9 @@ fn rests(sc: &Scenario) -> Vec<(&[f64], usize)> {
     }
 }
 
+/// Seeds per case of the rest-clearance test.
+const SEEDS: u64 = 400;
+
 #[test]
 fn every_rest_of_arm_1_clears_the_targets_arm_2_may_be_heading_to() {
     let scene = Scene::builtin("dual_manipulator_h").unwrap();
@@ -61,8 +64,10 @@ fn every_rest_of_arm_1_clears_the_targets_arm_2_may_be_heading_to() {
                 );
             }
         }
+        // 400 seeds per case keep this test under a minute on 2 cores (the benchmark draws
+        // seeds from 1000 on with the same code).
         for still in [false, true] {
-            let worst: Vec<(u64, Behaviour, f64, u32)> = (0..1000u64)
+            let worst: Vec<(u64, Behaviour, f64, u32)> = (0..SEEDS)
                 .into_par_iter()
                 .map_init(
                     || QueryContext::new(&scene),
@@ -118,7 +123,7 @@ fn every_rest_of_arm_1_clears_the_targets_arm_2_may_be_heading_to() {
                 "{mode:?} {b:?}: seed {seed} rests {least:.4} m from a target"
             );
             let redrawn = worst.iter().filter(|w| w.3 > 0).count();
-            eprintln!("{mode:?} (still: {still}): least rest clearance {least:.3} m; {redrawn} of 1000 seeds redrawn");
+            eprintln!("{mode:?} (still: {still}): least rest clearance {least:.3} m; {redrawn} of {SEEDS} seeds redrawn");
         }
     }
 }
