@@ -510,15 +510,7 @@ impl<'s> QueryContext<'s> {
         let (sa, sb) = (a.support_map(), b.support_map());
         match (sa.get(), sb.get()) {
             (Some(ma), Some(mb)) => {
-                let pos12 = pa.inv_mul(pb);
-                match details::closest_points_support_map_support_map_with_params(
-                    &pos12,
-                    ma,
-                    mb,
-                    f64::MAX,
-                    &mut VoronoiSimplex::new(),
-                    local_direction(pa, dir),
-                ) {
+                match gjk_closest(pa, &pa.inv_mul(pb), ma, mb, dir) {
                     GJKResult::ClosestPoints(p1, p2, _) => (p1 - p2).norm(),
                     _ => 0.0,
                 }
@@ -550,14 +542,7 @@ impl<'s> QueryContext<'s> {
         let pos12 = pa.inv_mul(pb);
         let (sa, sb) = (a.support_map(), b.support_map());
         if let (Some(ma), Some(mb)) = (sa.get(), sb.get()) {
-            match details::closest_points_support_map_support_map_with_params(
-                &pos12,
-                ma,
-                mb,
-                f64::MAX,
-                &mut VoronoiSimplex::new(),
-                local_direction(pa, dir),
-            ) {
+            match gjk_closest(pa, &pos12, ma, mb, dir) {
                 // GJK's second point is in the first shape's frame (the distance is
                 // computed as parry's own closest-points query leads to, bit for bit).
                 GJKResult::ClosestPoints(p1, p2, _) => {
@@ -807,6 +792,27 @@ impl Ord for Staged {
             .total_cmp(&self.bound)
             .then(other.pair.cmp(&self.pair))
     }
+}
+
+/// GJK's closest points of two support-mapped shapes (`pos12`: the second's pose in the
+/// first's frame `pa`; both points come back in that frame), started along `dir` (world,
+/// first toward second) when there is one.
+#[inline]
+fn gjk_closest(
+    pa: &Isometry3<f64>,
+    pos12: &Isometry3<f64>,
+    ma: &dyn parry3d_f64::shape::SupportMap,
+    mb: &dyn parry3d_f64::shape::SupportMap,
+    dir: Option<Vector3<f64>>,
+) -> GJKResult {
+    details::closest_points_support_map_support_map_with_params(
+        pos12,
+        ma,
+        mb,
+        f64::MAX,
+        &mut VoronoiSimplex::new(),
+        local_direction(pa, dir),
+    )
 }
 
 /// A world direction from a pair's first body toward its second, in the first body's frame
