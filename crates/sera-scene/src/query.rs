@@ -5,11 +5,13 @@
 //!
 //! 1. forward kinematics of every arm, straight into world frame;
 //! 2. a broad phase on bounding spheres (one per collision body, centre cached in the link
-//!    frame) that rejects most pairs with a dot product;
+//!    frame) that rejects most pairs with a dot product, then, for hull links, on their
+//!    bounding capsules and a separating axis along the capsules' closest direction;
 //! 3. the exact narrow phase of `parry3d-f64` on the survivors: SAT for cuboid pairs in
-//!    [`QueryContext::in_collision`], GJK (and EPA for penetration depth) in
-//!    [`QueryContext::clearance`], where pairs are visited in order of their sphere lower
-//!    bound and skipped as soon as that bound exceeds the best distance found.
+//!    [`QueryContext::in_collision`] (which visits pairs most-likely-colliding first, see
+//!    [`Scene::collision_order`]), GJK (and EPA for penetration depth) in
+//!    [`QueryContext::clearance`], a best-first search in which a pair's lower bound is
+//!    tightened stage by stage only while it can still be the nearest.
 
 use nalgebra::{Isometry3, Point3, Unit, Vector3};
 use parry3d_f64::query::gjk::{GJKResult, VoronoiSimplex};
@@ -509,12 +511,10 @@ impl<'s> QueryContext<'s> {
         let (pa, pb) = (&self.body_world[p.a], &self.body_world[p.b]);
         let (sa, sb) = (a.support_map(), b.support_map());
         match (sa.get(), sb.get()) {
-            (Some(ma), Some(mb)) => {
-                match gjk_closest(pa, &pa.inv_mul(pb), ma, mb, dir) {
-                    GJKResult::ClosestPoints(p1, p2, _) => (p1 - p2).norm(),
-                    _ => 0.0,
-                }
-            }
+            (Some(ma), Some(mb)) => match gjk_closest(pa, &pa.inv_mul(pb), ma, mb, dir) {
+                GJKResult::ClosestPoints(p1, p2, _) => (p1 - p2).norm(),
+                _ => 0.0,
+            },
             _ => query::distance(pa, &*a.shape, pb, &*b.shape).unwrap_or(0.0),
         }
     }
