@@ -63,9 +63,7 @@ impl BoundCapsule {
             return None;
         }
         let axis = *axis;
-        let n = points.len() as f64;
-        let mean = points.iter().fold(Vector3::zeros(), |s, p| s + p.coords) / n;
-        let centre = Point3::from(mean);
+        let centre = centroid(points)?;
         let (mut radius, mut axial) = (0.0f64, Vec::with_capacity(points.len()));
         for p in points {
             let d = p - centre;
@@ -208,16 +206,22 @@ impl BoundCapsule {
 /// The mean of `points` and their scatter matrix (the principal axes are its
 /// eigenvectors); `None` for no points.
 fn moments(points: &[Point3<f64>]) -> Option<(Vector3<f64>, nalgebra::Matrix3<f64>)> {
-    if points.is_empty() {
-        return None;
-    }
-    let mean = points.iter().fold(Vector3::zeros(), |s, p| s + p.coords) / points.len() as f64;
+    let mean = centroid(points)?.coords;
     let mut cov = nalgebra::Matrix3::zeros();
     for p in points {
         let d = p.coords - mean;
         cov += d * d.transpose();
     }
     Some((mean, cov))
+}
+
+/// The mean of `points` (inside their convex hull); `None` for no points.
+fn centroid(points: &[Point3<f64>]) -> Option<Point3<f64>> {
+    if points.is_empty() {
+        return None;
+    }
+    let sum = points.iter().fold(Vector3::zeros(), |s, p| s + p.coords);
+    Some(Point3::from(sum / points.len() as f64))
 }
 
 /// An oriented box containing `points`: the smaller (by volume) of the box along their
@@ -280,11 +284,7 @@ pub fn segment_distance(
 /// contains the hull, and it is much tighter than the sphere around the hull's bounding box
 /// (whose corners lie outside a rounded link).
 pub fn bounding_sphere(points: &[Point3<f64>], centres: &[Point3<f64>]) -> (Point3<f64>, f64) {
-    let mut mean = Vector3::zeros();
-    for p in points {
-        mean += p.coords;
-    }
-    let mean = Point3::from(mean / points.len().max(1) as f64);
+    let mean = centroid(points).unwrap_or_else(Point3::origin);
     let mut best = (mean, f64::INFINITY);
     for c in centres.iter().chain(std::iter::once(&mean)) {
         let r = points.iter().map(|p| (p - c).norm()).fold(0.0f64, f64::max);

@@ -8,8 +8,8 @@
 //!    frame) that rejects most pairs with a dot product, then, for hull links, on their
 //!    bounding capsules and a separating axis along the capsules' closest direction;
 //! 3. the exact narrow phase of `parry3d-f64` on the survivors: SAT for cuboid pairs in
-//!    [`QueryContext::in_collision`] (which visits pairs most-likely-colliding first, see
-//!    [`Scene::collision_order`]), GJK (and EPA for penetration depth) in
+//!    [`QueryContext::in_collision`] (which visits pairs by collision rate per unit of
+//!    test cost, see [`Scene::collision_order`]), GJK (and EPA for penetration depth) in
 //!    [`QueryContext::clearance`], a best-first search in which a pair's lower bound is
 //!    tightened stage by stage only while it can still be the nearest.
 

@@ -317,9 +317,9 @@ pub struct Scene {
     /// exact.
     pub far_pairs: Vec<(Pair, f64)>,
     /// The order in which [`crate::QueryContext::in_collision_with`] visits [`Self::pairs`]
-    /// (indices): most often colliding first, as counted on a fixed sample of random
-    /// configurations when the scene is built, so that a colliding configuration is
-    /// usually found at its first few pairs. Only the work changes, never an answer; a
+    /// (indices): by decreasing collision rate per unit of test cost, as counted on a fixed
+    /// sample of random configurations when the scene is built, so that a colliding
+    /// configuration is usually found cheaply, at its first few pairs. Only the work changes, never an answer; a
     /// list that is not a permutation of the pairs (after editing them) is ignored.
     pub collision_order: Vec<u32>,
     /// The touch frame of a two-arm scene (arms ordered by role: [`OTHER`], [`ADAPTIVE`]).
