@@ -408,6 +408,12 @@ impl HullMap {
         let points = hull.points().to_vec();
         let n = points.len();
         let mut nb: Vec<Vec<u32>> = vec![Vec::new(); n];
+        let mut link = |u: u32, v: u32| {
+            if (u as usize) < n && (v as usize) < n && u != v {
+                nb[u as usize].push(v);
+                nb[v as usize].push(u);
+            }
+        };
         let ring = hull.vertices_adj_to_face();
         for f in hull.faces() {
             let (s, m) = (
@@ -415,11 +421,32 @@ impl HullMap {
                 f.num_vertices_or_edges as usize,
             );
             for k in 0..m {
-                let (u, v) = (ring[s + k], ring[s + (k + 1) % m]);
-                if (u as usize) < n && (v as usize) < n && u != v {
-                    nb[u as usize].push(v);
-                    nb[v as usize].push(u);
-                }
+                link(ring[s + k], ring[s + (k + 1) % m]);
+            }
+        }
+        // parry merges nearly coplanar triangles into one face: a vertex raised by a few
+        // nanometres inside such a face is on no face's ring, and the climb would never
+        // reach it (measured on the UR5's forearm: a support 1.5e-8 m short). The edges of
+        // the hull's own triangles join every vertex; extra edges never stop a climb at a
+        // wrong vertex (beating every neighbour still beats the polygon neighbours).
+        let index: std::collections::HashMap<[u64; 3], u32> = points
+            .iter()
+            .enumerate()
+            .map(|(i, p)| ([p.x.to_bits(), p.y.to_bits(), p.z.to_bits()], i as u32))
+            .collect();
+        let (tri_points, triangles) = parry3d_f64::transformation::convex_hull(&points);
+        let id = |i: u32| {
+            let p = tri_points[i as usize];
+            index
+                .get(&[p.x.to_bits(), p.y.to_bits(), p.z.to_bits()])
+                .copied()
+        };
+        for t in &triangles {
+            let [a, b, c] = t.map(id);
+            if let (Some(a), Some(b), Some(c)) = (a, b, c) {
+                link(a, b);
+                link(b, c);
+                link(c, a);
             }
         }
         let mut start = Vec::with_capacity(n + 1);

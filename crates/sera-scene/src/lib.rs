@@ -28,6 +28,7 @@
 pub mod acm;
 mod body;
 pub mod bound;
+pub mod epa;
 mod error;
 mod export;
 pub mod obb;

@@ -19,7 +19,7 @@ use parry3d_f64::query::{self, details, ClosestPoints};
 use parry3d_f64::shape::Shape;
 use serde::Serialize;
 
-use crate::body::Owner;
+use crate::body::{Owner, Support};
 use crate::scene::{LinkRef, Pair, PairKind, PairMask, Scene};
 
 /// The closest (or deepest-penetrating) pair of a clearance query.
@@ -83,6 +83,8 @@ pub struct QueryContext<'s> {
     cap_world: Vec<(Point3<f64>, Point3<f64>)>,
     /// Per pair: 1 when both bodies have capsules, 2 for a capsule against a static cuboid.
     pair_cap: Vec<u8>,
+    /// The penetration-depth polytope's buffers (a cell: distance queries take `&self`).
+    epa: std::cell::RefCell<crate::epa::Epa>,
 }
 
 impl<'s> QueryContext<'s> {
@@ -150,6 +152,7 @@ impl<'s> QueryContext<'s> {
                     }
                 })
                 .collect(),
+            epa: Default::default(),
         }
     }
 
@@ -244,7 +247,8 @@ impl<'s> QueryContext<'s> {
                 let dir = best
                     .1
                     .and_then(|(x, y)| Unit::try_new(y - x, 1e-12).map(Unit::into_inner));
-                (best.0, dir)
+                let pieces = self.caps(p.a).len().max(self.caps(p.b).len());
+                (union_bound(best.0, pieces), dir)
             }
             2 => {
                 let b = &self.scene.bodies[p.b];
@@ -279,7 +283,11 @@ impl<'s> QueryContext<'s> {
                         worst = (gap, axis);
                     }
                 }
-                (worst.0, Some(b.frame_from_shape.rotation * worst.1))
+                let pieces = self.caps(p.a).len();
+                (
+                    union_bound(worst.0, pieces),
+                    Some(b.frame_from_shape.rotation * worst.1),
+                )
             }
             _ => (f64::NEG_INFINITY, None),
         }
@@ -511,10 +519,12 @@ impl<'s> QueryContext<'s> {
         let (pa, pb) = (&self.body_world[p.a], &self.body_world[p.b]);
         let (sa, sb) = (a.support_map(), b.support_map());
         match (sa.get(), sb.get()) {
-            (Some(ma), Some(mb)) => match gjk_closest(pa, &pa.inv_mul(pb), ma, mb, dir) {
-                GJKResult::ClosestPoints(p1, p2, _) => (p1 - p2).norm(),
-                _ => 0.0,
-            },
+            (Some(ma), Some(mb)) => {
+                match gjk_closest(pa, &pa.inv_mul(pb), ma, mb, dir, &mut VoronoiSimplex::new()) {
+                    GJKResult::ClosestPoints(p1, p2, _) => (p1 - p2).norm(),
+                    _ => 0.0,
+                }
+            }
             _ => query::distance(pa, &*a.shape, pb, &*b.shape).unwrap_or(0.0),
         }
     }
@@ -541,8 +551,10 @@ impl<'s> QueryContext<'s> {
         let (pa, pb) = (&self.body_world[p.a], &self.body_world[p.b]);
         let pos12 = pa.inv_mul(pb);
         let (sa, sb) = (a.support_map(), b.support_map());
+        let hull = matches!(sa, Support::Hull(_)) || matches!(sb, Support::Hull(_));
         if let (Some(ma), Some(mb)) = (sa.get(), sb.get()) {
-            match gjk_closest(pa, &pos12, ma, mb, dir) {
+            let mut simplex = VoronoiSimplex::new();
+            match gjk_closest(pa, &pos12, ma, mb, dir, &mut simplex) {
                 // GJK's second point is in the first shape's frame (the distance is
                 // computed as parry's own closest-points query leads to, bit for bit).
                 GJKResult::ClosestPoints(p1, p2, _) => {
@@ -550,6 +562,19 @@ impl<'s> QueryContext<'s> {
                     return ((p1 - pos12 * p2).norm(), p1, p2);
                 }
                 _ => {
+                    // Overlapping: the penetration depth. Hulls take our own EPA from
+                    // GJK's simplex (parry's, started afresh, when it gives up); cuboids
+                    // keep parry's contact query.
+                    if hull {
+                        let got = self.epa.borrow_mut().penetration(&pos12, ma, mb, &simplex);
+                        if let Some(c) = got {
+                            return (
+                                -c.depth,
+                                c.point_a,
+                                pos12.inverse_transform_point(&c.point_b),
+                            );
+                        }
+                    }
                     if let Some(c) = details::contact_support_map_support_map(&pos12, ma, mb, 0.0) {
                         return (c.dist.min(0.0), c.point1, c.point2);
                     }
@@ -693,6 +718,19 @@ impl<'s> QueryContext<'s> {
     }
 }
 
+/// A capsule bound over `pieces` capsules per body (the most of either): the smallest
+/// piece-to-piece bound when it is a gap. An overlap of pieces says nothing of the depth:
+/// parting a union takes one translation for all its pieces, which can be longer than any
+/// piece's own, so no negative bound survives there (`-inf`); one capsule's stands.
+#[inline]
+fn union_bound(bound: f64, pieces: usize) -> f64 {
+    if bound < 0.0 && pieces > 1 {
+        f64::NEG_INFINITY
+    } else {
+        bound
+    }
+}
+
 /// A distance below which clearance asks `in_collision`'s own test whether the nearest
 /// pair touches (the exact tests agree to about 1e-9 m; a micrometre leaves a wide margin).
 const CONTACT_DOUBT_M: f64 = 1e-6;
@@ -804,13 +842,14 @@ fn gjk_closest(
     ma: &dyn parry3d_f64::shape::SupportMap,
     mb: &dyn parry3d_f64::shape::SupportMap,
     dir: Option<Vector3<f64>>,
+    simplex: &mut VoronoiSimplex,
 ) -> GJKResult {
     details::closest_points_support_map_support_map_with_params(
         pos12,
         ma,
         mb,
         f64::MAX,
-        &mut VoronoiSimplex::new(),
+        simplex,
         local_direction(pa, dir),
     )
 }

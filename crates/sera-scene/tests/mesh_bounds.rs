@@ -109,6 +109,193 @@ fn reference(ctx: &QueryContext<'_>, scene: &Scene) -> (bool, f64) {
     (hit, if hit { 0.0 } else { best })
 }
 
+/// A convex body in world frame: vertices, face normals and edge directions (the candidate
+/// axes of the separating-axis theorem).
+struct Polytope {
+    points: Vec<Vector3<f64>>,
+    normals: Vec<Vector3<f64>>,
+    edges: Vec<Vector3<f64>>,
+}
+
+fn polytope(shape: &dyn parry3d_f64::shape::Shape, pose: &nalgebra::Isometry3<f64>) -> Polytope {
+    if let Some(h) = shape.as_convex_polyhedron() {
+        // Every triangle of the hull, not the polyhedron's merged faces: a merged face
+        // keeps one normal and drops the edges inside it, which are Minkowski facets too.
+        let (points, triangles) = parry3d_f64::transformation::convex_hull(h.points());
+        let points: Vec<Vector3<f64>> = points.iter().map(|p| (pose * p).coords).collect();
+        let mut normals = Vec::new();
+        let mut edges = Vec::new();
+        for t in &triangles {
+            let [a, b, c] = t.map(|i| points[i as usize]);
+            normals.push((b - a).cross(&(c - a)));
+            // Each edge once (its two triangles list it in opposite directions).
+            for k in 0..3 {
+                let (u, v) = (t[k], t[(k + 1) % 3]);
+                if u < v {
+                    edges.push(points[v as usize] - points[u as usize]);
+                }
+            }
+        }
+        Polytope {
+            points,
+            normals,
+            edges,
+        }
+    } else if let Some(c) = shape.as_cuboid() {
+        let e = c.half_extents;
+        let axes: Vec<Vector3<f64>> = (0..3).map(|i| pose * Vector3::ith(i, 1.0)).collect();
+        let points = (0..8)
+            .map(|k| {
+                let s = |b: usize| if k >> b & 1 == 1 { 1.0 } else { -1.0 };
+                (pose * Point3::new(s(0) * e.x, s(1) * e.y, s(2) * e.z)).coords
+            })
+            .collect();
+        Polytope {
+            points,
+            normals: axes.clone(),
+            edges: axes,
+        }
+    } else {
+        panic!("not a polytope")
+    }
+}
+
+/// The exact penetration depth of two overlapping convex polytopes: the smallest overlap
+/// of their projections over every candidate axis (face normals of either, cross products
+/// of an edge of each), the facet normals of their Minkowski difference.
+fn sat_depth(a: &Polytope, b: &Polytope) -> f64 {
+    sat_depth_over(a, b, true)
+}
+
+/// The smallest overlap over the face normals alone (and the edge pairs when `edges`): an
+/// upper bound of the depth, the depth itself with the edges.
+fn sat_depth_over(a: &Polytope, b: &Polytope, edges: bool) -> f64 {
+    let overlap = |u: &Vector3<f64>| {
+        let top = a.points.iter().map(|p| p.dot(u)).fold(f64::MIN, f64::max);
+        let bottom = b.points.iter().map(|p| p.dot(u)).fold(f64::MAX, f64::min);
+        top - bottom
+    };
+    let mut depth = f64::INFINITY;
+    let mut consider = |u: Vector3<f64>| {
+        if let Some(u) = u.try_normalize(1e-9) {
+            depth = depth.min(overlap(&u)).min(overlap(&-u));
+        }
+    };
+    for n in a.normals.iter().chain(&b.normals) {
+        consider(*n);
+    }
+    if edges {
+        for ea in &a.edges {
+            for eb in &b.edges {
+                consider(ea.cross(eb));
+            }
+        }
+    }
+    depth
+}
+
+/// On colliding configurations, clearance's deepest pair against the exact depth of every
+/// overlapping pair (brute-force separating axes).
+fn penetration_is_exact(name: &str, wanted: usize) {
+    let scene = shipped(name);
+    let mut ctx = QueryContext::new(&scene);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(29);
+    let mut seen = 0;
+    while seen < wanted {
+        let q1 = scene.arms[0].robot.random_configuration(&mut rng);
+        let q2 = scene.arms[1].robot.random_configuration(&mut rng);
+        let c = ctx.clearance(&q1, &q2);
+        if !c.in_collision {
+            continue;
+        }
+        seen += 1;
+        let got = c.closest.unwrap();
+        let reported = -got.signed_distance_m;
+        for p in &scene.pairs {
+            let (a, b) = (&scene.bodies[p.a], &scene.bodies[p.b]);
+            let (pa, pb) = (ctx.body_pose(p.a), ctx.body_pose(p.b));
+            if !query::intersection_test(pa, &*a.shape, pb, &*b.shape).unwrap() {
+                continue;
+            }
+            let (x, y) = (polytope(&*a.shape, pa), polytope(&*b.shape, pb));
+            let is_reported =
+                scene.owner_ref(a.owner) == got.a && scene.owner_ref(b.owner) == got.b;
+            if is_reported {
+                let exact = sat_depth(&x, &y);
+                assert!(
+                    (exact - reported).abs() <= 1e-9,
+                    "{name}: penetration {reported} vs exact {exact} at {q1:?} {q2:?}"
+                );
+            } else if sat_depth_over(&x, &y, false) > reported + 1e-9 {
+                // Not settled by the face normals' bound: no other pair may be deeper.
+                let exact = sat_depth(&x, &y);
+                assert!(
+                    exact <= reported + 1e-9,
+                    "{name}: {:?}-{:?} is {exact} deep, deeper than the reported {reported} at {q1:?} {q2:?}",
+                    a.owner,
+                    b.owner
+                );
+            }
+        }
+        // The points are the penetration's: `a`'s lies `depth` beyond `b`'s.
+        let (pa, pb) = (Vector3::from(got.a_in_world), Vector3::from(got.b_in_world));
+        assert!(((pa - pb).norm() + got.signed_distance_m).abs() <= 1e-9);
+    }
+}
+
+/// Every hull of the shipped scenes: the support point (cell table, then the climb) reaches
+/// the scan's maximum exactly, along 2,000 random directions and along every triangle
+/// normal of the hull (where nearly coplanar vertices compete for the maximum).
+#[test]
+fn shipped_hull_supports_equal_the_scan() {
+    use parry3d_f64::shape::SupportMap;
+    use rand::Rng;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(31);
+    for name in ["dual_ur5.toml", "dual_panda.toml"] {
+        let scene = shipped(name);
+        for (i, h) in scene
+            .bodies
+            .iter()
+            .filter_map(|b| b.hull.as_ref())
+            .enumerate()
+        {
+            let (pts, triangles) = parry3d_f64::transformation::convex_hull(h.points());
+            let normals = triangles.iter().map(|t| {
+                let [a, b, c] = t.map(|k| pts[k as usize]);
+                (b - a).cross(&(c - a))
+            });
+            let random: Vec<Vector3<f64>> = (0..2000)
+                .map(|_| {
+                    Vector3::new(
+                        rng.random_range(-1.0..1.0),
+                        rng.random_range(-1.0..1.0),
+                        rng.random_range(-1.0..1.0),
+                    )
+                })
+                .collect();
+            for d in normals.chain(random) {
+                let got = h.local_support_point(&d).coords.dot(&d);
+                let scan = h
+                    .points()
+                    .iter()
+                    .map(|p| p.coords.dot(&d))
+                    .fold(f64::MIN, f64::max);
+                assert_eq!(got, scan, "{name}: hull {i} along {d:?}");
+            }
+        }
+    }
+}
+
+#[test]
+fn ur5_pair_penetration_depths_are_exact() {
+    penetration_is_exact("dual_ur5.toml", 12);
+}
+
+#[test]
+fn panda_pair_penetration_depths_are_exact() {
+    penetration_is_exact("dual_panda.toml", 12);
+}
+
 fn agree_with_parry(name: &str, configs: usize) {
     let scene = shipped(name);
     let mut ctx = QueryContext::new(&scene);

@@ -1,0 +1,383 @@
+//! Penetration depth of two overlapping convex shapes: the expanding polytope algorithm
+//! (EPA) over their Minkowski difference, started from GJK's final simplex.
+//!
+//! parry's EPA serves any shape; on the convex hulls of mesh links it was about half of a
+//! clearance query among colliding configurations (measured on the UR5 pair): it allocates
+//! its polytope per call, tests where the origin projects on every new face and expands
+//! until the face and support distances agree to 2e-14 m. This one keeps its buffers in the
+//! query context, ranks faces by plane distance alone (for a convex polytope holding the
+//! origin the nearest face plane *is* the nearest boundary point, so no projection test is
+//! needed) and stops at [`TOLERANCE_M`], far below what any caller resolves. Anything
+//! unusual (a flat start simplex, a face that degenerates, a broken horizon, no convergence
+//! within [`MAX_ITERATIONS`]) returns `None` and the caller falls back on parry.
+
+use nalgebra::{Point3, Vector3};
+use parry3d_f64::query::gjk::VoronoiSimplex;
+use parry3d_f64::shape::SupportMap;
+
+/// Stop when the support distance along the nearest face's normal exceeds the face's own
+/// distance by no more than this (the depth is then known to within it), metres.
+pub const TOLERANCE_M: f64 = 1e-10;
+
+/// A new vertex this close to a face's plane (or beyond it) removes the face: keeping it
+/// would leave a flat sliver between it and the new vertex (boxes' Minkowski differences
+/// have many coplanar points), metres.
+const COPLANAR_M: f64 = 1e-12;
+
+/// Expansion steps before giving up (parry's EPA allows 100).
+pub const MAX_ITERATIONS: usize = 128;
+
+/// A vertex of the polytope: the Minkowski-difference point and the two shape points it
+/// came from (both in the first shape's frame).
+#[derive(Debug, Clone, Copy)]
+struct Vertex {
+    p: Vector3<f64>,
+    a: Point3<f64>,
+    b: Point3<f64>,
+}
+
+/// A triangle of the polytope, counter-clockwise seen from outside. `adj[i]` is the face
+/// across the edge `v[i] → v[(i + 1) % 3]`.
+#[derive(Debug, Clone, Copy)]
+struct Face {
+    v: [u32; 3],
+    adj: [u32; 3],
+    n: Vector3<f64>,
+    d: f64,
+    alive: bool,
+}
+
+/// A face in the queue, nearest plane first.
+#[derive(Debug, Clone, Copy)]
+struct Queued {
+    d: f64,
+    face: u32,
+}
+
+impl PartialEq for Queued {
+    fn eq(&self, other: &Self) -> bool {
+        self.cmp(other) == std::cmp::Ordering::Equal
+    }
+}
+impl Eq for Queued {}
+impl PartialOrd for Queued {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+impl Ord for Queued {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        other.d.total_cmp(&self.d).then(other.face.cmp(&self.face))
+    }
+}
+
+/// The penetration of two shapes: depth, the deepest points and the direction.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Penetration {
+    /// How far the second shape must move along `normal` to only touch the first, ≥ 0.
+    pub depth: f64,
+    /// The first shape's point, in its own frame.
+    pub point_a: Point3<f64>,
+    /// The second shape's point, in the first shape's frame.
+    pub point_b: Point3<f64>,
+    /// Unit direction from the first shape toward the second, in the first shape's frame
+    /// (`point_a - point_b = depth · normal`).
+    pub normal: Vector3<f64>,
+}
+
+/// The polytope's buffers, kept between calls so a query does not allocate.
+#[derive(Debug, Clone, Default)]
+pub struct Epa {
+    vertices: Vec<Vertex>,
+    faces: Vec<Face>,
+    queue: std::collections::BinaryHeap<Queued>,
+    /// Horizon edges found by the last expansion: (face kept, its edge index).
+    horizon: Vec<(u32, u8)>,
+    /// Faces still to visit while carving: (face, edge it was entered by).
+    stack: Vec<(u32, u8)>,
+}
+
+/// The support point of the Minkowski difference `A − B` along `dir` (first shape's frame;
+/// `pos12` is the second shape's pose in it).
+#[inline]
+fn support(
+    pos12: &nalgebra::Isometry3<f64>,
+    ma: &dyn SupportMap,
+    mb: &dyn SupportMap,
+    dir: &Vector3<f64>,
+) -> Vertex {
+    let a = ma.local_support_point(dir);
+    let b = pos12 * mb.local_support_point(&pos12.inverse_transform_vector(&-dir));
+    Vertex { p: a - b, a, b }
+}
+
+impl Epa {
+    /// An empty polytope.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// The penetration of `ma` and `mb` (`pos12`: `mb`'s pose in `ma`'s frame), starting
+    /// from the simplex with which GJK found them intersecting. `None` when the simplex is
+    /// not a tetrahedron around the origin or the expansion runs into numerical trouble.
+    pub fn penetration(
+        &mut self,
+        pos12: &nalgebra::Isometry3<f64>,
+        ma: &dyn SupportMap,
+        mb: &dyn SupportMap,
+        simplex: &VoronoiSimplex,
+    ) -> Option<Penetration> {
+        if simplex.dimension() != 3 {
+            return None;
+        }
+        self.vertices.clear();
+        self.faces.clear();
+        self.queue.clear();
+        for i in 0..4 {
+            let c = simplex.point(i);
+            self.vertices.push(Vertex {
+                p: c.point.coords,
+                a: c.orig1,
+                b: c.orig2,
+            });
+        }
+        // Orient so that face (0, 1, 2) looks away from vertex 3.
+        let v = &self.vertices;
+        if (v[1].p - v[0].p)
+            .cross(&(v[2].p - v[0].p))
+            .dot(&(v[3].p - v[0].p))
+            > 0.0
+        {
+            self.vertices.swap(1, 2);
+        }
+        // The tetrahedron's faces and, across each edge, its neighbour.
+        const TETRA: [([u32; 3], [u32; 3]); 4] = [
+            ([0, 1, 2], [1, 3, 2]),
+            ([0, 3, 1], [2, 3, 0]),
+            ([0, 2, 3], [0, 3, 1]),
+            ([1, 3, 2], [1, 2, 0]),
+        ];
+        for (v, adj) in TETRA {
+            let f = self.face(v, adj)?;
+            if f.d < 0.0 {
+                return None;
+            }
+            self.push(f);
+        }
+        let mut upper = f64::INFINITY;
+        for _ in 0..MAX_ITERATIONS {
+            let top = loop {
+                let q = self.queue.pop()?;
+                if self.faces[q.face as usize].alive {
+                    break q;
+                }
+            };
+            let face = self.faces[top.face as usize];
+            let w = support(pos12, ma, mb, &face.n);
+            let h = w.p.dot(&face.n);
+            upper = upper.min(h);
+            if upper - face.d <= TOLERANCE_M {
+                return Some(self.result(&face));
+            }
+            let wi = self.vertices.len() as u32;
+            self.vertices.push(w);
+            self.carve(top.face, &w.p)?;
+            self.stitch(wi, face.d)?;
+        }
+        None
+    }
+
+    /// A face on vertices `v` with neighbours `adj`; `None` when it is degenerate.
+    fn face(&self, v: [u32; 3], adj: [u32; 3]) -> Option<Face> {
+        let (p0, p1, p2) = (
+            self.vertices[v[0] as usize].p,
+            self.vertices[v[1] as usize].p,
+            self.vertices[v[2] as usize].p,
+        );
+        let n = (p1 - p0).cross(&(p2 - p0));
+        let len = n.norm();
+        // Refuse slivers: their normal is mostly rounding.
+        let scale = (p1 - p0).norm_squared() + (p2 - p0).norm_squared();
+        if len.is_nan() || len <= 1e-12 * scale || !len.is_finite() {
+            return None;
+        }
+        let n = n / len;
+        Some(Face {
+            v,
+            adj,
+            n,
+            d: n.dot(&p0),
+            alive: true,
+        })
+    }
+
+    fn push(&mut self, f: Face) {
+        let id = self.faces.len() as u32;
+        self.queue.push(Queued { d: f.d, face: id });
+        self.faces.push(f);
+    }
+
+    /// Removes every face `w` sees, starting from `first` (which it sees), and records the
+    /// horizon: the kept faces across the removed region's boundary, in order around it.
+    fn carve(&mut self, first: u32, w: &Vector3<f64>) -> Option<()> {
+        self.horizon.clear();
+        self.stack.clear();
+        self.faces[first as usize].alive = false;
+        // Visit the three edges of the first face in reverse so that the stack pops them in
+        // order 0, 1, 2.
+        for e in (0..3u8).rev() {
+            self.stack.push((first, e));
+        }
+        while let Some((f, e)) = self.stack.pop() {
+            let g = self.faces[f as usize].adj[e as usize];
+            let gf = self.faces[g as usize];
+            if !gf.alive {
+                continue;
+            }
+            // The shared edge, as `g` indexes it: `g`'s edge from `f`'s edge end to start.
+            let start = self.faces[f as usize].v[e as usize];
+            let ge = (0..3u8).find(|&k| gf.v[((k + 1) % 3) as usize] == start)?;
+            let seen = gf.n.dot(&(w - self.vertices[gf.v[0] as usize].p)) > -COPLANAR_M;
+            if seen {
+                self.faces[g as usize].alive = false;
+                // Continue around `g`: its two other edges, in order.
+                self.stack.push((g, (ge + 2) % 3));
+                self.stack.push((g, (ge + 1) % 3));
+            } else {
+                self.horizon.push((g, ge));
+            }
+        }
+        (self.horizon.len() >= 3).then_some(())
+    }
+
+    /// New faces from every horizon edge to vertex `wi`, linked to their neighbours.
+    fn stitch(&mut self, wi: u32, popped_d: f64) -> Option<()> {
+        let first = self.faces.len() as u32;
+        let n = self.horizon.len() as u32;
+        for (i, &(g, ge)) in self.horizon.iter().enumerate() {
+            let gf = self.faces[g as usize];
+            let (s, t) = (gf.v[ge as usize], gf.v[((ge + 1) % 3) as usize]);
+            let id = first + i as u32;
+            // Opposite orientation to `g`'s edge; the next face (around the horizon) shares
+            // the edge `s → w`, the previous one `w → t`.
+            let f = Face {
+                adj: [g, u32::MAX, u32::MAX],
+                ..self.face_checked([t, s, wi], popped_d)?
+            };
+            self.faces[g as usize].adj[ge as usize] = id;
+            self.faces.push(f);
+            self.queue.push(Queued { d: f.d, face: id });
+        }
+        // Link the new faces around the horizon, which must close into one loop: a face
+        // `[t, s, w]` shares its edge `s → w` with the face whose `t` is this `s`.
+        for i in first..first + n {
+            let s = self.faces[i as usize].v[1];
+            let j = (first..first + n).find(|&j| self.faces[j as usize].v[0] == s)?;
+            if self.faces[j as usize].adj[2] != u32::MAX {
+                return None;
+            }
+            self.faces[i as usize].adj[1] = j;
+            self.faces[j as usize].adj[2] = i;
+        }
+        Some(())
+    }
+
+    /// [`Epa::face`], refusing a face nearer than the one it replaces (the polytope would
+    /// no longer be convex: numerical trouble).
+    fn face_checked(&self, v: [u32; 3], popped_d: f64) -> Option<Face> {
+        let f = self.face(v, [0; 3])?;
+        (f.d >= popped_d - TOLERANCE_M).then_some(f)
+    }
+
+    /// The penetration given by `face`: the origin's projection on its plane, in
+    /// barycentric coordinates, carried to the two shapes' points.
+    fn result(&self, face: &Face) -> Penetration {
+        let [a, b, c] = face.v.map(|i| self.vertices[i as usize]);
+        let p = face.n * face.d;
+        let area = |u: &Vector3<f64>, v: &Vector3<f64>, w: &Vector3<f64>| {
+            (v - u).cross(&(w - u)).dot(&face.n)
+        };
+        let total = area(&a.p, &b.p, &c.p);
+        let (la, lb) = (area(&p, &b.p, &c.p) / total, area(&a.p, &p, &c.p) / total);
+        let lc = 1.0 - la - lb;
+        let mix = |x: Point3<f64>, y: Point3<f64>, z: Point3<f64>| {
+            Point3::from(x.coords * la + y.coords * lb + z.coords * lc)
+        };
+        Penetration {
+            depth: face.d,
+            point_a: mix(a.a, b.a, c.a),
+            point_b: mix(a.b, b.b, c.b),
+            normal: face.n,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Isometry3, UnitQuaternion};
+    use parry3d_f64::query::gjk::{self, CSOPoint, GJKResult};
+    use parry3d_f64::shape::Cuboid;
+
+    /// GJK's simplex for two overlapping shapes, then our EPA from it.
+    fn run(pos12: &Isometry3<f64>, a: &Cuboid, b: &Cuboid) -> Option<Penetration> {
+        let mut simplex = VoronoiSimplex::new();
+        simplex.reset(CSOPoint::from_shapes(pos12, a, b, &Vector3::x_axis()));
+        let r = gjk::closest_points(pos12, a, b, f64::MAX, true, &mut simplex);
+        assert!(matches!(r, GJKResult::Intersection));
+        Epa::new().penetration(pos12, a, b, &simplex)
+    }
+
+    #[test]
+    fn two_overlapping_cubes_part_along_their_shallowest_axis() {
+        let cube = Cuboid::new(Vector3::new(1.0, 1.0, 1.0));
+        let pos12 = Isometry3::translation(0.8, 0.1, -0.05);
+        let p = run(&pos12, &cube, &cube).expect("converges");
+        // Overlaps 1.2, 1.9 and 1.95 along x, y, z.
+        assert!((p.depth - 1.2).abs() < 1e-12, "{p:?}");
+        assert!((p.normal - Vector3::x()).norm() < 1e-12);
+        assert!((p.point_a - p.point_b - p.normal * p.depth).norm() < 1e-12);
+        // `a`'s point on its +x face, `b`'s on its own -x face (x = 0.8 - 1).
+        assert!((p.point_a.x - 1.0).abs() < 1e-12 && (p.point_b.x + 0.2).abs() < 1e-12);
+    }
+
+    #[test]
+    fn rotated_boxes_agree_with_parry() {
+        let a = Cuboid::new(Vector3::new(0.3, 0.1, 0.2));
+        let b = Cuboid::new(Vector3::new(0.05, 0.4, 0.15));
+        let (mut checked, mut declined) = (0, 0);
+        for k in 0..200 {
+            let t = f64::from(k);
+            let pos12 = Isometry3::from_parts(
+                Vector3::new(
+                    0.2 * (0.7 * t).sin(),
+                    0.1 * (1.3 * t).cos(),
+                    0.15 * (0.4 * t).sin(),
+                )
+                .into(),
+                UnitQuaternion::from_euler_angles(0.3 * t, 0.7 * t, 1.1 * t),
+            );
+            let reference =
+                parry3d_f64::query::details::contact_support_map_support_map(&pos12, &a, &b, 0.0)
+                    .expect("overlapping");
+            if reference.dist >= -1e-9 {
+                continue;
+            }
+            // `None` sends the caller to parry (here: GJK ending on a flat simplex when a
+            // box face holds the origin, at k = 0).
+            let Some(p) = run(&pos12, &a, &b) else {
+                declined += 1;
+                continue;
+            };
+            assert!(
+                (p.depth + reference.dist).abs() < 1e-9,
+                "{k}: {p:?} vs {reference:?}"
+            );
+            checked += 1;
+        }
+        assert!(
+            checked > 100 && declined <= 2,
+            "{checked} agreed, {declined} declined"
+        );
+    }
+}
