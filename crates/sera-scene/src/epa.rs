@@ -37,38 +37,13 @@ struct Vertex {
 }
 
 /// A triangle of the polytope, counter-clockwise seen from outside. `adj[i]` is the face
-/// across the edge `v[i] → v[(i + 1) % 3]`.
+/// across the edge `v[i] → v[(i + 1) % 3]`; `n` the outward unit normal. Its plane's
+/// distance from the origin is kept apart, in [`Epa::dist`].
 #[derive(Debug, Clone, Copy)]
 struct Face {
     v: [u32; 3],
     adj: [u32; 3],
     n: Vector3<f64>,
-    d: f64,
-    alive: bool,
-}
-
-/// A face in the queue, nearest plane first.
-#[derive(Debug, Clone, Copy)]
-struct Queued {
-    d: f64,
-    face: u32,
-}
-
-impl PartialEq for Queued {
-    fn eq(&self, other: &Self) -> bool {
-        self.cmp(other) == std::cmp::Ordering::Equal
-    }
-}
-impl Eq for Queued {}
-impl PartialOrd for Queued {
-    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
-        Some(self.cmp(other))
-    }
-}
-impl Ord for Queued {
-    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
-        other.d.total_cmp(&self.d).then(other.face.cmp(&self.face))
-    }
 }
 
 /// The penetration of two shapes: depth, the deepest points and the direction.
@@ -90,7 +65,10 @@ pub struct Penetration {
 pub struct Epa {
     vertices: Vec<Vertex>,
     faces: Vec<Face>,
-    queue: std::collections::BinaryHeap<Queued>,
+    /// Per face, its plane's distance from the origin; `inf` once removed. The nearest face
+    /// is found by scanning this (a few dozen faces: cheaper than a heap with stale
+    /// entries).
+    dist: Vec<f64>,
     /// Horizon edges found by the last expansion: (face kept, its edge index).
     horizon: Vec<(u32, u8)>,
     /// Faces still to visit while carving: (face, edge it was entered by).
@@ -132,7 +110,7 @@ impl Epa {
         }
         self.vertices.clear();
         self.faces.clear();
-        self.queue.clear();
+        self.dist.clear();
         for i in 0..4 {
             let c = simplex.point(i);
             self.vertices.push(Vertex {
@@ -158,63 +136,65 @@ impl Epa {
             ([1, 3, 2], [1, 2, 0]),
         ];
         for (v, adj) in TETRA {
-            let f = self.face(v, adj)?;
-            if f.d < 0.0 {
+            if !self.add_face(v, adj, 0.0) {
                 return None;
             }
-            self.push(f);
         }
         let mut upper = f64::INFINITY;
         for _ in 0..MAX_ITERATIONS {
-            let top = loop {
-                let q = self.queue.pop()?;
-                if self.faces[q.face as usize].alive {
-                    break q;
-                }
-            };
-            let face = self.faces[top.face as usize];
+            let (top, d) = self.nearest()?;
+            let face = self.faces[top];
             let w = support(pos12, ma, mb, &face.n);
             let h = w.p.dot(&face.n);
             upper = upper.min(h);
-            if upper - face.d <= TOLERANCE_M {
-                return Some(self.result(&face));
+            if upper - d <= TOLERANCE_M {
+                return Some(self.result(&face, d));
             }
             let wi = self.vertices.len() as u32;
             self.vertices.push(w);
-            self.carve(top.face, &w.p)?;
-            self.stitch(wi, face.d)?;
+            self.carve(top as u32, &w.p)?;
+            self.stitch(wi, d)?;
         }
         None
     }
 
-    /// A face on vertices `v` with neighbours `adj`; `None` when it is degenerate.
-    fn face(&self, v: [u32; 3], adj: [u32; 3]) -> Option<Face> {
+    /// The face nearest the origin that is still there, with its distance.
+    #[inline]
+    fn nearest(&self) -> Option<(usize, f64)> {
+        let mut best = (usize::MAX, f64::INFINITY);
+        for (i, &d) in self.dist.iter().enumerate() {
+            if d < best.1 {
+                best = (i, d);
+            }
+        }
+        (best.0 != usize::MAX).then_some(best)
+    }
+
+    /// Appends the face on vertices `v` with neighbours `adj`; `false` (nothing appended)
+    /// when it is a sliver, whose normal is mostly rounding, or nearer the origin than
+    /// `at_least` (the polytope would no longer be convex: numerical trouble).
+    #[inline]
+    fn add_face(&mut self, v: [u32; 3], adj: [u32; 3], at_least: f64) -> bool {
         let (p0, p1, p2) = (
             self.vertices[v[0] as usize].p,
             self.vertices[v[1] as usize].p,
             self.vertices[v[2] as usize].p,
         );
-        let n = (p1 - p0).cross(&(p2 - p0));
+        let (e1, e2) = (p1 - p0, p2 - p0);
+        let n = e1.cross(&e2);
         let len = n.norm();
-        // Refuse slivers: their normal is mostly rounding.
-        let scale = (p1 - p0).norm_squared() + (p2 - p0).norm_squared();
+        let scale = e1.norm_squared() + e2.norm_squared();
         if len.is_nan() || len <= 1e-12 * scale || !len.is_finite() {
-            return None;
+            return false;
         }
         let n = n / len;
-        Some(Face {
-            v,
-            adj,
-            n,
-            d: n.dot(&p0),
-            alive: true,
-        })
-    }
-
-    fn push(&mut self, f: Face) {
-        let id = self.faces.len() as u32;
-        self.queue.push(Queued { d: f.d, face: id });
-        self.faces.push(f);
+        let d = n.dot(&p0);
+        if d < at_least - TOLERANCE_M {
+            return false;
+        }
+        self.faces.push(Face { v, adj, n });
+        self.dist.push(d);
+        true
     }
 
     /// Removes every face `w` sees, starting from `first` (which it sees), and records the
@@ -222,7 +202,7 @@ impl Epa {
     fn carve(&mut self, first: u32, w: &Vector3<f64>) -> Option<()> {
         self.horizon.clear();
         self.stack.clear();
-        self.faces[first as usize].alive = false;
+        self.dist[first as usize] = f64::INFINITY;
         // Visit the three edges of the first face in reverse so that the stack pops them in
         // order 0, 1, 2.
         for e in (0..3u8).rev() {
@@ -230,16 +210,16 @@ impl Epa {
         }
         while let Some((f, e)) = self.stack.pop() {
             let g = self.faces[f as usize].adj[e as usize];
-            let gf = self.faces[g as usize];
-            if !gf.alive {
+            if self.dist[g as usize] == f64::INFINITY {
                 continue;
             }
+            let gf = self.faces[g as usize];
             // The shared edge, as `g` indexes it: `g`'s edge from `f`'s edge end to start.
             let start = self.faces[f as usize].v[e as usize];
             let ge = (0..3u8).find(|&k| gf.v[((k + 1) % 3) as usize] == start)?;
             let seen = gf.n.dot(&(w - self.vertices[gf.v[0] as usize].p)) > -COPLANAR_M;
             if seen {
-                self.faces[g as usize].alive = false;
+                self.dist[g as usize] = f64::INFINITY;
                 // Continue around `g`: its two other edges, in order.
                 self.stack.push((g, (ge + 2) % 3));
                 self.stack.push((g, (ge + 1) % 3));
@@ -250,23 +230,21 @@ impl Epa {
         (self.horizon.len() >= 3).then_some(())
     }
 
-    /// New faces from every horizon edge to vertex `wi`, linked to their neighbours.
+    /// New faces from every horizon edge to vertex `wi`, linked to their neighbours (none
+    /// may come nearer the origin than `popped_d`, the face they replace).
     fn stitch(&mut self, wi: u32, popped_d: f64) -> Option<()> {
         let first = self.faces.len() as u32;
         let n = self.horizon.len() as u32;
-        for (i, &(g, ge)) in self.horizon.iter().enumerate() {
+        for i in 0..self.horizon.len() {
+            let (g, ge) = self.horizon[i];
             let gf = self.faces[g as usize];
             let (s, t) = (gf.v[ge as usize], gf.v[((ge + 1) % 3) as usize]);
-            let id = first + i as u32;
-            // Opposite orientation to `g`'s edge; the next face (around the horizon) shares
-            // the edge `s → w`, the previous one `w → t`.
-            let f = Face {
-                adj: [g, u32::MAX, u32::MAX],
-                ..self.face_checked([t, s, wi], popped_d)?
-            };
-            self.faces[g as usize].adj[ge as usize] = id;
-            self.faces.push(f);
-            self.queue.push(Queued { d: f.d, face: id });
+            // Opposite orientation to `g`'s edge, which it shares; the other two neighbours
+            // are linked below.
+            if !self.add_face([t, s, wi], [g, u32::MAX, u32::MAX], popped_d) {
+                return None;
+            }
+            self.faces[g as usize].adj[ge as usize] = first + i as u32;
         }
         // Link the new faces around the horizon, which must close into one loop: a face
         // `[t, s, w]` shares its edge `s → w` with the face whose `t` is this `s`.
@@ -282,18 +260,11 @@ impl Epa {
         Some(())
     }
 
-    /// [`Epa::face`], refusing a face nearer than the one it replaces (the polytope would
-    /// no longer be convex: numerical trouble).
-    fn face_checked(&self, v: [u32; 3], popped_d: f64) -> Option<Face> {
-        let f = self.face(v, [0; 3])?;
-        (f.d >= popped_d - TOLERANCE_M).then_some(f)
-    }
-
     /// The penetration given by `face`: the origin's projection on its plane, in
     /// barycentric coordinates, carried to the two shapes' points.
-    fn result(&self, face: &Face) -> Penetration {
+    fn result(&self, face: &Face, d: f64) -> Penetration {
         let [a, b, c] = face.v.map(|i| self.vertices[i as usize]);
-        let p = face.n * face.d;
+        let p = face.n * d;
         let area = |u: &Vector3<f64>, v: &Vector3<f64>, w: &Vector3<f64>| {
             (v - u).cross(&(w - u)).dot(&face.n)
         };
@@ -304,7 +275,7 @@ impl Epa {
             Point3::from(x.coords * la + y.coords * lb + z.coords * lc)
         };
         Penetration {
-            depth: face.d,
+            depth: d,
             point_a: mix(a.a, b.a, c.a),
             point_b: mix(a.b, b.b, c.b),
             normal: face.n,
