@@ -546,7 +546,16 @@ impl<'s> QueryContext<'s> {
     }
 
     /// Signed distance and the two points in each shape's own frame.
-    fn pair_points(&self, p: &Pair, dir: Option<Vector3<f64>>) -> (f64, Point3<f64>, Point3<f64>) {
+    ///
+    /// `None` when the pair is proven farther apart than `beyond` (GJK stops as soon as its
+    /// lower bound passes it; a pair it does not stop on gets the same answer, bit for bit,
+    /// as without the limit).
+    fn pair_points(
+        &self,
+        p: &Pair,
+        dir: Option<Vector3<f64>>,
+        beyond: f64,
+    ) -> Option<(f64, Point3<f64>, Point3<f64>)> {
         let (a, b) = (&self.scene.bodies[p.a], &self.scene.bodies[p.b]);
         let (pa, pb) = (&self.body_world[p.a], &self.body_world[p.b]);
         let pos12 = pa.inv_mul(pb);
@@ -554,12 +563,30 @@ impl<'s> QueryContext<'s> {
         let hull = matches!(sa, Support::Hull(_)) || matches!(sb, Support::Hull(_));
         if let (Some(ma), Some(mb)) = (sa.get(), sb.get()) {
             let mut simplex = VoronoiSimplex::new();
-            match gjk_closest(pa, &pos12, ma, mb, dir, &mut simplex) {
+            let local = local_direction(pa, dir);
+            let limit = if beyond.is_finite() { beyond } else { f64::MAX };
+            match details::closest_points_support_map_support_map_with_params(
+                &pos12,
+                ma,
+                mb,
+                limit,
+                &mut simplex,
+                local,
+            ) {
                 // GJK's second point is in the first shape's frame (the distance is
                 // computed as parry's own closest-points query leads to, bit for bit).
                 GJKResult::ClosestPoints(p1, p2, _) => {
                     let p2 = pos12.inverse_transform_point(&p2);
-                    return ((p1 - pos12 * p2).norm(), p1, p2);
+                    return Some(((p1 - pos12 * p2).norm(), p1, p2));
+                }
+                // Stopped on the limit: its direction separates the shapes by more than
+                // `beyond` (checked again here, since GJK also gives up this way after 100
+                // iterations).
+                GJKResult::NoIntersection(n)
+                    if limit < f64::MAX
+                        && axis_gap(Some(pa * n.into_inner()), pa, ma, pb, mb) > beyond =>
+                {
+                    return None;
                 }
                 _ => {
                     // Overlapping: the penetration depth. Hulls take our own EPA from
@@ -568,20 +595,20 @@ impl<'s> QueryContext<'s> {
                     if hull {
                         let got = self.epa.borrow_mut().penetration(&pos12, ma, mb, &simplex);
                         if let Some(c) = got {
-                            return (
+                            return Some((
                                 -c.depth,
                                 c.point_a,
                                 pos12.inverse_transform_point(&c.point_b),
-                            );
+                            ));
                         }
                     }
                     if let Some(c) = details::contact_support_map_support_map(&pos12, ma, mb, 0.0) {
-                        return (c.dist.min(0.0), c.point1, c.point2);
+                        return Some((c.dist.min(0.0), c.point1, c.point2));
                     }
                 }
             }
         }
-        generic_points(pa, &*a.shape, pb, &*b.shape)
+        Some(generic_points(pa, &*a.shape, pb, &*b.shape))
     }
 
     /// Minimum distance, the pair attaining it and its closest points in world and link
@@ -630,9 +657,10 @@ impl<'s> QueryContext<'s> {
                     heap.push(Staged::new(top.bound.max(g), k, Stage::Refined));
                 }
                 Stage::Refined => {
-                    let (d_pair, pa, pb) = self.pair_points(pair, self.pair_dir[k]);
-                    if d_pair < d {
-                        best = Some((d_pair, k, pa, pb));
+                    if let Some((d_pair, pa, pb)) = self.pair_points(pair, self.pair_dir[k], d) {
+                        if d_pair < d {
+                            best = Some((d_pair, k, pa, pb));
+                        }
                     }
                 }
             }
@@ -645,9 +673,10 @@ impl<'s> QueryContext<'s> {
             if !mask.contains(far.kind) || bound >= d || self.sphere_gap(&far) >= d {
                 continue;
             }
-            let (d_pair, pa, pb) = self.pair_points(&far, None);
-            if d_pair < d {
-                best = Some((d_pair, far, None, pa, pb));
+            if let Some((d_pair, pa, pb)) = self.pair_points(&far, None, d) {
+                if d_pair < d {
+                    best = Some((d_pair, far, None, pa, pb));
+                }
             }
         }
         match best {
