@@ -60,6 +60,18 @@ pub struct Penetration {
     pub normal: Vector3<f64>,
 }
 
+/// What [`Epa::penetration_beyond`] found.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Depth {
+    /// The penetration (deeper than asked).
+    Found(Penetration),
+    /// The depth is at most the one asked for.
+    NoDeeper,
+    /// The start simplex was flat, or the expansion ran into numerical trouble or did not
+    /// converge: ask another algorithm.
+    Failed,
+}
+
 /// The polytope's buffers, kept between calls so a query does not allocate.
 #[derive(Debug, Clone, Default)]
 pub struct Epa {
@@ -105,6 +117,38 @@ impl Epa {
         mb: &dyn SupportMap,
         simplex: &VoronoiSimplex,
     ) -> Option<Penetration> {
+        match self.penetration_beyond(pos12, ma, mb, simplex, f64::NEG_INFINITY) {
+            Depth::Found(p) => Some(p),
+            Depth::NoDeeper | Depth::Failed => None,
+        }
+    }
+
+    /// [`Epa::penetration`] when only a depth greater than `deeper_than` matters: the
+    /// expansion stops with [`Depth::NoDeeper`] as soon as a support distance proves the
+    /// depth is at most that (a search for the deepest of several pairs skips the rest of
+    /// a pair that cannot be it).
+    pub fn penetration_beyond(
+        &mut self,
+        pos12: &nalgebra::Isometry3<f64>,
+        ma: &dyn SupportMap,
+        mb: &dyn SupportMap,
+        simplex: &VoronoiSimplex,
+        deeper_than: f64,
+    ) -> Depth {
+        match self.expand(pos12, ma, mb, simplex, deeper_than) {
+            Some(d) => d,
+            None => Depth::Failed,
+        }
+    }
+
+    fn expand(
+        &mut self,
+        pos12: &nalgebra::Isometry3<f64>,
+        ma: &dyn SupportMap,
+        mb: &dyn SupportMap,
+        simplex: &VoronoiSimplex,
+        deeper_than: f64,
+    ) -> Option<Depth> {
         if simplex.dimension() != 3 {
             return None;
         }
@@ -147,8 +191,11 @@ impl Epa {
             let w = support(pos12, ma, mb, &face.n);
             let h = w.p.dot(&face.n);
             upper = upper.min(h);
+            if upper <= deeper_than {
+                return Some(Depth::NoDeeper);
+            }
             if upper - d <= TOLERANCE_M {
-                return Some(self.result(&face, d));
+                return Some(Depth::Found(self.result(&face, d)));
             }
             let wi = self.vertices.len() as u32;
             self.vertices.push(w);
@@ -310,6 +357,28 @@ mod tests {
         assert!((p.point_a - p.point_b - p.normal * p.depth).norm() < 1e-12);
         // `a`'s point on its +x face, `b`'s on its own -x face (x = 0.8 - 1).
         assert!((p.point_a.x - 1.0).abs() < 1e-12 && (p.point_b.x + 0.2).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_depth_limit_stops_only_shallower_pairs() {
+        let cube = Cuboid::new(Vector3::new(1.0, 1.0, 1.0));
+        let pos12 = Isometry3::translation(0.8, 0.1, -0.05);
+        let mut simplex = VoronoiSimplex::new();
+        simplex.reset(CSOPoint::from_shapes(
+            &pos12,
+            &cube,
+            &cube,
+            &Vector3::x_axis(),
+        ));
+        gjk::closest_points(&pos12, &cube, &cube, f64::MAX, true, &mut simplex);
+        let mut epa = Epa::new();
+        // The depth is 1.2: a limit above it stops, one below it finds it.
+        let got = epa.penetration_beyond(&pos12, &cube, &cube, &simplex, 1.3);
+        assert_eq!(got, Depth::NoDeeper);
+        match epa.penetration_beyond(&pos12, &cube, &cube, &simplex, 1.1) {
+            Depth::Found(p) => assert!((p.depth - 1.2).abs() < 1e-12),
+            other => panic!("{other:?}"),
+        }
     }
 
     #[test]

@@ -20,6 +20,7 @@ use parry3d_f64::shape::Shape;
 use serde::Serialize;
 
 use crate::body::{Owner, Support};
+use crate::epa::Depth;
 use crate::scene::{LinkRef, Pair, PairKind, PairMask, Scene};
 
 /// The closest (or deepest-penetrating) pair of a clearance query.
@@ -593,13 +594,21 @@ impl<'s> QueryContext<'s> {
                     // GJK's simplex (parry's, started afresh, when it gives up); cuboids
                     // keep parry's contact query.
                     if hull {
-                        let got = self.epa.borrow_mut().penetration(&pos12, ma, mb, &simplex);
-                        if let Some(c) = got {
-                            return Some((
-                                -c.depth,
-                                c.point_a,
-                                pos12.inverse_transform_point(&c.point_b),
-                            ));
+                        // Only deeper than `-beyond` can beat the best so far.
+                        let got = self
+                            .epa
+                            .borrow_mut()
+                            .penetration_beyond(&pos12, ma, mb, &simplex, -beyond);
+                        match got {
+                            Depth::Found(c) => {
+                                return Some((
+                                    -c.depth,
+                                    c.point_a,
+                                    pos12.inverse_transform_point(&c.point_b),
+                                ))
+                            }
+                            Depth::NoDeeper => return None,
+                            Depth::Failed => {}
                         }
                     }
                     if let Some(c) = details::contact_support_map_support_map(&pos12, ma, mb, 0.0) {
