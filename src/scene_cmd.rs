@@ -114,6 +114,10 @@ pub struct AcmArgs {
     /// A pair in collision in at least this share of the samples is disabled as `always`.
     #[arg(long, default_value_t = 0.95)]
     always_fraction: f64,
+    /// Also write each arm's self pairs as an SRDF (`DIR/<arm>.srdf`, MoveIt's format; pairs
+    /// with the table or the other arm have no place there).
+    #[arg(long, value_name = "DIR")]
+    srdf: Option<std::path::PathBuf>,
 }
 
 /// `sera scene acm`: samples, classifies, writes `--out` and prints a JSON summary.
@@ -128,12 +132,24 @@ fn acm(a: &AcmArgs) -> Result<()> {
     let report = sera_scene::compute_acm(&scene, &settings)?;
     sera_pipeline::error::write_atomic(&a.out, report.file.to_toml().as_bytes())
         .with_context(|| format!("writing {}", a.out.display()))?;
+    let mut srdf_files = Vec::new();
+    if let Some(dir) = &a.srdf {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        for arm in &scene.arms {
+            let path = dir.join(format!("{}.srdf", arm.name));
+            let text = report.file.to_srdf(&arm.name, &arm.robot.name);
+            sera_pipeline::error::write_atomic(&path, text.as_bytes())
+                .with_context(|| format!("writing {}", path.display()))?;
+            srdf_files.push(path);
+        }
+    }
     let count =
         |r: sera_scene::acm::AcmReason| report.file.pairs.iter().filter(|p| p.reason == r).count();
     print_json(&json!({
         "scene": scene.name,
         "geometry": format!("{:?}", scene.mesh_mode),
         "out": a.out,
+        "srdf": srdf_files,
         "samples": a.samples,
         "seed": a.seed,
         "always_fraction": a.always_fraction,

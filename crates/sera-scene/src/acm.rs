@@ -322,6 +322,60 @@ impl AcmFile {
     }
 }
 
+impl AcmFile {
+    /// The self pairs of arm `arm` as an SRDF (the file MoveIt's setup assistant writes):
+    /// `<disable_collisions link1 link2 reason/>` with MoveIt's reason names (`Adjacent`,
+    /// `Default`, `Always`, `Never`), inside `<robot name="robot">`. Pairs with a static
+    /// box or the other arm have no place in a robot's SRDF and are left out.
+    /// [`read_srdf_disabled`] reads it back.
+    pub fn to_srdf(&self, arm: &str, robot: &str) -> String {
+        let prefix = format!("{arm}/");
+        let mut out = format!(
+            "<?xml version=\"1.0\"?>\n\
+             <!-- Self-collision pairs of {arm} in scene '{}' never checked (sera scene acm: {} \
+             sampled configurations, seed {}). -->\n<robot name=\"{}\">\n",
+            xml_escape(&self.scene),
+            self.samples,
+            self.seed,
+            xml_escape(robot)
+        );
+        for p in &self.pairs {
+            let (Some(a), Some(b)) = (p.a.strip_prefix(&prefix), p.b.strip_prefix(&prefix)) else {
+                continue;
+            };
+            let reason = match p.reason {
+                AcmReason::Adjacent => "Adjacent",
+                AcmReason::Default => "Default",
+                AcmReason::Always => "Always",
+                AcmReason::Never => "Never",
+            };
+            out.push_str(&format!(
+                "  <disable_collisions link1=\"{}\" link2=\"{}\" reason=\"{reason}\"/>\n",
+                xml_escape(a),
+                xml_escape(b)
+            ));
+        }
+        out.push_str("</robot>\n");
+        out
+    }
+}
+
+/// `text` with XML's five special characters escaped, for an attribute value.
+fn xml_escape(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    for c in text.chars() {
+        match c {
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '"' => out.push_str("&quot;"),
+            '\'' => out.push_str("&apos;"),
+            c => out.push(c),
+        }
+    }
+    out
+}
+
 /// The `<disable_collisions link1=… link2=…/>` pairs of an SRDF file, by link name.
 ///
 /// # Errors

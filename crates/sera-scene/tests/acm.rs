@@ -200,3 +200,79 @@ fn acm_and_srdf_files_are_read_and_bad_entries_named() {
     assert!(e.contains("missing.toml"), "{e}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `AcmFile::to_srdf` round trip: the written SRDF, read back with `read_srdf_disabled`,
+/// names exactly the matrix's self pairs of that arm (and no table pair); a scene that loads
+/// it instead of the ACM checks the same pairs.
+#[test]
+fn the_matrix_written_as_an_srdf_reads_back_as_the_same_self_pairs() {
+    let dir = std::env::temp_dir().join(format!("sera-srdf-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let plain = Scene::from_toml_str(&scene_with("", ""), "t", Some(&dir)).unwrap();
+    let mut report = compute_acm(
+        &plain,
+        &AcmSettings {
+            samples: 500,
+            ..AcmSettings::default()
+        },
+    )
+    .unwrap();
+    // A link name XML must escape survives the trip.
+    report.file.pairs.push(sera_scene::acm::AcmPair {
+        a: "arm_1/a&<b>\"c'".into(),
+        b: "arm_1/d".into(),
+        reason: AcmReason::Never,
+        colliding: 0,
+    });
+    let text = report.file.to_srdf("arm_1", "ur5");
+    let path = dir.join("arm_1.srdf");
+    std::fs::write(&path, &text).unwrap();
+    let read = sera_scene::acm::read_srdf_disabled(&path).unwrap();
+    let mut want: Vec<(String, String)> = report
+        .file
+        .pairs
+        .iter()
+        .filter_map(|p| {
+            Some((
+                p.a.strip_prefix("arm_1/")?.to_owned(),
+                p.b.strip_prefix("arm_1/")?.to_owned(),
+            ))
+        })
+        .collect();
+    assert!(want.len() >= 5, "{want:?}");
+    assert!(
+        report.file.pairs.iter().any(|p| p.b == "table"),
+        "a table pair to leave out"
+    );
+    let mut got = read.clone();
+    want.sort();
+    got.sort();
+    assert_eq!(got, want);
+    assert!(text.contains(r#"reason="Adjacent""#) && text.contains(r#"<robot name="ur5">"#));
+
+    // Loaded as the arm's SRDF (the hand-made pair removed), it disables the same self pairs.
+    report.file.pairs.pop();
+    std::fs::write(&path, report.file.to_srdf("arm_1", "ur5")).unwrap();
+    let via_srdf =
+        Scene::from_toml_str(&scene_with("", "srdf = \"arm_1.srdf\""), "t", Some(&dir)).unwrap();
+    let self_pairs = |s: &Scene| {
+        let mut v: Vec<(String, String)> = s
+            .pairs
+            .iter()
+            .map(|p| {
+                (
+                    s.owner_ref(s.bodies[p.a].owner).to_string(),
+                    s.owner_ref(s.bodies[p.b].owner).to_string(),
+                )
+            })
+            .filter(|(_, b)| b != "table")
+            .collect();
+        v.sort();
+        v
+    };
+    std::fs::write(dir.join("acm.toml"), report.file.to_toml()).unwrap();
+    let via_acm =
+        Scene::from_toml_str(&scene_with("acm = \"acm.toml\"", ""), "t", Some(&dir)).unwrap();
+    assert_eq!(self_pairs(&via_srdf), self_pairs(&via_acm));
+    assert!(self_pairs(&via_srdf).len() < self_pairs(&plain).len());
+}
