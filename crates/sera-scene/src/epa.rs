@@ -67,9 +67,6 @@ pub enum Depth {
     Found(Penetration),
     /// The depth is at most the one asked for.
     NoDeeper,
-    /// The start simplex was flat, or the expansion ran into numerical trouble or did not
-    /// converge: ask another algorithm.
-    Failed,
 }
 
 /// The polytope's buffers, kept between calls so a query does not allocate.
@@ -117,31 +114,17 @@ impl Epa {
         mb: &dyn SupportMap,
         simplex: &VoronoiSimplex,
     ) -> Option<Penetration> {
-        match self.penetration_beyond(pos12, ma, mb, simplex, f64::NEG_INFINITY) {
+        match self.penetration_beyond(pos12, ma, mb, simplex, f64::NEG_INFINITY)? {
             Depth::Found(p) => Some(p),
-            Depth::NoDeeper | Depth::Failed => None,
+            Depth::NoDeeper => None,
         }
     }
 
     /// [`Epa::penetration`] when only a depth greater than `deeper_than` matters: the
     /// expansion stops with [`Depth::NoDeeper`] as soon as a support distance proves the
     /// depth is at most that (a search for the deepest of several pairs skips the rest of
-    /// a pair that cannot be it).
+    /// a pair that cannot be it). `None` as for [`Epa::penetration`]: ask another algorithm.
     pub fn penetration_beyond(
-        &mut self,
-        pos12: &nalgebra::Isometry3<f64>,
-        ma: &dyn SupportMap,
-        mb: &dyn SupportMap,
-        simplex: &VoronoiSimplex,
-        deeper_than: f64,
-    ) -> Depth {
-        match self.expand(pos12, ma, mb, simplex, deeper_than) {
-            Some(d) => d,
-            None => Depth::Failed,
-        }
-    }
-
-    fn expand(
         &mut self,
         pos12: &nalgebra::Isometry3<f64>,
         ma: &dyn SupportMap,
@@ -374,9 +357,9 @@ mod tests {
         let mut epa = Epa::new();
         // The depth is 1.2: a limit above it stops, one below it finds it.
         let got = epa.penetration_beyond(&pos12, &cube, &cube, &simplex, 1.3);
-        assert_eq!(got, Depth::NoDeeper);
+        assert_eq!(got, Some(Depth::NoDeeper));
         match epa.penetration_beyond(&pos12, &cube, &cube, &simplex, 1.1) {
-            Depth::Found(p) => assert!((p.depth - 1.2).abs() < 1e-12),
+            Some(Depth::Found(p)) => assert!((p.depth - 1.2).abs() < 1e-12),
             other => panic!("{other:?}"),
         }
     }

@@ -600,15 +600,15 @@ impl<'s> QueryContext<'s> {
                             .borrow_mut()
                             .penetration_beyond(&pos12, ma, mb, &simplex, -beyond);
                         match got {
-                            Depth::Found(c) => {
+                            Some(Depth::Found(c)) => {
                                 return Some((
                                     -c.depth,
                                     c.point_a,
                                     pos12.inverse_transform_point(&c.point_b),
                                 ))
                             }
-                            Depth::NoDeeper => return None,
-                            Depth::Failed => {}
+                            Some(Depth::NoDeeper) => return None,
+                            None => {}
                         }
                     }
                     if let Some(c) = details::contact_support_map_support_map(&pos12, ma, mb, 0.0) {
