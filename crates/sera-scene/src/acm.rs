@@ -67,11 +67,20 @@ pub enum AcmReason {
 impl AcmReason {
     /// The reason as [`Scene::excluded`] names it.
     pub fn as_str(self) -> &'static str {
+        self.names().0
+    }
+
+    /// The reason as an SRDF's `disable_collisions` names it (MoveIt's setup assistant).
+    pub fn srdf_name(self) -> &'static str {
+        self.names().1
+    }
+
+    fn names(self) -> (&'static str, &'static str) {
         match self {
-            AcmReason::Adjacent => "adjacent",
-            AcmReason::Default => "default",
-            AcmReason::Always => "always",
-            AcmReason::Never => "never",
+            AcmReason::Adjacent => ("adjacent", "Adjacent"),
+            AcmReason::Default => ("default", "Default"),
+            AcmReason::Always => ("always", "Always"),
+            AcmReason::Never => ("never", "Never"),
         }
     }
 }
@@ -320,9 +329,7 @@ impl AcmFile {
             self.scene, self.always_fraction, self.samples
         )
     }
-}
 
-impl AcmFile {
     /// The self pairs of arm `arm` as an SRDF (the file MoveIt's setup assistant writes):
     /// `<disable_collisions link1 link2 reason/>` with MoveIt's reason names (`Adjacent`,
     /// `Default`, `Always`, `Never`), inside `<robot name="robot">`. Pairs with a static
@@ -343,16 +350,11 @@ impl AcmFile {
             let (Some(a), Some(b)) = (p.a.strip_prefix(&prefix), p.b.strip_prefix(&prefix)) else {
                 continue;
             };
-            let reason = match p.reason {
-                AcmReason::Adjacent => "Adjacent",
-                AcmReason::Default => "Default",
-                AcmReason::Always => "Always",
-                AcmReason::Never => "Never",
-            };
             out.push_str(&format!(
-                "  <disable_collisions link1=\"{}\" link2=\"{}\" reason=\"{reason}\"/>\n",
+                "  <disable_collisions link1=\"{}\" link2=\"{}\" reason=\"{}\"/>\n",
                 xml_escape(a),
-                xml_escape(b)
+                xml_escape(b),
+                p.reason.srdf_name()
             ));
         }
         out.push_str("</robot>\n");

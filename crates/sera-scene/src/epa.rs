@@ -11,8 +11,8 @@
 //! unusual (a flat start simplex, a face that degenerates, a broken horizon, no convergence
 //! within [`MAX_ITERATIONS`]) returns `None` and the caller falls back on parry.
 
-use nalgebra::{Point3, Vector3};
-use parry3d_f64::query::gjk::VoronoiSimplex;
+use nalgebra::{Point3, Unit, Vector3};
+use parry3d_f64::query::gjk::{CSOPoint, VoronoiSimplex};
 use parry3d_f64::shape::SupportMap;
 
 /// Stop when the support distance along the nearest face's normal exceeds the face's own
@@ -26,15 +26,6 @@ const COPLANAR_M: f64 = 1e-12;
 
 /// Expansion steps before giving up (parry's EPA allows 100).
 pub const MAX_ITERATIONS: usize = 128;
-
-/// A vertex of the polytope: the Minkowski-difference point and the two shape points it
-/// came from (both in the first shape's frame).
-#[derive(Debug, Clone, Copy)]
-struct Vertex {
-    p: Vector3<f64>,
-    a: Point3<f64>,
-    b: Point3<f64>,
-}
 
 /// A triangle of the polytope, counter-clockwise seen from outside. `adj[i]` is the face
 /// across the edge `v[i] → v[(i + 1) % 3]`; `n` the outward unit normal. Its plane's
@@ -72,7 +63,9 @@ pub enum Depth {
 /// The polytope's buffers, kept between calls so a query does not allocate.
 #[derive(Debug, Clone, Default)]
 pub struct Epa {
-    vertices: Vec<Vertex>,
+    /// The polytope's vertices: Minkowski-difference points with the two shape points
+    /// they came from (both in the first shape's frame).
+    vertices: Vec<CSOPoint>,
     faces: Vec<Face>,
     /// Per face, its plane's distance from the origin; `inf` once removed. The nearest face
     /// is found by scanning this (a few dozen faces: cheaper than a heap with stale
@@ -82,20 +75,6 @@ pub struct Epa {
     horizon: Vec<(u32, u8)>,
     /// Faces still to visit while carving: (face, edge it was entered by).
     stack: Vec<(u32, u8)>,
-}
-
-/// The support point of the Minkowski difference `A − B` along `dir` (first shape's frame;
-/// `pos12` is the second shape's pose in it).
-#[inline]
-fn support(
-    pos12: &nalgebra::Isometry3<f64>,
-    ma: &dyn SupportMap,
-    mb: &dyn SupportMap,
-    dir: &Vector3<f64>,
-) -> Vertex {
-    let a = ma.local_support_point(dir);
-    let b = pos12 * mb.local_support_point(&pos12.inverse_transform_vector(&-dir));
-    Vertex { p: a - b, a, b }
 }
 
 impl Epa {
@@ -138,19 +117,12 @@ impl Epa {
         self.vertices.clear();
         self.faces.clear();
         self.dist.clear();
-        for i in 0..4 {
-            let c = simplex.point(i);
-            self.vertices.push(Vertex {
-                p: c.point.coords,
-                a: c.orig1,
-                b: c.orig2,
-            });
-        }
+        self.vertices.extend((0..4).map(|i| *simplex.point(i)));
         // Orient so that face (0, 1, 2) looks away from vertex 3.
         let v = &self.vertices;
-        if (v[1].p - v[0].p)
-            .cross(&(v[2].p - v[0].p))
-            .dot(&(v[3].p - v[0].p))
+        if (v[1].point - v[0].point)
+            .cross(&(v[2].point - v[0].point))
+            .dot(&(v[3].point - v[0].point))
             > 0.0
         {
             self.vertices.swap(1, 2);
@@ -171,8 +143,8 @@ impl Epa {
         for _ in 0..MAX_ITERATIONS {
             let (top, d) = self.nearest()?;
             let face = self.faces[top];
-            let w = support(pos12, ma, mb, &face.n);
-            let h = w.p.dot(&face.n);
+            let w = CSOPoint::from_shapes(pos12, ma, mb, &Unit::new_unchecked(face.n));
+            let h = w.point.coords.dot(&face.n);
             upper = upper.min(h);
             if upper <= deeper_than {
                 return Some(Depth::NoDeeper);
@@ -182,7 +154,7 @@ impl Epa {
             }
             let wi = self.vertices.len() as u32;
             self.vertices.push(w);
-            self.carve(top as u32, &w.p)?;
+            self.carve(top as u32, &w.point.coords)?;
             self.stitch(wi, d)?;
         }
         None
@@ -206,9 +178,9 @@ impl Epa {
     #[inline]
     fn add_face(&mut self, v: [u32; 3], adj: [u32; 3], at_least: f64) -> bool {
         let (p0, p1, p2) = (
-            self.vertices[v[0] as usize].p,
-            self.vertices[v[1] as usize].p,
-            self.vertices[v[2] as usize].p,
+            self.vertices[v[0] as usize].point.coords,
+            self.vertices[v[1] as usize].point.coords,
+            self.vertices[v[2] as usize].point.coords,
         );
         let (e1, e2) = (p1 - p0, p2 - p0);
         let n = e1.cross(&e2);
@@ -247,7 +219,8 @@ impl Epa {
             // The shared edge, as `g` indexes it: `g`'s edge from `f`'s edge end to start.
             let start = self.faces[f as usize].v[e as usize];
             let ge = (0..3u8).find(|&k| gf.v[((k + 1) % 3) as usize] == start)?;
-            let seen = gf.n.dot(&(w - self.vertices[gf.v[0] as usize].p)) > -COPLANAR_M;
+            let seen =
+                gf.n.dot(&(w - self.vertices[gf.v[0] as usize].point.coords)) > -COPLANAR_M;
             if seen {
                 self.dist[g as usize] = f64::INFINITY;
                 // Continue around `g`: its two other edges, in order.
@@ -298,16 +271,17 @@ impl Epa {
         let area = |u: &Vector3<f64>, v: &Vector3<f64>, w: &Vector3<f64>| {
             (v - u).cross(&(w - u)).dot(&face.n)
         };
-        let total = area(&a.p, &b.p, &c.p);
-        let (la, lb) = (area(&p, &b.p, &c.p) / total, area(&a.p, &p, &c.p) / total);
+        let (pa, pb, pc) = (a.point.coords, b.point.coords, c.point.coords);
+        let total = area(&pa, &pb, &pc);
+        let (la, lb) = (area(&p, &pb, &pc) / total, area(&pa, &p, &pc) / total);
         let lc = 1.0 - la - lb;
         let mix = |x: Point3<f64>, y: Point3<f64>, z: Point3<f64>| {
             Point3::from(x.coords * la + y.coords * lb + z.coords * lc)
         };
         Penetration {
             depth: d,
-            point_a: mix(a.a, b.a, c.a),
-            point_b: mix(a.b, b.b, c.b),
+            point_a: mix(a.orig1, b.orig1, c.orig1),
+            point_b: mix(a.orig2, b.orig2, c.orig2),
             normal: face.n,
         }
     }

@@ -521,7 +521,9 @@ impl<'s> QueryContext<'s> {
         let (sa, sb) = (a.support_map(), b.support_map());
         match (sa.get(), sb.get()) {
             (Some(ma), Some(mb)) => {
-                match gjk_closest(pa, &pa.inv_mul(pb), ma, mb, dir, &mut VoronoiSimplex::new()) {
+                let pos12 = pa.inv_mul(pb);
+                let mut simplex = VoronoiSimplex::new();
+                match gjk_closest(pa, &pos12, ma, mb, dir, f64::MAX, &mut simplex) {
                     GJKResult::ClosestPoints(p1, p2, _) => (p1 - p2).norm(),
                     _ => 0.0,
                 }
@@ -564,16 +566,8 @@ impl<'s> QueryContext<'s> {
         let hull = matches!(sa, Support::Hull(_)) || matches!(sb, Support::Hull(_));
         if let (Some(ma), Some(mb)) = (sa.get(), sb.get()) {
             let mut simplex = VoronoiSimplex::new();
-            let local = local_direction(pa, dir);
             let limit = if beyond.is_finite() { beyond } else { f64::MAX };
-            match details::closest_points_support_map_support_map_with_params(
-                &pos12,
-                ma,
-                mb,
-                limit,
-                &mut simplex,
-                local,
-            ) {
+            match gjk_closest(pa, &pos12, ma, mb, dir, limit, &mut simplex) {
                 // GJK's second point is in the first shape's frame (the distance is
                 // computed as parry's own closest-points query leads to, bit for bit).
                 GJKResult::ClosestPoints(p1, p2, _) => {
@@ -872,7 +866,8 @@ impl Ord for Staged {
 
 /// GJK's closest points of two support-mapped shapes (`pos12`: the second's pose in the
 /// first's frame `pa`; both points come back in that frame), started along `dir` (world,
-/// first toward second) when there is one.
+/// first toward second) when there is one. GJK gives up with `NoIntersection` once its
+/// lower bound passes `max_dist` (`f64::MAX`: never).
 #[inline]
 fn gjk_closest(
     pa: &Isometry3<f64>,
@@ -880,13 +875,14 @@ fn gjk_closest(
     ma: &dyn parry3d_f64::shape::SupportMap,
     mb: &dyn parry3d_f64::shape::SupportMap,
     dir: Option<Vector3<f64>>,
+    max_dist: f64,
     simplex: &mut VoronoiSimplex,
 ) -> GJKResult {
     details::closest_points_support_map_support_map_with_params(
         pos12,
         ma,
         mb,
-        f64::MAX,
+        max_dist,
         simplex,
         local_direction(pa, dir),
     )
