@@ -132,6 +132,53 @@ pub struct InputArgs {
     /// sera's changes to the paper's controller to turn on or off.
     #[command(flatten)]
     pub features: FeatureArgs,
+    /// How `sera` and `sera-joint` learn of arm_1: `sensors` (the paper's: only arm_2's
+    /// proximity sensors), `joint-states` (arm_1's joint states as messages, as in a cell
+    /// whose two controllers share a network: see `--joint-states-delay` and
+    /// `--joint-states-rate`) or `oracle` (arm_1's true configuration every step: an
+    /// ablation, the method `oracle`).
+    #[arg(long, value_enum, default_value = "sensors")]
+    pub perception: PerceptionArg,
+    /// With `--perception joint-states`: how late a message arrives (s).
+    #[arg(long, default_value_t = 0.010)]
+    pub joint_states_delay: f64,
+    /// With `--perception joint-states`: messages per second (Hz).
+    #[arg(long, default_value_t = 100.0)]
+    pub joint_states_rate: f64,
+}
+
+/// `--perception`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum PerceptionArg {
+    /// Only arm_2's proximity sensors (the paper's).
+    Sensors,
+    /// arm_1's joint states, delayed and paced.
+    JointStates,
+    /// arm_1's true configuration at every step (an ablation).
+    Oracle,
+}
+
+impl InputArgs {
+    /// The perception `--perception` and its options name.
+    ///
+    /// # Errors
+    /// A rate that is not a positive finite number.
+    pub fn perception(&self) -> Result<sera_sim::PerceptionKind> {
+        Ok(match self.perception {
+            PerceptionArg::Sensors => sera_sim::PerceptionKind::Sensors,
+            PerceptionArg::Oracle => sera_sim::PerceptionKind::Oracle,
+            PerceptionArg::JointStates => {
+                let r = self.joint_states_rate;
+                if !(r.is_finite() && r >= 1.0) {
+                    anyhow::bail!("--joint-states-rate {r}: must be at least 1 Hz");
+                }
+                sera_sim::PerceptionKind::JointStates {
+                    delay_s: self.joint_states_delay,
+                    period_s: 1.0 / r,
+                }
+            }
+        })
+    }
 }
 
 impl InputArgs {
@@ -151,6 +198,7 @@ impl InputArgs {
             sensor: self.sensor_model.sensor(),
             settings: self.settings.clone(),
             features: (self.features.with.clone(), self.features.without.clone()),
+            perception: self.perception()?,
         };
         Ok(sera_pipeline::inputs::load(
             &req,

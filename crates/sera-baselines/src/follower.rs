@@ -82,6 +82,7 @@ impl WaypointFollower {
             speed_scale: g.scale,
             stopped: g.stopped,
             evading: false,
+            state: None,
         };
         g.setpoint
     }

@@ -152,6 +152,8 @@ pub struct Loaded {
     pub joint_roadmap: Option<Roadmap>,
     /// MPNet's networks.
     pub mpnet: Option<Mpnet>,
+    /// How `sera` and `sera-joint` learn of arm_1 (the sensors unless told otherwise).
+    pub perception: sera_sim::PerceptionKind,
 }
 
 /// Where [`Loaded::load`] reads from.
@@ -220,6 +222,7 @@ impl Loaded {
             sera_roadmap: None,
             joint_roadmap,
             mpnet,
+            perception: sera_sim::PerceptionKind::Sensors,
         })
     }
 
@@ -243,6 +246,7 @@ impl Loaded {
             sera_roadmap: self.sera_roadmap.as_ref(),
             joint_roadmap: self.joint_roadmap.as_ref(),
             mpnet: self.mpnet.as_ref(),
+            perception: self.perception,
         }
     }
 }

@@ -11,7 +11,7 @@ use sera_baselines::{DrrtSettings, DynamicRrtStar, MpnetController};
 use sera_graph::Roadmap;
 use sera_scene::Scene;
 use sera_sensors::{Sensor, SensorSite};
-use sera_sim::{Controller, SeraController, SeraSettings};
+use sera_sim::{Controller, PaperController, PerceptionKind, SeraController, SeraSettings};
 
 use crate::omniscient::{Certificate, OmniscientController};
 use crate::BenchError;
@@ -34,7 +34,8 @@ pub enum Method {
     Mpnet,
     /// Ablation: SERA's replanning on a joint-space roadmap of the same size, no VAE.
     SeraJoint,
-    /// Ablation: SERA told arm_1's true link boxes instead of its sensors.
+    /// Ablation: SERA told arm_1's true configuration at every step (its exact geometry)
+    /// instead of its sensors.
     Oracle,
     /// The omniscient bound: told arm_1's whole motion, it plays the certificate's plan.
     Omniscient,
@@ -102,7 +103,7 @@ impl Method {
             Method::Drrt => "Dynamic RRT* (sera)",
             Method::Mpnet => "MPNet (sera)",
             Method::SeraJoint => "ablation: SERA on a joint-space roadmap, no VAE",
-            Method::Oracle => "ablation: SERA told arm_1's true geometry",
+            Method::Oracle => "ablation: SERA told arm_1's true geometry (oracle)",
             Method::Omniscient => "omniscient bound (told arm_1's whole motion)",
         }
     }
@@ -158,6 +159,8 @@ pub struct Inputs<'a> {
     pub joint_roadmap: Option<&'a Roadmap>,
     /// MPNet's networks.
     pub mpnet: Option<&'a sera_baselines::mpnet::Mpnet>,
+    /// How `sera` and `sera-joint` learn of arm_1 (`oracle` is always told the truth).
+    pub perception: PerceptionKind,
 }
 
 impl<'a> Inputs<'a> {
@@ -178,34 +181,36 @@ impl<'a> Inputs<'a> {
         let invalid =
             |e: sera_sim::SimError| BenchError::Invalid(format!("method {}: {e}", method.name()));
         Ok(match method {
-            Method::Sera | Method::SeraPaper | Method::Oracle | Method::SeraJoint => {
+            Method::SeraPaper => Box::new(
+                PaperController::new(
+                    self.scene,
+                    self.roadmap.ok_or_else(|| missing("a roadmap (--graph)"))?,
+                    self.sites.to_vec(),
+                    self.model.clone(),
+                    self.settings.without_flags(),
+                )
+                .map_err(invalid)?,
+            ),
+            Method::Sera | Method::Oracle | Method::SeraJoint => {
                 let map = if method == Method::SeraJoint {
                     self.joint_roadmap
                         .ok_or_else(|| missing("a joint-space roadmap"))?
-                } else if method == Method::SeraPaper {
-                    self.roadmap.ok_or_else(|| missing("a roadmap (--graph)"))?
                 } else {
                     self.sera_roadmap
                         .or(self.roadmap)
                         .ok_or_else(|| missing("a roadmap (--graph)"))?
                 };
+                let kind = if method == Method::Oracle {
+                    PerceptionKind::Oracle
+                } else {
+                    self.perception
+                };
+                let mut s = self.settings.clone();
+                s.separation.oracle = false;
                 Box::new(
-                    SeraController::new(
-                        self.scene,
-                        map,
-                        self.sites.to_vec(),
-                        self.model.clone(),
-                        {
-                            let mut s = if method == Method::SeraPaper {
-                                self.settings.without_flags()
-                            } else {
-                                self.settings.clone()
-                            };
-                            s.separation.oracle = method == Method::Oracle;
-                            s
-                        },
-                    )
-                    .map_err(invalid)?,
+                    SeraController::new(self.scene, map, self.sites.to_vec(), self.model.clone(), s)
+                        .map_err(invalid)?
+                        .with_perception(kind),
                 )
             }
             Method::Drrt => Box::new(

@@ -31,6 +31,8 @@ pub struct InputRequest {
     pub settings: Option<PathBuf>,
     /// Flags of [`SeraSettings::FLAGS`] to turn on, then off.
     pub features: (Vec<String>, Vec<String>),
+    /// How `sera` and `sera-joint` learn of arm_1.
+    pub perception: sera_sim::PerceptionKind,
 }
 
 impl InputRequest {
@@ -46,6 +48,7 @@ impl InputRequest {
             sensor: std::sync::Arc::new(sera_sensors::UltrasonicModel::default()),
             settings: None,
             features: (Vec::new(), Vec::new()),
+            perception: sera_sim::PerceptionKind::Sensors,
         }
     }
 }
@@ -113,5 +116,9 @@ pub fn load(
     }
     apply_features(&mut loaded.settings, &req.features.0, &req.features.1)?;
     loaded.model = req.sensor.clone();
+    req.perception
+        .validate()
+        .map_err(|e| PipelineError::Invalid(format!("--perception: {e}")))?;
+    loaded.perception = req.perception;
     Ok(loaded)
 }

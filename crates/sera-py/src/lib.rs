@@ -693,7 +693,7 @@ impl Controller {
             target: &target,
             target_index,
             readings: &readings,
-            other_q: None,
+            joint_states: &[],
         };
         use sera_sim::Controller as _;
         let setpoint = self.inner.step(&obs);

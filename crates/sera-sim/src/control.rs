@@ -6,6 +6,8 @@
 use sera_sensors::Reading;
 use serde::{Deserialize, Serialize};
 
+use crate::track::{JointState, PerceptionKind};
+
 /// What a controller sees each step.
 #[derive(Debug)]
 pub struct Observation<'a> {
@@ -19,9 +21,10 @@ pub struct Observation<'a> {
     pub target_index: usize,
     /// Readings that arrived this step.
     pub readings: &'a [Reading],
-    /// arm_1's true configuration — given only to controllers whose
-    /// [`Controller::oracle`] is true (the labelled oracle ablation), `None` otherwise.
-    pub other_q: Option<&'a [f64]>,
+    /// arm_1's joint states that arrived this step, oldest first — only for controllers
+    /// whose [`Controller::perception`] knows them (`joint-states`, delayed and paced; the
+    /// `oracle` ablation, every step with no delay); empty otherwise.
+    pub joint_states: &'a [JointState],
 }
 
 /// Self-measured counters of a controller.
@@ -59,6 +62,58 @@ pub struct Telemetry {
     pub stopped: bool,
     /// Moving to an evasive node.
     pub evading: bool,
+    /// What the controller is doing: its state machine's state (`None` for controllers
+    /// without one).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub state: Option<ControlState>,
+}
+
+/// The state of a controller that has a state machine (SERA's): what a trace logs at every
+/// transition and the replay draws.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ControlState {
+    /// No plan yet: holding while the search runs.
+    #[default]
+    Planning,
+    /// On its timed plan, going straight or along the roadmap.
+    Following,
+    /// On a plan that goes round what blocks the straight way.
+    Detouring,
+    /// Holding where it is, until a time the plan says the way will be free.
+    Waiting,
+    /// Moving out of the way of something that comes at it.
+    Evading,
+    /// Retreating to a configuration with room, to break a hold that does not clear.
+    BackingOff,
+    /// In a protective stop (the governor allows no speed).
+    Stopped,
+}
+
+impl ControlState {
+    /// Every state, in a fixed order (for legends and counts).
+    pub const ALL: [ControlState; 7] = [
+        ControlState::Planning,
+        ControlState::Following,
+        ControlState::Detouring,
+        ControlState::Waiting,
+        ControlState::Evading,
+        ControlState::BackingOff,
+        ControlState::Stopped,
+    ];
+
+    /// Its name in traces.
+    pub fn name(self) -> &'static str {
+        match self {
+            ControlState::Planning => "planning",
+            ControlState::Following => "following",
+            ControlState::Detouring => "detouring",
+            ControlState::Waiting => "waiting",
+            ControlState::Evading => "evading",
+            ControlState::BackingOff => "backing-off",
+            ControlState::Stopped => "stopped",
+        }
+    }
 }
 
 /// A controller of arm_2.
@@ -77,10 +132,11 @@ pub trait Controller {
     fn obstacles(&self) -> Vec<[f64; 3]> {
         Vec::new()
     }
-    /// Does this controller read arm_1's true geometry (an upper bound for ablations, never
-    /// a method)? The simulator then fills [`Observation::other_q`].
-    fn oracle(&self) -> bool {
-        false
+    /// How this controller learns of arm_1: its sensors (the default), arm_1's joint
+    /// states, or the oracle. The simulator fills [`Observation::joint_states`] for the
+    /// latter two.
+    fn perception(&self) -> PerceptionKind {
+        PerceptionKind::Sensors
     }
     /// The controller's state now.
     fn telemetry(&self) -> Telemetry {

@@ -1,142 +1,118 @@
-//! SERA's reactive roadmap controller (the seam it plugs into is [`crate::control`], its
-//! settings [`crate::settings`]).
+//! SERA's controller: a timed plan in space and time, kept live (the seam it plugs into is
+//! [`crate::control`], its settings [`crate::settings::Spacetime`], the machinery
+//! [`crate::spacetime`]).
 //!
-//! # SERA's controller
-//! It follows a roadmap path node by node. Every echo of a proximity sensor becomes an
-//! obstacle point `p = sensor origin + range · axis` (arm_2 knows its own pose), unless the
-//! known geometry explains it (the same sensor, run on a model of arm_2 alone and the table,
-//! expects that range within 3σ + 1 cm). Points are remembered for `memory_s`, each with the
-//! approach speed `v_h` of what it belongs to: the least-squares rate at which the last
-//! echoes of that sensor came nearer, less the speed at which the sensor itself moved along
-//! its axis (at least three echoes within 0.25 s; `other_speed_m_s` before that).
+//! Each control cycle it
+//! 1. **perceives**: arm_1's joint states into its [`ArmTrack`] (the `joint-states`
+//!    perception and the oracle) or the sensors' echoes into the obstacle memory of
+//!    [`Perception`] (the default);
+//! 2. **checks its plan** against what it believes now: the motion it is on and the next
+//!    one must keep the plan margin at the times the plan makes them, and the arm must be
+//!    on schedule; a plan that fails is dropped;
+//! 3. **searches** — anytime, within [`Spacetime::cycle_work`] — from where the arm is: on a
+//!    new target, when the plan is dropped, when a hold does not clear, and every
+//!    [`Spacetime::improve_every_s`] to improve on the plan (taken when it arrives sooner).
+//!    The search ([`Search`]) compares waiting, going round and backing off by their
+//!    arrival times;
+//! 4. **shortcuts**: every tenth cycle, the straight motion to the goal, when it is free and
+//!    arrives sooner;
+//! 5. **executes**: holds at a waypoint until its departure time, else heads for the next
+//!    waypoint at full speed;
+//! 6. **governs** the step: the speed the separation allows (ISO/TS 15066 with directed
+//!    speeds: [`govern_track`] against a known arm_1, [`Perception::govern`] against sensed
+//!    points), which nothing of the plan can override.
 //!
-//! **Safety distance** (speed and separation monitoring after ISO/TS 15066):
+//! Its state ([`ControlState`]: planning, following, detouring, waiting, evading, backing
+//! off, stopped) is reported every cycle and logged by the simulator at each transition.
 //!
-//! `S = v_h (T_r + T_s) + v_r T_r + v_r T_s / 2 + Z_d + C`
-//!
-//! with `T_r` the reaction time (sensor period + control step), `T_s` arm_2's stopping time
-//! from the speed it moves at (its fastest joint's rate / `joint_accel`, so a slow arm
-//! stops sooner), `v_r` arm_2's largest point speed (lever-arm bound of its links × joint
-//! rates), `v_r T_s / 2` its stopping distance under constant deceleration,
-//! `Z_d = 3σ + r tan(half cone angle)` the uncertainty of a point seen at range `r` (range
-//! noise and the cone's lateral spread) and `C = margin_m`.
-//!
-//! It is enforced in two places:
-//! - **speed**: each step the controller picks the largest `v_r` for which every
-//!   remembered point keeps `S` from arm_2's current links, and scales the step toward the
-//!   next node to it (motions that increase the distance to the constraining points are not
-//!   slowed). When no `v_r > 0` satisfies it the arm stops (a protective stop);
-//! - **path**: a node ahead is *threatened* when it would come within `S(v_r = 0)` of a
-//!   point (where the arm could still be standing when the other arrives). Threatened
-//!   nodes are skipped: the path is repaired locally, else searched again from where the
-//!   arm is, first with `prefer_m` of extra room, then without. Never closer than now: a
-//!   point already nearer than its `S` only blocks nodes nearer still, so the arm can
-//!   always move away.
-//! - **evasion**: stopped while something approaches, the arm moves to the nearby roadmap
-//!   node (joint distance ≤ `evade_radius_rad`, straight motion free of table and itself)
-//!   that is farthest from the sensed points, then replans from there.
-//!
-//! **Bounded cycles** (feature `anytime`): a control cycle must fit the control period, so a
-//! plan's search is spread over cycles ([`SeraSettings::cycle_expansions`] A\* expansions
-//! each, resumed where it stopped) while the arm holds or follows its old path under the
-//! governor; the goal's attachment, its distance field and the start's attachment get one
-//! cycle each. Without it, a retry's budget doubles until one search takes what it needs.
+//! **Never stuck.** A hold that does not clear — no progress toward the goal for
+//! [`Spacetime::stuck_s`] outside a wait the plan chose — is broken by backing off: the arm
+//! goes to the nearby node with the most room (a straight motion free of the table and
+//! itself, and of arm_1 over the next second as predicted) and plans on from there with a
+//! wider margin.
 
+use std::sync::Arc;
 use std::time::Instant;
 
-use nalgebra::Point3;
-use sera_graph::roadmap::distance;
-use sera_graph::threat::{LazyClass, NodeSpheres};
-use sera_graph::{Planner, Progress, Repair, Roadmap, SearchJob};
-use sera_scene::{PairMask, QueryContext, Scene, SweptSettings};
-
-use crate::control::{Controller, ControllerStats, Observation, Telemetry};
-use crate::perception::Perception;
-use crate::settings::{Features, SeraSettings};
+use sera_graph::roadmap::max_joint_change;
+use sera_graph::Roadmap;
+use sera_scene::{QueryContext, Scene};
 use sera_sensors::{Sensor, SensorSite};
 
-/// An admissible, consistent A* heuristic toward node `g` from the exact distance field of
-/// a landmark node (the target's first goal node): by the triangle inequality the distance
-/// from `i` to `g` is at least `|field[i] − field[g]|`, and at least their joint-space
-/// distance (edges weigh joint-space lengths). Blocking nodes only lengthens paths, so
-/// both bounds stay valid while threats come and go — and a re-attached goal node needs no
-/// new field.
-fn landmark_heuristic<'f>(
-    field: &'f [f64],
-    roadmap: &'f Roadmap,
-    g: u32,
-) -> impl Fn(usize) -> f64 + 'f {
-    let fg = field.get(g as usize).copied().unwrap_or(0.0);
-    let qg = &roadmap.nodes[g as usize].q;
-    move |i: usize| {
-        let lm = field.get(i).map_or(0.0, |f| (f - fg).abs());
-        let lm = if lm.is_finite() { lm } else { 0.0 };
-        lm.max(distance(&roadmap.nodes[i].q, qg))
-    }
+use crate::control::{ControlState, Controller, ControllerStats, Observation, Telemetry};
+use crate::perception::Perception;
+use crate::settings::SeraSettings;
+use crate::spacetime::{
+    govern_track, Belief, Found, Graph, Limits, PointObs, Probe, Search, SearchInputs,
+    TimedPlan, Waypoint,
+};
+use crate::track::{ArmTrack, PerceptionKind};
+
+/// Where a new target's preparation stands (each step gets a control cycle of its own).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Prep {
+    /// The roadmap nodes that reach the goal straight.
+    GoalEntries,
+    /// The static time-to-goal field.
+    Field,
+    /// Ready to search.
+    Ready,
 }
 
-/// SERA's reactive roadmap controller.
+/// Why a search runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Why {
+    /// The first plan of a target.
+    First,
+    /// The plan was dropped (blocked, behind schedule, a hold).
+    Replan,
+    /// To improve on a plan that still holds.
+    Improve,
+}
+
+/// SERA's space-time controller (see the module docs).
 #[derive(Debug)]
 pub struct SeraController<'a> {
-    planner: Planner<'a>,
     roadmap: &'a Roadmap,
-    spheres: NodeSpheres,
+    graph: Graph,
+    full: Arc<Scene>,
+    solo: Arc<Scene>,
+    arm: usize,
     perception: Perception,
+    kind: PerceptionKind,
+    track: ArmTrack,
     settings: SeraSettings,
-    path: Vec<u32>,
-    next: usize,
-    /// The exact distance field of the target's first goal node (the landmark of
-    /// [`landmark_heuristic`]).
-    field: Vec<f64>,
-    goal: Vec<f64>,
-    goal_node: Option<u32>,
+    // The target.
     target_index: usize,
+    goal: Vec<f64>,
+    prep: Prep,
+    goal_in: Vec<(u32, f64)>,
+    field: Vec<f64>,
+    // The plan and the search.
+    plan: Option<TimedPlan>,
+    /// The waypoint the arm is at or has left.
+    at: usize,
+    search: Option<(Search, Why, u64)>,
+    /// No search before this time (retries after none was found, improvements).
+    next_search: f64,
+    /// Extra margin after a hold was broken, until this time.
+    wide_until: f64,
+    state: ControlState,
+    /// The plan is a way out (evading, backing off), not a way to the goal.
+    escape: Option<ControlState>,
     stats: ControllerStats,
     telemetry: Telemetry,
-    /// No usable path: retry at this time.
-    retry_at: Option<f64>,
-    evading: bool,
-    /// The path came from a weighted (bounded-suboptimal) search: improve it with an exact
-    /// one in the next quiet control cycle.
-    refine: bool,
-    /// Expansions the next reactive search may spend (see [`SeraSettings::search_budget`]).
-    budget: usize,
-    /// Time of the current step.
-    now: f64,
-    /// The arm heads for `path[next]` on a straight motion that skipped nodes (features
-    /// `straight`): it is not on a roadmap edge, so `path[next - 1]` is no anchor.
-    skipped: bool,
-    /// Control cycles since the start.
+    /// Progress: the best distance to the goal so far (rad) and when it was reached.
+    best: (f64, f64),
     cycle: u64,
-    /// The memory changed this cycle.
-    memory_changed: bool,
-    /// Since when the governor holds the arm with nothing approaching.
-    held_since: Option<f64>,
-    /// The next plan is the target's first (exact; its goal was prepared a cycle before).
-    first_plan: bool,
-    /// A search spread over control cycles (feature `anytime`), and its compute so far (ns).
-    job: Option<SearchJob>,
-    job_ns: u64,
-    /// Waiting (feature `wait`) until this time, and since when.
-    wait_until: Option<f64>,
-    wait_from: f64,
-    /// No new wait before this time (a wait that ran out is not started again at once).
-    no_wait_until: f64,
 }
 
-/// What a plan came to.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Planned {
-    /// A path.
-    Found,
-    /// None avoids the threats now.
-    NoPath,
-    /// Still searching (feature `anytime`): it goes on next cycle.
-    Pending,
-}
+/// The plan the arm follows reaches its last waypoint within this (rad).
+const AT_RAD: f64 = 1e-9;
 
 impl<'a> SeraController<'a> {
-    /// A controller for arm_2 on `roadmap` with `sites`.
+    /// A controller for arm_2 on `roadmap` with `sites` (its perception: the sensors; see
+    /// [`Self::with_perception`]).
     ///
     /// # Errors
     /// When the roadmap's arm is not in the scene.
@@ -147,690 +123,609 @@ impl<'a> SeraController<'a> {
         model: Sensor,
         settings: SeraSettings,
     ) -> Result<Self, crate::SimError> {
-        let planner = Planner::new(roadmap, scene)?;
-        let spheres = NodeSpheres::new(scene, roadmap);
         let perception = Perception::new(scene, roadmap.arm, sites, model)?;
-        let budget = settings.search_budget;
+        let solo = perception.known();
+        let other = usize::from(roadmap.arm == 0);
+        let mut track = ArmTrack::new(scene, other);
+        let st = &settings.spacetime;
+        track.horizon_s = if st.prediction { st.horizon_s } else { 0.0 };
+        track.growth_m_s = st.growth_m_s;
+        track.growth_max_m = st.growth_max_m;
+        let kind = if settings.separation.oracle {
+            PerceptionKind::Oracle
+        } else {
+            PerceptionKind::Sensors
+        };
         Ok(Self {
-            planner,
             roadmap,
-            spheres,
+            graph: Graph::new(roadmap),
+            full: Arc::new(scene.clone()),
+            solo,
+            arm: roadmap.arm,
             perception,
+            kind,
+            track,
             settings,
-            path: Vec::new(),
-            next: 0,
-            field: Vec::new(),
-            goal: Vec::new(),
-            goal_node: None,
             target_index: usize::MAX,
+            goal: Vec::new(),
+            prep: Prep::GoalEntries,
+            goal_in: Vec::new(),
+            field: Vec::new(),
+            plan: None,
+            at: 0,
+            search: None,
+            next_search: 0.0,
+            wide_until: f64::NEG_INFINITY,
+            state: ControlState::Planning,
+            escape: None,
             stats: ControllerStats::default(),
             telemetry: Telemetry::default(),
-            retry_at: None,
-            evading: false,
-            refine: false,
-            budget,
-            now: 0.0,
-            skipped: false,
+            best: (f64::INFINITY, 0.0),
             cycle: 0,
-            memory_changed: false,
-            held_since: None,
-            first_plan: false,
-            job: None,
-            job_ns: 0,
-            wait_until: None,
-            wait_from: 0.0,
-            no_wait_until: 0.0,
         })
     }
 
-    /// The roadmap's nodes classified lazily against `points`: hard within `S` (radii capped
-    /// at the arm's `current` distances), soft within `S + prefer_m`.
-    fn threats<'p>(&'p self, points: &'p [Point3<f64>], current: &[f64]) -> LazyClass<'p> {
-        LazyClass::new(
-            &self.spheres,
-            points,
-            self.radii(current, 0.0),
-            self.radii(current, self.settings.prefer_m),
-            self.roadmap.nodes.len(),
-        )
+    /// The same controller learning of arm_1 by `kind` (joint states, the oracle, or the
+    /// sensors).
+    pub fn with_perception(mut self, kind: PerceptionKind) -> Self {
+        self.kind = kind;
+        self.settings.separation.oracle = kind == PerceptionKind::Oracle;
+        self
     }
 
-    /// Per-point node radii (see [`Perception::radii`]).
-    fn radii(&self, current: &[f64], extra: f64) -> Vec<f64> {
-        self.perception
-            .radii(&self.settings.separation, current, extra, self.now)
+    /// Its state now.
+    pub fn state(&self) -> ControlState {
+        self.state
     }
 
-    /// Plans from `q` to the current goal around the remembered points: the goal's node
-    /// (kept while it is free; re-attached otherwise, with a new distance-to-goal field),
-    /// the node nearest to `q` reachable by a free straight motion, and A* between them
-    /// guided by the field, every node tested lazily — first with `prefer_m` of extra room.
-    /// A target's first plan is exact (`weight` 1); retries use the repair's weight.
-    fn plan_from(&mut self, q: &[f64], current: &[f64], weight: f64) -> Planned {
-        let t0 = Instant::now();
-        self.job = None;
-        let points: Vec<Point3<f64>> = self.perception.points();
-        let n = self.roadmap.nodes.len();
-        let mut found = None;
-        let mut pending = false;
-        // Hard: within S. Soft: within S + prefer_m, a penalty per node.
-        // (Not `self.threats`: the goal's fields are borrowed mutably below.)
-        let class = LazyClass::new(
-            &self.spheres,
-            &points,
-            self.radii(current, 0.0),
-            self.radii(current, self.settings.prefer_m),
-            n,
-        );
-        let blocked = |i: usize| class.blocked(i);
-        let cramped = |i: usize| class.cramped(i);
-        let anytime = self.settings.features.anytime;
-        if let Some(g) = Self::goal_with(
-            &self.planner,
-            &self.goal,
-            &mut self.goal_node,
-            &mut self.field,
-            &blocked,
-        ) {
-            if let Some(from) = self.start_node(q, &blocked) {
-                let h = landmark_heuristic(&self.field, self.roadmap, g);
-                let penalty = self.settings.prefer_penalty_rad;
-                let cost = |i: usize| if cramped(i) { penalty } else { 0.0 };
-                if anytime {
-                    // The attaching swept checks this cycle, the search from the next.
-                    self.job = self.planner.start_search(from, g, &blocked, &h, weight);
-                    pending = self.job.is_some();
-                } else {
-                    found = self
-                        .planner
-                        .search_weighted(
-                            from,
-                            g,
-                            &blocked,
-                            &cost,
-                            &h,
-                            weight,
-                            if weight > 1.0 {
-                                self.budget
-                            } else {
-                                usize::MAX
-                            },
-                        )
-                        .map(|(_, p)| p);
-                }
+    /// The plan it follows.
+    pub fn plan(&self) -> Option<&TimedPlan> {
+        self.plan.as_ref()
+    }
+
+    /// What it believes of arm_1 at `now`.
+    fn belief(&self, now: f64) -> Belief {
+        if self.kind.knows_joints() {
+            if !self.track.known() {
+                return Belief::Nothing;
             }
+            return Belief::Arm {
+                track: self.track.clone(),
+                now,
+            };
         }
-        self.stats.plans += 1;
-        self.job_ns = 0;
-        self.planned(found, pending, weight, t0)
-    }
-
-    /// A search spread over control cycles (feature `anytime`) goes on for one cycle's
-    /// budget, against the threats as they are now.
-    fn resume_job(&mut self, current: &[f64]) -> Planned {
-        let t0 = Instant::now();
-        let Some(mut job) = self.job.take() else {
-            return Planned::NoPath;
-        };
-        let weight = job.weight();
-        let points: Vec<Point3<f64>> = self.perception.points();
-        let class = self.threats(&points, current);
-        let penalty = self.settings.prefer_penalty_rad;
-        let h = landmark_heuristic(&self.field, self.roadmap, job.to());
-        let r = self.planner.resume(
-            &mut job,
-            &|i| class.blocked(i),
-            &|i| if class.cramped(i) { penalty } else { 0.0 },
-            &h,
-            self.settings.cycle_expansions,
-        );
-        drop(h);
-        let (found, pending) = match r {
-            Progress::Found(_, p) => (Some(p), false),
-            Progress::NoPath => (None, false),
-            Progress::Paused => {
-                self.job = Some(job);
-                (None, true)
-            }
-        };
-        self.planned(found, pending, weight, t0)
-    }
-
-    /// Takes up a search's path (or none), counting its compute time from `t0`.
-    fn planned(
-        &mut self,
-        found: Option<Vec<u32>>,
-        pending: bool,
-        weight: f64,
-        t0: Instant,
-    ) -> Planned {
-        let ok = found.is_some();
-        if let Some(p) = found {
-            self.path = p;
-            self.next = 0;
-            self.skipped = false;
-            self.refine = weight > 1.0;
+        let s = &self.settings.separation;
+        if s.blind {
+            return Belief::Nothing;
         }
-        if weight > 1.0 && !pending {
-            self.spent(ok);
-        }
-        let dt = t0.elapsed().as_nanos() as u64;
-        self.stats.plan_ns += dt;
-        self.job_ns += dt;
-        if ok && self.stats.plans > self.target_index + 1 {
-            // Not the first plan of this target: a replan from where the arm is.
-            self.stats.replans += 1;
-            self.stats.replan_ns.push(self.job_ns);
-        }
-        if ok {
-            Planned::Found
-        } else if pending {
-            Planned::Pending
-        } else {
-            Planned::NoPath
-        }
-    }
-
-    /// The goal's node: the one attached before while it is free, else the nearest free one
-    /// a straight motion reaches; and the target's distance field, from the first goal node
-    /// (a landmark: a re-attached goal needs none, see [`landmark_heuristic`]).
-    /// (Fields passed one by one: the caller's `blocked` borrows the spheres.)
-    fn goal_with(
-        planner: &Planner,
-        goal: &[f64],
-        goal_node: &mut Option<u32>,
-        field: &mut Vec<f64>,
-        blocked: &dyn Fn(usize) -> bool,
-    ) -> Option<u32> {
-        let g = match *goal_node {
-            Some(g) if !blocked(g as usize) => g,
-            _ => planner.attach_with(goal, blocked)?,
-        };
-        if field.is_empty() {
-            *field = planner.distance_field(g);
-        }
-        *goal_node = Some(g);
-        Some(g)
-    }
-
-    /// A new target's first control cycle (feature `anytime`): its goal node only. The
-    /// distance field (a Dijkstra over the whole roadmap) is the next cycle's work, the
-    /// start's attachment the one after, then the search: no two share a control cycle.
-    fn prepare_goal(&mut self, current: &[f64]) {
-        let t0 = Instant::now();
-        let points: Vec<Point3<f64>> = self.perception.points();
-        let class = self.threats(&points, current);
-        self.goal_node = self.planner.attach_with(&self.goal, &|i| class.blocked(i));
-        self.stats.plan_ns += t0.elapsed().as_nanos() as u64;
-    }
-
-    /// [`Self::plan_from`], and when it finds no path, a retry one sensor period after `t`.
-    fn plan_or_retry(&mut self, q: &[f64], current: &[f64], weight: f64, t: f64) {
-        let r = self.plan_from(q, current, weight);
-        self.after_plan(r, t);
-    }
-
-    /// Where a plan leaves the retry time: none when it found a path, the next cycle while
-    /// it searches on, a sensor period on when no path exists.
-    fn after_plan(&mut self, r: Planned, t: f64) {
-        self.retry_at = match r {
-            Planned::Found => None,
-            Planned::Pending => Some(t),
-            Planned::NoPath => Some(t + self.perception.model().period_s()),
-        };
-    }
-
-    /// Where a search from the arm at `q` starts: the node it last passed when that is free
-    /// (no new check needed), else the nearest free node a straight motion reaches.
-    fn start_node(&self, q: &[f64], blocked: &dyn Fn(usize) -> bool) -> Option<u32> {
-        match self.anchor() {
-            Some(a) if !blocked(a as usize) => Some(a),
-            _ => self.planner.attach_with(q, blocked),
-        }
-    }
-
-    /// The node the arm last passed on its path, while it is on the (checked) edge from it
-    /// to the next: moving back to it needs no new check.
-    fn anchor(&self) -> Option<u32> {
-        (self.next > 0 && !self.evading && !self.skipped)
-            .then(|| self.path.get(self.next - 1).copied())
-            .flatten()
-    }
-
-    /// Checks the path ahead against the memory and repairs or replans it. `false` when
-    /// no path avoids the threats now.
-    fn check_path(&mut self, q: &[f64], current: &[f64]) -> bool {
-        if self.next >= self.path.len() || self.perception.memory().is_empty() {
-            return true;
-        }
-        let points: Vec<Point3<f64>> = self.perception.points();
-        let t0 = Instant::now();
-        let must = self.threats(&points, current);
-        let ahead = self.path[self.next..].to_vec();
-        let blocked = |i: usize| must.blocked(i);
-        if !ahead.iter().any(|&i| blocked(i as usize)) {
-            return true;
-        }
-        let goal_node = *ahead.last().unwrap_or(&0);
-        let penalty = self.settings.prefer_penalty_rad;
-        let cost = |i: usize| if must.cramped(i) { penalty } else { 0.0 };
-        let h = landmark_heuristic(&self.field, self.roadmap, goal_node);
-        // The paper's repair (drop the threatened nodes, bridge the gap locally), else a
-        // full search from the node the arm heads for …
-        let repair = Repair {
-            max_expansions: self.budget,
-            ..self.settings.repair
-        };
-        let mut found = self
-            .planner
-            .repair(&ahead, &blocked, &cost, &h, repair)
-            .map(|(p, _)| p);
-        if found.is_none() && blocked(ahead[0] as usize) {
-            // … or, when that node is threatened itself, from where the arm is.
-            found = self.start_node(q, &blocked).and_then(|from| {
-                self.planner
-                    .search_weighted(
-                        from,
-                        goal_node,
-                        &blocked,
-                        &cost,
-                        &h,
-                        self.settings.repair.weight,
-                        self.budget,
-                    )
-                    .map(|(_, p)| p)
-            });
-        }
-        self.stats.blocked_nodes = must.tested.get();
-        drop(h);
-        self.spent(found.is_some());
-        let dt = t0.elapsed().as_nanos() as u64;
-        self.stats.plan_ns += dt;
-        match found {
-            Some(p) => {
-                if self.settings.features.wait && self.now >= self.no_wait_until {
-                    // Waiting is a move (ski rental): hold for as long as the detour would
-                    // add, then take the way there is then.
-                    let extra = (self.path_length(q, &p) - self.path_length(q, &ahead))
-                        / self.settings.separation.joint_speed
-                        * self.settings.wait_factor;
-                    if extra > self.settings.wait_min_s {
-                        self.wait_until = Some(self.now + extra);
-                        self.wait_from = self.now;
-                        self.stats.waits += 1;
-                        return true;
-                    }
-                }
-                self.path = p;
-                self.next = 0;
-                self.skipped = false;
-                self.refine = self.settings.repair.weight > 1.0;
-                self.stats.replans += 1;
-                self.stats.replan_ns.push(dt);
-                true
-            }
-            None => false,
-        }
-    }
-
-    /// Joint-space length of moving from `q` along `path` (rad).
-    fn path_length(&self, q: &[f64], path: &[u32]) -> f64 {
-        let node = |i: u32| &self.roadmap.nodes[i as usize].q;
-        path.first().map_or(0.0, |&f| distance(q, node(f)))
-            + path
-                .windows(2)
-                .map(|w| distance(node(w[0]), node(w[1])))
-                .sum::<f64>()
-    }
-
-    /// While waiting (feature `wait`): is the path ahead free again — clear of every point's
-    /// full `S`, not only of the capped radii that let an arm already too near move away?
-    fn ahead_free(&self) -> bool {
-        let points: Vec<Point3<f64>> = self.perception.points();
-        let class = LazyClass::new(
-            &self.spheres,
-            &points,
-            self.perception
-                .radii_uncapped(&self.settings.separation, 0.0, self.now),
-            self.perception.radii_uncapped(
-                &self.settings.separation,
-                self.settings.prefer_m,
-                self.now,
-            ),
-            self.roadmap.nodes.len(),
-        );
-        self.path[self.next.min(self.path.len())..]
+        let model = self.perception.model();
+        let points: Vec<PointObs> = self
+            .perception
+            .memory()
             .iter()
-            .all(|&i| !class.blocked(i as usize))
-    }
-
-    /// Updates the reactive search budget after a search: reset on success, doubled on
-    /// failure (unbounded from 64× the base on).
-    fn spent(&mut self, found: bool) {
-        let base = self.settings.search_budget;
-        self.budget = if found || base == 0 || self.settings.features.anytime {
-            base
-        } else if self.budget >= base.saturating_mul(64) {
-            usize::MAX
-        } else {
-            self.budget.saturating_mul(2)
-        };
-    }
-
-    /// Replaces the rest of a weighted replan's path by the best path from the node the arm
-    /// heads for (exact A*, same hard and soft classes), when that is cheaper. Run a control
-    /// cycle after the replan, so the arm is already moving on the first valid path: the
-    /// replan's latency is the weighted search's, the path's quality the exact one's.
-    fn refine_path(&mut self, current: &[f64]) {
-        self.refine = false;
-        // From the node the arm left (it is on the checked edge from it), so the exact path
-        // may also change the first step.
-        let k = if self.skipped {
-            self.next
-        } else {
-            self.next.saturating_sub(1)
-        };
-        let (Some(&from), Some(&goal)) = (self.path.get(k), self.path.last()) else {
-            return;
-        };
-        let t0 = Instant::now();
-        let points: Vec<Point3<f64>> = self.perception.points();
-        let class = self.threats(&points, current);
-        let penalty = self.settings.prefer_penalty_rad;
-        let cost = |i: usize| if class.cramped(i) { penalty } else { 0.0 };
-        let blocked = |i: usize| class.blocked(i);
-        let h = landmark_heuristic(&self.field, self.roadmap, goal);
-        let now_cost: f64 = self.path[k..]
-            .windows(2)
-            .map(|w| {
-                let (a, b) = (w[0] as usize, w[1] as usize);
-                distance(&self.roadmap.nodes[a].q, &self.roadmap.nodes[b].q) + cost(b)
+            .map(|o| PointObs {
+                p: o.p,
+                // What a point stands for beyond the margin: its uncertainty, and the
+                // parts no sensor saw (with `unseen`).
+                r0: s.uncertainty(&**model, o.range) + Perception::unseen(o, s),
+                v_h: if self.settings.spacetime.prediction {
+                    o.v_h
+                } else {
+                    0.0
+                },
+                seen: o.seen,
             })
-            .sum();
-        if let Some((c, p)) = self.planner.search_weighted(
-            from,
-            goal,
-            &blocked,
-            &cost,
-            &h,
-            1.0,
-            4 * self.settings.search_budget,
-        ) {
-            if c + 1e-9 < now_cost {
-                let ahead = self.path.get(self.next).copied();
-                self.path.truncate(k);
-                self.path.extend(p);
-                // Keep heading on when the new path goes the same way, else turn back to
-                // the node left (a few millimetres behind).
-                self.next = if self.next > k && self.path.get(k + 1).copied() == ahead {
-                    k + 1
-                } else {
-                    k
-                };
-            }
-        }
-        self.stats.plan_ns += t0.elapsed().as_nanos() as u64;
-    }
-
-    /// Where the arm heads now: `path[next]`, or the goal past the last node.
-    fn heading(&self) -> &[f64] {
-        match self.path.get(self.next) {
-            Some(&i) => &self.roadmap.nodes[i as usize].q,
-            None => &self.goal,
-        }
-    }
-
-    /// Paths that go straight (feature `straight`): one straight-motion check per control
-    /// cycle, anytime — every tenth cycle the goal itself, else the node after the one the
-    /// arm heads for. A free one becomes the heading, keeping `prefer_m` of room.
-    fn skip_ahead(&mut self, ctx: &mut QueryContext, q: &[f64]) {
-        if self.next >= self.path.len() {
-            return;
-        }
-        let radii = self.perception.radii_uncapped(
-            &self.settings.separation,
-            self.settings.prefer_m,
-            self.now,
-        );
-        if self.cycle % 10 == 0 {
-            let goal = self.goal.clone();
-            if self.perception.motion_free(ctx, q, &goal, &radii) {
-                self.next = self.path.len();
-                self.skipped = true;
-                self.refine = false;
-                return;
-            }
-        }
-        if let Some(&after) = self.path.get(self.next + 1) {
-            let to = self.roadmap.nodes[after as usize].q.clone();
-            if self.perception.motion_free(ctx, q, &to, &radii) {
-                self.next += 1;
-                self.skipped = true;
-            }
-        }
-    }
-
-    /// Starts an evasive motion to node `e` (a one-node path, no retry or search pending);
-    /// returns its configuration, the setpoint.
-    fn evade_to(&mut self, e: u32) -> Vec<f64> {
-        self.stats.evasions += 1;
-        self.path = vec![e];
-        self.next = 0;
-        self.skipped = false;
-        self.evading = true;
-        self.retry_at = None;
-        self.job = None;
-        self.roadmap.nodes[e as usize].q.clone()
-    }
-
-    /// A nearby node farther from the sensed points, reachable by a free straight motion.
-    fn evasive_node(&self, q: &[f64], now: f64) -> Option<u32> {
-        let points: Vec<Point3<f64>> = self.perception.points();
-        let mut cands: Vec<(f64, usize)> = self
-            .roadmap
-            .nodes
-            .iter()
-            .enumerate()
-            .filter(|(_, nd)| distance(&nd.q, q) <= self.settings.evade_radius_rad)
-            .map(|(i, _)| (self.spheres.clearance(i, &points), i))
-            .filter(|&(c, _)| c > now + 0.05)
             .collect();
-        cands.sort_by(|a, b| b.0.total_cmp(&a.0));
-        let known = self.perception.known();
-        let mut ctx = QueryContext::new(&known);
-        let settings = SweptSettings::default();
-        cands
-            .into_iter()
-            .take(8)
-            .find(|&(_, i)| {
-                ctx.swept_check(&[q], &[&self.roadmap.nodes[i].q], PairMask::ALL, &settings)
-                    .is_free()
-            })
-            .map(|(_, i)| i as u32)
+        if points.is_empty() {
+            Belief::Nothing
+        } else {
+            Belief::Points {
+                points,
+                grow_s: s.memory_s,
+            }
+        }
+    }
+
+    /// The margin plans keep now.
+    fn margin(&self, now: f64) -> f64 {
+        let m = self.settings.spacetime.plan_margin_m;
+        if now < self.wide_until {
+            m + 0.03
+        } else {
+            m
+        }
+    }
+
+    fn limits(&self) -> Limits {
+        let s = &self.settings.separation;
+        Limits {
+            speed: s.joint_speed,
+            accel: s.joint_accel,
+            dt: s.control_dt_s,
+            margin: s.margin_m,
+            staleness: self.kind.staleness_s(),
+        }
+    }
+
+    /// A new target: its goal, and the preparation from the next cycle on.
+    fn new_target(&mut self, obs: &Observation) {
+        self.target_index = obs.target_index;
+        self.escape = None;
+        self.goal = obs.target.to_vec();
+        self.prep = Prep::GoalEntries;
+        self.goal_in.clear();
+        self.field.clear();
+        self.plan = None;
+        self.search = None;
+        self.next_search = obs.t;
+        self.best = (max_joint_change(obs.q, &self.goal), obs.t);
+    }
+
+    /// One step of a target's preparation (one per cycle): the nodes that reach the goal
+    /// straight, then the static time-to-goal field.
+    fn prepare(&mut self, probe: &mut Probe) {
+        let speed = self.settings.separation.joint_speed;
+        match self.prep {
+            Prep::GoalEntries => {
+                let near = Graph::nearest(self.roadmap, &self.goal, self.settings.spacetime.goal_entries);
+                self.goal_in = near
+                    .into_iter()
+                    .filter(|&(_, i)| probe.static_free(&self.roadmap.nodes[i as usize].q, &self.goal))
+                    .map(|(d, i)| (i, d / speed))
+                    .collect();
+                self.prep = Prep::Field;
+            }
+            Prep::Field => {
+                self.field = self.graph.time_field(self.roadmap, &self.goal_in, speed);
+                self.prep = Prep::Ready;
+            }
+            Prep::Ready => {}
+        }
+    }
+
+    /// Is the plan still good at `now` with the arm at `q`: on schedule, and the motion it
+    /// is on and the next one free of what arm_1 may occupy?
+    fn plan_holds(&self, probe: &mut Probe, belief: &Belief, q: &[f64], now: f64) -> bool {
+        let Some(plan) = &self.plan else {
+            return false;
+        };
+        let speed = self.settings.separation.joint_speed;
+        // Never more than the room the arm has now: an arm already near may move on (the
+        // governor keeps the separation).
+        let here = probe.clearance(belief, q, now);
+        let margin = self
+            .margin(now)
+            .min(self.settings.spacetime.plan_margin_m)
+            .min(0.9 * here);
+        let i = self.at;
+        let Some(next) = plan.wps.get(i + 1) else {
+            // At the goal: standing there must stay free.
+            return probe.timed_free(belief, q, q, now, now + 0.5, margin.min(self.settings.separation.margin_m));
+        };
+        let cur = &plan.wps[i];
+        if now + 1e-9 < cur.depart {
+            // Waiting: standing here until the departure, then the motion.
+            return probe.timed_free(belief, q, q, now, cur.depart, margin)
+                && probe.timed_free(belief, q, &next.q, cur.depart, next.arrive, margin);
+        }
+        let left = max_joint_change(q, &next.q) / speed;
+        let eta = now + left;
+        let dbg = std::env::var_os("SERA_DEBUG").is_some();
+        if eta - next.arrive > self.settings.spacetime.lag_s {
+            if dbg { eprintln!("  lag {}", eta - next.arrive); }
+            return false;
+        }
+        if !probe.timed_free(belief, q, &next.q, now, eta, margin) {
+            if dbg { eprintln!("  current motion blocked: clearance now {}", probe.clearance(belief, q, now)); }
+            return false;
+        }
+        match plan.wps.get(i + 2) {
+            Some(after) => {
+                let dep = next.depart.max(eta);
+                let dur = max_joint_change(&next.q, &after.q) / speed;
+                (dep <= next.depart + 1e-9
+                    || probe.timed_free(belief, &next.q, &next.q, eta, dep, margin))
+                    && probe.timed_free(belief, &next.q, &after.q, dep, dep + dur, margin)
+            }
+            None => true,
+        }
+    }
+
+    /// Adopts a plan found from `(start, t0)`; when the arm has moved since, its first
+    /// motion starts from where the arm is now (checked again). Returns whether it did.
+    fn adopt(&mut self, probe: &mut Probe, mut plan: TimedPlan, q: &[f64], now: f64) -> bool {
+        let speed = self.settings.separation.joint_speed;
+        if plan.wps.is_empty() {
+            return false;
+        }
+        if max_joint_change(&plan.wps[0].q, q) > 1e-9 {
+            // Re-time from here to the plan's second waypoint.
+            if plan.wps.len() < 2 {
+                return false;
+            }
+            let belief = self.belief(now);
+            let next = plan.wps[1].q.clone();
+            let dur = max_joint_change(q, &next) / speed;
+            let dep = plan.wps[0].depart.max(now);
+            let stand = self.margin(now).min(0.9 * probe.clearance(&belief, q, now));
+            if !(probe.static_free(q, &next)
+                && probe.timed_free(&belief, q, q, now, dep, stand)
+                && probe.timed_free(&belief, q, &next, dep, dep + dur, self.margin(now)))
+            {
+                return false;
+            }
+            plan.wps[0] = Waypoint {
+                q: q.to_vec(),
+                arrive: now,
+                depart: dep,
+                node: None,
+            };
+            plan.wps[1].arrive = dep + dur;
+            plan.wps[1].depart = plan.wps[1].depart.max(plan.wps[1].arrive);
+        } else if plan.wps[0].depart < now {
+            // The search took cycles while the arm held: the plan starts that much later
+            // (its first motions are checked again at their new times every cycle).
+            let late = now - plan.wps[0].depart;
+            for w in plan.wps.iter_mut().skip(1) {
+                w.arrive += late;
+                w.depart += late;
+            }
+            plan.wps[0].depart = now;
+        }
+        self.plan = Some(plan);
+        self.at = 0;
+        self.escape = None;
+        true
+    }
+
+    /// The straight motion from `q` to the goal, when it is free and sooner than the plan.
+    fn shortcut(&mut self, probe: &mut Probe, belief: &Belief, q: &[f64], now: f64) {
+        let speed = self.settings.separation.joint_speed;
+        let dur = max_joint_change(q, &self.goal) / speed;
+        let arrival = self.plan.as_ref().map_or(f64::INFINITY, TimedPlan::arrival);
+        if now + dur + 1e-3 >= arrival {
+            return;
+        }
+        if self.plan.as_ref().is_some_and(|p| p.wps.len() <= 2 && p.waiting_s() <= 0.0) {
+            return; // already straight
+        }
+        let margin = self.margin(now);
+        if probe.timed_free(belief, q, &self.goal, now, now + dur, margin)
+            && probe.static_free(q, &self.goal)
+        {
+            self.plan = Some(TimedPlan {
+                wps: vec![
+                    Waypoint {
+                        q: q.to_vec(),
+                        arrive: now,
+                        depart: now,
+                        node: None,
+                    },
+                    Waypoint {
+                        q: self.goal.clone(),
+                        arrive: now + dur,
+                        depart: now + dur,
+                        node: None,
+                    },
+                ],
+            });
+            self.at = 0;
+        }
+    }
+
+    /// A nearby node with the most room over the next second (free straight motion there):
+    /// where to back off to, or to get out of the way.
+    fn room_node(&self, probe: &mut Probe, belief: &Belief, q: &[f64], now: f64) -> Option<TimedPlan> {
+        let speed = self.settings.separation.joint_speed;
+        let here = probe.clearance(belief, q, now + 0.5).min(probe.clearance(belief, q, now));
+        let mut best: Option<(f64, u32, f64)> = None;
+        for (d, i) in Graph::nearest(self.roadmap, q, 24) {
+            if d > self.settings.evade_radius_rad || d < 1e-6 {
+                continue;
+            }
+            let nq = &self.roadmap.nodes[i as usize].q;
+            let dur = d / speed;
+            // Room: there when it arrives, and a second on.
+            let room = probe
+                .clearance(belief, nq, now + dur)
+                .min(probe.clearance(belief, nq, now + dur + 1.0));
+            if room <= here + 0.01 || best.is_some_and(|b| b.0 >= room) {
+                continue;
+            }
+            let m = self.settings.separation.margin_m.min(0.9 * here.max(0.0));
+            if probe.timed_free(belief, q, nq, now, now + dur, m) && probe.static_free(q, nq) {
+                best = Some((room, i, dur));
+            }
+        }
+        best.map(|(_, i, dur)| TimedPlan {
+            wps: vec![
+                Waypoint {
+                    q: q.to_vec(),
+                    arrive: now,
+                    depart: now,
+                    node: None,
+                },
+                Waypoint {
+                    q: self.roadmap.nodes[i as usize].q.clone(),
+                    arrive: now + dur,
+                    depart: now + dur,
+                    node: Some(i),
+                },
+            ],
+        })
+    }
+
+    /// Where the plan says to head now, and the state that is.
+    fn heading(&mut self, q: &[f64], now: f64) -> (Vec<f64>, ControlState) {
+        let speed = self.settings.separation.joint_speed;
+        let step = speed * self.settings.separation.control_dt_s;
+        let Some(plan) = &self.plan else {
+            return (q.to_vec(), ControlState::Planning);
+        };
+        // Waypoints already reached.
+        while self.at + 1 < plan.wps.len() && max_joint_change(q, &plan.wps[self.at + 1].q) <= AT_RAD {
+            self.at += 1;
+        }
+        let i = self.at;
+        if i + 1 >= plan.wps.len() {
+            return (self.goal.clone(), ControlState::Following);
+        }
+        if now + 1e-9 < plan.wps[i].depart {
+            return (q.to_vec(), ControlState::Waiting);
+        }
+        let mut k = i + 1;
+        // Within a step of a waypoint it leaves at once: on to the next (no step lost), the
+        // one skipped counted as passed.
+        while k + 1 < plan.wps.len()
+            && max_joint_change(q, &plan.wps[k].q) < step
+            && plan.wps[k].depart <= plan.wps[k].arrive + 1e-9
+        {
+            k += 1;
+            self.at = k - 1;
+        }
+        let direct = max_joint_change(&plan.wps[0].q, &self.goal) / speed;
+        let state = if plan.wps.len() > 2
+            && plan.arrival() - plan.wps[0].arrive > 1.15 * direct + 0.05
+        {
+            ControlState::Detouring
+        } else {
+            ControlState::Following
+        };
+        (plan.wps[k].q.clone(), state)
     }
 }
 
 impl Controller for SeraController<'_> {
     fn name(&self) -> String {
-        if self.settings.separation.oracle {
-            "sera (oracle: true arm_1 geometry)".into()
-        } else if self.settings.separation.blind {
-            "sera (blind ablation)".into()
-        } else if self.settings.features == Features::NONE {
-            "sera-paper".into()
-        } else {
-            "sera".into()
+        match self.kind {
+            PerceptionKind::Oracle => "sera (oracle: true arm_1 geometry)".into(),
+            PerceptionKind::JointStates { .. } => "sera (joint states)".into(),
+            PerceptionKind::Sensors if self.settings.separation.blind => {
+                "sera (blind ablation)".into()
+            }
+            PerceptionKind::Sensors => "sera".into(),
         }
     }
 
-    fn oracle(&self) -> bool {
-        self.settings.separation.oracle
+    fn perception(&self) -> PerceptionKind {
+        self.kind
     }
 
     fn step(&mut self, obs: &Observation) -> Vec<f64> {
-        self.now = obs.t;
-        match (self.settings.separation.oracle, obs.other_q) {
-            (true, Some(q1)) => self.perception.see_truth(q1, obs.t),
-            _ => self.perception.sense(obs, &self.settings.separation),
-        }
-        let known = self.perception.known();
-        let mut ctx = QueryContext::new(&known);
-        let current = self.perception.distances(&mut ctx, obs.q);
-        // With `anytime`, at most one search (plan, retry or the goal's field) per cycle.
-        let mut searched = false;
-        if obs.target_index != self.target_index {
-            self.target_index = obs.target_index;
-            self.goal = obs.target.to_vec();
-            self.goal_node = None;
-            self.field.clear();
-            self.path.clear();
-            self.evading = false;
-            self.held_since = None;
-            self.job = None;
-            self.wait_until = None;
-            self.no_wait_until = 0.0;
-            if self.settings.features.anytime {
-                self.prepare_goal(&current);
-                // The first plan (exact) next cycle; the arm holds meanwhile.
-                self.first_plan = true;
-                self.retry_at = Some(obs.t);
-            } else {
-                self.plan_or_retry(obs.q, &current, 1.0, obs.t);
-                self.perception.dirty = false;
-            }
-            searched = self.settings.features.anytime;
-        } else if let Some(t) = self.retry_at {
-            if obs.t + 1e-9 >= t {
-                if !self.settings.features.anytime {
-                    self.plan_or_retry(obs.q, &current, self.settings.repair.weight, obs.t);
-                    self.perception.dirty = false;
-                } else if self.job.is_some() {
-                    let r = self.resume_job(&current);
-                    self.after_plan(r, obs.t);
-                    self.perception.dirty |= self.retry_at.is_none();
-                } else if let Some(g) = self.goal_node.filter(|_| self.field.is_empty()) {
-                    let t0 = Instant::now();
-                    self.field = self.planner.distance_field(g);
-                    self.stats.plan_ns += t0.elapsed().as_nanos() as u64;
-                } else {
-                    let weight = if std::mem::take(&mut self.first_plan) {
-                        1.0
-                    } else {
-                        self.settings.repair.weight
-                    };
-                    self.plan_or_retry(obs.q, &current, weight, obs.t);
-                    // The path is checked against the memory as it is then (the search
-                    // may have seen older threats).
-                    self.perception.dirty |= self.retry_at.is_none();
-                }
-                searched = self.settings.features.anytime;
-            }
-        }
-        // Waiting for the way ahead to clear (feature `wait`): go on when it is free, take
-        // the way there is when the wait is up.
-        if let Some(until) = self.wait_until {
-            if self.evading || self.retry_at.is_some() {
-                self.wait_until = None;
-            } else if self.perception.dirty && self.ahead_free() {
-                self.wait_until = None;
-                self.perception.dirty = false;
-            } else if obs.t + 1e-9 >= until {
-                self.wait_until = None;
-                self.no_wait_until = obs.t + (until - self.wait_from).max(0.0);
-                self.perception.dirty = true;
-            } else {
-                self.perception.dirty = false;
-            }
-        }
-        // Threats ahead on the path: repair it (only when the memory changed).
-        self.memory_changed = self.perception.dirty;
-        if self.retry_at.is_none() && self.perception.dirty && !self.evading && !searched {
-            self.perception.dirty = false;
-            if !self.check_path(obs.q, &current) {
-                self.retry_at = Some(obs.t + self.perception.model().period_s());
-            }
-        } else if self.refine && self.retry_at.is_none() && !self.evading && !searched {
-            // A cycle after the weighted search, not in the same one.
-            self.refine_path(&current);
-        }
-        // A straight motion that skipped nodes is not a roadmap edge: when the memory
-        // changed, check it again, and plan anew from here when it is no longer free.
-        if self.skipped && self.retry_at.is_none() && !self.evading && self.memory_changed {
-            let to = self.heading().to_vec();
-            let radii = self
-                .perception
-                .radii_uncapped(&self.settings.separation, 0.0, obs.t);
-            if !self.perception.motion_free(&mut ctx, obs.q, &to, &radii) {
-                self.skipped = false;
-                self.plan_or_retry(obs.q, &current, self.settings.repair.weight, obs.t);
-            }
-        }
-        if self.settings.features.straight && self.retry_at.is_none() && !self.evading {
-            self.skip_ahead(&mut ctx, obs.q);
-        }
+        let now = obs.t;
         self.cycle += 1;
-        // Where to head: the evasive node, the next node, or the goal.
-        let mut target = None;
-        while self.next < self.path.len() {
-            let nq = &self.roadmap.nodes[self.path[self.next] as usize].q;
-            if distance(nq, obs.q) < 1e-3 {
-                self.next += 1;
-                self.skipped = false;
-                if self.evading {
-                    // Arrived where it evaded to: plan on from here.
-                    self.evading = false;
-                    self.retry_at = Some(obs.t);
-                }
-            } else {
-                target = Some(nq.clone());
-                break;
-            }
-        }
-        let target = match (target, self.retry_at) {
-            _ if self.wait_until.is_some() => obs.q.to_vec(),
-            (Some(t), _) => t,
-            (None, None) => self.goal.clone(),
-            (None, Some(_)) => obs.q.to_vec(),
-        };
-        // Speed and separation: the largest point speed every remembered point allows.
-        let g = self.perception.govern(
-            &self.settings.separation,
-            &mut ctx,
-            obs.q,
-            &target,
-            &current,
-            obs.t,
-        );
-        let (stopped, approached, min_d) = (g.stopped, g.approached, g.min_distance_m);
-        if stopped && !self.telemetry.stopped {
-            self.stats.stops += 1;
-        }
-        let mut setpoint = g.setpoint;
-        // Held by the governor with nothing approaching, the planner's way is not one the
-        // arm can take (an edge passes nearer than its nodes): back off to room, then plan
-        // on from there.
-        if self.settings.features.back_off && stopped && !approached && !self.evading {
-            let since = *self.held_since.get_or_insert(obs.t);
-            if obs.t - since >= 2.0 * self.perception.model().period_s() {
-                if let Some(e) = self.evasive_node(obs.q, min_d) {
-                    setpoint = self.evade_to(e);
-                }
-                self.held_since = None;
-            }
+        if self.kind.knows_joints() {
+            self.track.update(obs.joint_states);
         } else {
-            self.held_since = None;
+            self.perception.sense(obs, &self.settings.separation);
         }
-        if stopped && approached && self.settings.evade && !self.evading {
-            if let Some(e) = self.evasive_node(obs.q, min_d) {
-                setpoint = self.evade_to(e);
+        if obs.target_index != self.target_index {
+            self.new_target(obs);
+        }
+        let full = self.full.clone();
+        let solo = self.solo.clone();
+        let mut probe = Probe::new(&full, &solo, self.arm);
+        let t0 = Instant::now();
+        let mut planning_ns = 0u64;
+        let belief = self.belief(now);
+        let st = self.settings.spacetime.clone();
+        if self.prep != Prep::Ready {
+            self.prepare(&mut probe);
+            planning_ns += t0.elapsed().as_nanos() as u64;
+        } else {
+            // 2. The plan against what is believed now.
+            if self.plan.is_some() && !self.plan_holds(&mut probe, &belief, obs.q, now) {
+                if std::env::var_os("SERA_DEBUG").is_some() {
+                    let p = self.plan.as_ref().unwrap();
+                    eprintln!("t={now:.3} plan dropped at wp {} of {}: {:?}", self.at, p.wps.len(), p.wps.iter().map(|w| (w.arrive, w.depart)).collect::<Vec<_>>());
+                }
+                self.plan = None;
+                self.search = self.search.take().filter(|s| s.1 != Why::Improve);
             }
+            // 3. Searches.
+            let want = match (&self.plan, &self.search) {
+                (_, Some(_)) => None,
+                (None, None) if now + 1e-9 >= self.next_search => Some(if self.stats.plans == 0 {
+                    Why::First
+                } else {
+                    Why::Replan
+                }),
+                (Some(_), None) if now + 1e-9 >= self.next_search => Some(Why::Improve),
+                _ => None,
+            };
+            // A straight plan without waits has nothing to improve on.
+            let straight = self
+                .plan
+                .as_ref()
+                .is_some_and(|p| p.wps.len() <= 2 && p.waiting_s() <= 0.0);
+            let want = want.filter(|w| *w != Why::Improve || !straight);
+            if let Some(why) = want {
+                let clear = probe.clearance(&belief, obs.q, now);
+                let mut s = Search::new(
+                    belief.clone(),
+                    obs.q,
+                    now,
+                    &self.goal,
+                    self.margin(now),
+                    clear,
+                    self.roadmap.nodes.len(),
+                );
+                if why == Why::Improve {
+                    s.max_expansions = 2000;
+                }
+                self.search = Some((s, why, 0));
+            }
+            let budget = st.cycle_work.saturating_sub(probe.work);
+            if let Some((mut s, why, ns)) = self.search.take() {
+                let t1 = Instant::now();
+                let inputs = SearchInputs {
+                    roadmap: self.roadmap,
+                    graph: &self.graph,
+                    field: &self.field,
+                    goal_in: &self.goal_in,
+                    speed: self.settings.separation.joint_speed,
+                };
+                let r = s.resume(&mut probe, &inputs, budget);
+                let ns = ns + t1.elapsed().as_nanos() as u64;
+                if std::env::var_os("SERA_DEBUG").is_some() {
+                    eprintln!(
+                        "t={now:.3} search {why:?} exp {} work {} -> {}",
+                        s.expansions,
+                        probe.work,
+                        match &r {
+                            Found::Paused => "paused".to_string(),
+                            Found::NoWay => "no way".to_string(),
+                            Found::Plan(p) => format!(
+                                "plan {} wps arrive {:.3} wait {:.3}",
+                                p.wps.len(),
+                                p.arrival(),
+                                p.waiting_s()
+                            ),
+                        }
+                    );
+                }
+                match r {
+                    Found::Paused => self.search = Some((s, why, ns)),
+                    Found::Plan(p) => {
+                        let better = self
+                            .plan
+                            .as_ref()
+                            .is_none_or(|cur| p.arrival() + 0.02 < cur.arrival());
+                        let adopted = better && self.adopt(&mut probe, p, obs.q, now);
+                        if std::env::var_os("SERA_DEBUG").is_some() {
+                            eprintln!("t={now:.3} better {better} adopted {adopted}");
+                        }
+                        if adopted {
+                            self.stats.plans += 1;
+                            if why != Why::First {
+                                self.stats.replans += 1;
+                                self.stats.replan_ns.push(ns);
+                            }
+                        }
+                        self.next_search = now + st.improve_every_s;
+                    }
+                    Found::NoWay => {
+                        self.next_search = now + self.perception.model().period_s().min(0.05);
+                    }
+                }
+            }
+            // 4. The straight way, every tenth cycle.
+            if st.shortcut && self.search.is_none() && self.cycle % 10 == 0 && self.plan.is_some() {
+                self.shortcut(&mut probe, &belief, obs.q, now);
+            }
+            // Nothing to follow and standing here is not safe: out of the way.
+            if self.plan.is_none()
+                && !belief.is_empty()
+                && !probe.timed_free(&belief, obs.q, obs.q, now, now + 0.5, self.settings.separation.margin_m)
+            {
+                if let Some(p) = self.room_node(&mut probe, &belief, obs.q, now) {
+                    self.plan = Some(p);
+                    self.at = 0;
+                    self.escape = Some(ControlState::Evading);
+                    self.stats.evasions += 1;
+                    self.search = None;
+                    self.next_search = now + 0.1;
+                }
+            }
+            planning_ns += t0.elapsed().as_nanos() as u64;
         }
+        self.stats.plan_ns += planning_ns;
+        // 5. Where to head.
+        let (target, mut state) = self.heading(obs.q, now);
+        // 6. The governor.
+        let s = &self.settings.separation;
+        let dir: Vec<f64> = target.iter().zip(obs.q).map(|(a, b)| a - b).collect();
+        let m = dir.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+        let (scale, sensed) = if self.kind.knows_joints() {
+            let g = govern_track(&mut probe, &self.track, now, obs.q, &target, &self.limits());
+            (g.scale, g.clearance)
+        } else {
+            let known = self.perception.known();
+            let mut ctx = QueryContext::new(&known);
+            let current = self.perception.distances(&mut ctx, obs.q);
+            let g = self
+                .perception
+                .govern(s, &mut ctx, obs.q, &target, &current, now);
+            (g.scale, g.min_distance_m)
+        };
+        if std::env::var_os("SERA_DEBUG_GOV").is_some() {
+            eprintln!("t={now:.3} state {state:?} head {:.3} scale {scale} clear {sensed:.4}", m);
+        }
+        let stopped = m > 1e-12 && scale <= 1e-3;
+        let setpoint: Vec<f64> = if m <= 1e-12 {
+            target.clone()
+        } else if stopped {
+            obs.q.to_vec()
+        } else {
+            let h = (scale * s.joint_speed * s.control_dt_s).min(m);
+            obs.q.iter().zip(&dir).map(|(q, d)| q + d * h / m).collect()
+        };
+        if stopped {
+            if !self.telemetry.stopped {
+                self.stats.stops += 1;
+            }
+            state = ControlState::Stopped;
+        }
+        if let Some(e) = self.escape.filter(|_| state != ControlState::Stopped) {
+            state = e;
+        }
+        // Never stuck: a hold that does not clear.
+        let d_goal = max_joint_change(obs.q, &self.goal);
+        if d_goal < self.best.0 - 0.01 {
+            self.best = (d_goal, now);
+        }
+        if st.unstick
+            && state != ControlState::Waiting
+            && now - self.best.1 > st.stuck_s
+            && self.prep == Prep::Ready
+        {
+            let t1 = Instant::now();
+            self.best = (d_goal, now);
+            self.wide_until = now + 2.0;
+            let belief = self.belief(now);
+            self.search = None;
+            if let Some(p) = self.room_node(&mut probe, &belief, obs.q, now) {
+                self.plan = Some(p);
+                self.at = 0;
+                self.escape = Some(ControlState::BackingOff);
+                self.stats.evasions += 1;
+                self.next_search = now + 0.2;
+            } else {
+                self.plan = None;
+                self.escape = None;
+                self.next_search = now;
+            }
+            self.stats.waits += 1;
+            self.stats.plan_ns += t1.elapsed().as_nanos() as u64;
+        }
+        self.state = state;
         self.telemetry = Telemetry {
-            sensed_distance_m: min_d,
-            safety_m: g.safety_m,
-            speed_scale: g.scale,
+            sensed_distance_m: sensed,
+            safety_m: 0.0,
+            speed_scale: if stopped { 0.0 } else { scale },
             stopped,
-            evading: self.evading,
+            evading: matches!(state, ControlState::Evading | ControlState::BackingOff),
+            state: Some(state),
         };
         setpoint
     }
@@ -840,15 +735,11 @@ impl Controller for SeraController<'_> {
     }
 
     fn path(&self) -> Vec<u32> {
-        self.path.clone()
+        self.plan.as_ref().map(TimedPlan::nodes).unwrap_or_default()
     }
 
     fn obstacles(&self) -> Vec<[f64; 3]> {
-        self.perception
-            .memory()
-            .iter()
-            .map(|o| [o.p.x, o.p.y, o.p.z])
-            .collect()
+        self.perception.points_xyz()
     }
 
     fn telemetry(&self) -> Telemetry {

@@ -48,6 +48,95 @@ pub struct SeraSettings {
     pub evade: bool,
     /// Joint-space radius searched for an evasive node (rad).
     pub evade_radius_rad: f64,
+    /// The space-time controller's settings (method `sera` and the oracle).
+    pub spacetime: Spacetime,
+}
+
+/// The knobs of SERA's space-time controller ([`crate::SeraController`]); `Default` = what
+/// sera runs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Spacetime {
+    /// Clearance a plan keeps from what arm_1 may occupy (m), beyond which the governor
+    /// seldom has to slow the arm.
+    pub plan_margin_m: f64,
+    /// Work a control cycle may spend on searches and checks (clearance queries and swept
+    /// states; about 3 µs each on the box scene), so that a cycle stays under 1 ms.
+    pub cycle_work: usize,
+    /// A fresh search from where the arm is this often (s): the plan improves as arm_1's
+    /// motion becomes known.
+    pub improve_every_s: f64,
+    /// Behind its plan's schedule by more than this (s), the arm plans anew (the plan's
+    /// timing is what its checks assumed).
+    pub lag_s: f64,
+    /// No progress toward the goal for this long (s) outside a planned wait is a hold that
+    /// does not clear: the arm backs off to room and plans from there.
+    pub stuck_s: f64,
+    /// How far ahead arm_1's line is continued (s).
+    pub horizon_s: f64,
+    /// How fast the prediction's uncertainty grows while arm_1 moves (m/s).
+    pub growth_m_s: f64,
+    /// The most it grows to (m).
+    pub growth_max_m: f64,
+    /// Roadmap nodes nearest the goal tried for a straight motion into it.
+    pub goal_entries: usize,
+    /// Predict arm_1's motion (off: it is taken to stay where it was last seen).
+    pub prediction: bool,
+    /// Try the straight motion to the goal from where the arm is (every tenth cycle).
+    pub shortcut: bool,
+    /// Break holds that do not clear (off: the arm waits for the way to clear).
+    pub unstick: bool,
+}
+
+impl Default for Spacetime {
+    fn default() -> Self {
+        Self {
+            plan_margin_m: 0.04,
+            cycle_work: 300,
+            improve_every_s: 0.25,
+            lag_s: 0.05,
+            stuck_s: 1.0,
+            horizon_s: 0.6,
+            growth_m_s: 0.05,
+            growth_max_m: 0.05,
+            goal_entries: 16,
+            prediction: true,
+            shortcut: true,
+            unstick: true,
+        }
+    }
+}
+
+impl Spacetime {
+    /// Checks every number: finite, in range.
+    ///
+    /// # Errors
+    /// The first field out of range, its value and the range, as text.
+    pub fn validate(&self) -> Result<(), String> {
+        let ranges = [
+            ("spacetime.plan_margin_m", self.plan_margin_m, 1.0),
+            ("spacetime.improve_every_s", self.improve_every_s, 3600.0),
+            ("spacetime.lag_s", self.lag_s, 3600.0),
+            ("spacetime.stuck_s", self.stuck_s, 3600.0),
+            ("spacetime.horizon_s", self.horizon_s, 3600.0),
+            ("spacetime.growth_m_s", self.growth_m_s, 100.0),
+            ("spacetime.growth_max_m", self.growth_max_m, 10.0),
+        ];
+        for (field, v, max) in ranges {
+            if !(v.is_finite() && (0.0..=max).contains(&v)) {
+                return Err(format!("{field} = {v}: must be in [0, {max}]"));
+            }
+        }
+        for (field, v) in [
+            ("spacetime.cycle_work", self.cycle_work),
+            ("spacetime.goal_entries", self.goal_entries),
+        ] {
+            if v == 0 || v > 1_000_000 {
+                return Err(format!("{field} = {v}: must be in [1, 1000000]"));
+            }
+        }
+        Ok(())
+    }
 }
 
 /// sera's changes to the paper's roadmap controller, one flag each so that each can be
@@ -118,6 +207,7 @@ impl Default for SeraSettings {
             wait_factor: 0.5,
             evade: true,
             evade_radius_rad: 0.8,
+            spacetime: Spacetime::default(),
         }
     }
 }
@@ -126,7 +216,7 @@ impl SeraSettings {
     /// The names of sera's changes to the paper's controller, in order (for `--without`
     /// and `--with`): the perception ones ([`Separation`]'s) and the roadmap controller's
     /// ([`Features`]).
-    pub const FLAGS: [&'static str; 7] = [
+    pub const FLAGS: [&'static str; 10] = [
         "memory",
         "straight",
         "directional",
@@ -134,6 +224,9 @@ impl SeraSettings {
         "anytime",
         "wait",
         "unseen",
+        "prediction",
+        "shortcut",
+        "unstick",
     ];
 
     /// The paper's controller (method `sera-paper`): no flag, in perception or controller.
@@ -141,6 +234,12 @@ impl SeraSettings {
         Self {
             separation: Separation::paper(),
             features: Features::NONE,
+            spacetime: Spacetime {
+                prediction: false,
+                shortcut: false,
+                unstick: false,
+                ..Spacetime::default()
+            },
             ..Self::default()
         }
     }
@@ -153,6 +252,7 @@ impl SeraSettings {
     /// The first field out of range, its value and the range, as text.
     pub fn validate(&self) -> Result<(), String> {
         self.separation.validate()?;
+        self.spacetime.validate()?;
         let not_negative = [
             ("prefer_m", self.prefer_m, 1.0),
             ("prefer_penalty_rad", self.prefer_penalty_rad, 1e3),
@@ -184,7 +284,11 @@ impl SeraSettings {
 
     /// The flag called `name` (one of [`Self::FLAGS`]), if one is.
     pub fn flag(&mut self, name: &str) -> Option<&mut bool> {
-        let (sep, f) = (&mut self.separation, &mut self.features);
+        let (sep, f, st) = (
+            &mut self.separation,
+            &mut self.features,
+            &mut self.spacetime,
+        );
         Some(match name {
             "memory" => &mut sep.memory,
             "straight" => &mut f.straight,
@@ -193,6 +297,9 @@ impl SeraSettings {
             "anytime" => &mut f.anytime,
             "wait" => &mut f.wait,
             "unseen" => &mut sep.unseen,
+            "prediction" => &mut st.prediction,
+            "shortcut" => &mut st.shortcut,
+            "unstick" => &mut st.unstick,
             _ => return None,
         })
     }
@@ -237,6 +344,7 @@ struct SettingsFile {
     evade: bool,
     evade_radius_rad: f64,
     evade_min_speed_m_s: f64,
+    spacetime: Spacetime,
 }
 
 /// Every flag, as one `features` table.
@@ -297,6 +405,7 @@ impl From<SeraSettings> for SettingsFile {
             evade: s.evade,
             evade_radius_rad: s.evade_radius_rad,
             evade_min_speed_m_s: p.evade_min_speed_m_s,
+            spacetime: s.spacetime,
         }
     }
 }
@@ -336,6 +445,7 @@ impl From<SettingsFile> for SeraSettings {
             wait_factor: f.wait_factor,
             evade: f.evade,
             evade_radius_rad: f.evade_radius_rad,
+            spacetime: f.spacetime,
         }
     }
 }

@@ -13,8 +13,9 @@ use serde::{Deserialize, Serialize};
 
 pub use crate::arm1::move_toward;
 use crate::arm1::{Arm1Motion, JOINT_SPEED};
-use crate::control::{Controller, ControllerStats, Observation, Telemetry};
+use crate::control::{ControlState, Controller, ControllerStats, Observation, Telemetry};
 use crate::scenario::Scenario;
+use crate::track::{JointState, JointStateChannel};
 
 /// How an episode ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -125,6 +126,10 @@ pub struct EpisodeResult {
     pub paths: Vec<(f64, Vec<u32>)>,
     /// How long the controller's control cycles took (wall clock).
     pub cycles: CycleTimes,
+    /// The controller's state machine: every transition, with its time (the first entry is
+    /// the state of the first step; empty for controllers without one).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub states: Vec<(f64, ControlState)>,
 }
 
 /// Wall-clock durations of a controller's control cycles ([`Controller::step`]: perception,
@@ -209,6 +214,9 @@ pub fn run_episode(
     let window = (FAULT_WINDOW_S / dt).round().max(1.0) as usize;
     let mut rates: std::collections::VecDeque<f64> = std::collections::VecDeque::new();
     let mut heard_at = vec![f64::NEG_INFINITY; scene.arms[OTHER].robot.links.len()];
+    let mut channel = JointStateChannel::new(controller.perception());
+    let mut joint_states: Vec<JointState> = Vec::new();
+    let mut states: Vec<(f64, ControlState)> = Vec::new();
     let (outcome, contact) = loop {
         // arm_1: toward its goal at the speed limit; behaviours pick the next goal.
         let q1_before = q1.clone();
@@ -228,17 +236,24 @@ pub fn run_episode(
             }
         }
         let (goal_xyz, goal_q) = &scenario.arm2_targets[target];
+        joint_states.clear();
+        channel.step(t, &q1, &mut joint_states);
         let obs = Observation {
             t,
             q: &q2,
             target: goal_q,
             target_index: target,
             readings: &readings,
-            other_q: controller.oracle().then_some(q1.as_slice()),
+            joint_states: &joint_states,
         };
         let t0 = std::time::Instant::now();
         let setpoint = controller.step(&obs);
         cycle_ns.push(t0.elapsed().as_nanos() as u64);
+        if let Some(st) = controller.telemetry().state {
+            if states.last().is_none_or(|(_, s)| *s != st) {
+                states.push((t, st));
+            }
+        }
         let path = controller.path();
         if paths.last().is_none_or(|(_, p)| *p != path) {
             paths.push((t, path));
@@ -363,6 +378,7 @@ pub fn run_episode(
         contact,
         paths,
         cycles: CycleTimes::of(&mut cycle_ns),
+        states,
     }
 }
 

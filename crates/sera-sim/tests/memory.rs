@@ -38,7 +38,7 @@ impl Rig {
             target: &self.q,
             target_index: 0,
             readings,
-            other_q: None,
+            joint_states: &[],
         };
         self.p.sense(&obs, &self.s);
     }

@@ -82,7 +82,7 @@ fn sensed_points_lie_on_arm_1_within_their_uncertainty() {
                 target: &q2,
                 target_index: 0,
                 readings: &readings,
-                other_q: None,
+                joint_states: &[],
             },
             &s,
         );

@@ -237,7 +237,7 @@ pub fn demonstration(
             target: &goal,
             target_index: 0,
             readings: &readings,
-            other_q: None,
+            joint_states: &[],
         };
         perception.sense(&obs, &settings);
     }

@@ -1,0 +1,1055 @@
+//! The space-time layer of SERA's controller: where arm_1 will be, and *when* arm_2 may go.
+//!
+//! - [`Belief`]: what arm_2 believes arm_1 may occupy at a time — arm_1's own geometry
+//!   along the line its joint states say it is on ([`ArmTrack`], for the `joint-states`
+//!   perception and the oracle), or sensed points whose radii grow at their approach
+//!   speeds (the sensors). Both answer one question: the distance from arm_2 at `q` to what
+//!   arm_1 may occupy at `t`, the prediction's uncertainty at `t` taken off
+//!   ([`Probe::clearance`]).
+//! - [`Probe::timed_free`]: a straight motion of arm_2 at a known time keeps a margin from
+//!   that, checked by conservative advancement *in time* (the omniscient planner's check,
+//!   driven by the prediction instead of the told motion): at a time `τ` the clearance is
+//!   `c`, and neither arm_2's links nor what arm_1 may occupy move faster than the bound
+//!   `B`, so nothing comes within the margin before `τ + (c − margin) / B`.
+//! - [`Search`]: an anytime A\* on the roadmap in space and time. A state is a node reached
+//!   at a time; moving along an edge takes its max-norm time at full speed; waiting is a
+//!   move (when the way ahead is predicted to clear, the search finds the departure
+//!   [`WAITS_S`] later that makes it free), so waiting, going round and backing off are
+//!   compared by one figure, the arrival time. Its heuristic is the roadmap's exact static
+//!   time to the goal (a Dijkstra per target), so an unblocked search expands about the
+//!   path's own nodes.
+//! - [`govern_track`]: the speed a known arm_1 allows (ISO/TS 15066 speed and separation
+//!   monitoring with directed speeds): arm_2's braking motion — on for the reaction time,
+//!   then braking to rest — must keep the margin from arm_1 both if arm_1 goes on as it
+//!   goes and if it stops at any moment arm_2 cannot yet have seen.
+
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+
+use nalgebra::{Point3, Vector3};
+use sera_graph::roadmap::max_joint_change;
+use sera_graph::Roadmap;
+use sera_scene::{Owner, PairMask, QueryContext, Scene, SweptSettings};
+
+use crate::track::ArmTrack;
+
+/// Clearance within this of the margin counts as breaking it (m), so that conservative
+/// advancement never crawls toward the margin.
+pub const TOLERANCE_M: f64 = 1e-4;
+
+/// The departures a blocked move may wait for, after the earliest (s).
+pub const WAITS_S: [f64; 7] = [0.05, 0.1, 0.2, 0.4, 0.8, 1.6, 3.2];
+
+/// A sensed point of arm_1 as the space-time layer sees it: its radius at time `t` is
+/// `r0 + v_h · clamp(t − seen, 0, grow_s)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PointObs {
+    /// Where (world).
+    pub p: Point3<f64>,
+    /// Radius when seen (m): what the point stands for beyond the margin.
+    pub r0: f64,
+    /// Approach speed (m/s).
+    pub v_h: f64,
+    /// When seen (s).
+    pub seen: f64,
+}
+
+/// What arm_2 believes arm_1 may occupy, now and ahead (a snapshot: searches keep the one
+/// they started with, so that their checks agree with each other).
+#[derive(Debug, Clone)]
+pub enum Belief {
+    /// Nothing known (free space).
+    Nothing,
+    /// arm_1 known by its joints, predicted at `now`.
+    Arm {
+        /// The track.
+        track: ArmTrack,
+        /// When the prediction is made (s).
+        now: f64,
+    },
+    /// Sensed points.
+    Points {
+        /// The points.
+        points: Vec<PointObs>,
+        /// How long a point's radius keeps growing after it was seen (s).
+        grow_s: f64,
+    },
+}
+
+impl Belief {
+    /// How fast what arm_1 may occupy can close in on a point that stands (m/s).
+    pub fn approach_m_s(&self) -> f64 {
+        match self {
+            Belief::Nothing => 0.0,
+            Belief::Arm { track, .. } => track.approach_m_s(),
+            Belief::Points { points, .. } => points.iter().map(|p| p.v_h).fold(0.0, f64::max),
+        }
+    }
+
+    /// Does anything move (is a check's answer time-dependent)?
+    pub fn moving(&self) -> bool {
+        self.approach_m_s() > 0.0
+    }
+
+    /// From when on nothing it says changes any more (s): past it, a configuration's
+    /// clearance is one number.
+    pub fn static_from(&self) -> f64 {
+        match self {
+            Belief::Nothing => f64::NEG_INFINITY,
+            Belief::Arm { track, now } => track.static_from(*now),
+            Belief::Points { points, grow_s } => points
+                .iter()
+                .filter(|p| p.v_h > 0.0)
+                .map(|p| p.seen + grow_s)
+                .fold(f64::NEG_INFINITY, f64::max),
+        }
+    }
+
+    /// Is there anything at all?
+    pub fn is_empty(&self) -> bool {
+        match self {
+            Belief::Nothing => true,
+            Belief::Arm { track, .. } => !track.known(),
+            Belief::Points { points, .. } => points.is_empty(),
+        }
+    }
+}
+
+/// One straight motion of a timed plan's end: arm_2 at `q` from `arrive` to `depart`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Waypoint {
+    /// Configuration.
+    pub q: Vec<f64>,
+    /// When the arm arrives there (s).
+    pub arrive: f64,
+    /// When it leaves (s; `arrive` when it does not wait).
+    pub depart: f64,
+    /// The roadmap node, when it is one.
+    pub node: Option<u32>,
+}
+
+/// arm_2's timed plan: straight motions at full speed between waypoints, waiting at them
+/// between `arrive` and `depart`. The first waypoint is where the plan starts.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct TimedPlan {
+    /// The waypoints, in order.
+    pub wps: Vec<Waypoint>,
+}
+
+impl TimedPlan {
+    /// When the plan arrives at its last waypoint (s).
+    pub fn arrival(&self) -> f64 {
+        self.wps.last().map_or(f64::INFINITY, |w| w.arrive)
+    }
+
+    /// The roadmap nodes it passes.
+    pub fn nodes(&self) -> Vec<u32> {
+        self.wps.iter().filter_map(|w| w.node).collect()
+    }
+
+    /// Total time spent waiting (s).
+    pub fn waiting_s(&self) -> f64 {
+        self.wps.iter().map(|w| w.depart - w.arrive).sum()
+    }
+}
+
+/// The largest point speed of an arm (per-link, per-joint lever bounds) moving by `dq` in
+/// `dt` (m/s).
+pub fn point_speed(levers: &[Vec<f64>], dq: &[f64], dt: f64) -> f64 {
+    if dt <= 0.0 {
+        return if dq.iter().all(|x| *x == 0.0) {
+            0.0
+        } else {
+            f64::INFINITY
+        };
+    }
+    levers
+        .iter()
+        .map(|row| row.iter().zip(dq).map(|(r, d)| r * d.abs()).sum::<f64>())
+        .fold(0.0, f64::max)
+        / dt
+}
+
+/// Queries of the space-time layer: the whole scene (arm_1 predicted beside arm_2) and
+/// arm_2 alone with the statics (sensed points, the static checks), with their buffers and
+/// a count of the work done (each clearance query or swept state counts one), which bounds
+/// a control cycle.
+#[derive(Debug)]
+pub struct Probe<'s> {
+    /// The whole scene.
+    pub full: QueryContext<'s>,
+    /// arm_2 alone with the statics.
+    pub solo: QueryContext<'s>,
+    /// arm_1's index in the whole scene.
+    other: usize,
+    /// arm_2's bodies in `solo` (index, half extents of a cuboid).
+    bodies: Vec<(usize, Option<Vector3<f64>>)>,
+    /// arm_2's lever bounds.
+    levers: Vec<Vec<f64>>,
+    q1: Vec<f64>,
+    q: Vec<f64>,
+    /// Clearance queries and swept states so far.
+    pub work: usize,
+}
+
+impl<'s> Probe<'s> {
+    /// Queries of arm `arm` of `full`, whose alone-with-statics scene is `solo`.
+    pub fn new(full: &'s Scene, solo: &'s Scene, arm: usize) -> Self {
+        let bodies = solo
+            .bodies
+            .iter()
+            .enumerate()
+            .filter_map(|(i, b)| match b.owner {
+                Owner::Arm { .. } => Some((i, b.cuboid.map(|c| c.half_extents))),
+                Owner::Static { .. } => None,
+            })
+            .collect();
+        Self {
+            full: QueryContext::new(full),
+            solo: QueryContext::new(solo),
+            other: usize::from(arm == 0),
+            bodies,
+            levers: full.arms[arm].displacement_bounds.clone(),
+            q1: Vec::new(),
+            q: Vec::new(),
+            work: 0,
+        }
+    }
+
+    /// arm_2's largest point speed moving by `dq` in `dt` (m/s).
+    pub fn arm_speed(&self, dq: &[f64], dt: f64) -> f64 {
+        point_speed(&self.levers, dq, dt)
+    }
+
+    /// arm_2's largest point speed per rad/s of its fastest joint along `dir`.
+    pub fn lever(&self, dir: &[f64]) -> f64 {
+        let m = dir.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+        if m <= 0.0 {
+            0.0
+        } else {
+            point_speed(&self.levers, dir, m)
+        }
+    }
+
+    /// Distance from arm_2's links (at `solo`'s configuration) to `p`: exact for cuboids
+    /// and any other shape (parry's point query).
+    fn point_distance(&self, p: &Point3<f64>) -> f64 {
+        self.bodies
+            .iter()
+            .map(|(i, h)| match h {
+                Some(h) => {
+                    let local = self.solo.body_pose(*i).inverse_transform_point(p);
+                    (local.coords.abs() - h).map(|x| x.max(0.0)).norm()
+                }
+                None => self.solo.body_point_distance(*i, p),
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// The distance from arm_2 at `q2` to what `belief` says arm_1 may occupy at `t`, its
+    /// uncertainty at `t` taken off (m; infinite when nothing is known).
+    pub fn clearance(&mut self, belief: &Belief, q2: &[f64], t: f64) -> f64 {
+        self.work += 1;
+        match belief {
+            Belief::Nothing => f64::INFINITY,
+            Belief::Arm { track, now } => {
+                let mut q1 = std::mem::take(&mut self.q1);
+                if !track.predict(*now, t, &mut q1) {
+                    self.q1 = q1;
+                    return f64::INFINITY;
+                }
+                let c = {
+                    let qs: [&[f64]; 2] = if self.other == 0 {
+                        [&q1, q2]
+                    } else {
+                        [q2, &q1]
+                    };
+                    self.full.clearance_with(&qs, PairMask::ARM_ARM).distance_m
+                };
+                self.q1 = q1;
+                c - track.growth(*now, t)
+            }
+            Belief::Points { points, grow_s } => {
+                if points.is_empty() {
+                    return f64::INFINITY;
+                }
+                self.solo.set_configuration(&[q2]);
+                points
+                    .iter()
+                    .map(|o| {
+                        self.point_distance(&o.p)
+                            - o.r0
+                            - o.v_h * (t - o.seen).clamp(0.0, *grow_s)
+                    })
+                    .fold(f64::INFINITY, f64::min)
+            }
+        }
+    }
+
+    /// Does arm_2 moving straight from `a` (at `t0`) to `b` (at `t1`) at constant speed keep
+    /// `margin` from what arm_1 may occupy at every instant? (`a == b`: standing there.)
+    pub fn timed_free(
+        &mut self,
+        belief: &Belief,
+        a: &[f64],
+        b: &[f64],
+        t0: f64,
+        t1: f64,
+        margin: f64,
+    ) -> bool {
+        match belief {
+            Belief::Nothing => true,
+            Belief::Arm { track, now } => self.track_free(track, *now, a, b, t0, t1, margin),
+            Belief::Points { .. } => self.advance_free(belief, a, b, t0, t1, margin),
+        }
+    }
+
+    /// [`Self::timed_free`] against a known arm_1: its predicted motion is piecewise
+    /// straight in joint space (pieces end where a joint reaches its limit and where the
+    /// prediction stops), so each piece beside arm_2's is one two-arm swept check (the
+    /// scene's conservative advancement with per-pair speed bounds), its margin grown by
+    /// the prediction's uncertainty at the piece's end.
+    #[allow(clippy::too_many_arguments)]
+    fn track_free(
+        &mut self,
+        track: &ArmTrack,
+        now: f64,
+        a: &[f64],
+        b: &[f64],
+        t0: f64,
+        t1: f64,
+        margin: f64,
+    ) -> bool {
+        if !track.known() {
+            return true;
+        }
+        let dur = (t1 - t0).max(0.0);
+        // Breakpoints: joints reaching their limits, the end of the prediction, and no piece
+        // longer than 0.25 s (the uncertainty grows along it).
+        let mut cuts = vec![t0, t1];
+        cuts.extend(track.breaks(now, t0, t1));
+        if track.moving() {
+            let mut t = t0 + 0.25;
+            while t < t1 {
+                cuts.push(t);
+                t += 0.25;
+            }
+        }
+        cuts.sort_by(f64::total_cmp);
+        cuts.dedup_by(|x, y| (*x - *y).abs() < 1e-9);
+        let (mut q1a, mut q1b) = (Vec::new(), Vec::new());
+        let lerp = |t: f64| -> Vec<f64> {
+            let s = if dur > 0.0 { ((t - t0) / dur).clamp(0.0, 1.0) } else { 1.0 };
+            a.iter().zip(b).map(|(x, y)| x + s * (y - x)).collect()
+        };
+        if cuts.len() == 1 || !track.moving() && a == b {
+            // One state: nothing moves.
+            return self.clearance(&Belief::Arm { track: track.clone(), now }, a, t0)
+                >= margin + TOLERANCE_M;
+        }
+        for w in cuts.windows(2) {
+            let (ta, tb) = (w[0], w[1]);
+            track.predict(now, ta, &mut q1a);
+            track.predict(now, tb, &mut q1b);
+            let (q2a, q2b) = (lerp(ta), lerp(tb));
+            let m = margin + track.growth(now, tb);
+            let (qa, qb): ([&[f64]; 2], [&[f64]; 2]) = if self.other == 0 {
+                ([&q1a, &q2a], [&q1b, &q2b])
+            } else {
+                ([&q2a, &q1a], [&q2b, &q1b])
+            };
+            let r = self.full.swept_check(
+                &qa,
+                &qb,
+                PairMask::ARM_ARM,
+                &SweptSettings {
+                    margin_m: m,
+                    ..SweptSettings::default()
+                },
+            );
+            match r {
+                sera_scene::SweptOutcome::Free { states_checked } => self.work += states_checked,
+                sera_scene::SweptOutcome::Collision { states_checked, .. } => {
+                    self.work += states_checked;
+                    return false;
+                }
+            }
+        }
+        true
+    }
+
+    /// [`Self::timed_free`] by conservative advancement in time on [`Self::clearance`] with
+    /// one bound for the whole motion (the sensed points' way).
+    fn advance_free(
+        &mut self,
+        belief: &Belief,
+        a: &[f64],
+        b: &[f64],
+        t0: f64,
+        t1: f64,
+        margin: f64,
+    ) -> bool {
+        if belief.is_empty() {
+            return true;
+        }
+        let dur = (t1 - t0).max(0.0);
+        let dq: Vec<f64> = b.iter().zip(a).map(|(x, y)| x - y).collect();
+        let bound = belief.approach_m_s()
+            + if dur > 0.0 {
+                self.arm_speed(&dq, dur)
+            } else {
+                0.0
+            };
+        let mut q = std::mem::take(&mut self.q);
+        let mut tau = t0;
+        let mut ok = false;
+        for _ in 0..4000 {
+            let s = if dur > 0.0 { (tau - t0) / dur } else { 1.0 };
+            q.clear();
+            q.extend(a.iter().zip(&dq).map(|(x, d)| x + s * d));
+            let c = self.clearance(belief, &q, tau);
+            if c < margin + TOLERANCE_M {
+                break;
+            }
+            if tau >= t1 || bound <= 0.0 {
+                ok = true;
+                break;
+            }
+            tau = (tau + (c - margin) / bound).min(t1);
+        }
+        self.q = q;
+        ok
+    }
+
+    /// The straight motion `a → b` free of the table and arm_2 itself (swept check).
+    pub fn static_free(&mut self, a: &[f64], b: &[f64]) -> bool {
+        match self
+            .solo
+            .swept_check(&[a], &[b], PairMask::ALL, &SweptSettings::default())
+        {
+            sera_scene::SweptOutcome::Free { states_checked } => {
+                self.work += states_checked;
+                true
+            }
+            sera_scene::SweptOutcome::Collision { states_checked, .. } => {
+                self.work += states_checked;
+                false
+            }
+        }
+    }
+}
+
+/// The roadmap as the space-time search reads it: adjacency rows and, per target, the
+/// nodes that reach the goal straight and the static time to the goal from every node.
+#[derive(Debug, Clone)]
+pub struct Graph {
+    offsets: Vec<u32>,
+    targets: Vec<u32>,
+}
+
+impl Graph {
+    /// The adjacency of `roadmap`.
+    pub fn new(roadmap: &Roadmap) -> Self {
+        let n = roadmap.nodes.len();
+        let mut degree = vec![0u32; n + 1];
+        for &(a, b, _) in &roadmap.edges {
+            degree[a as usize + 1] += 1;
+            degree[b as usize + 1] += 1;
+        }
+        for i in 0..n {
+            degree[i + 1] += degree[i];
+        }
+        let mut fill = degree.clone();
+        let mut targets = vec![0u32; roadmap.edges.len() * 2];
+        for &(a, b, _) in &roadmap.edges {
+            for (x, y) in [(a, b), (b, a)] {
+                targets[fill[x as usize] as usize] = y;
+                fill[x as usize] += 1;
+            }
+        }
+        Self {
+            offsets: degree,
+            targets,
+        }
+    }
+
+    /// The neighbours of node `i`.
+    pub fn neighbours(&self, i: u32) -> &[u32] {
+        let (a, b) = (
+            self.offsets[i as usize] as usize,
+            self.offsets[i as usize + 1] as usize,
+        );
+        &self.targets[a..b]
+    }
+
+    /// The `k` nodes nearest `q` (max-norm), nearest first.
+    pub fn nearest(roadmap: &Roadmap, q: &[f64], k: usize) -> Vec<(f64, u32)> {
+        let mut d: Vec<(f64, u32)> = roadmap
+            .nodes
+            .iter()
+            .enumerate()
+            .map(|(i, n)| (max_joint_change(&n.q, q), i as u32))
+            .collect();
+        let k = k.min(d.len());
+        if k == 0 {
+            return Vec::new();
+        }
+        d.select_nth_unstable_by(k - 1, |a, b| a.0.total_cmp(&b.0));
+        d.truncate(k);
+        d.sort_by(|a, b| a.0.total_cmp(&b.0));
+        d
+    }
+
+    /// The static time to the goal from every node (s at `speed`): a Dijkstra from the
+    /// goal's entries `(node, time of its straight motion to the goal)` over edges timed by
+    /// their largest joint change. Infinite where the goal cannot be reached.
+    pub fn time_field(&self, roadmap: &Roadmap, entries: &[(u32, f64)], speed: f64) -> Vec<f64> {
+        let n = roadmap.nodes.len();
+        let mut field = vec![f64::INFINITY; n];
+        let mut heap = BinaryHeap::new();
+        for &(i, t) in entries {
+            if t < field[i as usize] {
+                field[i as usize] = t;
+                heap.push(Reverse((t.to_bits(), i)));
+            }
+        }
+        while let Some(Reverse((k, i))) = heap.pop() {
+            let g = f64::from_bits(k);
+            if g > field[i as usize] {
+                continue;
+            }
+            for &j in self.neighbours(i) {
+                let w = max_joint_change(&roadmap.nodes[i as usize].q, &roadmap.nodes[j as usize].q)
+                    / speed;
+                let gj = g + w;
+                if gj < field[j as usize] {
+                    field[j as usize] = gj;
+                    heap.push(Reverse((gj.to_bits(), j)));
+                }
+            }
+        }
+        field
+    }
+}
+
+/// What one bounded run of a [`Search`] came to.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Found {
+    /// A timed plan to the goal.
+    Plan(TimedPlan),
+    /// No way found (the open set ran empty, or the search's cap was reached).
+    NoWay,
+    /// The cycle's budget ran out: resume to go on.
+    Paused,
+}
+
+/// A settled search record: a node reached at `arrive`, left from its parent at
+/// `depart_parent`.
+#[derive(Debug, Clone, Copy)]
+struct Rec {
+    node: u32,
+    arrive: f64,
+    depart_parent: f64,
+    parent: u32,
+}
+
+/// A motion not checked yet (lazy A\*: a motion is checked only when it is the best in the
+/// queue): from settled record `parent`, leaving at `depart` for `node`; standing at the
+/// parent is known free until `stood`; `waits` later departures were tried before.
+#[derive(Debug, Clone, Copy)]
+struct Pending {
+    node: u32,
+    parent: u32,
+    depart: f64,
+    stood: f64,
+    waits: u8,
+}
+
+/// Everything a [`Search`] reads besides its own state.
+#[derive(Debug, Clone, Copy)]
+pub struct SearchInputs<'a> {
+    /// The roadmap.
+    pub roadmap: &'a Roadmap,
+    /// Its adjacency.
+    pub graph: &'a Graph,
+    /// Static time to the goal per node (s).
+    pub field: &'a [f64],
+    /// The nodes that reach the goal straight, with that motion's time (s).
+    pub goal_in: &'a [(u32, f64)],
+    /// arm_2's speed (rad/s of the fastest joint).
+    pub speed: f64,
+}
+
+/// An anytime space-time A\* from a configuration at a time to a goal (see the module
+/// docs), lazy: a motion is checked when it comes out of the queue, so each step of the
+/// search costs at most one timed check (and a static one for motions off the roadmap).
+/// Run it with [`Search::resume`] until it is no longer [`Found::Paused`].
+#[derive(Debug, Clone)]
+pub struct Search {
+    belief: Belief,
+    start: Vec<f64>,
+    t0: f64,
+    goal: Vec<f64>,
+    margin: f64,
+    /// The margin of motions that leave the start (never more than the clearance there, so
+    /// that an arm already too near can move away).
+    start_margin: f64,
+    recs: Vec<Rec>,
+    pending: Vec<Pending>,
+    open: BinaryHeap<Reverse<(u64, u32)>>,
+    /// Per node: the arrival of its settled record (infinite while it has none).
+    settled: Vec<f64>,
+    /// Motions taken out of the queue so far.
+    pub expansions: usize,
+    /// Nodes the start is joined to (nearest first).
+    attach: usize,
+    /// The most expansions before giving up.
+    pub max_expansions: usize,
+    /// Latest arrival searched for (s).
+    pub deadline: f64,
+    /// Weight of the heuristic (1: A\*).
+    pub weight: f64,
+    /// When the belief stops changing, and past it each node's clearance (NaN: not yet).
+    static_from: f64,
+    memo: Vec<f64>,
+}
+
+impl Search {
+    /// A search from `start` at `t0` to `goal` against `belief`, keeping `margin` (`clear`:
+    /// the clearance at the start now); `nodes`: the roadmap's size.
+    pub fn new(
+        belief: Belief,
+        start: &[f64],
+        t0: f64,
+        goal: &[f64],
+        margin: f64,
+        clear: f64,
+        nodes: usize,
+    ) -> Self {
+        let mut s = Self {
+            belief,
+            start: start.to_vec(),
+            t0,
+            goal: goal.to_vec(),
+            margin,
+            start_margin: margin.min(0.9 * clear),
+            recs: Vec::new(),
+            pending: Vec::new(),
+            open: BinaryHeap::new(),
+            settled: vec![f64::INFINITY; nodes + 2],
+            expansions: 0,
+            attach: 10,
+            max_expansions: 20_000,
+            deadline: t0 + 30.0,
+            weight: 2.0,
+            static_from: 0.0,
+            memo: vec![f64::NAN; nodes + 2],
+        };
+        s.static_from = s.belief.static_from();
+        s.recs.push(Rec {
+            node: nodes as u32,
+            arrive: t0,
+            depart_parent: t0,
+            parent: u32::MAX,
+        });
+        s.settled[nodes] = t0;
+        s
+    }
+
+    /// The belief it plans against.
+    pub fn belief(&self) -> &Belief {
+        &self.belief
+    }
+
+    /// When it starts (s).
+    pub fn t0(&self) -> f64 {
+        self.t0
+    }
+
+    fn q<'a>(&'a self, inp: &SearchInputs<'a>, id: u32) -> &'a [f64] {
+        let n = inp.roadmap.nodes.len() as u32;
+        if id == n {
+            &self.start
+        } else if id == n + 1 {
+            &self.goal
+        } else {
+            &inp.roadmap.nodes[id as usize].q
+        }
+    }
+
+    /// The clearance of node `id` at `t` (once per node past the belief's changes).
+    fn node_clear(&mut self, probe: &mut Probe, inp: &SearchInputs, id: u32, t: f64) -> f64 {
+        let known = t >= self.static_from;
+        if known && !self.memo[id as usize].is_nan() {
+            return self.memo[id as usize];
+        }
+        let q = self.q(inp, id).to_vec();
+        let c = probe.clearance(&self.belief, &q, t);
+        if known {
+            self.memo[id as usize] = c;
+        }
+        c
+    }
+
+    /// Does the motion from node `a` (leaving at `t0`) to node `b` (arriving at `t1`; the
+    /// same node: standing) keep `margin`? From the two ends' clearances first: what moves
+    /// at most `B` apart cannot close a gap of `(c_a − m) + (c_b − m) ≥ B·(t1 − t0)` in
+    /// between; the exact timed check only when that does not decide it.
+    #[allow(clippy::too_many_arguments)]
+    fn motion_free(
+        &mut self,
+        probe: &mut Probe,
+        inp: &SearchInputs,
+        a: u32,
+        b: u32,
+        t0: f64,
+        t1: f64,
+        margin: f64,
+    ) -> bool {
+        let ca = self.node_clear(probe, inp, a, t0);
+        if ca < margin + TOLERANCE_M {
+            return false;
+        }
+        let cb = self.node_clear(probe, inp, b, t1);
+        if cb < margin + TOLERANCE_M {
+            return false;
+        }
+        let (qa, qb) = (self.q(inp, a).to_vec(), self.q(inp, b).to_vec());
+        let dur = (t1 - t0).max(0.0);
+        let dq: Vec<f64> = qb.iter().zip(&qa).map(|(x, y)| x - y).collect();
+        let other = if t0 < self.static_from {
+            self.belief.approach_m_s()
+        } else {
+            0.0
+        };
+        let bound = other * dur + if dur > 0.0 { probe.arm_speed(&dq, dur) * dur } else { 0.0 };
+        if (ca - margin) + (cb - margin) >= bound + TOLERANCE_M {
+            return true;
+        }
+        probe.timed_free(&self.belief, &qa, &qb, t0, t1, margin)
+    }
+
+    fn h(&self, inp: &SearchInputs, id: u32) -> f64 {
+        let n = inp.roadmap.nodes.len() as u32;
+        if id == n + 1 {
+            0.0
+        } else if id == n {
+            max_joint_change(&self.start, &self.goal) / inp.speed
+        } else {
+            inp.field[id as usize]
+        }
+    }
+
+    fn push(&mut self, inp: &SearchInputs, p: Pending) {
+        let dur = max_joint_change(self.q(inp, self.recs[p.parent as usize].node), self.q(inp, p.node))
+            / inp.speed;
+        let arrive = p.depart + dur;
+        let h = self.h(inp, p.node);
+        if !h.is_finite() || arrive > self.deadline || arrive >= self.settled[p.node as usize] {
+            return;
+        }
+        let key = arrive + self.weight * h;
+        self.pending.push(p);
+        self.open
+            .push(Reverse((key.to_bits(), (self.pending.len() - 1) as u32)));
+    }
+
+    /// Queues every motion out of settled record `ri`.
+    fn expand(&mut self, inp: &SearchInputs, ri: u32) {
+        let n = inp.roadmap.nodes.len() as u32;
+        let (start_id, goal_id) = (n, n + 1);
+        let r = self.recs[ri as usize];
+        let mut next: Vec<u32> = if r.node == start_id {
+            let mut v: Vec<u32> = Graph::nearest(inp.roadmap, &self.start, self.attach)
+                .into_iter()
+                .map(|(_, i)| i)
+                .collect();
+            v.push(goal_id);
+            v
+        } else {
+            inp.graph.neighbours(r.node).to_vec()
+        };
+        if r.node != start_id && inp.goal_in.iter().any(|&(i, _)| i == r.node) {
+            next.push(goal_id);
+        }
+        for v in next {
+            self.push(
+                inp,
+                Pending {
+                    node: v,
+                    parent: ri,
+                    depart: r.arrive,
+                    stood: r.arrive,
+                    waits: 0,
+                },
+            );
+        }
+    }
+
+    /// Goes on until a plan is found, none can be, or `budget` units of work (the probe's
+    /// count) are spent.
+    pub fn resume(&mut self, probe: &mut Probe, inp: &SearchInputs, budget: usize) -> Found {
+        let n = inp.roadmap.nodes.len() as u32;
+        let (start_id, goal_id) = (n, n + 1);
+        if self.recs.len() == 1 && self.open.is_empty() && self.expansions == 0 {
+            self.expand(inp, 0);
+        }
+        let until = probe.work.saturating_add(budget);
+        while let Some(Reverse((_, pi))) = self.open.pop() {
+            let p = self.pending[pi as usize];
+            let parent = self.recs[p.parent as usize];
+            let from = self.q(inp, parent.node).to_vec();
+            let to = self.q(inp, p.node).to_vec();
+            let dur = max_joint_change(&from, &to) / inp.speed;
+            let arrive = p.depart + dur;
+            if arrive >= self.settled[p.node as usize] {
+                continue;
+            }
+            self.expansions += 1;
+            if self.expansions > self.max_expansions {
+                return Found::NoWay;
+            }
+            let margin = if parent.node == start_id {
+                self.start_margin
+            } else {
+                self.margin
+            };
+            // Standing at the parent until the departure, then the motion; motions that
+            // leave the roadmap against the table and arm_2 itself too (roadmap edges were
+            // checked when it was built).
+            let stands = p.depart <= p.stood + 1e-12
+                || self.motion_free(probe, inp, parent.node, parent.node, p.stood, p.depart, margin);
+            if !stands {
+                continue; // no later departure from there either
+            }
+            let ok = self.motion_free(probe, inp, parent.node, p.node, p.depart, arrive, margin)
+                && (!(parent.node == start_id || p.node == goal_id)
+                    || probe.static_free(&from, &to));
+            if ok {
+                self.settled[p.node as usize] = arrive;
+                self.recs.push(Rec {
+                    node: p.node,
+                    arrive,
+                    depart_parent: p.depart,
+                    parent: p.parent,
+                });
+                let ri = (self.recs.len() - 1) as u32;
+                if p.node == goal_id {
+                    return Found::Plan(self.plan(inp, ri));
+                }
+                self.expand(inp, ri);
+            } else if self.belief.moving() && (p.waits as usize) < WAITS_S.len() {
+                // Waiting is a move: the same motion, later.
+                self.push(
+                    inp,
+                    Pending {
+                        depart: parent.arrive + WAITS_S[p.waits as usize],
+                        stood: p.depart,
+                        waits: p.waits + 1,
+                        ..p
+                    },
+                );
+            }
+            if probe.work >= until {
+                return Found::Paused;
+            }
+        }
+        Found::NoWay
+    }
+
+    fn plan(&self, inp: &SearchInputs, mut i: u32) -> TimedPlan {
+        let n = inp.roadmap.nodes.len() as u32;
+        let mut wps = Vec::new();
+        let mut depart = self.recs[i as usize].arrive;
+        loop {
+            let r = self.recs[i as usize];
+            wps.push(Waypoint {
+                q: self.q(inp, r.node).to_vec(),
+                arrive: r.arrive,
+                depart,
+                node: (r.node < n).then_some(r.node),
+            });
+            depart = r.depart_parent;
+            if r.parent == u32::MAX {
+                break;
+            }
+            i = r.parent;
+        }
+        wps.reverse();
+        TimedPlan { wps }
+    }
+}
+
+/// What the governor needs to know of arm_2 and its loop.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Limits {
+    /// Joint speed limit (rad/s).
+    pub speed: f64,
+    /// Joint acceleration limit, for the braking motion (rad/s²).
+    pub accel: f64,
+    /// Control step (s).
+    pub dt: f64,
+    /// Clearance every instant of the braking motion keeps (m).
+    pub margin: f64,
+    /// How old the newest news of arm_1 may be (s): the joint-states delay and period.
+    pub staleness: f64,
+}
+
+/// What [`govern_track`] decided.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrackGoverned {
+    /// The speed scale (0 = stopped).
+    pub scale: f64,
+    /// The clearance to arm_1 now (m).
+    pub clearance: f64,
+}
+
+/// arm_2 at `q` moving along `u` (fastest joint 1) at `omega`: on for the reaction time, then
+/// braking to rest. Its joints at `tau` after now, into `out`.
+fn braking_at(q: &[f64], u: &[f64], omega: f64, t_r: f64, accel: f64, tau: f64, out: &mut Vec<f64>) {
+    let theta = if tau <= t_r {
+        omega * tau
+    } else {
+        let x = (tau - t_r).min(omega / accel);
+        omega * t_r + omega * x - 0.5 * accel * x * x
+    };
+    out.clear();
+    out.extend(q.iter().zip(u).map(|(a, d)| a + d * theta));
+}
+
+/// Does the braking motion at `omega` keep the margin from arm_1 — if it goes on as it
+/// goes, and if it stops at any moment arm_2 cannot have seen yet? Returns the smallest
+/// clearance less margin found (negative: it does not).
+#[allow(clippy::too_many_arguments)]
+fn braking_room(
+    probe: &mut Probe,
+    track: &ArmTrack,
+    now: f64,
+    q: &[f64],
+    u: &[f64],
+    omega: f64,
+    lever: f64,
+    lim: &Limits,
+) -> f64 {
+    let t_r = lim.dt + lim.staleness;
+    let t_h = t_r + omega / lim.accel;
+    let b2 = lever * omega;
+    let stamp = track.stamp().unwrap_or(now);
+    // arm_1 stopping at any moment from its last message to the next control step: within
+    // half its travel of that stretch's middle.
+    let stop_span = (now + lim.dt - stamp).max(0.0);
+    let extra = 0.5 * track.point_speed() * stop_span;
+    let stop_at = 0.5 * (stamp + now + lim.dt);
+    let mut q1 = Vec::new();
+    let stopped = if track.predict(now, stop_at, &mut q1) {
+        track.standing(q1, stop_at)
+    } else {
+        track.clone()
+    };
+    let cases = [
+        (
+            Belief::Arm {
+                track: track.clone(),
+                now,
+            },
+            track.approach_m_s(),
+            0.0,
+        ),
+        (
+            Belief::Arm {
+                track: stopped,
+                now,
+            },
+            0.0,
+            extra,
+        ),
+    ];
+    let mut worst = f64::INFINITY;
+    let mut qs = Vec::new();
+    for (belief, b_other, extra) in &cases {
+        let margin = lim.margin + extra;
+        let bound = b_other + b2;
+        let mut tau = 0.0;
+        for _ in 0..400 {
+            braking_at(q, u, omega, t_r, lim.accel, tau, &mut qs);
+            let c = probe.clearance(belief, &qs, now + tau) - margin;
+            worst = worst.min(c);
+            if c < TOLERANCE_M {
+                return c;
+            }
+            if tau >= t_h || bound <= 0.0 {
+                break;
+            }
+            tau = (tau + c / bound).min(t_h);
+        }
+    }
+    worst
+}
+
+/// The speed scale arm_1, known by its track, allows a step from `q` toward `target`: full
+/// speed when the braking motion from it keeps the margin (both cases of
+/// [`braking_room`]), else the fastest of halved speeds that does, else 0 — unless even
+/// standing does not, when whatever keeps the most room goes (moving out of the way is
+/// never held).
+pub fn govern_track(
+    probe: &mut Probe,
+    track: &ArmTrack,
+    now: f64,
+    q: &[f64],
+    target: &[f64],
+    lim: &Limits,
+) -> TrackGoverned {
+    let belief = Belief::Arm {
+        track: track.clone(),
+        now,
+    };
+    let clearance = probe.clearance(&belief, q, now);
+    let dir: Vec<f64> = target.iter().zip(q).map(|(a, b)| a - b).collect();
+    let m = dir.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+    if m <= 1e-12 || !track.known() {
+        return TrackGoverned {
+            scale: 1.0,
+            clearance,
+        };
+    }
+    let u: Vec<f64> = dir.iter().map(|d| d / m).collect();
+    let lever = probe.lever(&u);
+    // Far enough that no braking motion can come near: no check.
+    let t_h = lim.dt + lim.staleness + lim.speed / lim.accel;
+    let reach = (lever * lim.speed + track.approach_m_s()) * t_h
+        + 0.5 * track.point_speed() * (lim.dt + lim.staleness);
+    if clearance - lim.margin > reach + 0.01 {
+        return TrackGoverned {
+            scale: 1.0,
+            clearance,
+        };
+    }
+    let room = |probe: &mut Probe, s: f64| braking_room(probe, track, now, q, &u, s * lim.speed, lever, lim);
+    let full = room(probe, 1.0);
+    if full >= TOLERANCE_M {
+        return TrackGoverned {
+            scale: 1.0,
+            clearance,
+        };
+    }
+    let rest = room(probe, 0.0);
+    if rest < TOLERANCE_M {
+        // Standing is no safer: whichever keeps more room.
+        return TrackGoverned {
+            scale: if full > rest { 1.0 } else { 0.0 },
+            clearance,
+        };
+    }
+    for s in [0.5, 0.25, 0.125] {
+        if room(probe, s) >= TOLERANCE_M {
+            return TrackGoverned {
+                scale: s,
+                clearance,
+            };
+        }
+    }
+    TrackGoverned {
+        scale: 0.0,
+        clearance,
+    }
+}
