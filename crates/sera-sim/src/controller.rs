@@ -43,21 +43,27 @@ use crate::control::{ControlState, Controller, ControllerStats, Observation, Tel
 use crate::perception::Perception;
 use crate::settings::SeraSettings;
 use crate::spacetime::{
-    govern_track, Belief, Found, Graph, Limits, PointObs, Probe, Search, SearchInputs,
+    govern_track, Belief, FieldJob, Found, Graph, Limits, PointObs, Probe, Search, SearchInputs,
     TimedPlan, Waypoint,
 };
 use crate::track::{ArmTrack, PerceptionKind};
 
-/// Where a new target's preparation stands (each step gets a control cycle of its own).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// Where a new target's preparation stands (spread over control cycles, within their
+/// work).
+#[derive(Debug, Clone)]
 enum Prep {
-    /// The roadmap nodes that reach the goal straight.
-    GoalEntries,
+    /// The roadmap nodes that reach the goal straight: the candidates, nearest first, and
+    /// how many are checked.
+    GoalEntries(Vec<(f64, u32)>, usize),
     /// The static time-to-goal field.
-    Field,
+    Field(FieldJob),
     /// Ready to search.
     Ready,
 }
+
+/// Nodes a field's Dijkstra settles per control cycle (about 0.2 ms on the shipped 6-D
+/// roadmap).
+const FIELD_POPS: usize = 1500;
 
 /// Why a search runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -102,6 +108,8 @@ pub struct SeraController<'a> {
     escape: Option<ControlState>,
     stats: ControllerStats,
     telemetry: Telemetry,
+    /// The belief the plan was last checked against, and when.
+    checked: Option<(Belief, f64)>,
     /// Progress: the best distance to the goal so far (rad) and when it was reached.
     best: (f64, f64),
     cycle: u64,
@@ -109,6 +117,13 @@ pub struct SeraController<'a> {
 
 /// The plan the arm follows reaches its last waypoint within this (rad).
 const AT_RAD: f64 = 1e-9;
+
+/// A plan checked against a belief that still agrees with what is believed now is checked
+/// again after this long anyway (s): its motions come nearer in time.
+const RECHECK_S: f64 = 0.05;
+
+/// How far ahead a plan's motions are checked every cycle (s).
+const CHECK_WINDOW_S: f64 = 0.4;
 
 impl<'a> SeraController<'a> {
     /// A controller for arm_2 on `roadmap` with `sites` (its perception: the sensors; see
@@ -148,7 +163,7 @@ impl<'a> SeraController<'a> {
             settings,
             target_index: usize::MAX,
             goal: Vec::new(),
-            prep: Prep::GoalEntries,
+            prep: Prep::Ready,
             goal_in: Vec::new(),
             field: Vec::new(),
             plan: None,
@@ -161,6 +176,7 @@ impl<'a> SeraController<'a> {
             stats: ControllerStats::default(),
             telemetry: Telemetry::default(),
             best: (f64::INFINITY, 0.0),
+            checked: None,
             cycle: 0,
         })
     }
@@ -252,7 +268,10 @@ impl<'a> SeraController<'a> {
         self.target_index = obs.target_index;
         self.escape = None;
         self.goal = obs.target.to_vec();
-        self.prep = Prep::GoalEntries;
+        self.prep = Prep::GoalEntries(
+            Graph::nearest(self.roadmap, &self.goal, self.settings.spacetime.goal_entries),
+            0,
+        );
         self.goal_in.clear();
         self.field.clear();
         self.plan = None;
@@ -261,35 +280,67 @@ impl<'a> SeraController<'a> {
         self.best = (max_joint_change(obs.q, &self.goal), obs.t);
     }
 
-    /// One step of a target's preparation (one per cycle): the nodes that reach the goal
-    /// straight, then the static time-to-goal field.
+    /// A target's preparation, as far as this cycle's work goes: the nodes that reach the
+    /// goal straight, then the static time-to-goal field.
     fn prepare(&mut self, probe: &mut Probe) {
         let speed = self.settings.separation.joint_speed;
-        match self.prep {
-            Prep::GoalEntries => {
-                let near = Graph::nearest(self.roadmap, &self.goal, self.settings.spacetime.goal_entries);
-                self.goal_in = near
-                    .into_iter()
-                    .filter(|&(_, i)| probe.static_free(&self.roadmap.nodes[i as usize].q, &self.goal))
-                    .map(|(d, i)| (i, d / speed))
-                    .collect();
-                self.prep = Prep::Field;
+        let budget = self.settings.spacetime.cycle_work;
+        loop {
+            match &mut self.prep {
+                Prep::GoalEntries(cands, k) => {
+                    while *k < cands.len() && probe.work < budget {
+                        let (d, i) = cands[*k];
+                        *k += 1;
+                        if probe.static_free(&self.roadmap.nodes[i as usize].q, &self.goal) {
+                            self.goal_in.push((i, d / speed));
+                        }
+                    }
+                    if *k < cands.len() {
+                        return;
+                    }
+                    self.prep = Prep::Field(FieldJob::new(self.roadmap.nodes.len(), &self.goal_in));
+                }
+                Prep::Field(job) => {
+                    if !job.run(&self.graph, speed, FIELD_POPS) {
+                        return;
+                    }
+                    self.field = std::mem::take(&mut job.field);
+                    self.prep = Prep::Ready;
+                    return;
+                }
+                Prep::Ready => return,
             }
-            Prep::Field => {
-                self.field = self.graph.time_field(self.roadmap, &self.goal_in, speed);
-                self.prep = Prep::Ready;
-            }
-            Prep::Ready => {}
         }
     }
 
-    /// Is the plan still good at `now` with the arm at `q`: on schedule, and the motion it
-    /// is on and the next one free of what arm_1 may occupy?
+    /// Is the plan still good at `now` with the arm at `q`: on schedule, and its motions of
+    /// the next [`CHECK_WINDOW_S`] free of what arm_1 may occupy at the times it makes them?
+    /// (Later motions are checked as they come into the window.)
     fn plan_holds(&self, probe: &mut Probe, belief: &Belief, q: &[f64], now: f64) -> bool {
         let Some(plan) = &self.plan else {
             return false;
         };
         let speed = self.settings.separation.joint_speed;
+        let dbg = std::env::var_os("SERA_DEBUG").is_some();
+        let i = self.at;
+        if let Some(next) = plan.wps.get(i + 1) {
+            let dep = plan.wps[i].depart.max(now);
+            let eta = dep + max_joint_change(q, &next.q) / speed;
+            if eta - next.arrive > self.settings.spacetime.lag_s {
+                if dbg {
+                    eprintln!("  lag {}", eta - next.arrive);
+                }
+                return false;
+            }
+        }
+        // Checked a moment ago against what is believed now: nothing new to check.
+        if self
+            .checked
+            .as_ref()
+            .is_some_and(|(b, t)| now - t < RECHECK_S && b.agrees(belief, now))
+        {
+            return true;
+        }
         // Never more than the room the arm has now: an arm already near may move on (the
         // governor keeps the separation).
         let here = probe.clearance(belief, q, now);
@@ -297,38 +348,53 @@ impl<'a> SeraController<'a> {
             .margin(now)
             .min(self.settings.spacetime.plan_margin_m)
             .min(0.9 * here);
-        let i = self.at;
-        let Some(next) = plan.wps.get(i + 1) else {
-            // At the goal: standing there must stay free.
-            return probe.timed_free(belief, q, q, now, now + 0.5, margin.min(self.settings.separation.margin_m));
-        };
-        let cur = &plan.wps[i];
-        if now + 1e-9 < cur.depart {
-            // Waiting: standing here until the departure, then the motion.
-            return probe.timed_free(belief, q, q, now, cur.depart, margin)
-                && probe.timed_free(belief, q, &next.q, cur.depart, next.arrive, margin);
-        }
-        let left = max_joint_change(q, &next.q) / speed;
-        let eta = now + left;
-        let dbg = std::env::var_os("SERA_DEBUG").is_some();
-        if eta - next.arrive > self.settings.spacetime.lag_s {
-            if dbg { eprintln!("  lag {}", eta - next.arrive); }
-            return false;
-        }
-        if !probe.timed_free(belief, q, &next.q, now, eta, margin) {
-            if dbg { eprintln!("  current motion blocked: clearance now {}", probe.clearance(belief, q, now)); }
-            return false;
-        }
-        match plan.wps.get(i + 2) {
-            Some(after) => {
-                let dep = next.depart.max(eta);
-                let dur = max_joint_change(&next.q, &after.q) / speed;
-                (dep <= next.depart + 1e-9
-                    || probe.timed_free(belief, &next.q, &next.q, eta, dep, margin))
-                    && probe.timed_free(belief, &next.q, &after.q, dep, dep + dur, margin)
+        let end = now + CHECK_WINDOW_S;
+        let (mut pos, mut t, mut k) = (q.to_vec(), now, i);
+        loop {
+            let Some(next) = plan.wps.get(k + 1) else {
+                // At the goal: standing there.
+                return probe.timed_free(belief, &pos, &pos, t, end.max(t), margin);
+            };
+            let dep = plan.wps[k].depart.max(t);
+            if dep > t + 1e-9 && !probe.timed_free(belief, &pos, &pos, t, dep.min(end), margin) {
+                return false;
             }
-            None => true,
+            if dep >= end {
+                return true;
+            }
+            let arrive = dep + max_joint_change(&pos, &next.q) / speed;
+            if arrive > end {
+                let s = (end - dep) / (arrive - dep);
+                let part: Vec<f64> = pos.iter().zip(&next.q).map(|(a, b)| a + s * (b - a)).collect();
+                let ok = probe.timed_free(belief, &pos, &part, dep, end, margin);
+                if !ok && dbg {
+                    eprintln!("  motion {k} blocked within the window");
+                }
+                return ok;
+            }
+            if !probe.timed_free(belief, &pos, &next.q, dep, arrive, margin) {
+                if dbg {
+                    eprintln!("  motion {k} blocked, clearance now {here}");
+                }
+                return false;
+            }
+            pos.clone_from(&next.q);
+            t = arrive;
+            k += 1;
         }
+    }
+
+    /// [`Self::plan_holds`], remembering what it checked against when it does.
+    fn check_plan(&mut self, probe: &mut Probe, belief: &Belief, q: &[f64], now: f64) -> bool {
+        let fresh = self
+            .checked
+            .as_ref()
+            .is_some_and(|(b, t)| now - t < RECHECK_S && b.agrees(belief, now));
+        let ok = self.plan_holds(probe, belief, q, now);
+        if ok && !fresh {
+            self.checked = Some((belief.clone(), now));
+        }
+        ok
     }
 
     /// Adopts a plan found from `(start, t0)`; when the arm has moved since, its first
@@ -375,6 +441,7 @@ impl<'a> SeraController<'a> {
         self.plan = Some(plan);
         self.at = 0;
         self.escape = None;
+        self.checked = None;
         true
     }
 
@@ -410,6 +477,7 @@ impl<'a> SeraController<'a> {
                 ],
             });
             self.at = 0;
+            self.checked = None;
         }
     }
 
@@ -419,8 +487,9 @@ impl<'a> SeraController<'a> {
         let speed = self.settings.separation.joint_speed;
         let here = probe.clearance(belief, q, now + 0.5).min(probe.clearance(belief, q, now));
         let mut best: Option<(f64, u32, f64)> = None;
-        for (d, i) in Graph::nearest(self.roadmap, q, 24) {
-            if d > self.settings.evade_radius_rad || d < 1e-6 {
+        let until = probe.work + self.settings.spacetime.cycle_work;
+        for (d, i) in Graph::nearest(self.roadmap, q, 16) {
+            if d > self.settings.evade_radius_rad || d < 1e-6 || probe.work >= until {
                 continue;
             }
             let nq = &self.roadmap.nodes[i as usize].q;
@@ -514,6 +583,8 @@ impl Controller for SeraController<'_> {
     fn step(&mut self, obs: &Observation) -> Vec<f64> {
         let now = obs.t;
         self.cycle += 1;
+        let tc = Instant::now();
+        let mut marks: Vec<(&str, u128, usize)> = Vec::new();
         if self.kind.knows_joints() {
             self.track.update(obs.joint_states);
         } else {
@@ -525,16 +596,17 @@ impl Controller for SeraController<'_> {
         let full = self.full.clone();
         let solo = self.solo.clone();
         let mut probe = Probe::new(&full, &solo, self.arm);
+        marks.push(("setup", tc.elapsed().as_nanos(), probe.work));
         let t0 = Instant::now();
         let mut planning_ns = 0u64;
         let belief = self.belief(now);
         let st = self.settings.spacetime.clone();
-        if self.prep != Prep::Ready {
+        if !matches!(self.prep, Prep::Ready) {
             self.prepare(&mut probe);
             planning_ns += t0.elapsed().as_nanos() as u64;
         } else {
             // 2. The plan against what is believed now.
-            if self.plan.is_some() && !self.plan_holds(&mut probe, &belief, obs.q, now) {
+            if self.plan.is_some() && !self.check_plan(&mut probe, &belief, obs.q, now) {
                 if std::env::var_os("SERA_DEBUG").is_some() {
                     let p = self.plan.as_ref().unwrap();
                     eprintln!("t={now:.3} plan dropped at wp {} of {}: {:?}", self.at, p.wps.len(), p.wps.iter().map(|w| (w.arrive, w.depart)).collect::<Vec<_>>());
@@ -542,6 +614,7 @@ impl Controller for SeraController<'_> {
                 self.plan = None;
                 self.search = self.search.take().filter(|s| s.1 != Why::Improve);
             }
+            marks.push(("check", tc.elapsed().as_nanos(), probe.work));
             // 3. Searches.
             let want = match (&self.plan, &self.search) {
                 (_, Some(_)) => None,
@@ -629,10 +702,12 @@ impl Controller for SeraController<'_> {
                     }
                 }
             }
+            marks.push(("search", tc.elapsed().as_nanos(), probe.work));
             // 4. The straight way, every tenth cycle.
             if st.shortcut && self.search.is_none() && self.cycle % 10 == 0 && self.plan.is_some() {
                 self.shortcut(&mut probe, &belief, obs.q, now);
             }
+            marks.push(("shortcut", tc.elapsed().as_nanos(), probe.work));
             // Nothing to follow and standing here is not safe: out of the way.
             if self.plan.is_none()
                 && !belief.is_empty()
@@ -650,6 +725,7 @@ impl Controller for SeraController<'_> {
             planning_ns += t0.elapsed().as_nanos() as u64;
         }
         self.stats.plan_ns += planning_ns;
+        marks.push(("evade", tc.elapsed().as_nanos(), probe.work));
         // 5. Where to head.
         let (target, mut state) = self.heading(obs.q, now);
         // 6. The governor.
@@ -671,6 +747,7 @@ impl Controller for SeraController<'_> {
         if std::env::var_os("SERA_DEBUG_GOV").is_some() {
             eprintln!("t={now:.3} state {state:?} head {:.3} scale {scale} clear {sensed:.4}", m);
         }
+        marks.push(("govern", tc.elapsed().as_nanos(), probe.work));
         let stopped = m > 1e-12 && scale <= 1e-3;
         let setpoint: Vec<f64> = if m <= 1e-12 {
             target.clone()
@@ -697,7 +774,7 @@ impl Controller for SeraController<'_> {
         if st.unstick
             && state != ControlState::Waiting
             && now - self.best.1 > st.stuck_s
-            && self.prep == Prep::Ready
+            && matches!(self.prep, Prep::Ready)
         {
             let t1 = Instant::now();
             self.best = (d_goal, now);
@@ -717,6 +794,10 @@ impl Controller for SeraController<'_> {
             }
             self.stats.waits += 1;
             self.stats.plan_ns += t1.elapsed().as_nanos() as u64;
+        }
+        marks.push(("unstick", tc.elapsed().as_nanos(), probe.work));
+        if tc.elapsed().as_nanos() > 1_000_000 && std::env::var_os("SERA_DEBUG_SLOW").is_some() {
+            eprintln!("slow t={now:.3} {:?}", marks.iter().map(|(n, t, w)| format!("{n}:{}us/{w}", t / 1000)).collect::<Vec<_>>());
         }
         self.state = state;
         self.telemetry = Telemetry {

@@ -92,7 +92,7 @@ impl Default for Spacetime {
     fn default() -> Self {
         Self {
             plan_margin_m: 0.04,
-            cycle_work: 300,
+            cycle_work: 120,
             improve_every_s: 0.25,
             lag_s: 0.05,
             stuck_s: 1.0,

@@ -91,6 +91,26 @@ impl Belief {
         self.approach_m_s() > 0.0
     }
 
+    /// Does `other` (a later belief, at `now`) say what this one says, from `now` on? A
+    /// known arm_1 predicted where it was predicted (now and at the end of the line, within
+    /// a millimetre-sized joint tolerance), or the same sensed points.
+    pub fn agrees(&self, other: &Belief, now: f64) -> bool {
+        const TOL_RAD: f64 = 2e-3;
+        match (self, other) {
+            (Belief::Nothing, Belief::Nothing) => true,
+            (Belief::Arm { track: a, now: na }, Belief::Arm { track: b, now: nb }) => {
+                let (mut qa, mut qb) = (Vec::new(), Vec::new());
+                [now, *nb + b.horizon_s].iter().all(|&t| {
+                    a.predict(*na, t, &mut qa)
+                        && b.predict(*nb, t, &mut qb)
+                        && max_joint_change(&qa, &qb) <= TOL_RAD
+                })
+            }
+            (Belief::Points { points: a, .. }, Belief::Points { points: b, .. }) => a == b,
+            _ => false,
+        }
+    }
+
     /// From when on nothing it says changes any more (s): past it, a configuration's
     /// clearance is one number.
     pub fn static_from(&self) -> f64 {
@@ -445,6 +465,8 @@ impl<'s> Probe<'s> {
 pub struct Graph {
     offsets: Vec<u32>,
     targets: Vec<u32>,
+    /// Each edge's time at full speed per rad/s (its largest joint change), beside `targets`.
+    times: Vec<f64>,
 }
 
 impl Graph {
@@ -467,9 +489,19 @@ impl Graph {
                 fill[x as usize] += 1;
             }
         }
+        let times = (0..n)
+            .flat_map(|i| {
+                let (a, b) = (degree[i] as usize, degree[i + 1] as usize);
+                let qi = &roadmap.nodes[i].q;
+                targets[a..b]
+                    .iter()
+                    .map(move |&j| max_joint_change(qi, &roadmap.nodes[j as usize].q))
+            })
+            .collect();
         Self {
             offsets: degree,
             targets,
+            times,
         }
     }
 
@@ -500,11 +532,29 @@ impl Graph {
         d
     }
 
-    /// The static time to the goal from every node (s at `speed`): a Dijkstra from the
-    /// goal's entries `(node, time of its straight motion to the goal)` over edges timed by
-    /// their largest joint change. Infinite where the goal cannot be reached.
-    pub fn time_field(&self, roadmap: &Roadmap, entries: &[(u32, f64)], speed: f64) -> Vec<f64> {
-        let n = roadmap.nodes.len();
+    /// The static time to the goal from every node (s at `speed`), at once (see
+    /// [`FieldJob`]).
+    pub fn time_field(&self, entries: &[(u32, f64)], speed: f64) -> Vec<f64> {
+        let mut job = FieldJob::new(self.offsets.len() - 1, entries);
+        while !job.run(self, speed, usize::MAX) {}
+        job.field
+    }
+}
+
+/// The static time to the goal from every node (s at `speed`), a Dijkstra from the goal's
+/// entries `(node, time of its straight motion to the goal)` over edges timed by their
+/// largest joint change, run a bounded number of steps at a time. Infinite where the goal
+/// cannot be reached.
+#[derive(Debug, Clone)]
+pub struct FieldJob {
+    /// The field so far (final once [`FieldJob::run`] says so).
+    pub field: Vec<f64>,
+    heap: BinaryHeap<Reverse<(u64, u32)>>,
+}
+
+impl FieldJob {
+    /// A field over `n` nodes from `entries`.
+    pub fn new(n: usize, entries: &[(u32, f64)]) -> Self {
         let mut field = vec![f64::INFINITY; n];
         let mut heap = BinaryHeap::new();
         for &(i, t) in entries {
@@ -513,22 +563,32 @@ impl Graph {
                 heap.push(Reverse((t.to_bits(), i)));
             }
         }
-        while let Some(Reverse((k, i))) = heap.pop() {
+        Self { field, heap }
+    }
+
+    /// Settles at most `pops` nodes; `true` once the field is complete.
+    pub fn run(&mut self, graph: &Graph, speed: f64, pops: usize) -> bool {
+        for _ in 0..pops {
+            let Some(Reverse((k, i))) = self.heap.pop() else {
+                return true;
+            };
             let g = f64::from_bits(k);
-            if g > field[i as usize] {
+            if g > self.field[i as usize] {
                 continue;
             }
-            for &j in self.neighbours(i) {
-                let w = max_joint_change(&roadmap.nodes[i as usize].q, &roadmap.nodes[j as usize].q)
-                    / speed;
-                let gj = g + w;
-                if gj < field[j as usize] {
-                    field[j as usize] = gj;
-                    heap.push(Reverse((gj.to_bits(), j)));
+            let (a, b) = (
+                graph.offsets[i as usize] as usize,
+                graph.offsets[i as usize + 1] as usize,
+            );
+            for (&j, &w) in graph.targets[a..b].iter().zip(&graph.times[a..b]) {
+                let gj = g + w / speed;
+                if gj < self.field[j as usize] {
+                    self.field[j as usize] = gj;
+                    self.heap.push(Reverse((gj.to_bits(), j)));
                 }
             }
         }
-        field
+        self.heap.is_empty()
     }
 }
 
@@ -740,6 +800,14 @@ impl Search {
         }
     }
 
+    /// The queue key of pending motion `pi`.
+    fn key_of(&self, inp: &SearchInputs, pi: u32) -> f64 {
+        let p = self.pending[pi as usize];
+        let dur = max_joint_change(self.q(inp, self.recs[p.parent as usize].node), self.q(inp, p.node))
+            / inp.speed;
+        p.depart + dur + self.weight * self.h(inp, p.node)
+    }
+
     fn push(&mut self, inp: &SearchInputs, p: Pending) {
         let dur = max_joint_change(self.q(inp, self.recs[p.parent as usize].node), self.q(inp, p.node))
             / inp.speed;
@@ -796,6 +864,12 @@ impl Search {
         }
         let until = probe.work.saturating_add(budget);
         while let Some(Reverse((_, pi))) = self.open.pop() {
+            if probe.work >= until {
+                // Out of work before this motion's check: it waits for the next cycle.
+                let key = self.key_of(inp, pi);
+                self.open.push(Reverse((key.to_bits(), pi)));
+                return Found::Paused;
+            }
             let p = self.pending[pi as usize];
             let parent = self.recs[p.parent as usize];
             let from = self.q(inp, parent.node).to_vec();
@@ -849,9 +923,6 @@ impl Search {
                         ..p
                     },
                 );
-            }
-            if probe.work >= until {
-                return Found::Paused;
             }
         }
         Found::NoWay
@@ -966,7 +1037,9 @@ fn braking_room(
     ];
     let mut worst = f64::INFINITY;
     let mut qs = Vec::new();
-    for (belief, b_other, extra) in &cases {
+    // A standing arm_1 has nothing to stop: one case.
+    let n = if track.moving() { 2 } else { 1 };
+    for (belief, b_other, extra) in &cases[..n] {
         let margin = lim.margin + extra;
         let bound = b_other + b2;
         let mut tau = 0.0;
@@ -1040,7 +1113,7 @@ pub fn govern_track(
             clearance,
         };
     }
-    for s in [0.5, 0.25, 0.125] {
+    for s in [0.5, 0.25] {
         if room(probe, s) >= TOLERANCE_M {
             return TrackGoverned {
                 scale: s,
