@@ -616,22 +616,25 @@ impl Controller for SeraController<'_> {
             }
             marks.push(("check", tc.elapsed().as_nanos(), probe.work));
             // 3. Searches.
-            let want = match (&self.plan, &self.search) {
-                (_, Some(_)) => None,
-                (None, None) if now + 1e-9 >= self.next_search => Some(if self.stats.plans == 0 {
-                    Why::First
-                } else {
-                    Why::Replan
-                }),
-                (Some(_), None) if now + 1e-9 >= self.next_search => Some(Why::Improve),
-                _ => None,
-            };
-            // A straight plan without waits has nothing to improve on.
+            // A straight plan without waits has nothing to improve on; a way out is no way
+            // to the goal.
             let straight = self
                 .plan
                 .as_ref()
                 .is_some_and(|p| p.wps.len() <= 2 && p.waiting_s() <= 0.0);
-            let want = want.filter(|w| *w != Why::Improve || !straight);
+            let want = if self.search.is_some() || now + 1e-9 < self.next_search {
+                None
+            } else if self.plan.is_none() || self.escape.is_some() {
+                Some(if self.stats.plans == 0 {
+                    Why::First
+                } else {
+                    Why::Replan
+                })
+            } else if !straight {
+                Some(Why::Improve)
+            } else {
+                None
+            };
             if let Some(why) = want {
                 let clear = probe.clearance(&belief, obs.q, now);
                 let mut s = Search::new(
@@ -680,10 +683,11 @@ impl Controller for SeraController<'_> {
                 match r {
                     Found::Paused => self.search = Some((s, why, ns)),
                     Found::Plan(p) => {
-                        let better = self
-                            .plan
-                            .as_ref()
-                            .is_none_or(|cur| p.arrival() + 0.02 < cur.arrival());
+                        let better = self.escape.is_some()
+                            || self
+                                .plan
+                                .as_ref()
+                                .is_none_or(|cur| p.arrival() + 0.02 < cur.arrival());
                         let adopted = better && self.adopt(&mut probe, p, obs.q, now);
                         if std::env::var_os("SERA_DEBUG").is_some() {
                             eprintln!("t={now:.3} better {better} adopted {adopted}");
