@@ -481,46 +481,76 @@ impl<'a> SeraController<'a> {
         }
     }
 
-    /// A nearby node with the most room over the next second (free straight motion there):
-    /// where to back off to, or to get out of the way.
-    fn room_node(&self, probe: &mut Probe, belief: &Belief, q: &[f64], now: f64) -> Option<TimedPlan> {
+    /// The smallest clearance arm_2 keeps over the next `horizon` seconds if it moves from
+    /// `q` straight to `to` at full speed and stays there (sampled every 0.1 s), stopping
+    /// early once it is no more than `beat`.
+    #[allow(clippy::too_many_arguments)]
+    fn room_along(
+        &self,
+        probe: &mut Probe,
+        belief: &Belief,
+        q: &[f64],
+        to: &[f64],
+        now: f64,
+        horizon: f64,
+        beat: f64,
+    ) -> f64 {
+        let dur = max_joint_change(q, to) / self.settings.separation.joint_speed;
+        let mut room = f64::INFINITY;
+        let mut x = Vec::with_capacity(q.len());
+        let n = (horizon / 0.1).ceil().max(1.0) as usize;
+        for k in 0..=n {
+            let tau = horizon * k as f64 / n as f64;
+            let s = if dur > 0.0 { (tau / dur).min(1.0) } else { 1.0 };
+            x.clear();
+            x.extend(q.iter().zip(to).map(|(a, b)| a + s * (b - a)));
+            room = room.min(probe.clearance(belief, &x, now + tau));
+            if room <= beat {
+                break;
+            }
+        }
+        room
+    }
+
+    /// A way out: the nearby node that keeps the most room over the next `horizon` seconds
+    /// (going there at full speed, straight, free of the table and itself), when it keeps
+    /// more than standing here — to get out of the way of what comes, or to back off from a
+    /// hold.
+    fn way_out(&self, probe: &mut Probe, belief: &Belief, q: &[f64], now: f64, horizon: f64) -> Option<TimedPlan> {
         let speed = self.settings.separation.joint_speed;
-        let here = probe.clearance(belief, q, now + 0.5).min(probe.clearance(belief, q, now));
-        let mut best: Option<(f64, u32, f64)> = None;
+        let here = self.room_along(probe, belief, q, q, now, horizon, f64::NEG_INFINITY);
+        let mut best: Option<(f64, u32)> = None;
         let until = probe.work + self.settings.spacetime.cycle_work;
-        for (d, i) in Graph::nearest(self.roadmap, q, 16) {
+        for (d, i) in Graph::nearest(self.roadmap, q, 12) {
             if d > self.settings.evade_radius_rad || d < 1e-6 || probe.work >= until {
                 continue;
             }
             let nq = &self.roadmap.nodes[i as usize].q;
-            let dur = d / speed;
-            // Room: there when it arrives, and a second on.
-            let room = probe
-                .clearance(belief, nq, now + dur)
-                .min(probe.clearance(belief, nq, now + dur + 1.0));
-            if room <= here + 0.01 || best.is_some_and(|b| b.0 >= room) {
-                continue;
-            }
-            let m = self.settings.separation.margin_m.min(0.9 * here.max(0.0));
-            if probe.timed_free(belief, q, nq, now, now + dur, m) && probe.static_free(q, nq) {
-                best = Some((room, i, dur));
+            let beat = best.map_or(here + 0.005, |b| b.0);
+            let room = self.room_along(probe, belief, q, nq, now, horizon, beat);
+            if room > beat && probe.static_free(q, nq) {
+                best = Some((room, i));
             }
         }
-        best.map(|(_, i, dur)| TimedPlan {
-            wps: vec![
-                Waypoint {
-                    q: q.to_vec(),
-                    arrive: now,
-                    depart: now,
-                    node: None,
-                },
-                Waypoint {
-                    q: self.roadmap.nodes[i as usize].q.clone(),
-                    arrive: now + dur,
-                    depart: now + dur,
-                    node: Some(i),
-                },
-            ],
+        best.map(|(_, i)| {
+            let nq = self.roadmap.nodes[i as usize].q.clone();
+            let dur = max_joint_change(q, &nq) / speed;
+            TimedPlan {
+                wps: vec![
+                    Waypoint {
+                        q: q.to_vec(),
+                        arrive: now,
+                        depart: now,
+                        node: None,
+                    },
+                    Waypoint {
+                        q: nq,
+                        arrive: now + dur,
+                        depart: now + dur,
+                        node: Some(i),
+                    },
+                ],
+            }
         })
     }
 
@@ -606,7 +636,10 @@ impl Controller for SeraController<'_> {
             planning_ns += t0.elapsed().as_nanos() as u64;
         } else {
             // 2. The plan against what is believed now.
-            if self.plan.is_some() && !self.check_plan(&mut probe, &belief, obs.q, now) {
+            if self.plan.is_some()
+                && self.escape.is_none()
+                && !self.check_plan(&mut probe, &belief, obs.q, now)
+            {
                 if std::env::var_os("SERA_DEBUG").is_some() {
                     let p = self.plan.as_ref().unwrap();
                     eprintln!("t={now:.3} plan dropped at wp {} of {}: {:?}", self.at, p.wps.len(), p.wps.iter().map(|w| (w.arrive, w.depart)).collect::<Vec<_>>());
@@ -712,18 +745,21 @@ impl Controller for SeraController<'_> {
                 self.shortcut(&mut probe, &belief, obs.q, now);
             }
             marks.push(("shortcut", tc.elapsed().as_nanos(), probe.work));
-            // Nothing to follow and standing here is not safe: out of the way.
-            if self.plan.is_none()
+            // Nothing to follow, or on the way out, and standing here is not safe: out of
+            // the way (looked at again every fourth cycle while it lasts).
+            let look = self.plan.is_none() || (self.escape == Some(ControlState::Evading) && self.cycle % 4 == 0);
+            if look
                 && !belief.is_empty()
                 && !probe.timed_free(&belief, obs.q, obs.q, now, now + 0.5, self.settings.separation.margin_m)
             {
-                if let Some(p) = self.room_node(&mut probe, &belief, obs.q, now) {
+                if let Some(p) = self.way_out(&mut probe, &belief, obs.q, now, 0.6) {
+                    if self.escape != Some(ControlState::Evading) {
+                        self.stats.evasions += 1;
+                    }
                     self.plan = Some(p);
                     self.at = 0;
+                    self.checked = None;
                     self.escape = Some(ControlState::Evading);
-                    self.stats.evasions += 1;
-                    self.search = None;
-                    self.next_search = now + 0.1;
                 }
             }
             planning_ns += t0.elapsed().as_nanos() as u64;
@@ -785,7 +821,7 @@ impl Controller for SeraController<'_> {
             self.wide_until = now + 2.0;
             let belief = self.belief(now);
             self.search = None;
-            if let Some(p) = self.room_node(&mut probe, &belief, obs.q, now) {
+            if let Some(p) = self.way_out(&mut probe, &belief, obs.q, now, 1.0) {
                 self.plan = Some(p);
                 self.at = 0;
                 self.escape = Some(ControlState::BackingOff);

@@ -990,7 +990,8 @@ fn braking_at(q: &[f64], u: &[f64], omega: f64, t_r: f64, accel: f64, tau: f64, 
 
 /// Does the braking motion at `omega` keep the margin from arm_1 — if it goes on as it
 /// goes, and if it stops at any moment arm_2 cannot have seen yet? Returns the smallest
-/// clearance less margin found (negative: it does not).
+/// clearance less margin found (negative: it does not); with `exhaustive`, the smallest
+/// over the whole motion (past a violation by samples every 20 ms), to compare motions.
 #[allow(clippy::too_many_arguments)]
 fn braking_room(
     probe: &mut Probe,
@@ -1001,9 +1002,12 @@ fn braking_room(
     omega: f64,
     lever: f64,
     lim: &Limits,
+    exhaustive: bool,
 ) -> f64 {
     let t_r = lim.dt + lim.staleness;
-    let t_h = t_r + omega / lim.accel;
+    // Over the braking time at full speed whatever the speed: a slower arm rests at the
+    // end for the rest of it (what comes meanwhile counts).
+    let t_h = t_r + lim.speed / lim.accel;
     let b2 = lever * omega;
     let stamp = track.stamp().unwrap_or(now);
     // arm_1 stopping at any moment from its last message to the next control step: within
@@ -1047,13 +1051,15 @@ fn braking_room(
             braking_at(q, u, omega, t_r, lim.accel, tau, &mut qs);
             let c = probe.clearance(belief, &qs, now + tau) - margin;
             worst = worst.min(c);
-            if c < TOLERANCE_M {
+            if c < TOLERANCE_M && !exhaustive {
                 return c;
             }
-            if tau >= t_h || bound <= 0.0 {
+            if tau >= t_h || bound <= 0.0 && c >= TOLERANCE_M {
                 break;
             }
-            tau = (tau + c / bound).min(t_h);
+            // Past a violation (comparing two motions), on by samples.
+            let step = if c < TOLERANCE_M { 0.02 } else { c / bound };
+            tau = (tau + step).min(t_h);
         }
     }
     worst
@@ -1062,8 +1068,8 @@ fn braking_room(
 /// The speed scale arm_1, known by its track, allows a step from `q` toward `target`: full
 /// speed when the braking motion from it keeps the margin (both cases of
 /// [`braking_room`]), else the fastest of halved speeds that does, else 0 — unless even
-/// standing does not, when whatever keeps the most room goes (moving out of the way is
-/// never held).
+/// standing does not (arm_1 would reach a standing arm_2 within the braking time), when
+/// whatever keeps the most room goes (moving out of the way is never held).
 pub fn govern_track(
     probe: &mut Probe,
     track: &ArmTrack,
@@ -1097,7 +1103,9 @@ pub fn govern_track(
             clearance,
         };
     }
-    let room = |probe: &mut Probe, s: f64| braking_room(probe, track, now, q, &u, s * lim.speed, lever, lim);
+    let room = |probe: &mut Probe, s: f64| {
+        braking_room(probe, track, now, q, &u, s * lim.speed, lever, lim, false)
+    };
     let full = room(probe, 1.0);
     if full >= TOLERANCE_M {
         return TrackGoverned {
@@ -1107,7 +1115,12 @@ pub fn govern_track(
     }
     let rest = room(probe, 0.0);
     if rest < TOLERANCE_M {
-        // Standing is no safer: whichever keeps more room.
+        // Standing is no safer (what comes reaches it within the braking time): whichever
+        // keeps more room over the whole motion — out of the way is never held.
+        let whole = |probe: &mut Probe, s: f64| {
+            braking_room(probe, track, now, q, &u, s * lim.speed, lever, lim, true)
+        };
+        let (full, rest) = (whole(probe, 1.0), whole(probe, 0.0));
         return TrackGoverned {
             scale: if full > rest { 1.0 } else { 0.0 },
             clearance,
