@@ -110,6 +110,8 @@ pub struct SeraController<'a> {
     telemetry: Telemetry,
     /// The belief the plan was last checked against, and when.
     checked: Option<(Belief, f64)>,
+    /// How far the plan was re-timed since it was last checked (s).
+    late: f64,
     /// Progress: the best distance to the goal so far (rad) and when it was reached.
     best: (f64, f64),
     cycle: u64,
@@ -177,6 +179,7 @@ impl<'a> SeraController<'a> {
             telemetry: Telemetry::default(),
             best: (f64::INFINITY, 0.0),
             checked: None,
+            late: 0.0,
             cycle: 0,
         })
     }
@@ -323,16 +326,6 @@ impl<'a> SeraController<'a> {
         let speed = self.settings.separation.joint_speed;
         let dbg = std::env::var_os("SERA_DEBUG").is_some();
         let i = self.at;
-        if let Some(next) = plan.wps.get(i + 1) {
-            let dep = plan.wps[i].depart.max(now);
-            let eta = dep + max_joint_change(q, &next.q) / speed;
-            if eta - next.arrive > self.settings.spacetime.lag_s {
-                if dbg {
-                    eprintln!("  lag {}", eta - next.arrive);
-                }
-                return false;
-            }
-        }
         // Checked a moment ago against what is believed now: nothing new to check.
         if self
             .checked
@@ -384,8 +377,30 @@ impl<'a> SeraController<'a> {
         }
     }
 
-    /// [`Self::plan_holds`], remembering what it checked against when it does.
+    /// [`Self::plan_holds`], remembering what it checked against when it does. A plan the
+    /// arm has fallen behind (the governor slowed it) is re-timed first: the rest of it that
+    /// much later, and checked again at its new times once the delay passes
+    /// [`Spacetime::lag_s`].
     fn check_plan(&mut self, probe: &mut Probe, belief: &Belief, q: &[f64], now: f64) -> bool {
+        let speed = self.settings.separation.joint_speed;
+        let i = self.at;
+        if let Some(plan) = &mut self.plan {
+            if let Some(next) = plan.wps.get(i + 1) {
+                let dep = plan.wps[i].depart.max(now);
+                let late = dep + max_joint_change(q, &next.q) / speed - next.arrive;
+                if late > 1e-9 {
+                    for w in plan.wps.iter_mut().skip(i + 1) {
+                        w.arrive += late;
+                        w.depart += late;
+                    }
+                    self.late += late;
+                    if self.late > self.settings.spacetime.lag_s {
+                        self.late = 0.0;
+                        self.checked = None;
+                    }
+                }
+            }
+        }
         let fresh = self
             .checked
             .as_ref()
@@ -409,7 +424,9 @@ impl<'a> SeraController<'a> {
             if plan.wps.len() < 2 {
                 return false;
             }
-            let belief = self.belief(now);
+            let belief = self
+                .belief(now)
+                .capped(probe, q, now, self.settings.spacetime.plan_margin_m);
             let next = plan.wps[1].q.clone();
             let dur = max_joint_change(q, &next) / speed;
             let dep = plan.wps[0].depart.max(now);
@@ -567,7 +584,12 @@ impl<'a> SeraController<'a> {
         }
         let i = self.at;
         if i + 1 >= plan.wps.len() {
-            return (self.goal.clone(), ControlState::Following);
+            let last = &plan.wps[i].q;
+            return if max_joint_change(last, &self.goal) <= AT_RAD {
+                (self.goal.clone(), ControlState::Following)
+            } else {
+                (last.clone(), ControlState::Waiting)
+            };
         }
         if now + 1e-9 < plan.wps[i].depart {
             return (q.to_vec(), ControlState::Waiting);
@@ -629,16 +651,20 @@ impl Controller for SeraController<'_> {
         marks.push(("setup", tc.elapsed().as_nanos(), probe.work));
         let t0 = Instant::now();
         let mut planning_ns = 0u64;
-        let belief = self.belief(now);
+        let belief = self
+            .belief(now)
+            .capped(&mut probe, obs.q, now, self.settings.spacetime.plan_margin_m);
         let st = self.settings.spacetime.clone();
         if !matches!(self.prep, Prep::Ready) {
             self.prepare(&mut probe);
             planning_ns += t0.elapsed().as_nanos() as u64;
         } else {
             // 2. The plan against what is believed now.
-            if self.plan.is_some()
-                && self.escape.is_none()
-                && !self.check_plan(&mut probe, &belief, obs.q, now)
+            let way_out = matches!(
+                self.escape,
+                Some(ControlState::Evading | ControlState::BackingOff)
+            );
+            if self.plan.is_some() && !way_out && !self.check_plan(&mut probe, &belief, obs.q, now)
             {
                 if std::env::var_os("SERA_DEBUG").is_some() {
                     let p = self.plan.as_ref().unwrap();
@@ -702,13 +728,14 @@ impl Controller for SeraController<'_> {
                         s.expansions,
                         probe.work,
                         match &r {
-                            Found::Paused => "paused".to_string(),
-                            Found::NoWay => "no way".to_string(),
-                            Found::Plan(p) => format!(
-                                "plan {} wps arrive {:.3} wait {:.3}",
+                            Found::Paused => format!("paused {:?} settled {}", s.fails, s.settled_count()),
+                            Found::NoWay => format!("no way {:?} settled {}", s.fails, s.settled_count()),
+                            Found::Plan(p) | Found::Partial(p) => format!(
+                                "plan {} wps arrive {:.3} wait {:.3} partial {}",
                                 p.wps.len(),
                                 p.arrival(),
-                                p.waiting_s()
+                                p.waiting_s(),
+                                matches!(r, Found::Partial(_))
                             ),
                         }
                     );
@@ -733,6 +760,17 @@ impl Controller for SeraController<'_> {
                             }
                         }
                         self.next_search = now + st.improve_every_s;
+                    }
+                    Found::Partial(p) => {
+                        // Toward a goal that cannot be reached from here now: only when there
+                        // is nothing better to do, and the full search again soon.
+                        if (self.plan.is_none() || self.escape.is_some())
+                            && self.adopt(&mut probe, p, obs.q, now)
+                        {
+                            self.stats.plans += 1;
+                            self.escape = Some(ControlState::Detouring);
+                        }
+                        self.next_search = now + self.perception.model().period_s().min(0.05);
                     }
                     Found::NoWay => {
                         self.next_search = now + self.perception.model().period_s().min(0.05);
@@ -819,8 +857,9 @@ impl Controller for SeraController<'_> {
             let t1 = Instant::now();
             self.best = (d_goal, now);
             self.wide_until = now + 2.0;
-            let belief = self.belief(now);
-            self.search = None;
+            let belief = self
+                .belief(now)
+                .capped(&mut probe, obs.q, now, self.settings.separation.margin_m);
             if let Some(p) = self.way_out(&mut probe, &belief, obs.q, now, 1.0) {
                 self.plan = Some(p);
                 self.at = 0;

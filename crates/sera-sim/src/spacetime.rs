@@ -37,6 +37,10 @@ use crate::track::ArmTrack;
 /// advancement never crawls toward the margin.
 pub const TOLERANCE_M: f64 = 1e-4;
 
+/// Expansions a search spends when its goal is blocked for good, looking for the best
+/// partial plan.
+pub const BLOCKED_GOAL_EXPANSIONS: usize = 400;
+
 /// The departures a blocked move may wait for, after the earliest (s).
 pub const WAITS_S: [f64; 7] = [0.05, 0.1, 0.2, 0.4, 0.8, 1.6, 3.2];
 
@@ -69,7 +73,7 @@ pub enum Belief {
     },
     /// Sensed points.
     Points {
-        /// The points.
+        /// The points (their radii capped, see [`Belief::capped`]).
         points: Vec<PointObs>,
         /// How long a point's radius keeps growing after it was seen (s).
         grow_s: f64,
@@ -77,6 +81,30 @@ pub enum Belief {
 }
 
 impl Belief {
+    /// Sensed points whose radius reaches nearer than `margin` to arm_2 at `q` now have it
+    /// cut back to that, so that where the arm is, and anywhere no nearer any point, stays
+    /// allowed: an arm already too near can always move away (the paper's controller caps
+    /// its node radii the same way; the governor keeps the separation). A known arm_1 is
+    /// kept as it is.
+    pub fn capped(self, probe: &mut Probe, q: &[f64], now: f64, margin: f64) -> Belief {
+        match self {
+            Belief::Points { mut points, grow_s } => {
+                probe.solo.set_configuration(&[q]);
+                for o in &mut points {
+                    let d = probe.point_distance(&o.p);
+                    let r = o.r0 + o.v_h * (now - o.seen).clamp(0.0, grow_s);
+                    let allowed = (d - margin - 1e-3).max(0.0);
+                    if r > allowed {
+                        // The radius now is `allowed`; growth on top of it as before.
+                        o.r0 -= r - allowed;
+                    }
+                }
+                Belief::Points { points, grow_s }
+            }
+            b => b,
+        }
+    }
+
     /// How fast what arm_1 may occupy can close in on a point that stands (m/s).
     pub fn approach_m_s(&self) -> f64 {
         match self {
@@ -253,7 +281,7 @@ impl<'s> Probe<'s> {
 
     /// Distance from arm_2's links (at `solo`'s configuration) to `p`: exact for cuboids
     /// and any other shape (parry's point query).
-    fn point_distance(&self, p: &Point3<f64>) -> f64 {
+    pub fn point_distance(&self, p: &Point3<f64>) -> f64 {
         self.bodies
             .iter()
             .map(|(i, h)| match h {
@@ -597,6 +625,10 @@ impl FieldJob {
 pub enum Found {
     /// A timed plan to the goal.
     Plan(TimedPlan),
+    /// No way to the goal, but one to the node nearest it (by the static time to the goal)
+    /// of all those reached, nearer than the start: progress toward a goal that is blocked
+    /// now (or seen too coarsely from here).
+    Partial(TimedPlan),
     /// No way found (the open set ran empty, or the search's cap was reached).
     NoWay,
     /// The cycle's budget ran out: resume to go on.
@@ -672,6 +704,10 @@ pub struct Search {
     /// When the belief stops changing, and past it each node's clearance (NaN: not yet).
     static_from: f64,
     memo: Vec<f64>,
+    /// Debug counters.
+    pub fails: [usize; 4],
+    /// The settled record nearest the goal (static time to it, record).
+    nearest: (f64, u32),
 }
 
 impl Search {
@@ -704,6 +740,8 @@ impl Search {
             weight: 2.0,
             static_from: 0.0,
             memo: vec![f64::NAN; nodes + 2],
+            fails: [0; 4],
+            nearest: (f64::INFINITY, 0),
         };
         s.static_from = s.belief.static_from();
         s.recs.push(Rec {
@@ -714,6 +752,11 @@ impl Search {
         });
         s.settled[nodes] = t0;
         s
+    }
+
+    /// Nodes settled so far.
+    pub fn settled_count(&self) -> usize {
+        self.recs.len()
     }
 
     /// The belief it plans against.
@@ -860,6 +903,12 @@ impl Search {
         let n = inp.roadmap.nodes.len() as u32;
         let (start_id, goal_id) = (n, n + 1);
         if self.recs.len() == 1 && self.open.is_empty() && self.expansions == 0 {
+            // A goal blocked for good (what blocks it stays past the belief's changes)
+            // cannot be reached: a short search for the best partial plan.
+            let at = self.static_from.max(self.t0);
+            if self.node_clear(probe, inp, n + 1, at) < self.margin + TOLERANCE_M {
+                self.max_expansions = self.max_expansions.min(BLOCKED_GOAL_EXPANSIONS);
+            }
             self.expand(inp, 0);
         }
         let until = probe.work.saturating_add(budget);
@@ -881,7 +930,7 @@ impl Search {
             }
             self.expansions += 1;
             if self.expansions > self.max_expansions {
-                return Found::NoWay;
+                return self.no_way(inp);
             }
             let margin = if parent.node == start_id {
                 self.start_margin
@@ -894,6 +943,7 @@ impl Search {
             let stands = p.depart <= p.stood + 1e-12
                 || self.motion_free(probe, inp, parent.node, parent.node, p.stood, p.depart, margin);
             if !stands {
+                self.fails[0] += 1;
                 continue; // no later departure from there either
             }
             let ok = self.motion_free(probe, inp, parent.node, p.node, p.depart, arrive, margin)
@@ -911,8 +961,15 @@ impl Search {
                 if p.node == goal_id {
                     return Found::Plan(self.plan(inp, ri));
                 }
+                let h = self.h(inp, p.node);
+                if h < self.nearest.0 {
+                    self.nearest = (h, ri);
+                }
                 self.expand(inp, ri);
-            } else if self.belief.moving() && (p.waits as usize) < WAITS_S.len() {
+            } else if { self.fails[1] += 1; self.belief.moving() }
+                && (p.waits as usize) < WAITS_S.len()
+                && p.depart < self.static_from
+            {
                 // Waiting is a move: the same motion, later.
                 self.push(
                     inp,
@@ -925,7 +982,19 @@ impl Search {
                 );
             }
         }
-        Found::NoWay
+        self.no_way(inp)
+    }
+
+    /// No way to the goal: the partial plan to the reached node nearest it, if any is
+    /// nearer than the start by a tenth of a second.
+    fn no_way(&self, inp: &SearchInputs) -> Found {
+        let (h, ri) = self.nearest;
+        let h0 = self.h(inp, inp.roadmap.nodes.len() as u32);
+        if ri != 0 && h + 0.1 < h0 {
+            Found::Partial(self.plan(inp, ri))
+        } else {
+            Found::NoWay
+        }
     }
 
     fn plan(&self, inp: &SearchInputs, mut i: u32) -> TimedPlan {
