@@ -719,6 +719,7 @@ impl Controller for SeraController<'_> {
                     field: &self.field,
                     goal_in: &self.goal_in,
                     speed: self.settings.separation.joint_speed,
+                    direct: st.shortcut,
                 };
                 let r = s.resume(&mut probe, &inputs, budget);
                 let ns = ns + t1.elapsed().as_nanos() as u64;

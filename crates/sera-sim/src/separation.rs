@@ -71,7 +71,7 @@ impl Default for Separation {
             blind: false,
             oracle: false,
             memory: true,
-            directional: false,
+            directional: true,
             unseen: false,
         }
     }

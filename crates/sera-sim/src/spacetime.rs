@@ -670,6 +670,8 @@ pub struct SearchInputs<'a> {
     pub goal_in: &'a [(u32, f64)],
     /// arm_2's speed (rad/s of the fastest joint).
     pub speed: f64,
+    /// Whether the start may go straight to the goal (off the roadmap).
+    pub direct: bool,
 }
 
 /// An anytime space-time A\* from a configuration at a time to a goal (see the module
@@ -875,7 +877,9 @@ impl Search {
                 .into_iter()
                 .map(|(_, i)| i)
                 .collect();
-            v.push(goal_id);
+            if inp.direct {
+                v.push(goal_id);
+            }
             v
         } else {
             inp.graph.neighbours(r.node).to_vec()
