@@ -23,8 +23,8 @@ use crate::BenchError;
 #[serde(rename_all = "kebab-case")]
 #[value(rename_all = "kebab-case")]
 pub enum Method {
-    /// SERA: a learned roadmap and sensor-driven replanning, with sera's improvements
-    /// ([`sera_sim::Features`]).
+    /// SERA: sera's space-time controller on a learned roadmap ([`sera_sim::SeraController`]),
+    /// seeing arm_1 by the run's perception (its sensors unless told otherwise).
     Sera,
     /// The paper's SERA, faithfully: its controller on the latent roadmap, no improvements.
     SeraPaper,
@@ -205,10 +205,14 @@ impl<'a> Inputs<'a> {
                 } else {
                     self.perception
                 };
-                let mut s = self.settings.clone();
-                s.separation.oracle = false;
                 Box::new(
-                    SeraController::new(self.scene, map, self.sites.to_vec(), self.model.clone(), s)
+                    SeraController::new(
+                        self.scene,
+                        map,
+                        self.sites.to_vec(),
+                        self.model.clone(),
+                        self.settings.clone(),
+                    )
                         .map_err(invalid)?
                         .with_perception(kind),
                 )

@@ -145,14 +145,14 @@ impl<'a> SeraController<'a> {
         let other = usize::from(roadmap.arm == 0);
         let mut track = ArmTrack::new(scene, other);
         let st = &settings.spacetime;
-        track.horizon_s = if st.prediction { st.horizon_s } else { 0.0 };
+        track.horizon_s = if settings.features.prediction {
+            st.horizon_s
+        } else {
+            0.0
+        };
         track.growth_m_s = st.growth_m_s;
         track.growth_max_m = st.growth_max_m;
-        let kind = if settings.separation.oracle {
-            PerceptionKind::Oracle
-        } else {
-            PerceptionKind::Sensors
-        };
+        let kind = PerceptionKind::Sensors;
         Ok(Self {
             roadmap,
             graph: Graph::new(roadmap),
@@ -188,7 +188,6 @@ impl<'a> SeraController<'a> {
     /// sensors).
     pub fn with_perception(mut self, kind: PerceptionKind) -> Self {
         self.kind = kind;
-        self.settings.separation.oracle = kind == PerceptionKind::Oracle;
         self
     }
 
@@ -227,7 +226,7 @@ impl<'a> SeraController<'a> {
                 // What a point stands for beyond the margin: its uncertainty, and the
                 // parts no sensor saw (with `unseen`).
                 r0: s.uncertainty(&**model, o.range) + Perception::unseen(o, s),
-                v_h: if self.settings.spacetime.prediction {
+                v_h: if self.settings.features.prediction {
                     o.v_h
                 } else {
                     0.0
@@ -719,7 +718,7 @@ impl Controller for SeraController<'_> {
                     field: &self.field,
                     goal_in: &self.goal_in,
                     speed: self.settings.separation.joint_speed,
-                    direct: st.shortcut,
+                    direct: self.settings.features.shortcut,
                 };
                 let r = s.resume(&mut probe, &inputs, budget);
                 let ns = ns + t1.elapsed().as_nanos() as u64;
@@ -780,7 +779,7 @@ impl Controller for SeraController<'_> {
             }
             marks.push(("search", tc.elapsed().as_nanos(), probe.work));
             // 4. The straight way, every tenth cycle.
-            if st.shortcut && self.search.is_none() && self.cycle % 10 == 0 && self.plan.is_some() {
+            if self.settings.features.shortcut && self.search.is_none() && self.cycle % 10 == 0 && self.plan.is_some() {
                 self.shortcut(&mut probe, &belief, obs.q, now);
             }
             marks.push(("shortcut", tc.elapsed().as_nanos(), probe.work));
@@ -850,7 +849,7 @@ impl Controller for SeraController<'_> {
         if d_goal < self.best.0 - 0.01 {
             self.best = (d_goal, now);
         }
-        if st.unstick
+        if self.settings.features.unstick
             && state != ControlState::Waiting
             && now - self.best.1 > st.stuck_s
             && matches!(self.prep, Prep::Ready)

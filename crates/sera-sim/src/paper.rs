@@ -1,6 +1,6 @@
-//! The paper's SERA controller (method `sera-paper`), and the features sera added to it
-//! before its controller became the space-time one of [`crate::controller`] (the seam it
-//! plugs into is [`crate::control`], its settings [`crate::settings`]).
+//! The paper's SERA controller, faithfully (method `sera-paper`): the reactive roadmap
+//! controller sera's own ([`crate::controller`]) grew out of. The seam it plugs into is
+//! [`crate::control`], its settings [`crate::settings`] (it runs with none of sera's flags).
 //!
 //! # The paper's controller
 //! It follows a roadmap path node by node. Every echo of a proximity sensor becomes an
@@ -36,25 +36,18 @@
 //! - **evasion**: stopped while something approaches, the arm moves to the nearby roadmap
 //!   node (joint distance ≤ `evade_radius_rad`, straight motion free of table and itself)
 //!   that is farthest from the sensed points, then replans from there.
-//!
-//! **Bounded cycles** (feature `anytime`): a control cycle must fit the control period, so a
-//! plan's search is spread over cycles ([`SeraSettings::cycle_expansions`] A\* expansions
-//! each, resumed where it stopped) while the arm holds or follows its old path under the
-//! governor; the goal's attachment, its distance field and the start's attachment get one
-//! cycle each. Without it, a retry's budget doubles until one search takes what it needs.
 
 use std::time::Instant;
 
 use nalgebra::Point3;
 use sera_graph::roadmap::distance;
 use sera_graph::threat::{LazyClass, NodeSpheres};
-use sera_graph::{Planner, Progress, Repair, Roadmap, SearchJob};
+use sera_graph::{Planner, Repair, Roadmap};
 use sera_scene::{PairMask, QueryContext, Scene, SweptSettings};
 
 use crate::control::{Controller, ControllerStats, Observation, Telemetry};
 use crate::perception::Perception;
-use crate::settings::{Features, SeraSettings};
-use crate::track::PerceptionKind;
+use crate::settings::SeraSettings;
 use sera_sensors::{Sensor, SensorSite};
 
 /// An admissible, consistent A* heuristic toward node `g` from the exact distance field of
@@ -105,25 +98,6 @@ pub struct PaperController<'a> {
     budget: usize,
     /// Time of the current step.
     now: f64,
-    /// The arm heads for `path[next]` on a straight motion that skipped nodes (features
-    /// `straight`): it is not on a roadmap edge, so `path[next - 1]` is no anchor.
-    skipped: bool,
-    /// Control cycles since the start.
-    cycle: u64,
-    /// The memory changed this cycle.
-    memory_changed: bool,
-    /// Since when the governor holds the arm with nothing approaching.
-    held_since: Option<f64>,
-    /// The next plan is the target's first (exact; its goal was prepared a cycle before).
-    first_plan: bool,
-    /// A search spread over control cycles (feature `anytime`), and its compute so far (ns).
-    job: Option<SearchJob>,
-    job_ns: u64,
-    /// Waiting (feature `wait`) until this time, and since when.
-    wait_until: Option<f64>,
-    wait_from: f64,
-    /// No new wait before this time (a wait that ran out is not started again at once).
-    no_wait_until: f64,
 }
 
 /// What a plan came to.
@@ -133,8 +107,6 @@ enum Planned {
     Found,
     /// None avoids the threats now.
     NoPath,
-    /// Still searching (feature `anytime`): it goes on next cycle.
-    Pending,
 }
 
 impl<'a> PaperController<'a> {
@@ -172,16 +144,6 @@ impl<'a> PaperController<'a> {
             refine: false,
             budget,
             now: 0.0,
-            skipped: false,
-            cycle: 0,
-            memory_changed: false,
-            held_since: None,
-            first_plan: false,
-            job: None,
-            job_ns: 0,
-            wait_until: None,
-            wait_from: 0.0,
-            no_wait_until: 0.0,
         })
     }
 
@@ -210,11 +172,9 @@ impl<'a> PaperController<'a> {
     /// A target's first plan is exact (`weight` 1); retries use the repair's weight.
     fn plan_from(&mut self, q: &[f64], current: &[f64], weight: f64) -> Planned {
         let t0 = Instant::now();
-        self.job = None;
         let points: Vec<Point3<f64>> = self.perception.points();
         let n = self.roadmap.nodes.len();
         let mut found = None;
-        let mut pending = false;
         // Hard: within S. Soft: within S + prefer_m, a penalty per node.
         // (Not `self.threats`: the goal's fields are borrowed mutably below.)
         let class = LazyClass::new(
@@ -226,7 +186,6 @@ impl<'a> PaperController<'a> {
         );
         let blocked = |i: usize| class.blocked(i);
         let cramped = |i: usize| class.cramped(i);
-        let anytime = self.settings.features.anytime;
         if let Some(g) = Self::goal_with(
             &self.planner,
             &self.goal,
@@ -238,96 +197,48 @@ impl<'a> PaperController<'a> {
                 let h = landmark_heuristic(&self.field, self.roadmap, g);
                 let penalty = self.settings.prefer_penalty_rad;
                 let cost = |i: usize| if cramped(i) { penalty } else { 0.0 };
-                if anytime {
-                    // The attaching swept checks this cycle, the search from the next.
-                    self.job = self.planner.start_search(from, g, &blocked, &h, weight);
-                    pending = self.job.is_some();
-                } else {
-                    found = self
-                        .planner
-                        .search_weighted(
-                            from,
-                            g,
-                            &blocked,
-                            &cost,
-                            &h,
-                            weight,
-                            if weight > 1.0 {
-                                self.budget
-                            } else {
-                                usize::MAX
-                            },
-                        )
-                        .map(|(_, p)| p);
-                }
+                found = self
+                    .planner
+                    .search_weighted(
+                        from,
+                        g,
+                        &blocked,
+                        &cost,
+                        &h,
+                        weight,
+                        if weight > 1.0 {
+                            self.budget
+                        } else {
+                            usize::MAX
+                        },
+                    )
+                    .map(|(_, p)| p);
             }
         }
         self.stats.plans += 1;
-        self.job_ns = 0;
-        self.planned(found, pending, weight, t0)
-    }
-
-    /// A search spread over control cycles (feature `anytime`) goes on for one cycle's
-    /// budget, against the threats as they are now.
-    fn resume_job(&mut self, current: &[f64]) -> Planned {
-        let t0 = Instant::now();
-        let Some(mut job) = self.job.take() else {
-            return Planned::NoPath;
-        };
-        let weight = job.weight();
-        let points: Vec<Point3<f64>> = self.perception.points();
-        let class = self.threats(&points, current);
-        let penalty = self.settings.prefer_penalty_rad;
-        let h = landmark_heuristic(&self.field, self.roadmap, job.to());
-        let r = self.planner.resume(
-            &mut job,
-            &|i| class.blocked(i),
-            &|i| if class.cramped(i) { penalty } else { 0.0 },
-            &h,
-            self.settings.cycle_expansions,
-        );
-        drop(h);
-        let (found, pending) = match r {
-            Progress::Found(_, p) => (Some(p), false),
-            Progress::NoPath => (None, false),
-            Progress::Paused => {
-                self.job = Some(job);
-                (None, true)
-            }
-        };
-        self.planned(found, pending, weight, t0)
+        self.planned(found, weight, t0)
     }
 
     /// Takes up a search's path (or none), counting its compute time from `t0`.
-    fn planned(
-        &mut self,
-        found: Option<Vec<u32>>,
-        pending: bool,
-        weight: f64,
-        t0: Instant,
-    ) -> Planned {
+    fn planned(&mut self, found: Option<Vec<u32>>, weight: f64, t0: Instant) -> Planned {
         let ok = found.is_some();
         if let Some(p) = found {
             self.path = p;
             self.next = 0;
-            self.skipped = false;
             self.refine = weight > 1.0;
         }
-        if weight > 1.0 && !pending {
+        if weight > 1.0 {
             self.spent(ok);
         }
         let dt = t0.elapsed().as_nanos() as u64;
         self.stats.plan_ns += dt;
-        self.job_ns += dt;
         if ok && self.stats.plans > self.target_index + 1 {
             // Not the first plan of this target: a replan from where the arm is.
             self.stats.replans += 1;
-            self.stats.replan_ns.push(self.job_ns);
+            self.stats.replan_ns.push(dt);
         }
         if ok {
             Planned::Found
-        } else if pending {
-            Planned::Pending
         } else {
             Planned::NoPath
         }
@@ -355,29 +266,17 @@ impl<'a> PaperController<'a> {
         Some(g)
     }
 
-    /// A new target's first control cycle (feature `anytime`): its goal node only. The
-    /// distance field (a Dijkstra over the whole roadmap) is the next cycle's work, the
-    /// start's attachment the one after, then the search: no two share a control cycle.
-    fn prepare_goal(&mut self, current: &[f64]) {
-        let t0 = Instant::now();
-        let points: Vec<Point3<f64>> = self.perception.points();
-        let class = self.threats(&points, current);
-        self.goal_node = self.planner.attach_with(&self.goal, &|i| class.blocked(i));
-        self.stats.plan_ns += t0.elapsed().as_nanos() as u64;
-    }
-
     /// [`Self::plan_from`], and when it finds no path, a retry one sensor period after `t`.
     fn plan_or_retry(&mut self, q: &[f64], current: &[f64], weight: f64, t: f64) {
         let r = self.plan_from(q, current, weight);
         self.after_plan(r, t);
     }
 
-    /// Where a plan leaves the retry time: none when it found a path, the next cycle while
-    /// it searches on, a sensor period on when no path exists.
+    /// Where a plan leaves the retry time: none when it found a path, a sensor period on
+    /// when no path exists.
     fn after_plan(&mut self, r: Planned, t: f64) {
         self.retry_at = match r {
             Planned::Found => None,
-            Planned::Pending => Some(t),
             Planned::NoPath => Some(t + self.perception.model().period_s()),
         };
     }
@@ -394,7 +293,7 @@ impl<'a> PaperController<'a> {
     /// The node the arm last passed on its path, while it is on the (checked) edge from it
     /// to the next: moving back to it needs no new check.
     fn anchor(&self) -> Option<u32> {
-        (self.next > 0 && !self.evading && !self.skipped)
+        (self.next > 0 && !self.evading)
             .then(|| self.path.get(self.next - 1).copied())
             .flatten()
     }
@@ -450,22 +349,8 @@ impl<'a> PaperController<'a> {
         self.stats.plan_ns += dt;
         match found {
             Some(p) => {
-                if self.settings.features.wait && self.now >= self.no_wait_until {
-                    // Waiting is a move (ski rental): hold for as long as the detour would
-                    // add, then take the way there is then.
-                    let extra = (self.path_length(q, &p) - self.path_length(q, &ahead))
-                        / self.settings.separation.joint_speed
-                        * self.settings.wait_factor;
-                    if extra > self.settings.wait_min_s {
-                        self.wait_until = Some(self.now + extra);
-                        self.wait_from = self.now;
-                        self.stats.waits += 1;
-                        return true;
-                    }
-                }
                 self.path = p;
                 self.next = 0;
-                self.skipped = false;
                 self.refine = self.settings.repair.weight > 1.0;
                 self.stats.replans += 1;
                 self.stats.replan_ns.push(dt);
@@ -475,42 +360,11 @@ impl<'a> PaperController<'a> {
         }
     }
 
-    /// Joint-space length of moving from `q` along `path` (rad).
-    fn path_length(&self, q: &[f64], path: &[u32]) -> f64 {
-        let node = |i: u32| &self.roadmap.nodes[i as usize].q;
-        path.first().map_or(0.0, |&f| distance(q, node(f)))
-            + path
-                .windows(2)
-                .map(|w| distance(node(w[0]), node(w[1])))
-                .sum::<f64>()
-    }
-
-    /// While waiting (feature `wait`): is the path ahead free again — clear of every point's
-    /// full `S`, not only of the capped radii that let an arm already too near move away?
-    fn ahead_free(&self) -> bool {
-        let points: Vec<Point3<f64>> = self.perception.points();
-        let class = LazyClass::new(
-            &self.spheres,
-            &points,
-            self.perception
-                .radii_uncapped(&self.settings.separation, 0.0, self.now),
-            self.perception.radii_uncapped(
-                &self.settings.separation,
-                self.settings.prefer_m,
-                self.now,
-            ),
-            self.roadmap.nodes.len(),
-        );
-        self.path[self.next.min(self.path.len())..]
-            .iter()
-            .all(|&i| !class.blocked(i as usize))
-    }
-
     /// Updates the reactive search budget after a search: reset on success, doubled on
     /// failure (unbounded from 64× the base on).
     fn spent(&mut self, found: bool) {
         let base = self.settings.search_budget;
-        self.budget = if found || base == 0 || self.settings.features.anytime {
+        self.budget = if found || base == 0 {
             base
         } else if self.budget >= base.saturating_mul(64) {
             usize::MAX
@@ -527,11 +381,7 @@ impl<'a> PaperController<'a> {
         self.refine = false;
         // From the node the arm left (it is on the checked edge from it), so the exact path
         // may also change the first step.
-        let k = if self.skipped {
-            self.next
-        } else {
-            self.next.saturating_sub(1)
-        };
+        let k = self.next.saturating_sub(1);
         let (Some(&from), Some(&goal)) = (self.path.get(k), self.path.last()) else {
             return;
         };
@@ -574,54 +424,14 @@ impl<'a> PaperController<'a> {
         self.stats.plan_ns += t0.elapsed().as_nanos() as u64;
     }
 
-    /// Where the arm heads now: `path[next]`, or the goal past the last node.
-    fn heading(&self) -> &[f64] {
-        match self.path.get(self.next) {
-            Some(&i) => &self.roadmap.nodes[i as usize].q,
-            None => &self.goal,
-        }
-    }
-
-    /// Paths that go straight (feature `straight`): one straight-motion check per control
-    /// cycle, anytime — every tenth cycle the goal itself, else the node after the one the
-    /// arm heads for. A free one becomes the heading, keeping `prefer_m` of room.
-    fn skip_ahead(&mut self, ctx: &mut QueryContext, q: &[f64]) {
-        if self.next >= self.path.len() {
-            return;
-        }
-        let radii = self.perception.radii_uncapped(
-            &self.settings.separation,
-            self.settings.prefer_m,
-            self.now,
-        );
-        if self.cycle % 10 == 0 {
-            let goal = self.goal.clone();
-            if self.perception.motion_free(ctx, q, &goal, &radii) {
-                self.next = self.path.len();
-                self.skipped = true;
-                self.refine = false;
-                return;
-            }
-        }
-        if let Some(&after) = self.path.get(self.next + 1) {
-            let to = self.roadmap.nodes[after as usize].q.clone();
-            if self.perception.motion_free(ctx, q, &to, &radii) {
-                self.next += 1;
-                self.skipped = true;
-            }
-        }
-    }
-
     /// Starts an evasive motion to node `e` (a one-node path, no retry or search pending);
     /// returns its configuration, the setpoint.
     fn evade_to(&mut self, e: u32) -> Vec<f64> {
         self.stats.evasions += 1;
         self.path = vec![e];
         self.next = 0;
-        self.skipped = false;
         self.evading = true;
         self.retry_at = None;
-        self.job = None;
         self.roadmap.nodes[e as usize].q.clone()
     }
 
@@ -654,36 +464,19 @@ impl<'a> PaperController<'a> {
 
 impl Controller for PaperController<'_> {
     fn name(&self) -> String {
-        if self.settings.separation.oracle {
-            "sera (oracle: true arm_1 geometry)".into()
-        } else if self.settings.separation.blind {
-            "sera (blind ablation)".into()
-        } else if self.settings.features == Features::NONE {
+        if self.settings.separation.blind {
+            "sera-paper (blind ablation)".into()
+        } else {
             "sera-paper".into()
-        } else {
-            "sera".into()
-        }
-    }
-
-    fn perception(&self) -> PerceptionKind {
-        if self.settings.separation.oracle {
-            PerceptionKind::Oracle
-        } else {
-            PerceptionKind::Sensors
         }
     }
 
     fn step(&mut self, obs: &Observation) -> Vec<f64> {
         self.now = obs.t;
-        match (self.settings.separation.oracle, obs.joint_states.last()) {
-            (true, Some(m)) => self.perception.see_truth(&m.q, obs.t),
-            _ => self.perception.sense(obs, &self.settings.separation),
-        }
+        self.perception.sense(obs, &self.settings.separation);
         let known = self.perception.known();
         let mut ctx = QueryContext::new(&known);
         let current = self.perception.distances(&mut ctx, obs.q);
-        // With `anytime`, at most one search (plan, retry or the goal's field) per cycle.
-        let mut searched = false;
         if obs.target_index != self.target_index {
             self.target_index = obs.target_index;
             self.goal = obs.target.to_vec();
@@ -691,97 +484,30 @@ impl Controller for PaperController<'_> {
             self.field.clear();
             self.path.clear();
             self.evading = false;
-            self.held_since = None;
-            self.job = None;
-            self.wait_until = None;
-            self.no_wait_until = 0.0;
-            if self.settings.features.anytime {
-                self.prepare_goal(&current);
-                // The first plan (exact) next cycle; the arm holds meanwhile.
-                self.first_plan = true;
-                self.retry_at = Some(obs.t);
-            } else {
-                self.plan_or_retry(obs.q, &current, 1.0, obs.t);
-                self.perception.dirty = false;
-            }
-            searched = self.settings.features.anytime;
+            self.plan_or_retry(obs.q, &current, 1.0, obs.t);
+            self.perception.dirty = false;
         } else if let Some(t) = self.retry_at {
             if obs.t + 1e-9 >= t {
-                if !self.settings.features.anytime {
-                    self.plan_or_retry(obs.q, &current, self.settings.repair.weight, obs.t);
-                    self.perception.dirty = false;
-                } else if self.job.is_some() {
-                    let r = self.resume_job(&current);
-                    self.after_plan(r, obs.t);
-                    self.perception.dirty |= self.retry_at.is_none();
-                } else if let Some(g) = self.goal_node.filter(|_| self.field.is_empty()) {
-                    let t0 = Instant::now();
-                    self.field = self.planner.distance_field(g);
-                    self.stats.plan_ns += t0.elapsed().as_nanos() as u64;
-                } else {
-                    let weight = if std::mem::take(&mut self.first_plan) {
-                        1.0
-                    } else {
-                        self.settings.repair.weight
-                    };
-                    self.plan_or_retry(obs.q, &current, weight, obs.t);
-                    // The path is checked against the memory as it is then (the search
-                    // may have seen older threats).
-                    self.perception.dirty |= self.retry_at.is_none();
-                }
-                searched = self.settings.features.anytime;
-            }
-        }
-        // Waiting for the way ahead to clear (feature `wait`): go on when it is free, take
-        // the way there is when the wait is up.
-        if let Some(until) = self.wait_until {
-            if self.evading || self.retry_at.is_some() {
-                self.wait_until = None;
-            } else if self.perception.dirty && self.ahead_free() {
-                self.wait_until = None;
-                self.perception.dirty = false;
-            } else if obs.t + 1e-9 >= until {
-                self.wait_until = None;
-                self.no_wait_until = obs.t + (until - self.wait_from).max(0.0);
-                self.perception.dirty = true;
-            } else {
+                self.plan_or_retry(obs.q, &current, self.settings.repair.weight, obs.t);
                 self.perception.dirty = false;
             }
         }
         // Threats ahead on the path: repair it (only when the memory changed).
-        self.memory_changed = self.perception.dirty;
-        if self.retry_at.is_none() && self.perception.dirty && !self.evading && !searched {
+        if self.retry_at.is_none() && self.perception.dirty && !self.evading {
             self.perception.dirty = false;
             if !self.check_path(obs.q, &current) {
                 self.retry_at = Some(obs.t + self.perception.model().period_s());
             }
-        } else if self.refine && self.retry_at.is_none() && !self.evading && !searched {
+        } else if self.refine && self.retry_at.is_none() && !self.evading {
             // A cycle after the weighted search, not in the same one.
             self.refine_path(&current);
         }
-        // A straight motion that skipped nodes is not a roadmap edge: when the memory
-        // changed, check it again, and plan anew from here when it is no longer free.
-        if self.skipped && self.retry_at.is_none() && !self.evading && self.memory_changed {
-            let to = self.heading().to_vec();
-            let radii = self
-                .perception
-                .radii_uncapped(&self.settings.separation, 0.0, obs.t);
-            if !self.perception.motion_free(&mut ctx, obs.q, &to, &radii) {
-                self.skipped = false;
-                self.plan_or_retry(obs.q, &current, self.settings.repair.weight, obs.t);
-            }
-        }
-        if self.settings.features.straight && self.retry_at.is_none() && !self.evading {
-            self.skip_ahead(&mut ctx, obs.q);
-        }
-        self.cycle += 1;
         // Where to head: the evasive node, the next node, or the goal.
         let mut target = None;
         while self.next < self.path.len() {
             let nq = &self.roadmap.nodes[self.path[self.next] as usize].q;
             if distance(nq, obs.q) < 1e-3 {
                 self.next += 1;
-                self.skipped = false;
                 if self.evading {
                     // Arrived where it evaded to: plan on from here.
                     self.evading = false;
@@ -793,7 +519,6 @@ impl Controller for PaperController<'_> {
             }
         }
         let target = match (target, self.retry_at) {
-            _ if self.wait_until.is_some() => obs.q.to_vec(),
             (Some(t), _) => t,
             (None, None) => self.goal.clone(),
             (None, Some(_)) => obs.q.to_vec(),
@@ -812,20 +537,6 @@ impl Controller for PaperController<'_> {
             self.stats.stops += 1;
         }
         let mut setpoint = g.setpoint;
-        // Held by the governor with nothing approaching, the planner's way is not one the
-        // arm can take (an edge passes nearer than its nodes): back off to room, then plan
-        // on from there.
-        if self.settings.features.back_off && stopped && !approached && !self.evading {
-            let since = *self.held_since.get_or_insert(obs.t);
-            if obs.t - since >= 2.0 * self.perception.model().period_s() {
-                if let Some(e) = self.evasive_node(obs.q, min_d) {
-                    setpoint = self.evade_to(e);
-                }
-                self.held_since = None;
-            }
-        } else {
-            self.held_since = None;
-        }
         if stopped && approached && self.settings.evade && !self.evading {
             if let Some(e) = self.evasive_node(obs.q, min_d) {
                 setpoint = self.evade_to(e);

@@ -72,11 +72,6 @@ pub struct Perception {
     losses: std::collections::VecDeque<(f64, u32, u32)>,
     /// The memory changed since this was last cleared.
     pub dirty: bool,
-    /// The whole scene and the other arm's index (for the oracle).
-    scene: Arc<Scene>,
-    other: usize,
-    /// The other arm's last configuration and time (oracle speed estimate).
-    other_last: Option<(f64, Vec<f64>)>,
 }
 
 /// What [`Perception::govern`] decided for one control step.
@@ -133,9 +128,6 @@ impl Perception {
             history: vec![Vec::new(); n],
             losses: std::collections::VecDeque::new(),
             dirty: false,
-            scene: Arc::new(scene.clone()),
-            other: if arm == 0 { 1 } else { 0 },
-            other_last: None,
         })
     }
 
@@ -164,84 +156,9 @@ impl Perception {
         self.memory.iter().map(|o| [o.p.x, o.p.y, o.p.z]).collect()
     }
 
-    /// Adds points known by other means (the oracle ablation), seen now with no range
-    /// uncertainty.
+    /// Adds points known by other means (tests), seen as they say.
     pub fn remember(&mut self, points: impl IntoIterator<Item = Obstacle>) {
         self.memory.extend(points);
-        self.dirty = true;
-    }
-
-    /// The oracle: replaces the memory by points on the other arm's true link boxes at
-    /// `q_other` every sensor period (corners, edge midpoints and face centres — 26 per box),
-    /// each carrying the
-    /// sampling gap of its box as its uncertainty and the other arm's largest point speed
-    /// (lever bounds × joint rates) as its approach speed.
-    pub fn see_truth(&mut self, q_other: &[f64], t: f64) {
-        // At the sensors' rate, like the sensors.
-        if self
-            .other_last
-            .as_ref()
-            .is_some_and(|(t0, _)| t - t0 < self.model.period_s() - 1e-9)
-        {
-            return;
-        }
-        let scene = self.scene.clone();
-        let mut ctx = QueryContext::new(&scene);
-        let mut qs: Vec<Vec<f64>> = scene
-            .arms
-            .iter()
-            .map(|a| vec![0.0; a.robot.dof()])
-            .collect();
-        qs[self.other].copy_from_slice(q_other);
-        let refs: Vec<&[f64]> = qs.iter().map(|q| q.as_slice()).collect();
-        ctx.set_configuration(&refs);
-        let v_h = match &self.other_last {
-            Some((t0, q0)) if t > *t0 => scene.arms[self.other]
-                .displacement_bounds
-                .iter()
-                .map(|row| {
-                    row.iter()
-                        .zip(q_other.iter().zip(q0))
-                        .map(|(r, (a, b))| r * (a - b).abs())
-                        .sum::<f64>()
-                        / (t - t0)
-                })
-                .fold(0.0, f64::max),
-            _ => 0.0,
-        };
-        self.other_last = Some((t, q_other.to_vec()));
-        let tan = self.model.half_angle_rad().tan().max(1e-6);
-        self.memory.clear();
-        for (i, b) in scene.bodies.iter().enumerate() {
-            let (Owner::Arm { arm, .. }, Some(c)) = (b.owner, b.cuboid) else {
-                continue;
-            };
-            if arm != self.other {
-                continue;
-            }
-            let h = c.half_extents;
-            // The farthest a surface point lies from the samples of its face.
-            let gap =
-                0.5 * (h.x * h.x + h.y * h.y + h.z * h.z - h.x.min(h.y).min(h.z).powi(2)).sqrt();
-            let pose = ctx.body_pose(i);
-            for sx in [-1.0, 0.0, 1.0] {
-                for sy in [-1.0, 0.0, 1.0] {
-                    for sz in [-1.0f64, 0.0, 1.0] {
-                        if sx == 0.0 && sy == 0.0 && sz == 0.0 {
-                            continue;
-                        }
-                        let local = Point3::new(sx * h.x, sy * h.y, sz * h.z);
-                        self.memory.push(Obstacle {
-                            p: pose * local,
-                            seen: t,
-                            // Z_d = 3σ + range·tan(half angle) = 3σ + the sampling gap.
-                            range: gap / tan,
-                            v_h,
-                        });
-                    }
-                }
-            }
-        }
         self.dirty = true;
     }
 
@@ -254,9 +171,9 @@ impl Perception {
     }
 
     /// How far from a remembered point the parts of arm_1 no sensor has seen may reach (m):
-    /// `unseen_m` with `unseen` (not for the oracle, which samples the true boxes).
+    /// `unseen_m` with `unseen`.
     pub fn unseen(o: &Obstacle, s: &Separation) -> f64 {
-        if s.unseen && !s.oracle && o.v_h <= STANDING_M_S {
+        if s.unseen && o.v_h <= STANDING_M_S {
             s.unseen_m
         } else {
             0.0

@@ -35,8 +35,6 @@ pub struct Separation {
     pub evade_min_speed_m_s: f64,
     /// Ignore all sensors (the blind ablation).
     pub blind: bool,
-    /// Read arm_1's true link boxes instead of the sensors (the oracle upper bound).
-    pub oracle: bool,
     /// Memory that matches what is there: a standing point (approach speed ≤
     /// [`crate::perception::STANDING_M_S`]) seen from near (≤
     /// [`crate::perception::PERSIST_RANGE_M`]) stays until a sensor sees past it
@@ -44,8 +42,9 @@ pub struct Separation {
     /// again refreshes it instead of adding a point.
     pub memory: bool,
     /// Separation with directed speeds along the braking motion
-    /// ([`crate::perception::Perception::govern`]). Off: faster near arm_1, it meets the
-    /// parts no sensor saw.
+    /// ([`crate::perception::Perception::govern`]): the ISO/TS 15066 distance with arm_2's
+    /// speed toward each point, so that moving away or sideways is not slowed. Off: the
+    /// paper's formula, arm_2's largest point speed toward every point.
     pub directional: bool,
     /// Parts no sensor has seen: every standing remembered point stands for what a link of
     /// arm_1 attached there can occupy, a ball of `unseen_m` — the radius is kept by paths
@@ -69,7 +68,6 @@ impl Default for Separation {
             unseen_m: 0.03,
             evade_min_speed_m_s: 0.15,
             blind: false,
-            oracle: false,
             memory: true,
             directional: true,
             unseen: false,

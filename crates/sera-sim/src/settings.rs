@@ -1,59 +1,89 @@
-//! What every sensed method shares and what SERA's controller adds: [`SeraSettings`] (the
-//! separation model after ISO/TS 15066 — speeds, accelerations, margins, the obstacle
-//! memory — and SERA's own knobs) and [`Features`], sera's changes to the paper's
-//! controller, each one flag.
-
-//! SERA's own settings: [`SeraSettings`] holds the [`Separation`] model every sensed method
-//! shares and the knobs only SERA's roadmap controller reads; [`Features`] are sera's
-//! changes to the paper's controller, each one flag. A settings file (`--settings`) keeps
-//! one flat layout for both ([`SeraSettings`]'s serde form), so that the files and the
-//! records in `table1.json` stay as they were before the two were told apart.
+//! What every sensed method shares and what SERA's controller adds: [`SeraSettings`] holds
+//! the [`Separation`] model every sensed method shares (speed and separation monitoring after
+//! ISO/TS 15066 — speeds, accelerations, margins, the obstacle memory), the roadmap knobs of
+//! the paper's controller, and [`Spacetime`], the knobs of sera's space-time controller;
+//! [`Features`] are the parts of sera's controller that can be ablated, one flag each. A
+//! settings file (`--settings`) keeps one flat layout for all of them ([`SeraSettings`]'s
+//! serde form): every flag under `features`, the space-time numbers under `spacetime`, the
+//! rest at the top level.
 
 use sera_graph::Repair;
 use serde::{Deserialize, Serialize};
 
 use crate::separation::Separation;
 
-/// Parameters of SERA's controller; `Default` = sera's values, [`SeraSettings::paper`] =
+/// Parameters of SERA's controllers; `Default` = sera's values, [`SeraSettings::paper`] =
 /// the paper's controller (method `sera-paper`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(from = "SettingsFile", into = "SettingsFile")]
 pub struct SeraSettings {
     /// The separation model (shared with the baselines).
     pub separation: Separation,
-    /// sera's improvements over the paper's roadmap controller (each can be turned off
-    /// alone; the perception ones are [`Separation`]'s).
+    /// The parts of sera's space-time controller that can be turned off (the perception
+    /// ones are [`Separation`]'s).
     pub features: Features,
-    /// Extra room a path should keep beyond `S` (m): nodes inside it cost
-    /// `prefer_penalty_rad` more.
+    /// The paper's controller: extra room a path should keep beyond `S` (m); nodes inside
+    /// it cost `prefer_penalty_rad` more.
     pub prefer_m: f64,
-    /// The cost of a node with less than `prefer_m` of room to spare (rad of joint travel).
+    /// The paper's controller: the cost of a node with less than `prefer_m` of room to
+    /// spare (rad of joint travel).
     pub prefer_penalty_rad: f64,
-    /// How a blocked path is repaired: the local bridge's budget and the heuristic weight
-    /// of both repair searches (see [`sera_graph::Repair`]).
+    /// The paper's controller: how a blocked path is repaired, the local bridge's budget
+    /// and the heuristic weight of both repair searches (see [`sera_graph::Repair`]).
     pub repair: Repair,
-    /// Expansions a reactive search (repair, retry, refinement) may spend in one control
-    /// cycle. A search that runs out holds the arm (as when no path exists) and the next
-    /// retry gets twice the budget, unbounded from 64× on; success resets it. This keeps a
-    /// control cycle near 1 ms while no path exists, instead of exhausting the roadmap every
-    /// sensor period.
+    /// The paper's controller: expansions a reactive search (repair, retry, refinement)
+    /// may spend at once. A search that runs out holds the arm (as when no path exists) and
+    /// the next retry gets twice the budget, unbounded from 64× on; success resets it.
     pub search_budget: usize,
-    /// With `features.anytime`: the expansions a plan's search may spend per control cycle.
-    pub cycle_expansions: usize,
-    /// With `features.wait`: the shortest wait worth holding for (s).
-    pub wait_min_s: f64,
-    /// With `features.wait`: the wait as a share of the time the detour adds.
-    pub wait_factor: f64,
-    /// Move away when stopped and approached.
+    /// Move away when stopped and approached (the paper's controller).
     pub evade: bool,
-    /// Joint-space radius searched for an evasive node (rad).
+    /// Joint-space radius searched for a node to move away to (rad; both controllers).
     pub evade_radius_rad: f64,
-    /// The space-time controller's settings (method `sera` and the oracle).
+    /// sera's space-time controller's numbers.
     pub spacetime: Spacetime,
 }
 
-/// The knobs of SERA's space-time controller ([`crate::SeraController`]); `Default` = what
-/// sera runs.
+/// The parts of sera's space-time controller ([`crate::SeraController`]) that can be turned
+/// off alone, for the ablation. `Default` = what sera runs: all on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Features {
+    /// Predict arm_1: a known arm_1 goes on along its line for [`Spacetime::horizon_s`], a
+    /// sensed point keeps closing in at its approach speed. Off: arm_1 stays where it was
+    /// last seen.
+    pub prediction: bool,
+    /// Motions off the roadmap: the search may go straight from where the arm is to the
+    /// goal, and every tenth cycle the arm tries that straight motion when it arrives
+    /// sooner than its plan. Off: roadmap edges only (and the goal's own entries).
+    pub shortcut: bool,
+    /// Break holds that do not clear: no progress toward the goal for
+    /// [`Spacetime::stuck_s`] outside a planned wait backs the arm off to room. Off: it
+    /// waits for the way to clear.
+    pub unstick: bool,
+}
+
+impl Default for Features {
+    fn default() -> Self {
+        Self::SERA
+    }
+}
+
+impl Features {
+    /// What sera runs.
+    pub const SERA: Features = Features {
+        prediction: true,
+        shortcut: true,
+        unstick: true,
+    };
+    /// None.
+    pub const NONE: Features = Features {
+        prediction: false,
+        shortcut: false,
+        unstick: false,
+    };
+}
+
+/// The numbers of SERA's space-time controller ([`crate::SeraController`]); `Default` =
+/// what sera runs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Spacetime {
@@ -61,18 +91,18 @@ pub struct Spacetime {
     /// seldom has to slow the arm.
     pub plan_margin_m: f64,
     /// Work a control cycle may spend on searches and checks (clearance queries and swept
-    /// states; about 3 µs each on the box scene), so that a cycle stays under 1 ms.
+    /// states; about 3–5 µs each on the box scene), so that a cycle stays under 1 ms.
     pub cycle_work: usize,
     /// A fresh search from where the arm is this often (s): the plan improves as arm_1's
     /// motion becomes known.
     pub improve_every_s: f64,
-    /// Behind its plan's schedule by more than this (s), the arm plans anew (the plan's
-    /// timing is what its checks assumed).
+    /// Once the arm has fallen this far behind its plan's schedule (s; the plan is re-timed
+    /// as it falls behind), its motions are checked again at their new times.
     pub lag_s: f64,
     /// No progress toward the goal for this long (s) outside a planned wait is a hold that
-    /// does not clear: the arm backs off to room and plans from there.
+    /// does not clear (feature `unstick`).
     pub stuck_s: f64,
-    /// How far ahead arm_1's line is continued (s).
+    /// How far ahead a known arm_1's line is continued (s).
     pub horizon_s: f64,
     /// How fast the prediction's uncertainty grows while arm_1 moves (m/s).
     pub growth_m_s: f64,
@@ -80,12 +110,6 @@ pub struct Spacetime {
     pub growth_max_m: f64,
     /// Roadmap nodes nearest the goal tried for a straight motion into it.
     pub goal_entries: usize,
-    /// Predict arm_1's motion (off: it is taken to stay where it was last seen).
-    pub prediction: bool,
-    /// Try the straight motion to the goal from where the arm is (every tenth cycle).
-    pub shortcut: bool,
-    /// Break holds that do not clear (off: the arm waits for the way to clear).
-    pub unstick: bool,
 }
 
 impl Default for Spacetime {
@@ -100,9 +124,6 @@ impl Default for Spacetime {
             growth_m_s: 0.05,
             growth_max_m: 0.05,
             goal_entries: 16,
-            prediction: true,
-            shortcut: true,
-            unstick: true,
         }
     }
 }
@@ -139,60 +160,6 @@ impl Spacetime {
     }
 }
 
-/// sera's changes to the paper's roadmap controller, one flag each so that each can be
-/// ablated alone (the perception flags — `memory`, `directional`, `unseen` — are
-/// [`Separation`]'s, shared with the baselines). `Default` = what sera runs: the flags that
-/// measured better than the paper's controller on the tuning seeds (see the README's
-/// ablation table); the others are kept, off, for the ablation.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct Features {
-    /// Paths that go straight: each control cycle the arm tries to skip the next node (every
-    /// tenth cycle the goal itself) by a straight motion that keeps `prefer_m` of room from
-    /// the remembered points (checked again whenever the memory changes). Off: it drives
-    /// arm_2's wrist into arm_1's unseen wrist (see the README).
-    pub straight: bool,
-    /// Held by the governor with nothing approaching for two sensor periods, back off to
-    /// the evasive node and plan on from there (else the arm may wait where an edge passes
-    /// nearer than its nodes). Off: it loses more than it frees.
-    pub back_off: bool,
-    /// Every control cycle bounded: a plan's search runs at most
-    /// [`SeraSettings::cycle_expansions`] expansions per cycle and goes on in the next
-    /// (the arm holds meanwhile), instead of a retry budget that doubles until a search
-    /// takes as long as it needs.
-    pub anytime: bool,
-    /// Waiting is a move: when a threat blocks the path ahead and the detour adds more than
-    /// [`SeraSettings::wait_min_s`] of travel, hold where the arm is for that extra time ×
-    /// [`SeraSettings::wait_factor`] (a ski-rental rule) and go on along the path if the way
-    /// clears, else take the way there is then (and no new wait for as long again). Off: near
-    /// a parked arm_1 the wait ends with the arm so close that the radii capped at its own
-    /// distance call the blocked path free, and the governor holds it there (see the README).
-    pub wait: bool,
-}
-
-impl Default for Features {
-    fn default() -> Self {
-        Self::SERA
-    }
-}
-
-impl Features {
-    /// What sera runs.
-    pub const SERA: Features = Features {
-        straight: false,
-        back_off: false,
-        anytime: true,
-        wait: false,
-    };
-    /// None (the paper's controller).
-    pub const NONE: Features = Features {
-        straight: false,
-        back_off: false,
-        anytime: false,
-        wait: false,
-    };
-}
-
 impl Default for SeraSettings {
     fn default() -> Self {
         Self {
@@ -202,9 +169,6 @@ impl Default for SeraSettings {
             prefer_penalty_rad: 0.5,
             repair: Repair::default(),
             search_budget: 300,
-            cycle_expansions: 1000,
-            wait_min_s: 0.2,
-            wait_factor: 0.5,
             evade: true,
             evade_radius_rad: 0.8,
             spacetime: Spacetime::default(),
@@ -213,16 +177,11 @@ impl Default for SeraSettings {
 }
 
 impl SeraSettings {
-    /// The names of sera's changes to the paper's controller, in order (for `--without`
-    /// and `--with`): the perception ones ([`Separation`]'s) and the roadmap controller's
-    /// ([`Features`]).
-    pub const FLAGS: [&'static str; 10] = [
+    /// The names of the flags (for `--without` and `--with`): the perception ones
+    /// ([`Separation`]'s) and the space-time controller's ([`Features`]).
+    pub const FLAGS: [&'static str; 6] = [
         "memory",
-        "straight",
         "directional",
-        "back-off",
-        "anytime",
-        "wait",
         "unseen",
         "prediction",
         "shortcut",
@@ -234,19 +193,13 @@ impl SeraSettings {
         Self {
             separation: Separation::paper(),
             features: Features::NONE,
-            spacetime: Spacetime {
-                prediction: false,
-                shortcut: false,
-                unstick: false,
-                ..Spacetime::default()
-            },
             ..Self::default()
         }
     }
 
-    /// Checks the separation model ([`Separation::validate`]) and SERA's own numbers:
-    /// finite, not negative, searches of at least one expansion, a repair weight of at
-    /// least 1.
+    /// Checks the separation model ([`Separation::validate`]), the space-time numbers and
+    /// the paper's controller's: finite, not negative, searches of at least one expansion,
+    /// a repair weight of at least 1.
     ///
     /// # Errors
     /// The first field out of range, its value and the range, as text.
@@ -256,8 +209,6 @@ impl SeraSettings {
         let not_negative = [
             ("prefer_m", self.prefer_m, 1.0),
             ("prefer_penalty_rad", self.prefer_penalty_rad, 1e3),
-            ("wait_min_s", self.wait_min_s, 3600.0),
-            ("wait_factor", self.wait_factor, 1e3),
             ("evade_radius_rad", self.evade_radius_rad, 10.0),
         ];
         for (field, v, max) in not_negative {
@@ -265,13 +216,8 @@ impl SeraSettings {
                 return Err(format!("{field} = {v}: must be in [0, {max}]"));
             }
         }
-        for (field, v) in [
-            ("search_budget", self.search_budget),
-            ("cycle_expansions", self.cycle_expansions),
-        ] {
-            if v == 0 {
-                return Err(format!("{field} = 0: must be at least 1"));
-            }
+        if self.search_budget == 0 {
+            return Err("search_budget = 0: must be at least 1".into());
         }
         let w = self.repair.weight;
         if !(w.is_finite() && w >= 1.0) {
@@ -284,28 +230,20 @@ impl SeraSettings {
 
     /// The flag called `name` (one of [`Self::FLAGS`]), if one is.
     pub fn flag(&mut self, name: &str) -> Option<&mut bool> {
-        let (sep, f, st) = (
-            &mut self.separation,
-            &mut self.features,
-            &mut self.spacetime,
-        );
+        let (sep, f) = (&mut self.separation, &mut self.features);
         Some(match name {
             "memory" => &mut sep.memory,
-            "straight" => &mut f.straight,
             "directional" => &mut sep.directional,
-            "back-off" => &mut f.back_off,
-            "anytime" => &mut f.anytime,
-            "wait" => &mut f.wait,
             "unseen" => &mut sep.unseen,
-            "prediction" => &mut st.prediction,
-            "shortcut" => &mut st.shortcut,
-            "unstick" => &mut st.unstick,
+            "prediction" => &mut f.prediction,
+            "shortcut" => &mut f.shortcut,
+            "unstick" => &mut f.unstick,
             _ => return None,
         })
     }
 
-    /// These settings with no flag of sera's on, the separation's numbers kept (what the
-    /// `sera-paper` method runs with the settings it is given).
+    /// These settings with no flag on, the numbers kept (what the `sera-paper` method runs
+    /// with the settings it is given).
     pub fn without_flags(&self) -> Self {
         let mut s = self.clone();
         for n in Self::FLAGS {
@@ -317,9 +255,9 @@ impl SeraSettings {
     }
 }
 
-/// The flat file layout of [`SeraSettings`]: the separation's fields and SERA's side by
-/// side, every flag under `features` (as files and records were written before the
-/// separation model had its own type).
+/// The flat file layout of [`SeraSettings`]: the separation's fields and the paper's
+/// controller's side by side, every flag under `features`, the space-time numbers under
+/// `spacetime`.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 struct SettingsFile {
@@ -334,12 +272,8 @@ struct SettingsFile {
     prefer_m: f64,
     prefer_penalty_rad: f64,
     blind: bool,
-    oracle: bool,
     repair: Repair,
     search_budget: usize,
-    cycle_expansions: usize,
-    wait_min_s: f64,
-    wait_factor: f64,
     unseen_m: f64,
     evade: bool,
     evade_radius_rad: f64,
@@ -352,12 +286,11 @@ struct SettingsFile {
 #[serde(deny_unknown_fields, default)]
 struct FeaturesFile {
     memory: bool,
-    straight: bool,
     directional: bool,
-    back_off: bool,
-    anytime: bool,
-    wait: bool,
     unseen: bool,
+    prediction: bool,
+    shortcut: bool,
+    unstick: bool,
 }
 
 impl Default for SettingsFile {
@@ -378,12 +311,11 @@ impl From<SeraSettings> for SettingsFile {
         Self {
             features: FeaturesFile {
                 memory: p.memory,
-                straight: f.straight,
                 directional: p.directional,
-                back_off: f.back_off,
-                anytime: f.anytime,
-                wait: f.wait,
                 unseen: p.unseen,
+                prediction: f.prediction,
+                shortcut: f.shortcut,
+                unstick: f.unstick,
             },
             other_speed_m_s: p.other_speed_m_s,
             joint_speed: p.joint_speed,
@@ -395,12 +327,8 @@ impl From<SeraSettings> for SettingsFile {
             prefer_m: s.prefer_m,
             prefer_penalty_rad: s.prefer_penalty_rad,
             blind: p.blind,
-            oracle: p.oracle,
             repair: s.repair,
             search_budget: s.search_budget,
-            cycle_expansions: s.cycle_expansions,
-            wait_min_s: s.wait_min_s,
-            wait_factor: s.wait_factor,
             unseen_m: p.unseen_m,
             evade: s.evade,
             evade_radius_rad: s.evade_radius_rad,
@@ -425,24 +353,19 @@ impl From<SettingsFile> for SeraSettings {
                 unseen_m: f.unseen_m,
                 evade_min_speed_m_s: f.evade_min_speed_m_s,
                 blind: f.blind,
-                oracle: f.oracle,
                 memory: g.memory,
                 directional: g.directional,
                 unseen: g.unseen,
             },
             features: Features {
-                straight: g.straight,
-                back_off: g.back_off,
-                anytime: g.anytime,
-                wait: g.wait,
+                prediction: g.prediction,
+                shortcut: g.shortcut,
+                unstick: g.unstick,
             },
             prefer_m: f.prefer_m,
             prefer_penalty_rad: f.prefer_penalty_rad,
             repair: f.repair,
             search_budget: f.search_budget,
-            cycle_expansions: f.cycle_expansions,
-            wait_min_s: f.wait_min_s,
-            wait_factor: f.wait_factor,
             evade: f.evade,
             evade_radius_rad: f.evade_radius_rad,
             spacetime: f.spacetime,
@@ -459,21 +382,28 @@ mod tests {
         let mut s = SeraSettings::default();
         s.separation.margin_m = 0.05;
         s.separation.unseen = true;
-        s.features.wait = true;
+        s.features.shortcut = false;
+        s.spacetime.plan_margin_m = 0.07;
         s.prefer_m = 0.1;
         let v = serde_json::to_value(&s).unwrap();
         assert_eq!(v["margin_m"], 0.05);
         assert_eq!(v["features"]["unseen"], true);
-        assert_eq!(v["features"]["wait"], true);
+        assert_eq!(v["features"]["shortcut"], false);
+        assert_eq!(v["spacetime"]["plan_margin_m"], 0.07);
         assert!(v.get("separation").is_none());
         let back: SeraSettings = serde_json::from_value(v).unwrap();
         assert_eq!(back, s);
-        // A partial file keeps the defaults; an unknown key is refused.
+        // A partial file keeps the defaults; an unknown key is refused, at any depth.
         let p: SeraSettings = serde_json::from_str(r#"{"features": {"memory": false}}"#).unwrap();
-        assert!(!p.separation.memory && p.features.anytime);
+        assert!(!p.separation.memory && p.features.prediction);
         assert!(serde_json::from_str::<SeraSettings>(r#"{"margin": 1}"#).is_err());
+        // The paper's controller's old features are gone: named, not ignored.
+        let e = serde_json::from_str::<SeraSettings>(r#"{"features": {"anytime": true}}"#)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("anytime"), "{e}");
         assert!(
-            serde_json::from_str::<SeraSettings>(r#"{"repair": {"foo": 1}}"#)
+            serde_json::from_str::<SeraSettings>(r#"{"spacetime": {"foo": 1}}"#)
                 .unwrap_err()
                 .to_string()
                 .contains("foo")
@@ -487,7 +417,7 @@ mod tests {
         assert_eq!(SeraSettings::default().validate(), Ok(()));
         assert_eq!(SeraSettings::paper().validate(), Ok(()));
         type Case = (&'static str, fn(&mut SeraSettings));
-        let cases: [Case; 7] = [
+        let cases: [Case; 9] = [
             ("joint_speed", |s| s.separation.joint_speed = -1.0),
             ("control_dt_s", |s| s.separation.control_dt_s = 0.0),
             ("memory_s", |s| s.separation.memory_s = -0.1),
@@ -495,6 +425,8 @@ mod tests {
             ("memory_max_s", |s| s.separation.memory_max_s = 0.1),
             ("search_budget", |s| s.search_budget = 0),
             ("repair.weight", |s| s.repair.weight = f64::NAN),
+            ("spacetime.cycle_work", |s| s.spacetime.cycle_work = 0),
+            ("spacetime.horizon_s", |s| s.spacetime.horizon_s = f64::INFINITY),
         ];
         for (field, set) in cases {
             let mut s = SeraSettings::default();
@@ -516,6 +448,7 @@ mod tests {
             .unwrap()
             .values()
             .all(|b| b == true));
+        assert_eq!(v["features"].as_object().unwrap().len(), SeraSettings::FLAGS.len());
         assert!(s.flag("fast").is_none());
         assert_eq!(
             SeraSettings::default().without_flags(),
