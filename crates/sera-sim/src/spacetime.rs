@@ -1142,7 +1142,8 @@ fn braking_room(
 /// speed when the braking motion from it keeps the margin (both cases of
 /// [`braking_room`]), else the fastest of halved speeds that does, else 0 — unless even
 /// standing does not (arm_1 would reach a standing arm_2 within the braking time), when
-/// whatever keeps the most room goes (moving out of the way is never held).
+/// moving on goes if it keeps more room and avoids the contact (moving out of the way is
+/// never held; a contact that cannot be avoided finds the arm stopped).
 pub fn govern_track(
     probe: &mut Probe,
     track: &ArmTrack,
@@ -1194,8 +1195,12 @@ pub fn govern_track(
             braking_room(probe, track, now, q, &u, s * lim.speed, lever, lim, true)
         };
         let (full, rest) = (whole(probe, 1.0), whole(probe, 0.0));
+        // Moving only when it avoids the contact (within the margin, not into it): a contact
+        // that cannot be avoided finds the arm stopped, as speed and separation monitoring
+        // asks.
+        let avoids = full + lim.margin > TOLERANCE_M;
         return TrackGoverned {
-            scale: if full > rest { 1.0 } else { 0.0 },
+            scale: if avoids && full > rest { 1.0 } else { 0.0 },
             clearance,
         };
     }
