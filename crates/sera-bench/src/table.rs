@@ -418,6 +418,18 @@ impl Table1 {
             e.time_limit_s,
             if self.merged_from.is_empty() { String::new() } else { format!(" Merged from {} shards.", self.merged_from.len()) }
         );
+        // How sera (and its joint-space ablation) learned of arm_1, when not by its sensors.
+        if let Some(p) = self.configuration.get("perception").filter(|p| p["kind"] != "sensors") {
+            let _ = writeln!(
+                s,
+                "**Perception** of `sera` and `sera-joint`: `{}`{} (every other sensed method: the sensors; `oracle`: arm_1's true configuration every step).\n",
+                p["kind"].as_str().unwrap_or("?"),
+                match (p["delay_s"].as_f64(), p["period_s"].as_f64()) {
+                    (Some(d), Some(t)) if t > 0.0 => format!(", delay {:.0} ms, {:.0} Hz", d * 1e3, 1.0 / t),
+                    _ => String::new(),
+                }
+            );
+        }
         let paper_share = |mode: Mode| {
             let c: Vec<&Certified> = self
                 .certified

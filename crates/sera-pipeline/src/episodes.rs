@@ -152,6 +152,7 @@ pub fn run(req: &RunRequest, progress: &dyn Progress) -> Result<Ran> {
         "roadmap": loaded.roadmap.as_ref().map(|m| serde_json::json!({"nodes": m.nodes.len(), "edges": m.edges.len()})),
         "sensors": loaded.sites.len(),
         "settings": loaded.settings,
+        "perception": loaded.perception,
         "episodes_detail": rows,
     });
     if let Some(dir) = &req.out {

@@ -76,6 +76,7 @@ pub fn run(
     };
     let configuration = serde_json::json!({
         "controller": loaded.settings,
+        "perception": loaded.perception,
         "drrt": DrrtSettings::default(),
         "sensor_model": loaded.model.record(),
         "sensors": loaded.sites.len(),
