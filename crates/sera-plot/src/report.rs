@@ -251,10 +251,21 @@ pub fn replay_data(
             "target": target,
             "clearance": if clearance.is_finite() { round(clearance) } else { 9.99 },
             "stopped": row["telemetry"]["stopped"].as_bool().unwrap_or(false),
+            "state": row["telemetry"]["state"].as_str(),
         }));
     }
+    // The controller's state machine: every transition (time, state), for the timeline.
+    let states: Vec<serde_json::Value> = episode["result"]["states"]
+        .as_array()
+        .map(|a| {
+            a.iter()
+                .filter_map(|x| Some(serde_json::json!([round(x[0].as_f64()?), x[1].as_str()?])))
+                .collect()
+        })
+        .unwrap_or_default();
     Ok(serde_json::json!({
         "title": title,
+        "states": states,
         "outcome": episode["result"]["outcome"].as_str().unwrap_or("?"),
         "bodies": bodies.iter().map(|(_, k, h)| serde_json::json!({"kind": k, "half": h})).collect::<Vec<_>>(),
         "frames": frames,
@@ -344,6 +355,7 @@ const slider = document.getElementById('slider'), label = document.getElementByI
 const info = document.getElementById('info'), sel = document.getElementById('episode');
 const play = document.getElementById('play');
 const colours = [[230,85,13],[49,130,189],[170,170,170]];
+const stateColour = {'planning': '#bbbbbb', 'following': '#2ca02c', 'detouring': '#9467bd', 'waiting': '#f2c80f', 'evading': '#d62728', 'backing-off': '#8c564b', 'stopped': '#111111'};
 let ep = 0, frame = 0, timer = null, az = -0.9, el = 0.45;
 data.forEach((d, i) => { const o = document.createElement('option'); o.value = i; o.textContent = d.title + ' (' + d.outcome + ')'; sel.appendChild(o); });
 const corners = [[-1,-1,-1],[1,-1,-1],[1,1,-1],[-1,1,-1],[-1,-1,1],[1,-1,1],[1,1,1],[-1,1,1]];
@@ -399,8 +411,23 @@ function draw(){
   }
   const tq = project(cam, fr.target);
   g.strokeStyle = '#2ca02c'; g.lineWidth = 3; g.beginPath(); g.arc(tq[0], tq[1], 9, 0, 2*Math.PI); g.stroke(); g.lineWidth = 1;
+  // The controller's states over the episode: a strip along the bottom, the time marked.
+  if (d.states && d.states.length) {
+    const t1 = d.frames[d.frames.length-1].t || 1, y = cv.height - 16, x0 = 10, w = cv.width - 20;
+    const seen = [];
+    d.states.forEach((s, k) => {
+      const a = s[0], b = k + 1 < d.states.length ? d.states[k+1][0] : t1;
+      g.fillStyle = stateColour[s[1]] || '#999';
+      g.fillRect(x0 + w*a/t1, y, Math.max(1, w*(b-a)/t1), 8);
+      if (!seen.includes(s[1])) seen.push(s[1]);
+    });
+    g.font = '11px sans-serif';
+    let lx = x0;
+    seen.forEach(n => { g.fillStyle = stateColour[n] || '#999'; g.fillRect(lx, y - 14, 8, 8); g.fillStyle = '#333'; g.fillText(n, lx + 11, y - 6); lx += 16 + g.measureText(n).width; });
+    g.strokeStyle = '#000'; g.beginPath(); g.moveTo(x0 + w*fr.t/t1, y - 2); g.lineTo(x0 + w*fr.t/t1, y + 10); g.stroke();
+  }
   slider.max = d.frames.length - 1; slider.value = frame; label.textContent = frame;
-  info.textContent = 't = ' + fr.t.toFixed(2) + ' s, clearance ' + (fr.clearance*100).toFixed(1) + ' cm' + (fr.stopped ? ', protective stop' : '');
+  info.textContent = 't = ' + fr.t.toFixed(2) + ' s, clearance ' + (fr.clearance*100).toFixed(1) + ' cm' + (fr.stopped ? ', protective stop' : '') + (fr.state ? ', ' + fr.state : '');
   document.title = 'frame ' + frame;
 }
 function step(){ const n = data[ep].frames.length; frame = (frame + 1) % n; draw(); }

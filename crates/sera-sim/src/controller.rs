@@ -473,8 +473,9 @@ impl<'a> SeraController<'a> {
             return; // already straight
         }
         let margin = self.margin(now);
+        let left = self.settings.spacetime.cycle_work.saturating_sub(probe.work);
         if probe.timed_free(belief, q, &self.goal, now, now + dur, margin)
-            && probe.static_free(q, &self.goal)
+            && probe.static_free_within(q, &self.goal, left) == Some(true)
         {
             self.plan = Some(TimedPlan {
                 wps: vec![
@@ -536,7 +537,7 @@ impl<'a> SeraController<'a> {
         let speed = self.settings.separation.joint_speed;
         let here = self.room_along(probe, belief, q, q, now, horizon, f64::NEG_INFINITY);
         let mut best: Option<(f64, u32)> = None;
-        let until = probe.work + self.settings.spacetime.cycle_work;
+        let until = self.settings.spacetime.cycle_work.max(probe.work + 20);
         for (d, i) in Graph::nearest(self.roadmap, q, 12) {
             if d > self.settings.evade_radius_rad || d < 1e-6 || probe.work >= until {
                 continue;
@@ -779,7 +780,12 @@ impl Controller for SeraController<'_> {
             }
             marks.push(("search", tc.elapsed().as_nanos(), probe.work));
             // 4. The straight way, every tenth cycle.
-            if self.settings.features.shortcut && self.search.is_none() && self.cycle % 10 == 0 && self.plan.is_some() {
+            if self.settings.features.shortcut
+                && self.search.is_none()
+                && self.cycle % 10 == 0
+                && self.plan.is_some()
+                && probe.work < st.cycle_work / 2
+            {
                 self.shortcut(&mut probe, &belief, obs.q, now);
             }
             marks.push(("shortcut", tc.elapsed().as_nanos(), probe.work));

@@ -236,8 +236,12 @@ pub struct Probe<'s> {
     levers: Vec<Vec<f64>>,
     q1: Vec<f64>,
     q: Vec<f64>,
-    /// Clearance queries and swept states so far.
+    /// Clearance queries and swept states so far (each weighted by [`Probe::weight`]).
     pub work: usize,
+    /// What one query counts for: 1 on a scene whose arms are cuboids, 2 when they have
+    /// hulls or meshes (whose queries take about twice as long: the geometry benchmark's
+    /// ratio), so that a cycle's work stands for about the same time on every scene.
+    pub weight: usize,
 }
 
 impl<'s> Probe<'s> {
@@ -261,6 +265,15 @@ impl<'s> Probe<'s> {
             q1: Vec::new(),
             q: Vec::new(),
             work: 0,
+            weight: if full
+                .bodies
+                .iter()
+                .all(|b| matches!(b.owner, Owner::Static { .. }) || b.cuboid.is_some())
+            {
+                1
+            } else {
+                2
+            },
         }
     }
 
@@ -297,7 +310,7 @@ impl<'s> Probe<'s> {
     /// The distance from arm_2 at `q2` to what `belief` says arm_1 may occupy at `t`, its
     /// uncertainty at `t` taken off (m; infinite when nothing is known).
     pub fn clearance(&mut self, belief: &Belief, q2: &[f64], t: f64) -> f64 {
-        self.work += 1;
+        self.work += self.weight;
         match belief {
             Belief::Nothing => f64::INFINITY,
             Belief::Arm { track, now } => {
@@ -416,9 +429,11 @@ impl<'s> Probe<'s> {
                 },
             );
             match r {
-                sera_scene::SweptOutcome::Free { states_checked } => self.work += states_checked,
+                sera_scene::SweptOutcome::Free { states_checked } => {
+                    self.work += states_checked * self.weight;
+                }
                 sera_scene::SweptOutcome::Collision { states_checked, .. } => {
-                    self.work += states_checked;
+                    self.work += states_checked * self.weight;
                     return false;
                 }
             }
@@ -471,17 +486,28 @@ impl<'s> Probe<'s> {
 
     /// The straight motion `a → b` free of the table and arm_2 itself (swept check).
     pub fn static_free(&mut self, a: &[f64], b: &[f64]) -> bool {
-        match self
-            .solo
-            .swept_check(&[a], &[b], PairMask::ALL, &SweptSettings::default())
-        {
+        self.static_free_within(a, b, usize::MAX) == Some(true)
+    }
+
+    /// [`Self::static_free`] within `work` units: `None` when the check would take more
+    /// (undecided: it is stopped there).
+    pub fn static_free_within(&mut self, a: &[f64], b: &[f64], work: usize) -> Option<bool> {
+        let settings = SweptSettings {
+            max_states: (work / self.weight).max(1),
+            ..SweptSettings::default()
+        };
+        match self.solo.swept_check(&[a], &[b], PairMask::ALL, &settings) {
             sera_scene::SweptOutcome::Free { states_checked } => {
-                self.work += states_checked;
-                true
+                self.work += states_checked * self.weight;
+                Some(true)
             }
-            sera_scene::SweptOutcome::Collision { states_checked, .. } => {
-                self.work += states_checked;
-                false
+            sera_scene::SweptOutcome::Collision {
+                states_checked, a, ..
+            } => {
+                self.work += states_checked * self.weight;
+                // The swept check stops at `max_states` by reporting a collision of no link.
+                let stopped = a.arm.is_none() && a.name == "max_states reached";
+                (!stopped).then_some(false)
             }
         }
     }
@@ -1063,8 +1089,7 @@ fn braking_at(q: &[f64], u: &[f64], omega: f64, t_r: f64, accel: f64, tau: f64, 
 
 /// Does the braking motion at `omega` keep the margin from arm_1 — if it goes on as it
 /// goes, and if it stops at any moment arm_2 cannot have seen yet? Returns the smallest
-/// clearance less margin found (negative: it does not); with `exhaustive`, the smallest
-/// over the whole motion (past a violation by samples every 20 ms), to compare motions.
+/// clearance less margin found (negative: it does not).
 #[allow(clippy::too_many_arguments)]
 fn braking_room(
     probe: &mut Probe,
@@ -1075,7 +1100,6 @@ fn braking_room(
     omega: f64,
     lever: f64,
     lim: &Limits,
-    exhaustive: bool,
 ) -> f64 {
     let t_r = lim.dt + lim.staleness;
     // Over the braking time at full speed whatever the speed: a slower arm rests at the
@@ -1124,18 +1148,42 @@ fn braking_room(
             braking_at(q, u, omega, t_r, lim.accel, tau, &mut qs);
             let c = probe.clearance(belief, &qs, now + tau) - margin;
             worst = worst.min(c);
-            if c < TOLERANCE_M && !exhaustive {
+            if c < TOLERANCE_M {
                 return c;
             }
-            if tau >= t_h || bound <= 0.0 && c >= TOLERANCE_M {
+            if tau >= t_h || bound <= 0.0 {
                 break;
             }
-            // Past a violation (comparing two motions), on by samples.
-            let step = if c < TOLERANCE_M { 0.02 } else { c / bound };
-            tau = (tau + step).min(t_h);
+            tau = (tau + c / bound).min(t_h);
         }
     }
     worst
+}
+
+/// The smallest clearance over `horizon` seconds of arm_2 going from `q` straight to `to`
+/// at `speed` and staying there, sampled every 20 ms (to compare ways out).
+#[allow(clippy::too_many_arguments)]
+fn escape_room(
+    probe: &mut Probe,
+    belief: &Belief,
+    q: &[f64],
+    to: &[f64],
+    speed: f64,
+    now: f64,
+    horizon: f64,
+) -> f64 {
+    let dur = max_joint_change(q, to) / speed;
+    let n = (horizon / 0.02).ceil().max(1.0) as usize;
+    let mut x = Vec::with_capacity(q.len());
+    let mut room = f64::INFINITY;
+    for k in 0..=n {
+        let tau = horizon * k as f64 / n as f64;
+        let s = if dur > 0.0 { (tau / dur).min(1.0) } else { 1.0 };
+        x.clear();
+        x.extend(q.iter().zip(to).map(|(a, b)| a + s * (b - a)));
+        room = room.min(probe.clearance(belief, &x, now + tau));
+    }
+    room
 }
 
 /// The speed scale arm_1, known by its track, allows a step from `q` toward `target`: full
@@ -1178,7 +1226,7 @@ pub fn govern_track(
         };
     }
     let room = |probe: &mut Probe, s: f64| {
-        braking_room(probe, track, now, q, &u, s * lim.speed, lever, lim, false)
+        braking_room(probe, track, now, q, &u, s * lim.speed, lever, lim)
     };
     let full = room(probe, 1.0);
     if full >= TOLERANCE_M {
@@ -1189,18 +1237,16 @@ pub fn govern_track(
     }
     let rest = room(probe, 0.0);
     if rest < TOLERANCE_M {
-        // Standing is no safer (what comes reaches it within the braking time): whichever
-        // keeps more room over the whole motion — out of the way is never held.
-        let whole = |probe: &mut Probe, s: f64| {
-            braking_room(probe, track, now, q, &u, s * lim.speed, lever, lim, true)
-        };
-        let (full, rest) = (whole(probe, 1.0), whole(probe, 0.0));
-        // Moving only when it avoids the contact (within the margin, not into it): a contact
+        // Standing is no safer (what comes reaches it within the braking time): on toward
+        // the target at full speed if that keeps more room than standing, arm_1 going on as
+        // it goes, and avoids the contact (moving out of the way is never held; a contact
         // that cannot be avoided finds the arm stopped, as speed and separation monitoring
-        // asks.
-        let avoids = full + lim.margin > TOLERANCE_M;
+        // asks).
+        let horizon = t_h.max(0.5);
+        let escape = escape_room(probe, &belief, q, target, lim.speed, now, horizon);
+        let stand = escape_room(probe, &belief, q, q, lim.speed, now, horizon);
         return TrackGoverned {
-            scale: if avoids && full > rest { 1.0 } else { 0.0 },
+            scale: if escape > TOLERANCE_M && escape > stand { 1.0 } else { 0.0 },
             clearance,
         };
     }
