@@ -127,8 +127,12 @@ impl Belief {
         match (self, other) {
             (Belief::Nothing, Belief::Nothing) => true,
             (Belief::Arm { track: a, now: na }, Belief::Arm { track: b, now: nb }) => {
+                // Both lines the same from now to where this one's prediction ends (beyond,
+                // this one has arm_1 stop there: a plan checked against it is checked again
+                // within [`RECHECK_S`](crate::controller) anyway).
                 let (mut qa, mut qb) = (Vec::new(), Vec::new());
-                [now, *nb + b.horizon_s].iter().all(|&t| {
+                let _ = nb;
+                [now, (*na + a.horizon_s).max(now)].iter().all(|&t| {
                     a.predict(*na, t, &mut qa)
                         && b.predict(*nb, t, &mut qb)
                         && max_joint_change(&qa, &qb) <= TOL_RAD
@@ -935,9 +939,15 @@ impl Search {
         if self.recs.len() == 1 && self.open.is_empty() && self.expansions == 0 {
             // A goal blocked for good (what blocks it stays past the belief's changes)
             // cannot be reached: a short search for the best partial plan.
+            // (A moving arm_1's place at the end of its prediction is a guess: a longer one.)
             let at = self.static_from.max(self.t0);
             if self.node_clear(probe, inp, n + 1, at) < self.margin + TOLERANCE_M {
-                self.max_expansions = self.max_expansions.min(BLOCKED_GOAL_EXPANSIONS);
+                let cap = if self.belief.moving() {
+                    5 * BLOCKED_GOAL_EXPANSIONS
+                } else {
+                    BLOCKED_GOAL_EXPANSIONS
+                };
+                self.max_expansions = self.max_expansions.min(cap);
             }
             self.expand(inp, 0);
         }
@@ -1070,6 +1080,9 @@ pub struct Limits {
 pub struct TrackGoverned {
     /// The speed scale (0 = stopped).
     pub scale: f64,
+    /// Moving on only to get out of the way of what would reach the arm standing (the
+    /// margin may then not hold; the contact is avoided).
+    pub escaping: bool,
     /// The clearance to arm_1 now (m).
     pub clearance: f64,
 }
@@ -1210,6 +1223,7 @@ pub fn govern_track(
     if m <= 1e-12 || !track.known() {
         return TrackGoverned {
             scale: 1.0,
+            escaping: false,
             clearance,
         };
     }
@@ -1222,6 +1236,7 @@ pub fn govern_track(
     if clearance - lim.margin > reach + 0.01 {
         return TrackGoverned {
             scale: 1.0,
+            escaping: false,
             clearance,
         };
     }
@@ -1232,6 +1247,7 @@ pub fn govern_track(
     if full >= TOLERANCE_M {
         return TrackGoverned {
             scale: 1.0,
+            escaping: false,
             clearance,
         };
     }
@@ -1245,8 +1261,10 @@ pub fn govern_track(
         let horizon = t_h.max(0.5);
         let escape = escape_room(probe, &belief, q, target, lim.speed, now, horizon);
         let stand = escape_room(probe, &belief, q, q, lim.speed, now, horizon);
+        let go = escape > TOLERANCE_M && escape > stand;
         return TrackGoverned {
-            scale: if escape > TOLERANCE_M && escape > stand { 1.0 } else { 0.0 },
+            scale: if go { 1.0 } else { 0.0 },
+            escaping: go,
             clearance,
         };
     }
@@ -1254,12 +1272,14 @@ pub fn govern_track(
         if room(probe, s) >= TOLERANCE_M {
             return TrackGoverned {
                 scale: s,
+                escaping: false,
                 clearance,
             };
         }
     }
     TrackGoverned {
         scale: 0.0,
+        escaping: false,
         clearance,
     }
 }

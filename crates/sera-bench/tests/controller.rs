@@ -1,0 +1,252 @@
+//! sera's space-time controller on hand-made scenarios, told arm_1's joints (the oracle,
+//! and the joint-states perception with its delay), on the shipped 6-D roadmap:
+//! - arm_1 parked across arm_2's straight leg: arm_2 goes round or waits, never touches,
+//!   never times out;
+//! - arm_1 sweeping through the leg and leaving: arm_2 waits and then goes, within 1.3 ×
+//!   the omniscient bound's T\*;
+//! - arm_1 moving away from arm_2 (which starts beside it): no slowdown, arm_2 takes its
+//!   straight leg at full speed;
+//! - the same seed gives the same trace, state machine and paths.
+
+use std::path::PathBuf;
+use std::sync::OnceLock;
+
+use sera_bench::omniscient::{certify, OmniscientSettings, SpaceTimeMap};
+use sera_graph::roadmap::max_joint_change;
+use sera_graph::Roadmap;
+use sera_scene::{PairMask, QueryContext, Scene, SweptSettings, ADAPTIVE};
+use sera_sensors::{face_centre_sites, UltrasonicModel};
+use sera_sim::{
+    generate, run_episode, Behaviour, ControlState, EpisodeResult, Mode, Outcome, PerceptionKind,
+    Scenario, SeraController, SeraSettings,
+};
+
+fn scene() -> &'static Scene {
+    static S: OnceLock<Scene> = OnceLock::new();
+    S.get_or_init(|| Scene::builtin("dual_manipulator_h").unwrap())
+}
+
+fn roadmap() -> &'static Roadmap {
+    static R: OnceLock<Roadmap> = OnceLock::new();
+    R.get_or_init(|| {
+        let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("../../assets/demo/graph-6d/roadmap.safetensors");
+        Roadmap::load(&p).unwrap()
+    })
+}
+
+fn map() -> &'static SpaceTimeMap {
+    static M: OnceLock<SpaceTimeMap> = OnceLock::new();
+    M.get_or_init(|| SpaceTimeMap::build(scene(), &OmniscientSettings::default()).unwrap())
+}
+
+fn run(sc: &Scenario, kind: PerceptionKind) -> EpisodeResult {
+    let scene = scene();
+    let model: sera_sensors::Sensor = std::sync::Arc::new(UltrasonicModel::default());
+    let sites = face_centre_sites(scene, ADAPTIVE);
+    let mut c = SeraController::new(
+        scene,
+        roadmap(),
+        sites.clone(),
+        model.clone(),
+        SeraSettings::default(),
+    )
+    .unwrap()
+    .with_perception(kind);
+    run_episode(scene, sc, &sites, &model, &mut c, 1)
+}
+
+/// Does arm_2's straight leg from its start to its first target touch arm_1 standing at
+/// `q1`?
+fn leg_blocked(sc: &Scenario, q1: &[f64]) -> bool {
+    let mut ctx = QueryContext::new(scene());
+    let goal = &sc.arm2_targets[0].1;
+    !ctx.swept_check(
+        &[q1, &sc.q2_start],
+        &[q1, goal],
+        PairMask::ARM_ARM,
+        &SweptSettings::default(),
+    )
+    .is_free()
+}
+
+/// Scripted mode-A scenarios whose park blocks arm_2's straight leg (the generator only
+/// accepts such parks).
+fn parks(n: usize) -> Vec<Scenario> {
+    (0..)
+        .map(|seed| generate(scene(), seed, Mode::A, Behaviour::Scripted))
+        .filter(|sc| !sc.arm2_targets.is_empty() && leg_blocked(sc, &sc.arm1_targets[0]))
+        .take(n)
+        .collect()
+}
+
+const KINDS: [PerceptionKind; 2] = [PerceptionKind::Oracle, PerceptionKind::JOINT_STATES];
+
+#[test]
+fn parked_across_the_leg_arm_2_goes_round_or_waits_and_never_touches() {
+    for base in parks(6) {
+        // arm_1 parked there from the start, for good.
+        let sc = Scenario {
+            behaviour: Behaviour::Still,
+            q1_start: base.arm1_targets[0].clone(),
+            ..base.clone()
+        };
+        for kind in KINDS {
+            let r = run(&sc, kind);
+            assert_eq!(
+                r.outcome,
+                Outcome::Success,
+                "seed {} {kind:?}: {:?} after {} s ({:?})",
+                sc.seed,
+                r.outcome,
+                r.execution_s,
+                r.contact
+            );
+            assert!(r.min_clearance_m > 0.0);
+            // It did not go straight: the straight leg is blocked.
+            let straight = max_joint_change(&sc.q2_start, &sc.arm2_targets[0].1);
+            assert!(
+                r.execution_s > straight,
+                "seed {}: {} s, straight {straight} s",
+                sc.seed,
+                r.execution_s
+            );
+        }
+    }
+}
+
+#[test]
+fn arm_1_sweeping_through_and_leaving_arm_2_waits_then_goes_within_1_3_t_star() {
+    let map = map();
+    let mut tried = 0;
+    for base in parks(8) {
+        // arm_1 sweeps into the leg, to its park, and out again to where it started.
+        let sc = Scenario {
+            behaviour: Behaviour::Random,
+            arm1_random: vec![base.arm1_targets[0].clone(), base.q1_start.clone()],
+            ..base.clone()
+        };
+        let c = certify(scene(), map, &sc, &OmniscientSettings::default());
+        let Some(t_star) = c.t_star_s.filter(|_| c.certified == Some(true)) else {
+            continue;
+        };
+        tried += 1;
+        for kind in KINDS {
+            let r = run(&sc, kind);
+            assert_eq!(
+                r.outcome,
+                Outcome::Success,
+                "seed {} {kind:?}: {:?} ({:?})",
+                sc.seed,
+                r.outcome,
+                r.contact
+            );
+            assert!(
+                r.execution_s <= 1.3 * t_star,
+                "seed {} {kind:?}: {} s against T* {t_star} s",
+                sc.seed,
+                r.execution_s
+            );
+        }
+    }
+    assert!(tried >= 4, "only {tried} certified");
+}
+
+/// The smallest clearance of arm_2's straight leg `a → b` from arm_1 standing at `q1`
+/// (sampled every 0.02 rad).
+fn leg_clearance(a: &[f64], b: &[f64], q1: &[f64]) -> f64 {
+    let mut ctx = QueryContext::new(scene());
+    let n = (max_joint_change(a, b) / 0.02).ceil().max(1.0) as usize;
+    (0..=n)
+        .map(|k| {
+            let s = k as f64 / n as f64;
+            let q: Vec<f64> = a.iter().zip(b).map(|(x, y)| x + s * (y - x)).collect();
+            ctx.clearance_with(&[q1, &q], PairMask::ARM_ARM).distance_m
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+#[test]
+fn arm_1_moving_away_does_not_slow_arm_2() {
+    let scene = scene();
+    let parked: Vec<Vec<f64>> = parks(30).iter().map(|s| s.arm1_targets[0].clone()).collect();
+    let mut tried = 0;
+    for base in parks(30) {
+        let goal = base.arm2_targets[0].1.clone();
+        let d2 = max_joint_change(&base.q2_start, &goal);
+        // arm_1 starts beside arm_2's leg (another scenario's park, 5–20 cm from it) and
+        // leaves at once, turning away; only where arm_2's straight leg at full speed keeps
+        // 5 cm from arm_1 leaving at its own (the two motions timed together).
+        let Some(q1) = parked.iter().find(|q1| {
+            let c = leg_clearance(&base.q2_start, &goal, q1);
+            if !(0.05..0.2).contains(&c) {
+                return false;
+            }
+            let mut away = (*q1).clone();
+            away[0] = -1.5;
+            let d1 = max_joint_change(q1, &away);
+            let q1_end: Vec<f64> = q1
+                .iter()
+                .zip(&away)
+                .map(|(a, b)| a + (d2 / d1).min(1.0) * (b - a))
+                .collect();
+            QueryContext::new(scene)
+                .swept_check(
+                    &[q1, &base.q2_start],
+                    &[&q1_end, &goal],
+                    PairMask::ARM_ARM,
+                    &SweptSettings {
+                        margin_m: 0.05,
+                        ..SweptSettings::default()
+                    },
+                )
+                .is_free()
+        }) else {
+            continue;
+        };
+        let mut away = q1.clone();
+        away[0] = -1.5;
+        let sc = Scenario {
+            behaviour: Behaviour::Random,
+            arm1_random: vec![away],
+            q1_start: q1.clone(),
+            ..base.clone()
+        };
+        tried += 1;
+        for kind in KINDS {
+            let r = run(&sc, kind);
+            assert_eq!(r.outcome, Outcome::Success, "seed {} {kind:?}", sc.seed);
+            // The straight leg at full speed, after the few cycles a new target's
+            // preparation takes.
+            assert!(
+                r.execution_s <= d2 + 0.1,
+                "seed {} {kind:?}: {} s, the straight leg {d2} s",
+                sc.seed,
+                r.execution_s
+            );
+            assert!(
+                r.trace.iter().all(|row| row.telemetry.speed_scale == 1.0),
+                "seed {} {kind:?}: slowed",
+                sc.seed
+            );
+            assert!(!r.states.iter().any(|(_, s)| *s == ControlState::Stopped));
+        }
+    }
+    assert!(tried >= 3, "only {tried} scenarios with arm_1 beside the leg");
+}
+
+#[test]
+fn the_same_seed_gives_the_same_trace_and_states() {
+    for (seed, mode, b) in [(3, Mode::B, Behaviour::Scripted), (4, Mode::A, Behaviour::Random)] {
+        let sc = generate(scene(), seed, mode, b);
+        for kind in [PerceptionKind::Sensors, PerceptionKind::JOINT_STATES] {
+            let (a, b) = (run(&sc, kind), run(&sc, kind));
+            assert_eq!(a.trace, b.trace, "seed {seed} {kind:?}");
+            assert_eq!(a.states, b.states);
+            assert_eq!(a.paths, b.paths);
+            assert_eq!(a.outcome, b.outcome);
+            // The state machine was logged, starting in its planning state.
+            assert_eq!(a.states.first().map(|s| s.1), Some(ControlState::Planning));
+        }
+    }
+}

@@ -1,0 +1,285 @@
+//! The space-time layer against dense sampling (the truth it claims to bound):
+//! - a timed motion called free keeps the margin at every millisecond, against arm_1 going
+//!   on along its line, and against sensed points growing at their approach speeds;
+//! - every motion of a plan the search finds keeps its margin at the times the plan makes
+//!   it, and the plan's times are its motions' full-speed times;
+//! - a speed the governor allows keeps the margin along the braking motion, if arm_1 goes
+//!   on and if it stops at any moment between its last message and the next cycle;
+//! - the field computed a few nodes per cycle is the field computed at once.
+
+use std::sync::OnceLock;
+
+use nalgebra::Point3;
+use proptest::prelude::*;
+use sera_graph::roadmap::max_joint_change;
+use sera_graph::Roadmap;
+use sera_scene::{PairMask, QueryContext, Scene, ADAPTIVE, OTHER};
+use sera_sim::spacetime::{
+    govern_track, Belief, FieldJob, Found, Graph, Limits, PointObs, Probe, Search, SearchInputs,
+};
+use sera_sim::{ArmTrack, JointState};
+
+fn scene() -> &'static Scene {
+    static S: OnceLock<Scene> = OnceLock::new();
+    S.get_or_init(|| Scene::builtin("dual_manipulator_h").unwrap())
+}
+
+fn solo() -> &'static Scene {
+    static S: OnceLock<Scene> = OnceLock::new();
+    S.get_or_init(|| scene().only_arm(ADAPTIVE).unwrap())
+}
+
+fn roadmap() -> &'static Roadmap {
+    static R: OnceLock<Roadmap> = OnceLock::new();
+    R.get_or_init(|| {
+        let p = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("../../assets/demo/graph-6d/roadmap.safetensors");
+        Roadmap::load(&p).unwrap()
+    })
+}
+
+/// arm_1 seen at `q` (stamp 0.1) after `q - v·0.01` (stamp 0.09): moving at `v`.
+fn track(q: &[f64], v: &[f64]) -> ArmTrack {
+    let mut t = ArmTrack::new(scene(), OTHER);
+    t.update(&[
+        JointState {
+            stamp: 0.09,
+            q: q.iter().zip(v).map(|(a, b)| a - 0.01 * b).collect(),
+        },
+        JointState {
+            stamp: 0.1,
+            q: q.to_vec(),
+        },
+    ]);
+    t
+}
+
+/// The true clearance (arm_1 as predicted, less the prediction's growth) at `t`.
+fn truth(track: &ArmTrack, now: f64, q2: &[f64], t: f64) -> f64 {
+    let mut q1 = Vec::new();
+    track.predict(now, t, &mut q1);
+    QueryContext::new(scene())
+        .clearance_with(&[&q1, q2], PairMask::ARM_ARM)
+        .distance_m
+        - track.growth(now, t)
+}
+
+fn joints(lo: f64, hi: f64) -> impl Strategy<Value = Vec<f64>> {
+    prop::collection::vec(lo..hi, 6)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 48, ..ProptestConfig::default() })]
+
+    #[test]
+    fn a_timed_motion_called_free_keeps_the_margin_every_millisecond(
+        q1 in joints(-0.8, 0.8),
+        v in joints(-1.0, 1.0),
+        a in joints(-0.9, 0.9),
+        b in joints(-0.9, 0.9),
+        margin in 0.0..0.06f64,
+    ) {
+        let (tr, now) = (track(&q1, &v), 0.1);
+        let belief = Belief::Arm { track: tr.clone(), now };
+        let mut probe = Probe::new(scene(), solo(), ADAPTIVE);
+        let (t0, t1) = (0.15, 0.15 + max_joint_change(&a, &b));
+        if probe.timed_free(&belief, &a, &b, t0, t1, margin) {
+            let n = ((t1 - t0) / 1e-3).ceil().max(1.0) as usize;
+            for k in 0..=n {
+                let s = k as f64 / n as f64;
+                let q: Vec<f64> = a.iter().zip(&b).map(|(x, y)| x + s * (y - x)).collect();
+                let c = truth(&tr, now, &q, t0 + s * (t1 - t0));
+                prop_assert!(c >= margin - 1e-4, "at {s}: {c} < {margin}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_motion_called_free_of_growing_points_keeps_the_margin(
+        a in joints(-0.9, 0.9),
+        b in joints(-0.9, 0.9),
+        p in prop::collection::vec((0.1..0.6f64, -0.3..0.3f64, 0.0..0.4f64, 0.0..0.05f64, 0.0..0.4f64), 1..6),
+    ) {
+        let points: Vec<PointObs> = p
+            .iter()
+            .map(|&(x, y, z, r0, v_h)| PointObs { p: Point3::new(x, y, z), r0, v_h, seen: 0.0 })
+            .collect();
+        let belief = Belief::Points { points: points.clone(), grow_s: 0.3 };
+        let mut probe = Probe::new(scene(), solo(), ADAPTIVE);
+        let (t0, t1) = (0.0, max_joint_change(&a, &b));
+        if probe.timed_free(&belief, &a, &b, t0, t1, 0.02) {
+            let mut ctx = QueryContext::new(solo());
+            let n = ((t1 - t0) / 1e-3).ceil().max(1.0) as usize;
+            for k in 0..=n {
+                let s = k as f64 / n as f64;
+                let t = t0 + s * (t1 - t0);
+                let q: Vec<f64> = a.iter().zip(&b).map(|(x, y)| x + s * (y - x)).collect();
+                ctx.set_configuration(&[&q]);
+                for o in &points {
+                    let d = (0..solo().bodies.len())
+                        .filter(|&i| matches!(solo().bodies[i].owner, sera_scene::Owner::Arm { .. }))
+                        .map(|i| ctx.body_point_distance(i, &o.p))
+                        .fold(f64::INFINITY, f64::min);
+                    let need = 0.02 + o.r0 + o.v_h * t.clamp(0.0, 0.3);
+                    prop_assert!(d >= need - 1e-4, "at {s}: {d} < {need}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_speed_the_governor_allows_keeps_the_margin_while_braking(
+        q1 in joints(-0.6, 0.6),
+        v in joints(-1.0, 1.0),
+        q in joints(-0.6, 0.6),
+        to in joints(-0.6, 0.6),
+        stale in prop::sample::select(vec![0.0, 0.02]),
+    ) {
+        let (tr, now) = (track(&q1, &v), 0.1 + stale);
+        let lim = Limits { speed: 1.0, accel: 2.0, dt: 0.005, margin: 0.02, staleness: stale };
+        let mut probe = Probe::new(scene(), solo(), ADAPTIVE);
+        let g = govern_track(&mut probe, &tr, now, &q, &to, &lim);
+        let belief = Belief::Arm { track: tr.clone(), now };
+        let standing = probe.clearance(&belief, &q, now);
+        // Moving on is allowed without the margin only to get out of the way: not here.
+        prop_assume!(g.scale > 0.0 && !g.escaping && standing > lim.margin);
+        let m = to.iter().zip(&q).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        prop_assume!(m > 1e-9);
+        let u: Vec<f64> = to.iter().zip(&q).map(|(a, b)| (a - b) / m).collect();
+        let omega = g.scale * lim.speed;
+        let t_r = lim.dt + lim.staleness;
+        let t_h = t_r + lim.speed / lim.accel;
+        // arm_1 going on, or stopping at any of these moments (last message .. next cycle).
+        let stamp = tr.stamp().unwrap();
+        let stops: Vec<Option<f64>> = std::iter::once(None)
+            .chain((0..=4).map(|k| Some(stamp + (now + lim.dt - stamp) * k as f64 / 4.0)))
+            .collect();
+        let n = (t_h / 1e-3).ceil() as usize;
+        for stop in stops {
+            for k in 0..=n {
+                let tau = t_h * k as f64 / n as f64;
+                let theta = if tau <= t_r {
+                    omega * tau
+                } else {
+                    let x = (tau - t_r).min(omega / lim.accel);
+                    omega * t_r + omega * x - 0.5 * lim.accel * x * x
+                };
+                let q2: Vec<f64> = q.iter().zip(&u).map(|(a, d)| a + d * theta).collect();
+                let mut q1t = Vec::new();
+                let t = match stop { Some(s) => (now + tau).min(s), None => now + tau };
+                tr.predict(now, t, &mut q1t);
+                let c = QueryContext::new(scene()).clearance_with(&[&q1t, &q2], PairMask::ARM_ARM).distance_m
+                    - tr.growth(now, t);
+                prop_assert!(c >= lim.margin - 2e-3, "stop {stop:?} at {tau}: {c}");
+            }
+        }
+    }
+}
+
+#[test]
+fn every_motion_of_a_found_plan_keeps_its_margin_at_its_times() {
+    let map = roadmap();
+    let graph = Graph::new(map);
+    let mut found = 0;
+    for seed in 0..12u64 {
+        let sc = sera_sim::generate(scene(), seed, sera_sim::Mode::A, sera_sim::Behaviour::Scripted);
+        let goal = sc.arm2_targets[0].1.clone();
+        let mut probe = Probe::new(scene(), solo(), ADAPTIVE);
+        let entries: Vec<(u32, f64)> = Graph::nearest(map, &goal, 16)
+            .into_iter()
+            .filter(|&(_, i)| probe.static_free(&map.nodes[i as usize].q, &goal))
+            .map(|(d, i)| (i, d))
+            .collect();
+        let field = graph.time_field(&entries, 1.0);
+        // arm_1 at its park, across arm_2's straight leg, leaving it at 0.3 rad/s.
+        let v: Vec<f64> = sc.q1_start.iter().zip(&sc.arm1_targets[0]).map(|(a, b)| a - b).collect();
+        let m = v.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+        let v: Vec<f64> = v.iter().map(|x| 0.3 * x / m).collect();
+        let tr = track(&sc.arm1_targets[0], &v);
+        let belief = Belief::Arm { track: tr.clone(), now: 0.1 };
+        let inputs = SearchInputs {
+            roadmap: map,
+            graph: &graph,
+            field: &field,
+            goal_in: &entries,
+            speed: 1.0,
+            direct: true,
+        };
+        let margin = 0.04;
+        let clear = probe.clearance(&belief, &sc.q2_start, 0.1);
+        let mut s = Search::new(belief.clone(), &sc.q2_start, 0.1, &goal, margin, clear, map.nodes.len());
+        let plan = loop {
+            match s.resume(&mut probe, &inputs, 500) {
+                Found::Paused => continue,
+                Found::Plan(p) => break Some(p),
+                Found::Partial(_) | Found::NoWay => break None,
+            }
+        };
+        // arm_1 coming at full speed may leave no way from here within the prediction.
+        let Some(plan) = plan else { continue };
+        let margin = margin.min(0.9 * clear);
+        found += 1;
+        assert_eq!(plan.wps.first().unwrap().q, sc.q2_start);
+        assert_eq!(plan.wps.last().unwrap().q, goal);
+        let solo_ctx = &mut QueryContext::new(solo());
+        for w in plan.wps.windows(2) {
+            let (a, b) = (&w[0], &w[1]);
+            // Full speed between waypoints; waiting only at them.
+            assert!((b.arrive - a.depart - max_joint_change(&a.q, &b.q)).abs() < 1e-9);
+            assert!(a.depart >= a.arrive - 1e-12);
+            // Free of the table and itself.
+            assert!(solo_ctx.swept_check(&[&a.q], &[&b.q], PairMask::ALL, &Default::default()).is_free());
+            // The margin at every millisecond of the motion (and of the wait before it).
+            let n = ((b.arrive - a.arrive) / 1e-3).ceil().max(1.0) as usize;
+            for k in 0..=n {
+                let t = a.arrive + (b.arrive - a.arrive) * k as f64 / n as f64;
+                let s = if t <= a.depart { 0.0 } else { (t - a.depart) / (b.arrive - a.depart).max(1e-12) };
+                let q: Vec<f64> = a.q.iter().zip(&b.q).map(|(x, y)| x + s * (y - x)).collect();
+                let c = truth(&tr, 0.1, &q, t);
+                assert!(c >= margin - 1e-4, "seed {seed}: {c} at {t}");
+            }
+        }
+    }
+    assert!(found >= 8, "{found} of 12");
+}
+
+#[test]
+fn a_field_built_a_few_nodes_a_cycle_is_the_field_built_at_once() {
+    let map = roadmap();
+    let graph = Graph::new(map);
+    let entries = [(3u32, 0.2), (40, 0.5), (41, 0.1)];
+    let whole = graph.time_field(&entries, 1.0);
+    let mut job = FieldJob::new(map.nodes.len(), &entries);
+    let mut cycles = 0;
+    while !job.run(&graph, 1.0, 17) {
+        cycles += 1;
+    }
+    assert!(cycles > 10);
+    assert_eq!(job.field, whole);
+    assert!(whole.iter().filter(|f| f.is_finite()).count() > map.nodes.len() / 2);
+}
+
+#[test]
+fn a_later_belief_agrees_while_arm_1_keeps_to_its_line() {
+    let q1 = [0.1, -0.2, 0.3, 0.0, 0.2, 0.0];
+    let v = [0.5, 0.2, 0.0, 0.0, 0.0, 0.0];
+    let a = track(&q1, &v);
+    let mut b = a.clone();
+    // The next message, on the same line.
+    b.update(&[JointState {
+        stamp: 0.11,
+        q: q1.iter().zip(&v).map(|(x, y)| x + 0.01 * y).collect(),
+    }]);
+    let (ba, bb) = (
+        Belief::Arm { track: a.clone(), now: 0.1 },
+        Belief::Arm { track: b.clone(), now: 0.11 },
+    );
+    assert!(ba.agrees(&bb, 0.11));
+    // Turned off its line: no longer.
+    let mut c = b.clone();
+    c.update(&[JointState {
+        stamp: 0.12,
+        q: q1.iter().zip(&v).map(|(x, y)| x + 0.02 * y).chain([]).enumerate().map(|(i, x)| if i == 2 { x + 0.01 } else { x }).collect(),
+    }]);
+    assert!(!ba.agrees(&Belief::Arm { track: c, now: 0.12 }, 0.12));
+}
