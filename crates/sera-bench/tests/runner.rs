@@ -57,6 +57,7 @@ fn shards_merge_into_the_records_of_one_run() {
         sera_roadmap: None,
         joint_roadmap: None,
         mpnet: None,
+        perception: sera_sim::PerceptionKind::Sensors,
     };
     let quiet = |_: &str, _: u64, _: u64| {};
     let none = |_: &_, _: &_, _: &_| Ok(());

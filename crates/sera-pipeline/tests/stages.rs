@@ -87,7 +87,7 @@ fn an_unknown_feature_is_refused_naming_the_known_ones() {
     assert!(s.separation.memory);
     let e = inputs::apply_features(&mut s, &["warp".into()], &[]).unwrap_err();
     let m = e.to_string();
-    assert!(m.contains("'warp'") && m.contains("straight"), "{m}");
+    assert!(m.contains("'warp'") && m.contains("prediction"), "{m}");
 }
 
 #[test]

@@ -217,6 +217,8 @@ impl<'a> SeraController<'a> {
             return Belief::Nothing;
         }
         let model = self.perception.model();
+        // A point closes in for `memory_s` from when it was seen (the separation model's
+        // growth); what comes on after that is seen again, as a point of its own.
         let points: Vec<PointObs> = self
             .perception
             .memory()
@@ -232,15 +234,13 @@ impl<'a> SeraController<'a> {
                     0.0
                 },
                 seen: o.seen,
+                until: o.seen + s.memory_s,
             })
             .collect();
         if points.is_empty() {
             Belief::Nothing
         } else {
-            Belief::Points {
-                points,
-                grow_s: s.memory_s,
-            }
+            Belief::Points { points }
         }
     }
 
@@ -536,21 +536,37 @@ impl<'a> SeraController<'a> {
     fn way_out(&self, probe: &mut Probe, belief: &Belief, q: &[f64], now: f64, horizon: f64) -> Option<TimedPlan> {
         let speed = self.settings.separation.joint_speed;
         let here = self.room_along(probe, belief, q, q, now, horizon, f64::NEG_INFINITY);
-        let mut best: Option<(f64, u32)> = None;
-        let until = self.settings.spacetime.cycle_work.max(probe.work + 20);
-        for (d, i) in Graph::nearest(self.roadmap, q, 12) {
-            if d > self.settings.evade_radius_rad || d < 1e-6 || probe.work >= until {
-                continue;
+        let mut best: Option<(f64, Vec<f64>, Option<u32>)> = None;
+        // Its own share of a cycle's work, whatever the search took.
+        let until = probe.work + self.settings.spacetime.cycle_work / 2;
+        // The nearby nodes, and straight up the clearance's slope (where no node leads away).
+        let mut cands: Vec<(Vec<f64>, Option<u32>)> = self
+            .away_from(probe, belief, q, now)
+            .map(|a| (a, None))
+            .into_iter()
+            .collect();
+        cands.extend(
+            Graph::nearest(self.roadmap, q, 12)
+                .into_iter()
+                .filter(|&(d, _)| d <= self.settings.evade_radius_rad && d > 1e-6)
+                .map(|(_, i)| (self.roadmap.nodes[i as usize].q.clone(), Some(i))),
+        );
+        for (nq, node) in cands {
+            if probe.work >= until {
+                break;
             }
-            let nq = &self.roadmap.nodes[i as usize].q;
-            let beat = best.map_or(here + 0.005, |b| b.0);
-            let room = self.room_along(probe, belief, q, nq, now, horizon, beat);
-            if room > beat && probe.static_free(q, nq) {
-                best = Some((room, i));
+            let beat = best.as_ref().map_or(here + 0.005, |b| b.0);
+            let room = self.room_along(probe, belief, q, &nq, now, horizon, beat);
+            // A way the governor lets the arm take (near sensed points, only away from
+            // them), free of the table and itself.
+            if room > beat
+                && self.govern(probe, q, &nq, now).0 > 1e-3
+                && probe.static_free(q, &nq)
+            {
+                best = Some((room, nq, node));
             }
         }
-        best.map(|(_, i)| {
-            let nq = self.roadmap.nodes[i as usize].q.clone();
+        best.map(|(_, nq, node)| {
             let dur = max_joint_change(q, &nq) / speed;
             TimedPlan {
                 wps: vec![
@@ -564,11 +580,64 @@ impl<'a> SeraController<'a> {
                         q: nq,
                         arrive: now + dur,
                         depart: now + dur,
-                        node: Some(i),
+                        node,
                     },
                 ],
             }
         })
+    }
+
+    /// 0.2 rad up the slope of the clearance at `q` (central differences, 0.01 rad): the
+    /// joint motion that gains room fastest, within the joint limits; `None` on a flat spot.
+    fn away_from(&self, probe: &mut Probe, belief: &Belief, q: &[f64], now: f64) -> Option<Vec<f64>> {
+        const H: f64 = 0.01;
+        if belief.is_empty() {
+            return None;
+        }
+        let mut x = q.to_vec();
+        let mut grad = vec![0.0; q.len()];
+        for j in 0..q.len() {
+            x[j] = q[j] + H;
+            let up = probe.clearance(belief, &x, now);
+            x[j] = q[j] - H;
+            let down = probe.clearance(belief, &x, now);
+            x[j] = q[j];
+            grad[j] = (up - down) / (2.0 * H);
+        }
+        let m = grad.iter().fold(0.0f64, |a, g| a.max(g.abs()));
+        if !(m.is_finite() && m > 1e-6) {
+            return None;
+        }
+        let arm = &self.full.arms[self.arm];
+        Some(
+            q.iter()
+                .zip(&grad)
+                .zip(&arm.robot.dof_joints)
+                .map(|((a, g), j)| {
+                    let l = &arm.robot.joints[j.0].limits;
+                    (a + 0.2 * g / m).clamp(l.lower, l.upper)
+                })
+                .collect(),
+        )
+    }
+
+    /// The governor: the speed scale the separation allows a step from `q` toward `target`
+    /// ([`govern_track`] against a known arm_1, [`Perception::govern`] against sensed
+    /// points), and the distance it sees to arm_1.
+    fn govern(&self, probe: &mut Probe, q: &[f64], target: &[f64], now: f64) -> (f64, f64) {
+        if self.kind.knows_joints() {
+            let g = govern_track(probe, &self.track, now, q, target, &self.limits());
+            (g.scale, g.clearance)
+        } else {
+            let known = self.perception.known();
+            let mut ctx = QueryContext::new(&known);
+            let current = self.perception.distances(&mut ctx, q);
+            let g = self
+                .perception
+                .govern(&self.settings.separation, &mut ctx, q, target, &current, now);
+            probe.work += probe.weight;
+            (g.scale, g.min_distance_m)
+        }
     }
 
     /// Where the plan says to head now, and the state that is.
@@ -713,6 +782,10 @@ impl Controller for SeraController<'_> {
             let budget = st.cycle_work.saturating_sub(probe.work);
             if let Some((mut s, why, ns)) = self.search.take() {
                 let t1 = Instant::now();
+                let q_now = obs.q.to_vec();
+                let allow = |probe: &mut Probe, from: &[f64], to: &[f64]| {
+                    max_joint_change(from, &q_now) > 1e-9 || self.govern(probe, from, to, now).0 > 1e-3
+                };
                 let inputs = SearchInputs {
                     roadmap: self.roadmap,
                     graph: &self.graph,
@@ -720,6 +793,7 @@ impl Controller for SeraController<'_> {
                     goal_in: &self.goal_in,
                     speed: self.settings.separation.joint_speed,
                     direct: self.settings.features.shortcut,
+                    first_step: Some(&allow),
                 };
                 let r = s.resume(&mut probe, &inputs, budget);
                 let ns = ns + t1.elapsed().as_nanos() as u64;
@@ -816,18 +890,7 @@ impl Controller for SeraController<'_> {
         let s = &self.settings.separation;
         let dir: Vec<f64> = target.iter().zip(obs.q).map(|(a, b)| a - b).collect();
         let m = dir.iter().fold(0.0f64, |a, x| a.max(x.abs()));
-        let (scale, sensed) = if self.kind.knows_joints() {
-            let g = govern_track(&mut probe, &self.track, now, obs.q, &target, &self.limits());
-            (g.scale, g.clearance)
-        } else {
-            let known = self.perception.known();
-            let mut ctx = QueryContext::new(&known);
-            let current = self.perception.distances(&mut ctx, obs.q);
-            let g = self
-                .perception
-                .govern(s, &mut ctx, obs.q, &target, &current, now);
-            (g.scale, g.min_distance_m)
-        };
+        let (scale, sensed) = self.govern(&mut probe, obs.q, &target, now);
         if std::env::var_os("SERA_DEBUG_GOV").is_some() {
             eprintln!("t={now:.3} state {state:?} head {:.3} scale {scale} clear {sensed:.4}", m);
         }

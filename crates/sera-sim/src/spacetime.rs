@@ -45,7 +45,8 @@ pub const BLOCKED_GOAL_EXPANSIONS: usize = 400;
 pub const WAITS_S: [f64; 7] = [0.05, 0.1, 0.2, 0.4, 0.8, 1.6, 3.2];
 
 /// A sensed point of arm_1 as the space-time layer sees it: its radius at time `t` is
-/// `r0 + v_h · clamp(t − seen, 0, grow_s)`.
+/// `r0 + v_h · (clamp(t, seen, until) − seen)`, closing in at its approach speed from when it
+/// was seen until `until`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PointObs {
     /// Where (world).
@@ -56,6 +57,15 @@ pub struct PointObs {
     pub v_h: f64,
     /// When seen (s).
     pub seen: f64,
+    /// Until when it keeps closing in (s).
+    pub until: f64,
+}
+
+impl PointObs {
+    /// Its radius at `t` (m).
+    pub fn radius(&self, t: f64) -> f64 {
+        self.r0 + self.v_h * (t.clamp(self.seen, self.until.max(self.seen)) - self.seen)
+    }
 }
 
 /// What arm_2 believes arm_1 may occupy, now and ahead (a snapshot: searches keep the one
@@ -75,8 +85,6 @@ pub enum Belief {
     Points {
         /// The points (their radii capped, see [`Belief::capped`]).
         points: Vec<PointObs>,
-        /// How long a point's radius keeps growing after it was seen (s).
-        grow_s: f64,
     },
 }
 
@@ -88,18 +96,18 @@ impl Belief {
     /// kept as it is.
     pub fn capped(self, probe: &mut Probe, q: &[f64], now: f64, margin: f64) -> Belief {
         match self {
-            Belief::Points { mut points, grow_s } => {
+            Belief::Points { mut points } => {
                 probe.solo.set_configuration(&[q]);
                 for o in &mut points {
                     let d = probe.point_distance(&o.p);
-                    let r = o.r0 + o.v_h * (now - o.seen).clamp(0.0, grow_s);
+                    let r = o.radius(now);
                     let allowed = (d - margin - 1e-3).max(0.0);
                     if r > allowed {
                         // The radius now is `allowed`; growth on top of it as before.
                         o.r0 -= r - allowed;
                     }
                 }
-                Belief::Points { points, grow_s }
+                Belief::Points { points }
             }
             b => b,
         }
@@ -149,10 +157,10 @@ impl Belief {
         match self {
             Belief::Nothing => f64::NEG_INFINITY,
             Belief::Arm { track, now } => track.static_from(*now),
-            Belief::Points { points, grow_s } => points
+            Belief::Points { points } => points
                 .iter()
                 .filter(|p| p.v_h > 0.0)
-                .map(|p| p.seen + grow_s)
+                .map(|p| p.until)
                 .fold(f64::NEG_INFINITY, f64::max),
         }
     }
@@ -334,18 +342,14 @@ impl<'s> Probe<'s> {
                 self.q1 = q1;
                 c - track.growth(*now, t)
             }
-            Belief::Points { points, grow_s } => {
+            Belief::Points { points } => {
                 if points.is_empty() {
                     return f64::INFINITY;
                 }
                 self.solo.set_configuration(&[q2]);
                 points
                     .iter()
-                    .map(|o| {
-                        self.point_distance(&o.p)
-                            - o.r0
-                            - o.v_h * (t - o.seen).clamp(0.0, *grow_s)
-                    })
+                    .map(|o| self.point_distance(&o.p) - o.radius(t))
                     .fold(f64::INFINITY, f64::min)
             }
         }
@@ -687,8 +691,11 @@ struct Pending {
     waits: u8,
 }
 
+/// Whether the governor lets the arm take a motion `from → to` now (its first step).
+pub type FirstStep<'a> = &'a dyn Fn(&mut Probe, &[f64], &[f64]) -> bool;
+
 /// Everything a [`Search`] reads besides its own state.
-#[derive(Debug, Clone, Copy)]
+#[derive(Clone, Copy)]
 pub struct SearchInputs<'a> {
     /// The roadmap.
     pub roadmap: &'a Roadmap,
@@ -702,6 +709,21 @@ pub struct SearchInputs<'a> {
     pub speed: f64,
     /// Whether the start may go straight to the goal (off the roadmap).
     pub direct: bool,
+    /// The governor's word on a motion out of the start (none: every motion is allowed):
+    /// a plan whose first step the governor forbids would hold the arm where it is.
+    pub first_step: Option<FirstStep<'a>>,
+}
+
+impl std::fmt::Debug for SearchInputs<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SearchInputs")
+            .field("nodes", &self.roadmap.nodes.len())
+            .field("goal_in", &self.goal_in.len())
+            .field("speed", &self.speed)
+            .field("direct", &self.direct)
+            .field("first_step", &self.first_step.is_some())
+            .finish()
+    }
 }
 
 /// An anytime space-time A\* from a configuration at a time to a goal (see the module
@@ -766,7 +788,7 @@ impl Search {
             open: BinaryHeap::new(),
             settled: vec![f64::INFINITY; nodes + 2],
             expansions: 0,
-            attach: 10,
+            attach: 24,
             max_expansions: 20_000,
             deadline: t0 + 30.0,
             weight: 2.0,
@@ -988,7 +1010,9 @@ impl Search {
             }
             let ok = self.motion_free(probe, inp, parent.node, p.node, p.depart, arrive, margin)
                 && (!(parent.node == start_id || p.node == goal_id)
-                    || probe.static_free(&from, &to));
+                    || probe.static_free(&from, &to))
+                && (parent.node != start_id
+                    || inp.first_step.is_none_or(|allow| allow(probe, &from, &to)));
             if ok {
                 self.settled[p.node as usize] = arrive;
                 self.recs.push(Rec {

@@ -102,9 +102,9 @@ proptest! {
     ) {
         let points: Vec<PointObs> = p
             .iter()
-            .map(|&(x, y, z, r0, v_h)| PointObs { p: Point3::new(x, y, z), r0, v_h, seen: 0.0 })
+            .map(|&(x, y, z, r0, v_h)| PointObs { p: Point3::new(x, y, z), r0, v_h, seen: 0.0, until: 0.3 })
             .collect();
-        let belief = Belief::Points { points: points.clone(), grow_s: 0.3 };
+        let belief = Belief::Points { points: points.clone() };
         let mut probe = Probe::new(scene(), solo(), ADAPTIVE);
         let (t0, t1) = (0.0, max_joint_change(&a, &b));
         if probe.timed_free(&belief, &a, &b, t0, t1, 0.02) {
@@ -204,6 +204,7 @@ fn every_motion_of_a_found_plan_keeps_its_margin_at_its_times() {
             goal_in: &entries,
             speed: 1.0,
             direct: true,
+            first_step: None,
         };
         let margin = 0.04;
         let clear = probe.clearance(&belief, &sc.q2_start, 0.1);
