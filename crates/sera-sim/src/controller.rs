@@ -112,6 +112,9 @@ pub struct SeraController<'a> {
     checked: Option<(Belief, f64)>,
     /// How far the plan was re-timed since it was last checked (s).
     late: f64,
+    /// Sensed points of the last [`RECALL_S`], standing where they were seen: what a
+    /// straight motion off the roadmap must also keep clear of (sensors only).
+    recalled: Vec<PointObs>,
     /// Progress: the best distance to the goal so far (rad) and when it was reached.
     best: (f64, f64),
     cycle: u64,
@@ -126,6 +129,12 @@ const RECHECK_S: f64 = 0.05;
 
 /// How far ahead a plan's motions are checked every cycle (s).
 const CHECK_WINDOW_S: f64 = 0.4;
+
+/// How long a sensed point is recalled for straight motions off the roadmap (s): the
+/// sensors see arm_1 piece by piece, and where a piece was seen a moment ago, the rest of
+/// it may still be (the roadmap's own nodes keep away from where arm_1 usually is; a
+/// straight motion has no such prior).
+const RECALL_S: f64 = 3.0;
 
 impl<'a> SeraController<'a> {
     /// A controller for arm_2 on `roadmap` with `sites` (its perception: the sensors; see
@@ -180,6 +189,7 @@ impl<'a> SeraController<'a> {
             best: (f64::INFINITY, 0.0),
             checked: None,
             late: 0.0,
+            recalled: Vec::new(),
             cycle: 0,
         })
     }
@@ -355,6 +365,13 @@ impl<'a> SeraController<'a> {
                 return true;
             }
             let arrive = dep + max_joint_change(&pos, &next.q) / speed;
+            let into_goal = k + 2 == plan.wps.len()
+                && max_joint_change(&next.q, &self.goal) <= AT_RAD;
+            let margin = if into_goal {
+                margin.min(self.settings.separation.margin_m)
+            } else {
+                margin
+            };
             if arrive > end {
                 let s = (end - dep) / (arrive - dep);
                 let part: Vec<f64> = pos.iter().zip(&next.q).map(|(a, b)| a + s * (b - a)).collect();
@@ -461,6 +478,44 @@ impl<'a> SeraController<'a> {
         true
     }
 
+    /// Keeps [`Self::recalled`]: this cycle's points added (one per 2 cm), those older than
+    /// [`RECALL_S`] dropped.
+    fn recall(&mut self, now: f64) {
+        if self.kind.knows_joints() {
+            return;
+        }
+        let s = &self.settings.separation;
+        let model = self.perception.model().clone();
+        self.recalled.retain(|o| now - o.seen <= RECALL_S);
+        for o in self.perception.memory() {
+            match self.recalled.iter_mut().find(|r| (r.p - o.p).norm() <= 0.02) {
+                Some(r) => r.seen = r.seen.max(o.seen),
+                None => self.recalled.push(PointObs {
+                    p: o.p,
+                    r0: s.uncertainty(&*model, o.range),
+                    v_h: 0.0,
+                    seen: o.seen,
+                    until: o.seen,
+                }),
+            }
+        }
+    }
+
+    /// What a straight motion off the roadmap must keep clear of: the belief, and with the
+    /// sensors the points recalled too.
+    fn straight_belief(&self, belief: &Belief) -> Belief {
+        match belief {
+            Belief::Arm { .. } => belief.clone(),
+            Belief::Points { points } => Belief::Points {
+                points: points.iter().chain(&self.recalled).copied().collect(),
+            },
+            Belief::Nothing if self.recalled.is_empty() => Belief::Nothing,
+            Belief::Nothing => Belief::Points {
+                points: self.recalled.clone(),
+            },
+        }
+    }
+
     /// The straight motion from `q` to the goal, when it is free and sooner than the plan.
     fn shortcut(&mut self, probe: &mut Probe, belief: &Belief, q: &[f64], now: f64) {
         let speed = self.settings.separation.joint_speed;
@@ -474,7 +529,8 @@ impl<'a> SeraController<'a> {
         }
         let margin = self.margin(now);
         let left = self.settings.spacetime.cycle_work.saturating_sub(probe.work);
-        if probe.timed_free(belief, q, &self.goal, now, now + dur, margin)
+        let belief = self.straight_belief(belief);
+        if probe.timed_free(&belief, q, &self.goal, now, now + dur, margin)
             && probe.static_free_within(q, &self.goal, left) == Some(true)
         {
             self.plan = Some(TimedPlan {
@@ -714,6 +770,7 @@ impl Controller for SeraController<'_> {
         if obs.target_index != self.target_index {
             self.new_target(obs);
         }
+        self.recall(now);
         let full = self.full.clone();
         let solo = self.solo.clone();
         let mut probe = Probe::new(&full, &solo, self.arm);
@@ -773,7 +830,8 @@ impl Controller for SeraController<'_> {
                     self.margin(now),
                     clear,
                     self.roadmap.nodes.len(),
-                );
+                )
+                .goal_margin(self.settings.separation.margin_m);
                 if why == Why::Improve {
                     s.max_expansions = 2000;
                 }
@@ -792,7 +850,9 @@ impl Controller for SeraController<'_> {
                     field: &self.field,
                     goal_in: &self.goal_in,
                     speed: self.settings.separation.joint_speed,
-                    direct: self.settings.features.shortcut,
+                    // Straight to the goal only where the belief is the whole of arm_1 (the
+                    // sensors' straight motions go by `shortcut`, clear of recalled points).
+                    direct: self.settings.features.shortcut && self.kind.knows_joints(),
                     first_step: Some(&allow),
                 };
                 let r = s.resume(&mut probe, &inputs, budget);

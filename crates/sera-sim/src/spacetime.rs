@@ -740,6 +740,9 @@ pub struct Search {
     /// The margin of motions that leave the start (never more than the clearance there, so
     /// that an arm already too near can move away).
     start_margin: f64,
+    /// The margin of the motion into the goal (the governor's own, by default: a target
+    /// may lie nearer arm_1 than a plan would otherwise keep; see [`Search::goal_margin`]).
+    goal_margin: f64,
     recs: Vec<Rec>,
     pending: Vec<Pending>,
     open: BinaryHeap<Reverse<(u64, u32)>>,
@@ -783,6 +786,7 @@ impl Search {
             goal: goal.to_vec(),
             margin,
             start_margin: margin.min(0.9 * clear),
+            goal_margin: margin,
             recs: Vec::new(),
             pending: Vec::new(),
             open: BinaryHeap::new(),
@@ -806,6 +810,14 @@ impl Search {
         });
         s.settled[nodes] = t0;
         s
+    }
+
+    /// The margin the motion into the goal keeps (at most the plan's): a target lies where
+    /// the task puts it, maybe nearer arm_1 than a plan keeps elsewhere (a target 10 cm from a
+    /// parked arm_1, sensed points whose radii carry the sensors' uncertainty).
+    pub fn goal_margin(mut self, m: f64) -> Self {
+        self.goal_margin = m.min(self.margin);
+        self
     }
 
     /// Nodes settled so far.
@@ -963,7 +975,7 @@ impl Search {
             // cannot be reached: a short search for the best partial plan.
             // (A moving arm_1's place at the end of its prediction is a guess: a longer one.)
             let at = self.static_from.max(self.t0);
-            if self.node_clear(probe, inp, n + 1, at) < self.margin + TOLERANCE_M {
+            if self.node_clear(probe, inp, n + 1, at) < self.goal_margin + TOLERANCE_M {
                 let cap = if self.belief.moving() {
                     5 * BLOCKED_GOAL_EXPANSIONS
                 } else {
@@ -994,10 +1006,11 @@ impl Search {
             if self.expansions > self.max_expansions {
                 return self.no_way(inp);
             }
-            let margin = if parent.node == start_id {
-                self.start_margin
-            } else {
-                self.margin
+            let margin = match (parent.node == start_id, p.node == goal_id) {
+                (true, true) => self.start_margin.min(self.goal_margin),
+                (true, false) => self.start_margin,
+                (false, true) => self.goal_margin,
+                (false, false) => self.margin,
             };
             // Standing at the parent until the departure, then the motion; motions that
             // leave the roadmap against the table and arm_2 itself too (roadmap edges were
