@@ -213,8 +213,8 @@ impl<'a> Inputs<'a> {
                         self.model.clone(),
                         self.settings.clone(),
                     )
-                        .map_err(invalid)?
-                        .with_perception(kind),
+                    .map_err(invalid)?
+                    .with_perception(kind),
                 )
             }
             Method::Drrt => Box::new(

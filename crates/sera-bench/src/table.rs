@@ -419,7 +419,11 @@ impl Table1 {
             if self.merged_from.is_empty() { String::new() } else { format!(" Merged from {} shards.", self.merged_from.len()) }
         );
         // How sera (and its joint-space ablation) learned of arm_1, when not by its sensors.
-        if let Some(p) = self.configuration.get("perception").filter(|p| p["kind"] != "sensors") {
+        if let Some(p) = self
+            .configuration
+            .get("perception")
+            .filter(|p| p["kind"] != "sensors")
+        {
             let _ = writeln!(
                 s,
                 "**Perception** of `sera` and `sera-joint`: `{}`{} (every other sensed method: the sensors; `oracle`: arm_1's true configuration every step).\n",

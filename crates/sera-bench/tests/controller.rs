@@ -169,7 +169,10 @@ fn leg_clearance(a: &[f64], b: &[f64], q1: &[f64]) -> f64 {
 #[test]
 fn arm_1_moving_away_does_not_slow_arm_2() {
     let scene = scene();
-    let parked: Vec<Vec<f64>> = parks(30).iter().map(|s| s.arm1_targets[0].clone()).collect();
+    let parked: Vec<Vec<f64>> = parks(30)
+        .iter()
+        .map(|s| s.arm1_targets[0].clone())
+        .collect();
     let mut tried = 0;
     for base in parks(30) {
         let goal = base.arm2_targets[0].1.clone();
@@ -232,12 +235,18 @@ fn arm_1_moving_away_does_not_slow_arm_2() {
             assert!(!r.states.iter().any(|(_, s)| *s == ControlState::Stopped));
         }
     }
-    assert!(tried >= 3, "only {tried} scenarios with arm_1 beside the leg");
+    assert!(
+        tried >= 3,
+        "only {tried} scenarios with arm_1 beside the leg"
+    );
 }
 
 #[test]
 fn the_same_seed_gives_the_same_trace_and_states() {
-    for (seed, mode, b) in [(3, Mode::B, Behaviour::Scripted), (4, Mode::A, Behaviour::Random)] {
+    for (seed, mode, b) in [
+        (3, Mode::B, Behaviour::Scripted),
+        (4, Mode::A, Behaviour::Random),
+    ] {
         let sc = generate(scene(), seed, mode, b);
         for kind in [PerceptionKind::Sensors, PerceptionKind::JOINT_STATES] {
             let (a, b) = (run(&sc, kind), run(&sc, kind));

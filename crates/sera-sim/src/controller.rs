@@ -1,35 +1,39 @@
 //! SERA's controller: a timed plan in space and time, kept live (the seam it plugs into is
-//! [`crate::control`], its settings [`crate::settings::Spacetime`], the machinery
-//! [`crate::spacetime`]).
+//! [`crate::control`], its settings [`crate::settings::Spacetime`] and
+//! [`crate::settings::Features`], the machinery [`crate::spacetime`]).
 //!
 //! Each control cycle it
 //! 1. **perceives**: arm_1's joint states into its [`ArmTrack`] (the `joint-states`
 //!    perception and the oracle) or the sensors' echoes into the obstacle memory of
-//!    [`Perception`] (the default);
-//! 2. **checks its plan** against what it believes now: the motion it is on and the next
-//!    one must keep the plan margin at the times the plan makes them, and the arm must be
-//!    on schedule; a plan that fails is dropped;
-//! 3. **searches** — anytime, within [`Spacetime::cycle_work`] — from where the arm is: on a
-//!    new target, when the plan is dropped, when a hold does not clear, and every
-//!    [`Spacetime::improve_every_s`] to improve on the plan (taken when it arrives sooner).
-//!    The search ([`Search`]) compares waiting, going round and backing off by their
-//!    arrival times;
-//! 4. **shortcuts**: every tenth cycle, the straight motion to the goal, when it is free and
-//!    arrives sooner;
-//! 5. **executes**: holds at a waypoint until its departure time, else heads for the next
+//!    [`Perception`] (the default), the points of the last [`RECALL_S`] recalled;
+//! 2. **checks its plan** against what it believes now: its motions of the next
+//!    [`CHECK_WINDOW_S`] must keep the plan margin at the times the plan makes them (the plan
+//!    re-timed first when the governor slowed the arm); a plan that fails is dropped;
+//! 3. **searches** — anytime, within `cycle_work` units of work — from where the arm is: on
+//!    a new target, when the plan is dropped, after a way out, and every `improve_every_s` to
+//!    improve on the plan (taken when it arrives sooner). The search ([`Search`]) compares
+//!    waiting, going round and backing off by their arrival times; a motion out of the start
+//!    must be one the governor allows; when the goal is blocked it gives the best partial
+//!    plan;
+//! 4. **shortcuts** (feature `shortcut`): every tenth cycle, the straight motion to the goal,
+//!    when it is free (with the sensors: also of the recalled points) and arrives sooner;
+//! 5. **gets out of the way**: with no plan, or on its way out, when standing here would be
+//!    reached within half a second, it takes the nearby node (or the clearance's slope)
+//!    that keeps the most room over the next 0.6 s;
+//! 6. **executes**: holds at a waypoint until its departure time, else heads for the next
 //!    waypoint at full speed;
-//! 6. **governs** the step: the speed the separation allows (ISO/TS 15066 with directed
+//! 7. **governs** the step: the speed the separation allows (ISO/TS 15066 with directed
 //!    speeds: [`govern_track`] against a known arm_1, [`Perception::govern`] against sensed
 //!    points), which nothing of the plan can override.
 //!
 //! Its state ([`ControlState`]: planning, following, detouring, waiting, evading, backing
 //! off, stopped) is reported every cycle and logged by the simulator at each transition.
 //!
-//! **Never stuck.** A hold that does not clear — no progress toward the goal for
-//! [`Spacetime::stuck_s`] outside a wait the plan chose — is broken by backing off: the arm
-//! goes to the nearby node with the most room (a straight motion free of the table and
-//! itself, and of arm_1 over the next second as predicted) and plans on from there with a
-//! wider margin.
+//! **Never stuck** (feature `unstick`). A hold that does not clear — no progress toward the
+//! goal for `stuck_s` outside a wait the plan chose — is broken by backing off: the arm goes
+//! where it keeps the most room over the next second (a nearby node or the clearance's
+//! slope, a motion the governor allows, free of the table and itself) and plans on from
+//! there with 3 cm more margin for two seconds.
 
 use std::sync::Arc;
 use std::time::Instant;
@@ -125,16 +129,16 @@ const AT_RAD: f64 = 1e-9;
 
 /// A plan checked against a belief that still agrees with what is believed now is checked
 /// again after this long anyway (s): its motions come nearer in time.
-const RECHECK_S: f64 = 0.05;
+pub const RECHECK_S: f64 = 0.05;
 
 /// How far ahead a plan's motions are checked every cycle (s).
-const CHECK_WINDOW_S: f64 = 0.4;
+pub const CHECK_WINDOW_S: f64 = 0.4;
 
 /// How long a sensed point is recalled for straight motions off the roadmap (s): the
 /// sensors see arm_1 piece by piece, and where a piece was seen a moment ago, the rest of
 /// it may still be (the roadmap's own nodes keep away from where arm_1 usually is; a
 /// straight motion has no such prior).
-const RECALL_S: f64 = 3.0;
+pub const RECALL_S: f64 = 3.0;
 
 impl<'a> SeraController<'a> {
     /// A controller for arm_2 on `roadmap` with `sites` (its perception: the sensors; see
@@ -281,7 +285,11 @@ impl<'a> SeraController<'a> {
         self.escape = None;
         self.goal = obs.target.to_vec();
         self.prep = Prep::GoalEntries(
-            Graph::nearest(self.roadmap, &self.goal, self.settings.spacetime.goal_entries),
+            Graph::nearest(
+                self.roadmap,
+                &self.goal,
+                self.settings.spacetime.goal_entries,
+            ),
             0,
         );
         self.goal_in.clear();
@@ -333,7 +341,6 @@ impl<'a> SeraController<'a> {
             return false;
         };
         let speed = self.settings.separation.joint_speed;
-        let dbg = std::env::var_os("SERA_DEBUG").is_some();
         let i = self.at;
         // Checked a moment ago against what is believed now: nothing new to check.
         if self
@@ -365,8 +372,8 @@ impl<'a> SeraController<'a> {
                 return true;
             }
             let arrive = dep + max_joint_change(&pos, &next.q) / speed;
-            let into_goal = k + 2 == plan.wps.len()
-                && max_joint_change(&next.q, &self.goal) <= AT_RAD;
+            let into_goal =
+                k + 2 == plan.wps.len() && max_joint_change(&next.q, &self.goal) <= AT_RAD;
             let margin = if into_goal {
                 margin.min(self.settings.separation.margin_m)
             } else {
@@ -374,17 +381,14 @@ impl<'a> SeraController<'a> {
             };
             if arrive > end {
                 let s = (end - dep) / (arrive - dep);
-                let part: Vec<f64> = pos.iter().zip(&next.q).map(|(a, b)| a + s * (b - a)).collect();
-                let ok = probe.timed_free(belief, &pos, &part, dep, end, margin);
-                if !ok && dbg {
-                    eprintln!("  motion {k} blocked within the window");
-                }
-                return ok;
+                let part: Vec<f64> = pos
+                    .iter()
+                    .zip(&next.q)
+                    .map(|(a, b)| a + s * (b - a))
+                    .collect();
+                return probe.timed_free(belief, &pos, &part, dep, end, margin);
             }
             if !probe.timed_free(belief, &pos, &next.q, dep, arrive, margin) {
-                if dbg {
-                    eprintln!("  motion {k} blocked, clearance now {here}");
-                }
                 return false;
             }
             pos.clone_from(&next.q);
@@ -440,9 +444,9 @@ impl<'a> SeraController<'a> {
             if plan.wps.len() < 2 {
                 return false;
             }
-            let belief = self
-                .belief(now)
-                .capped(probe, q, now, self.settings.spacetime.plan_margin_m);
+            let belief =
+                self.belief(now)
+                    .capped(probe, q, now, self.settings.spacetime.plan_margin_m);
             let next = plan.wps[1].q.clone();
             let dur = max_joint_change(q, &next) / speed;
             let dep = plan.wps[0].depart.max(now);
@@ -488,7 +492,11 @@ impl<'a> SeraController<'a> {
         let model = self.perception.model().clone();
         self.recalled.retain(|o| now - o.seen <= RECALL_S);
         for o in self.perception.memory() {
-            match self.recalled.iter_mut().find(|r| (r.p - o.p).norm() <= 0.02) {
+            match self
+                .recalled
+                .iter_mut()
+                .find(|r| (r.p - o.p).norm() <= 0.02)
+            {
                 Some(r) => r.seen = r.seen.max(o.seen),
                 None => self.recalled.push(PointObs {
                     p: o.p,
@@ -524,11 +532,19 @@ impl<'a> SeraController<'a> {
         if now + dur + 1e-3 >= arrival {
             return;
         }
-        if self.plan.as_ref().is_some_and(|p| p.wps.len() <= 2 && p.waiting_s() <= 0.0) {
+        if self
+            .plan
+            .as_ref()
+            .is_some_and(|p| p.wps.len() <= 2 && p.waiting_s() <= 0.0)
+        {
             return; // already straight
         }
         let margin = self.margin(now);
-        let left = self.settings.spacetime.cycle_work.saturating_sub(probe.work);
+        let left = self
+            .settings
+            .spacetime
+            .cycle_work
+            .saturating_sub(probe.work);
         let belief = self.straight_belief(belief);
         if probe.timed_free(&belief, q, &self.goal, now, now + dur, margin)
             && probe.static_free_within(q, &self.goal, left) == Some(true)
@@ -589,7 +605,14 @@ impl<'a> SeraController<'a> {
     /// (going there at full speed, straight, free of the table and itself), when it keeps
     /// more than standing here — to get out of the way of what comes, or to back off from a
     /// hold.
-    fn way_out(&self, probe: &mut Probe, belief: &Belief, q: &[f64], now: f64, horizon: f64) -> Option<TimedPlan> {
+    fn way_out(
+        &self,
+        probe: &mut Probe,
+        belief: &Belief,
+        q: &[f64],
+        now: f64,
+        horizon: f64,
+    ) -> Option<TimedPlan> {
         let speed = self.settings.separation.joint_speed;
         let here = self.room_along(probe, belief, q, q, now, horizon, f64::NEG_INFINITY);
         let mut best: Option<(f64, Vec<f64>, Option<u32>)> = None;
@@ -615,9 +638,7 @@ impl<'a> SeraController<'a> {
             let room = self.room_along(probe, belief, q, &nq, now, horizon, beat);
             // A way the governor lets the arm take (near sensed points, only away from
             // them), free of the table and itself.
-            if room > beat
-                && self.govern(probe, q, &nq, now).0 > 1e-3
-                && probe.static_free(q, &nq)
+            if room > beat && self.govern(probe, q, &nq, now).0 > 1e-3 && probe.static_free(q, &nq)
             {
                 best = Some((room, nq, node));
             }
@@ -645,7 +666,13 @@ impl<'a> SeraController<'a> {
 
     /// 0.2 rad up the slope of the clearance at `q` (central differences, 0.01 rad): the
     /// joint motion that gains room fastest, within the joint limits; `None` on a flat spot.
-    fn away_from(&self, probe: &mut Probe, belief: &Belief, q: &[f64], now: f64) -> Option<Vec<f64>> {
+    fn away_from(
+        &self,
+        probe: &mut Probe,
+        belief: &Belief,
+        q: &[f64],
+        now: f64,
+    ) -> Option<Vec<f64>> {
         const H: f64 = 0.01;
         if belief.is_empty() {
             return None;
@@ -688,9 +715,14 @@ impl<'a> SeraController<'a> {
             let known = self.perception.known();
             let mut ctx = QueryContext::new(&known);
             let current = self.perception.distances(&mut ctx, q);
-            let g = self
-                .perception
-                .govern(&self.settings.separation, &mut ctx, q, target, &current, now);
+            let g = self.perception.govern(
+                &self.settings.separation,
+                &mut ctx,
+                q,
+                target,
+                &current,
+                now,
+            );
             probe.work += probe.weight;
             (g.scale, g.min_distance_m)
         }
@@ -704,7 +736,9 @@ impl<'a> SeraController<'a> {
             return (q.to_vec(), ControlState::Planning);
         };
         // Waypoints already reached.
-        while self.at + 1 < plan.wps.len() && max_joint_change(q, &plan.wps[self.at + 1].q) <= AT_RAD {
+        while self.at + 1 < plan.wps.len()
+            && max_joint_change(q, &plan.wps[self.at + 1].q) <= AT_RAD
+        {
             self.at += 1;
         }
         let i = self.at;
@@ -730,13 +764,12 @@ impl<'a> SeraController<'a> {
             self.at = k - 1;
         }
         let direct = max_joint_change(&plan.wps[0].q, &self.goal) / speed;
-        let state = if plan.wps.len() > 2
-            && plan.arrival() - plan.wps[0].arrive > 1.15 * direct + 0.05
-        {
-            ControlState::Detouring
-        } else {
-            ControlState::Following
-        };
+        let state =
+            if plan.wps.len() > 2 && plan.arrival() - plan.wps[0].arrive > 1.15 * direct + 0.05 {
+                ControlState::Detouring
+            } else {
+                ControlState::Following
+            };
         (plan.wps[k].q.clone(), state)
     }
 }
@@ -760,8 +793,6 @@ impl Controller for SeraController<'_> {
     fn step(&mut self, obs: &Observation) -> Vec<f64> {
         let now = obs.t;
         self.cycle += 1;
-        let tc = Instant::now();
-        let mut marks: Vec<(&str, u128, usize)> = Vec::new();
         if self.kind.knows_joints() {
             self.track.update(obs.joint_states);
         } else {
@@ -774,12 +805,14 @@ impl Controller for SeraController<'_> {
         let full = self.full.clone();
         let solo = self.solo.clone();
         let mut probe = Probe::new(&full, &solo, self.arm);
-        marks.push(("setup", tc.elapsed().as_nanos(), probe.work));
         let t0 = Instant::now();
         let mut planning_ns = 0u64;
-        let belief = self
-            .belief(now)
-            .capped(&mut probe, obs.q, now, self.settings.spacetime.plan_margin_m);
+        let belief = self.belief(now).capped(
+            &mut probe,
+            obs.q,
+            now,
+            self.settings.spacetime.plan_margin_m,
+        );
         let st = self.settings.spacetime.clone();
         if !matches!(self.prep, Prep::Ready) {
             self.prepare(&mut probe);
@@ -792,14 +825,9 @@ impl Controller for SeraController<'_> {
             );
             if self.plan.is_some() && !way_out && !self.check_plan(&mut probe, &belief, obs.q, now)
             {
-                if std::env::var_os("SERA_DEBUG").is_some() {
-                    let p = self.plan.as_ref().unwrap();
-                    eprintln!("t={now:.3} plan dropped at wp {} of {}: {:?}", self.at, p.wps.len(), p.wps.iter().map(|w| (w.arrive, w.depart)).collect::<Vec<_>>());
-                }
                 self.plan = None;
                 self.search = self.search.take().filter(|s| s.1 != Why::Improve);
             }
-            marks.push(("check", tc.elapsed().as_nanos(), probe.work));
             // 3. Searches.
             // A straight plan without waits has nothing to improve on; a way out is no way
             // to the goal.
@@ -842,7 +870,8 @@ impl Controller for SeraController<'_> {
                 let t1 = Instant::now();
                 let q_now = obs.q.to_vec();
                 let allow = |probe: &mut Probe, from: &[f64], to: &[f64]| {
-                    max_joint_change(from, &q_now) > 1e-9 || self.govern(probe, from, to, now).0 > 1e-3
+                    max_joint_change(from, &q_now) > 1e-9
+                        || self.govern(probe, from, to, now).0 > 1e-3
                 };
                 let inputs = SearchInputs {
                     roadmap: self.roadmap,
@@ -857,24 +886,6 @@ impl Controller for SeraController<'_> {
                 };
                 let r = s.resume(&mut probe, &inputs, budget);
                 let ns = ns + t1.elapsed().as_nanos() as u64;
-                if std::env::var_os("SERA_DEBUG").is_some() {
-                    eprintln!(
-                        "t={now:.3} search {why:?} exp {} work {} -> {}",
-                        s.expansions,
-                        probe.work,
-                        match &r {
-                            Found::Paused => format!("paused {:?} settled {}", s.fails, s.settled_count()),
-                            Found::NoWay => format!("no way {:?} settled {}", s.fails, s.settled_count()),
-                            Found::Plan(p) | Found::Partial(p) => format!(
-                                "plan {} wps arrive {:.3} wait {:.3} partial {}",
-                                p.wps.len(),
-                                p.arrival(),
-                                p.waiting_s(),
-                                matches!(r, Found::Partial(_))
-                            ),
-                        }
-                    );
-                }
                 match r {
                     Found::Paused => self.search = Some((s, why, ns)),
                     Found::Plan(p) => {
@@ -883,11 +894,7 @@ impl Controller for SeraController<'_> {
                                 .plan
                                 .as_ref()
                                 .is_none_or(|cur| p.arrival() + 0.02 < cur.arrival());
-                        let adopted = better && self.adopt(&mut probe, p, obs.q, now);
-                        if std::env::var_os("SERA_DEBUG").is_some() {
-                            eprintln!("t={now:.3} better {better} adopted {adopted}");
-                        }
-                        if adopted {
+                        if better && self.adopt(&mut probe, p, obs.q, now) {
                             self.stats.plans += 1;
                             if why != Why::First {
                                 self.stats.replans += 1;
@@ -912,7 +919,6 @@ impl Controller for SeraController<'_> {
                     }
                 }
             }
-            marks.push(("search", tc.elapsed().as_nanos(), probe.work));
             // 4. The straight way, every tenth cycle.
             if self.settings.features.shortcut
                 && self.search.is_none()
@@ -922,13 +928,20 @@ impl Controller for SeraController<'_> {
             {
                 self.shortcut(&mut probe, &belief, obs.q, now);
             }
-            marks.push(("shortcut", tc.elapsed().as_nanos(), probe.work));
             // Nothing to follow, or on the way out, and standing here is not safe: out of
             // the way (looked at again every fourth cycle while it lasts).
-            let look = self.plan.is_none() || (self.escape == Some(ControlState::Evading) && self.cycle % 4 == 0);
+            let look = self.plan.is_none()
+                || (self.escape == Some(ControlState::Evading) && self.cycle % 4 == 0);
             if look
                 && !belief.is_empty()
-                && !probe.timed_free(&belief, obs.q, obs.q, now, now + 0.5, self.settings.separation.margin_m)
+                && !probe.timed_free(
+                    &belief,
+                    obs.q,
+                    obs.q,
+                    now,
+                    now + 0.5,
+                    self.settings.separation.margin_m,
+                )
             {
                 if let Some(p) = self.way_out(&mut probe, &belief, obs.q, now, 0.6) {
                     if self.escape != Some(ControlState::Evading) {
@@ -943,7 +956,6 @@ impl Controller for SeraController<'_> {
             planning_ns += t0.elapsed().as_nanos() as u64;
         }
         self.stats.plan_ns += planning_ns;
-        marks.push(("evade", tc.elapsed().as_nanos(), probe.work));
         // 5. Where to head.
         let (target, mut state) = self.heading(obs.q, now);
         // 6. The governor.
@@ -951,10 +963,6 @@ impl Controller for SeraController<'_> {
         let dir: Vec<f64> = target.iter().zip(obs.q).map(|(a, b)| a - b).collect();
         let m = dir.iter().fold(0.0f64, |a, x| a.max(x.abs()));
         let (scale, sensed) = self.govern(&mut probe, obs.q, &target, now);
-        if std::env::var_os("SERA_DEBUG_GOV").is_some() {
-            eprintln!("t={now:.3} state {state:?} head {:.3} scale {scale} clear {sensed:.4}", m);
-        }
-        marks.push(("govern", tc.elapsed().as_nanos(), probe.work));
         let stopped = m > 1e-12 && scale <= 1e-3;
         let setpoint: Vec<f64> = if m <= 1e-12 {
             target.clone()
@@ -986,9 +994,9 @@ impl Controller for SeraController<'_> {
             let t1 = Instant::now();
             self.best = (d_goal, now);
             self.wide_until = now + 2.0;
-            let belief = self
-                .belief(now)
-                .capped(&mut probe, obs.q, now, self.settings.separation.margin_m);
+            let belief =
+                self.belief(now)
+                    .capped(&mut probe, obs.q, now, self.settings.separation.margin_m);
             if let Some(p) = self.way_out(&mut probe, &belief, obs.q, now, 1.0) {
                 self.plan = Some(p);
                 self.at = 0;
@@ -1002,10 +1010,6 @@ impl Controller for SeraController<'_> {
             }
             self.stats.waits += 1;
             self.stats.plan_ns += t1.elapsed().as_nanos() as u64;
-        }
-        marks.push(("unstick", tc.elapsed().as_nanos(), probe.work));
-        if tc.elapsed().as_nanos() > 1_000_000 && std::env::var_os("SERA_DEBUG_SLOW").is_some() {
-            eprintln!("slow t={now:.3} {:?}", marks.iter().map(|(n, t, w)| format!("{n}:{}us/{w}", t / 1000)).collect::<Vec<_>>());
         }
         self.state = state;
         self.telemetry = Telemetry {

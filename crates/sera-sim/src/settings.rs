@@ -426,7 +426,9 @@ mod tests {
             ("search_budget", |s| s.search_budget = 0),
             ("repair.weight", |s| s.repair.weight = f64::NAN),
             ("spacetime.cycle_work", |s| s.spacetime.cycle_work = 0),
-            ("spacetime.horizon_s", |s| s.spacetime.horizon_s = f64::INFINITY),
+            ("spacetime.horizon_s", |s| {
+                s.spacetime.horizon_s = f64::INFINITY
+            }),
         ];
         for (field, set) in cases {
             let mut s = SeraSettings::default();
@@ -448,7 +450,10 @@ mod tests {
             .unwrap()
             .values()
             .all(|b| b == true));
-        assert_eq!(v["features"].as_object().unwrap().len(), SeraSettings::FLAGS.len());
+        assert_eq!(
+            v["features"].as_object().unwrap().len(),
+            SeraSettings::FLAGS.len()
+        );
         assert!(s.flag("fast").is_none());
         assert_eq!(
             SeraSettings::default().without_flags(),

@@ -137,7 +137,7 @@ impl Belief {
             (Belief::Arm { track: a, now: na }, Belief::Arm { track: b, now: nb }) => {
                 // Both lines the same from now to where this one's prediction ends (beyond,
                 // this one has arm_1 stop there: a plan checked against it is checked again
-                // within [`RECHECK_S`](crate::controller) anyway).
+                // within [`RECHECK_S`](crate::controller::RECHECK_S) anyway).
                 let (mut qa, mut qb) = (Vec::new(), Vec::new());
                 let _ = nb;
                 [now, (*na + a.horizon_s).max(now)].iter().all(|&t| {
@@ -408,13 +408,23 @@ impl<'s> Probe<'s> {
         cuts.dedup_by(|x, y| (*x - *y).abs() < 1e-9);
         let (mut q1a, mut q1b) = (Vec::new(), Vec::new());
         let lerp = |t: f64| -> Vec<f64> {
-            let s = if dur > 0.0 { ((t - t0) / dur).clamp(0.0, 1.0) } else { 1.0 };
+            let s = if dur > 0.0 {
+                ((t - t0) / dur).clamp(0.0, 1.0)
+            } else {
+                1.0
+            };
             a.iter().zip(b).map(|(x, y)| x + s * (y - x)).collect()
         };
         if cuts.len() == 1 || !track.moving() && a == b {
             // One state: nothing moves.
-            return self.clearance(&Belief::Arm { track: track.clone(), now }, a, t0)
-                >= margin + TOLERANCE_M;
+            return self.clearance(
+                &Belief::Arm {
+                    track: track.clone(),
+                    now,
+                },
+                a,
+                t0,
+            ) >= margin + TOLERANCE_M;
         }
         for w in cuts.windows(2) {
             let (ta, tb) = (w[0], w[1]);
@@ -761,8 +771,6 @@ pub struct Search {
     /// When the belief stops changing, and past it each node's clearance (NaN: not yet).
     static_from: f64,
     memo: Vec<f64>,
-    /// Debug counters.
-    pub fails: [usize; 4],
     /// The settled record nearest the goal (static time to it, record).
     nearest: (f64, u32),
 }
@@ -798,7 +806,6 @@ impl Search {
             weight: 2.0,
             static_from: 0.0,
             memo: vec![f64::NAN; nodes + 2],
-            fails: [0; 4],
             nearest: (f64::INFINITY, 0),
         };
         s.static_from = s.belief.static_from();
@@ -891,7 +898,12 @@ impl Search {
         } else {
             0.0
         };
-        let bound = other * dur + if dur > 0.0 { probe.arm_speed(&dq, dur) * dur } else { 0.0 };
+        let bound = other * dur
+            + if dur > 0.0 {
+                probe.arm_speed(&dq, dur) * dur
+            } else {
+                0.0
+            };
         if (ca - margin) + (cb - margin) >= bound + TOLERANCE_M {
             return true;
         }
@@ -912,14 +924,18 @@ impl Search {
     /// The queue key of pending motion `pi`.
     fn key_of(&self, inp: &SearchInputs, pi: u32) -> f64 {
         let p = self.pending[pi as usize];
-        let dur = max_joint_change(self.q(inp, self.recs[p.parent as usize].node), self.q(inp, p.node))
-            / inp.speed;
+        let dur = max_joint_change(
+            self.q(inp, self.recs[p.parent as usize].node),
+            self.q(inp, p.node),
+        ) / inp.speed;
         p.depart + dur + self.weight * self.h(inp, p.node)
     }
 
     fn push(&mut self, inp: &SearchInputs, p: Pending) {
-        let dur = max_joint_change(self.q(inp, self.recs[p.parent as usize].node), self.q(inp, p.node))
-            / inp.speed;
+        let dur = max_joint_change(
+            self.q(inp, self.recs[p.parent as usize].node),
+            self.q(inp, p.node),
+        ) / inp.speed;
         let arrive = p.depart + dur;
         let h = self.h(inp, p.node);
         if !h.is_finite() || arrive > self.deadline || arrive >= self.settled[p.node as usize] {
@@ -1016,9 +1032,16 @@ impl Search {
             // leave the roadmap against the table and arm_2 itself too (roadmap edges were
             // checked when it was built).
             let stands = p.depart <= p.stood + 1e-12
-                || self.motion_free(probe, inp, parent.node, parent.node, p.stood, p.depart, margin);
+                || self.motion_free(
+                    probe,
+                    inp,
+                    parent.node,
+                    parent.node,
+                    p.stood,
+                    p.depart,
+                    margin,
+                );
             if !stands {
-                self.fails[0] += 1;
                 continue; // no later departure from there either
             }
             let ok = self.motion_free(probe, inp, parent.node, p.node, p.depart, arrive, margin)
@@ -1043,7 +1066,7 @@ impl Search {
                     self.nearest = (h, ri);
                 }
                 self.expand(inp, ri);
-            } else if { self.fails[1] += 1; self.belief.moving() }
+            } else if self.belief.moving()
                 && (p.waits as usize) < WAITS_S.len()
                 && p.depart < self.static_from
             {
@@ -1126,7 +1149,15 @@ pub struct TrackGoverned {
 
 /// arm_2 at `q` moving along `u` (fastest joint 1) at `omega`: on for the reaction time, then
 /// braking to rest. Its joints at `tau` after now, into `out`.
-fn braking_at(q: &[f64], u: &[f64], omega: f64, t_r: f64, accel: f64, tau: f64, out: &mut Vec<f64>) {
+fn braking_at(
+    q: &[f64],
+    u: &[f64],
+    omega: f64,
+    t_r: f64,
+    accel: f64,
+    tau: f64,
+    out: &mut Vec<f64>,
+) {
     let theta = if tau <= t_r {
         omega * tau
     } else {
@@ -1238,7 +1269,7 @@ fn escape_room(
 
 /// The speed scale arm_1, known by its track, allows a step from `q` toward `target`: full
 /// speed when the braking motion from it keeps the margin (both cases of
-/// [`braking_room`]), else the fastest of halved speeds that does, else 0 — unless even
+/// the braking room), else the fastest of halved speeds that does, else 0 — unless even
 /// standing does not (arm_1 would reach a standing arm_2 within the braking time), when
 /// moving on goes if it keeps more room and avoids the contact (moving out of the way is
 /// never held; a contact that cannot be avoided finds the arm stopped).

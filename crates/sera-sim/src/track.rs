@@ -77,7 +77,9 @@ impl PerceptionKind {
     pub fn validate(&self) -> Result<(), String> {
         if let PerceptionKind::JointStates { delay_s, period_s } = *self {
             if !(delay_s.is_finite() && (0.0..=1.0).contains(&delay_s)) {
-                return Err(format!("joint-states delay = {delay_s} s: must be in [0, 1]"));
+                return Err(format!(
+                    "joint-states delay = {delay_s} s: must be in [0, 1]"
+                ));
             }
             if !(period_s.is_finite() && period_s > 0.0 && period_s <= 1.0) {
                 return Err(format!(
@@ -282,7 +284,11 @@ impl ArmTrack {
         if end > t0 && end < t1 {
             out.push(end);
         }
-        for ((q, v), (lo, hi)) in l.q.iter().zip(&self.velocity).zip(self.lower.iter().zip(&self.upper)) {
+        for ((q, v), (lo, hi)) in
+            l.q.iter()
+                .zip(&self.velocity)
+                .zip(self.lower.iter().zip(&self.upper))
+        {
             if v.abs() <= 0.0 {
                 continue;
             }
@@ -326,7 +332,8 @@ impl ArmTrack {
     /// How fast the predicted, grown obstacle can close in on a point that stands (m/s).
     pub fn approach_m_s(&self) -> f64 {
         if self.moving() {
-            self.point_speed() + self.growth_max_m.min(self.growth_m_s * self.horizon_s) / self.horizon_s.max(1e-9)
+            self.point_speed()
+                + self.growth_max_m.min(self.growth_m_s * self.horizon_s) / self.horizon_s.max(1e-9)
         } else {
             0.0
         }
@@ -369,7 +376,13 @@ mod tests {
         let mut oracle = JointStateChannel::new(PerceptionKind::Oracle);
         got.clear();
         oracle.step(0.3, &[1.0, 2.0], &mut got);
-        assert_eq!(got, vec![JointState { stamp: 0.3, q: vec![1.0, 2.0] }]);
+        assert_eq!(
+            got,
+            vec![JointState {
+                stamp: 0.3,
+                q: vec![1.0, 2.0]
+            }]
+        );
     }
 
     #[test]
@@ -379,8 +392,14 @@ mod tests {
         let mut out = Vec::new();
         assert!(!tr.predict(0.0, 1.0, &mut out));
         tr.update(&[
-            JointState { stamp: 0.0, q: vec![0.0, 0.0, 0.0, 0.0, 0.0, 1.5] },
-            JointState { stamp: 0.1, q: vec![0.1, -0.05, 0.0, 0.0, 0.0, 1.55] },
+            JointState {
+                stamp: 0.0,
+                q: vec![0.0, 0.0, 0.0, 0.0, 0.0, 1.5],
+            },
+            JointState {
+                stamp: 0.1,
+                q: vec![0.1, -0.05, 0.0, 0.0, 0.0, 1.55],
+            },
         ]);
         assert!(tr.moving());
         assert!(tr.predict(0.1, 0.6, &mut out));
@@ -396,9 +415,18 @@ mod tests {
         assert!((out[0] - (0.1 + tr.horizon_s).min(std::f64::consts::FRAC_PI_2)).abs() < 1e-9);
         // A stale or malformed message changes nothing.
         tr.update(&[
-            JointState { stamp: 0.05, q: vec![9.0; 6] },
-            JointState { stamp: 0.2, q: vec![f64::NAN; 6] },
-            JointState { stamp: 0.2, q: vec![0.0; 5] },
+            JointState {
+                stamp: 0.05,
+                q: vec![9.0; 6],
+            },
+            JointState {
+                stamp: 0.2,
+                q: vec![f64::NAN; 6],
+            },
+            JointState {
+                stamp: 0.2,
+                q: vec![0.0; 5],
+            },
         ]);
         assert_eq!(tr.messages, 2);
         assert!(tr.point_speed() > 0.0 && tr.growth(0.0, 10.0) == tr.growth_max_m);

@@ -182,7 +182,12 @@ fn every_motion_of_a_found_plan_keeps_its_margin_at_its_times() {
     let graph = Graph::new(map);
     let mut found = 0;
     for seed in 0..12u64 {
-        let sc = sera_sim::generate(scene(), seed, sera_sim::Mode::A, sera_sim::Behaviour::Scripted);
+        let sc = sera_sim::generate(
+            scene(),
+            seed,
+            sera_sim::Mode::A,
+            sera_sim::Behaviour::Scripted,
+        );
         let goal = sc.arm2_targets[0].1.clone();
         let mut probe = Probe::new(scene(), solo(), ADAPTIVE);
         let entries: Vec<(u32, f64)> = Graph::nearest(map, &goal, 16)
@@ -192,11 +197,19 @@ fn every_motion_of_a_found_plan_keeps_its_margin_at_its_times() {
             .collect();
         let field = graph.time_field(&entries, 1.0);
         // arm_1 at its park, across arm_2's straight leg, leaving it at 0.3 rad/s.
-        let v: Vec<f64> = sc.q1_start.iter().zip(&sc.arm1_targets[0]).map(|(a, b)| a - b).collect();
+        let v: Vec<f64> = sc
+            .q1_start
+            .iter()
+            .zip(&sc.arm1_targets[0])
+            .map(|(a, b)| a - b)
+            .collect();
         let m = v.iter().fold(0.0f64, |a, x| a.max(x.abs()));
         let v: Vec<f64> = v.iter().map(|x| 0.3 * x / m).collect();
         let tr = track(&sc.arm1_targets[0], &v);
-        let belief = Belief::Arm { track: tr.clone(), now: 0.1 };
+        let belief = Belief::Arm {
+            track: tr.clone(),
+            now: 0.1,
+        };
         let inputs = SearchInputs {
             roadmap: map,
             graph: &graph,
@@ -208,7 +221,15 @@ fn every_motion_of_a_found_plan_keeps_its_margin_at_its_times() {
         };
         let margin = 0.04;
         let clear = probe.clearance(&belief, &sc.q2_start, 0.1);
-        let mut s = Search::new(belief.clone(), &sc.q2_start, 0.1, &goal, margin, clear, map.nodes.len());
+        let mut s = Search::new(
+            belief.clone(),
+            &sc.q2_start,
+            0.1,
+            &goal,
+            margin,
+            clear,
+            map.nodes.len(),
+        );
         let plan = loop {
             match s.resume(&mut probe, &inputs, 500) {
                 Found::Paused => continue,
@@ -229,12 +250,18 @@ fn every_motion_of_a_found_plan_keeps_its_margin_at_its_times() {
             assert!((b.arrive - a.depart - max_joint_change(&a.q, &b.q)).abs() < 1e-9);
             assert!(a.depart >= a.arrive - 1e-12);
             // Free of the table and itself.
-            assert!(solo_ctx.swept_check(&[&a.q], &[&b.q], PairMask::ALL, &Default::default()).is_free());
+            assert!(solo_ctx
+                .swept_check(&[&a.q], &[&b.q], PairMask::ALL, &Default::default())
+                .is_free());
             // The margin at every millisecond of the motion (and of the wait before it).
             let n = ((b.arrive - a.arrive) / 1e-3).ceil().max(1.0) as usize;
             for k in 0..=n {
                 let t = a.arrive + (b.arrive - a.arrive) * k as f64 / n as f64;
-                let s = if t <= a.depart { 0.0 } else { (t - a.depart) / (b.arrive - a.depart).max(1e-12) };
+                let s = if t <= a.depart {
+                    0.0
+                } else {
+                    (t - a.depart) / (b.arrive - a.depart).max(1e-12)
+                };
                 let q: Vec<f64> = a.q.iter().zip(&b.q).map(|(x, y)| x + s * (y - x)).collect();
                 let c = truth(&tr, 0.1, &q, t);
                 assert!(c >= margin - 1e-4, "seed {seed}: {c} at {t}");
@@ -272,15 +299,34 @@ fn a_later_belief_agrees_while_arm_1_keeps_to_its_line() {
         q: q1.iter().zip(&v).map(|(x, y)| x + 0.01 * y).collect(),
     }]);
     let (ba, bb) = (
-        Belief::Arm { track: a.clone(), now: 0.1 },
-        Belief::Arm { track: b.clone(), now: 0.11 },
+        Belief::Arm {
+            track: a.clone(),
+            now: 0.1,
+        },
+        Belief::Arm {
+            track: b.clone(),
+            now: 0.11,
+        },
     );
     assert!(ba.agrees(&bb, 0.11));
     // Turned off its line: no longer.
     let mut c = b.clone();
     c.update(&[JointState {
         stamp: 0.12,
-        q: q1.iter().zip(&v).map(|(x, y)| x + 0.02 * y).chain([]).enumerate().map(|(i, x)| if i == 2 { x + 0.01 } else { x }).collect(),
+        q: q1
+            .iter()
+            .zip(&v)
+            .map(|(x, y)| x + 0.02 * y)
+            .chain([])
+            .enumerate()
+            .map(|(i, x)| if i == 2 { x + 0.01 } else { x })
+            .collect(),
     }]);
-    assert!(!ba.agrees(&Belief::Arm { track: c, now: 0.12 }, 0.12));
+    assert!(!ba.agrees(
+        &Belief::Arm {
+            track: c,
+            now: 0.12
+        },
+        0.12
+    ));
 }
