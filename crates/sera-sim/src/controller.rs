@@ -828,7 +828,63 @@ impl Controller for SeraController<'_> {
                 self.plan = None;
                 self.search = self.search.take().filter(|s| s.1 != Why::Improve);
             }
-            // 3. Searches.
+            // Never stuck: a hold that does not clear.
+            let d_goal = max_joint_change(obs.q, &self.goal);
+            if d_goal < self.best.0 - 0.01 {
+                self.best = (d_goal, now);
+            }
+            if self.settings.features.unstick
+                && self.state != ControlState::Waiting
+                && now - self.best.1 > st.stuck_s
+            {
+                self.best = (d_goal, now);
+                self.wide_until = now + 2.0;
+                let belief = self.belief(now).capped(
+                    &mut probe,
+                    obs.q,
+                    now,
+                    self.settings.separation.margin_m,
+                );
+                if let Some(p) = self.way_out(&mut probe, &belief, obs.q, now, 1.0) {
+                    self.plan = Some(p);
+                    self.at = 0;
+                    self.checked = None;
+                    self.escape = Some(ControlState::BackingOff);
+                    self.stats.evasions += 1;
+                    self.next_search = now + 0.2;
+                } else {
+                    self.plan = None;
+                    self.escape = None;
+                    self.next_search = now;
+                }
+                self.stats.waits += 1;
+            }
+            // Nothing to follow, or on the way out, and standing here is not safe: out of
+            // the way (looked at again every fourth cycle while it lasts).
+            let look = self.plan.is_none()
+                || (self.escape == Some(ControlState::Evading) && self.cycle % 4 == 0);
+            if look
+                && !belief.is_empty()
+                && !probe.timed_free(
+                    &belief,
+                    obs.q,
+                    obs.q,
+                    now,
+                    now + 0.5,
+                    self.settings.separation.margin_m,
+                )
+            {
+                if let Some(p) = self.way_out(&mut probe, &belief, obs.q, now, 0.6) {
+                    if self.escape != Some(ControlState::Evading) {
+                        self.stats.evasions += 1;
+                    }
+                    self.plan = Some(p);
+                    self.at = 0;
+                    self.checked = None;
+                    self.escape = Some(ControlState::Evading);
+                }
+            }
+            // 3. Searches, with the cycle's work that is left.
             // A straight plan without waits has nothing to improve on; a way out is no way
             // to the goal.
             let straight = self
@@ -919,39 +975,14 @@ impl Controller for SeraController<'_> {
                     }
                 }
             }
-            // 4. The straight way, every tenth cycle.
+            // 4. The straight way, every tenth cycle, with work left.
             if self.settings.features.shortcut
                 && self.search.is_none()
                 && self.cycle % 10 == 0
                 && self.plan.is_some()
-                && probe.work < st.cycle_work / 2
+                && probe.work + 20 < st.cycle_work
             {
                 self.shortcut(&mut probe, &belief, obs.q, now);
-            }
-            // Nothing to follow, or on the way out, and standing here is not safe: out of
-            // the way (looked at again every fourth cycle while it lasts).
-            let look = self.plan.is_none()
-                || (self.escape == Some(ControlState::Evading) && self.cycle % 4 == 0);
-            if look
-                && !belief.is_empty()
-                && !probe.timed_free(
-                    &belief,
-                    obs.q,
-                    obs.q,
-                    now,
-                    now + 0.5,
-                    self.settings.separation.margin_m,
-                )
-            {
-                if let Some(p) = self.way_out(&mut probe, &belief, obs.q, now, 0.6) {
-                    if self.escape != Some(ControlState::Evading) {
-                        self.stats.evasions += 1;
-                    }
-                    self.plan = Some(p);
-                    self.at = 0;
-                    self.checked = None;
-                    self.escape = Some(ControlState::Evading);
-                }
             }
             planning_ns += t0.elapsed().as_nanos() as u64;
         }
@@ -980,36 +1011,6 @@ impl Controller for SeraController<'_> {
         }
         if let Some(e) = self.escape.filter(|_| state != ControlState::Stopped) {
             state = e;
-        }
-        // Never stuck: a hold that does not clear.
-        let d_goal = max_joint_change(obs.q, &self.goal);
-        if d_goal < self.best.0 - 0.01 {
-            self.best = (d_goal, now);
-        }
-        if self.settings.features.unstick
-            && state != ControlState::Waiting
-            && now - self.best.1 > st.stuck_s
-            && matches!(self.prep, Prep::Ready)
-        {
-            let t1 = Instant::now();
-            self.best = (d_goal, now);
-            self.wide_until = now + 2.0;
-            let belief =
-                self.belief(now)
-                    .capped(&mut probe, obs.q, now, self.settings.separation.margin_m);
-            if let Some(p) = self.way_out(&mut probe, &belief, obs.q, now, 1.0) {
-                self.plan = Some(p);
-                self.at = 0;
-                self.escape = Some(ControlState::BackingOff);
-                self.stats.evasions += 1;
-                self.next_search = now + 0.2;
-            } else {
-                self.plan = None;
-                self.escape = None;
-                self.next_search = now;
-            }
-            self.stats.waits += 1;
-            self.stats.plan_ns += t1.elapsed().as_nanos() as u64;
         }
         self.state = state;
         self.telemetry = Telemetry {

@@ -37,6 +37,27 @@ use crate::track::ArmTrack;
 /// advancement never crawls toward the margin.
 pub const TOLERANCE_M: f64 = 1e-4;
 
+/// A timed check's tolerance (m): a motion that comes within this of its margin is not
+/// free, so that its conservative advancement takes a bounded number of steps (at most
+/// `CHECK_STATES`, else it is not free either) instead of crawling toward the margin.
+pub const CHECK_TOLERANCE_M: f64 = 0.003;
+
+/// The most states a timed check takes (one that needs more is not free).
+pub const CHECK_STATES: usize = 64;
+
+/// The most states a static check (the table, arm_2 itself) takes before it counts as not
+/// free.
+pub const STATIC_STATES: usize = 400;
+
+/// The governor's tolerance (m): a braking motion that comes within this of the margin
+/// does not pass, so that its conservative advancement takes at most a few dozen steps
+/// (within `GOVERN_STEPS`) instead of crawling toward the margin.
+pub const GOVERN_TOLERANCE_M: f64 = 0.003;
+
+/// The most steps of conservative advancement the governor takes for one braking motion;
+/// one that needs more is not allowed.
+pub const GOVERN_STEPS: usize = 64;
+
 /// Expansions a search spends when its goal is blocked for good, looking for the best
 /// partial plan.
 pub const BLOCKED_GOAL_EXPANSIONS: usize = 400;
@@ -443,7 +464,8 @@ impl<'s> Probe<'s> {
                 PairMask::ARM_ARM,
                 &SweptSettings {
                     margin_m: m,
-                    ..SweptSettings::default()
+                    tolerance_m: CHECK_TOLERANCE_M,
+                    max_states: CHECK_STATES,
                 },
             );
             match r {
@@ -484,12 +506,12 @@ impl<'s> Probe<'s> {
         let mut q = std::mem::take(&mut self.q);
         let mut tau = t0;
         let mut ok = false;
-        for _ in 0..4000 {
+        for _ in 0..CHECK_STATES {
             let s = if dur > 0.0 { (tau - t0) / dur } else { 1.0 };
             q.clear();
             q.extend(a.iter().zip(&dq).map(|(x, d)| x + s * d));
             let c = self.clearance(belief, &q, tau);
-            if c < margin + TOLERANCE_M {
+            if c < margin + CHECK_TOLERANCE_M {
                 break;
             }
             if tau >= t1 || bound <= 0.0 {
@@ -504,7 +526,7 @@ impl<'s> Probe<'s> {
 
     /// The straight motion `a → b` free of the table and arm_2 itself (swept check).
     pub fn static_free(&mut self, a: &[f64], b: &[f64]) -> bool {
-        self.static_free_within(a, b, usize::MAX) == Some(true)
+        self.static_free_within(a, b, STATIC_STATES * self.weight) == Some(true)
     }
 
     /// [`Self::static_free`] within `work` units: `None` when the check would take more
@@ -987,9 +1009,10 @@ impl Search {
         let n = inp.roadmap.nodes.len() as u32;
         let (start_id, goal_id) = (n, n + 1);
         if self.recs.len() == 1 && self.open.is_empty() && self.expansions == 0 {
-            // A goal blocked for good (what blocks it stays past the belief's changes)
-            // cannot be reached: a short search for the best partial plan.
-            // (A moving arm_1's place at the end of its prediction is a guess: a longer one.)
+            probe.work += 8; // the start's nearest nodes
+                             // A goal blocked for good (what blocks it stays past the belief's changes)
+                             // cannot be reached: a short search for the best partial plan.
+                             // (A moving arm_1's place at the end of its prediction is a guess: a longer one.)
             let at = self.static_from.max(self.t0);
             if self.node_clear(probe, inp, n + 1, at) < self.goal_margin + TOLERANCE_M {
                 let cap = if self.belief.moving() {
@@ -1001,15 +1024,28 @@ impl Search {
             }
             self.expand(inp, 0);
         }
-        let until = probe.work.saturating_add(budget);
+        let (begin, until) = (probe.work, probe.work.saturating_add(budget));
         while let Some(Reverse((_, pi))) = self.open.pop() {
-            if probe.work >= until {
-                // Out of work before this motion's check: it waits for the next cycle.
+            let p = self.pending[pi as usize];
+            // The search's own bookkeeping (the queue, the neighbours queued) counts too.
+            probe.work += 1;
+            // A motion off the roadmap is checked whole (static and timed): about a unit per
+            // 0.05 rad each. One that would not fit what is left of this cycle's work waits
+            // for the next cycle, unless it is the first of this one.
+            let cost = if p.node == goal_id || self.recs[p.parent as usize].node == start_id {
+                let (a, b) = (
+                    self.q(inp, self.recs[p.parent as usize].node),
+                    self.q(inp, p.node),
+                );
+                2 * probe.weight * (max_joint_change(a, b) / 0.05).ceil() as usize
+            } else {
+                0
+            };
+            if probe.work >= until || (probe.work > begin && probe.work + cost > until) {
                 let key = self.key_of(inp, pi);
                 self.open.push(Reverse((key.to_bits(), pi)));
                 return Found::Paused;
             }
-            let p = self.pending[pi as usize];
             let parent = self.recs[p.parent as usize];
             let from = self.q(inp, parent.node).to_vec();
             let to = self.q(inp, p.node).to_vec();
@@ -1061,6 +1097,8 @@ impl Search {
                 if p.node == goal_id {
                     return Found::Plan(self.plan(inp, ri));
                 }
+                // Queueing a node's neighbours (and, for the start, finding its nearest).
+                probe.work += if p.node == start_id { 8 } else { 2 };
                 let h = self.h(inp, p.node);
                 if h < self.nearest.0 {
                     self.nearest = (h, ri);
@@ -1225,24 +1263,30 @@ fn braking_room(
         let margin = lim.margin + extra;
         let bound = b_other + b2;
         let mut tau = 0.0;
-        for _ in 0..400 {
+        let mut done = false;
+        for _ in 0..GOVERN_STEPS {
             braking_at(q, u, omega, t_r, lim.accel, tau, &mut qs);
             let c = probe.clearance(belief, &qs, now + tau) - margin;
             worst = worst.min(c);
-            if c < TOLERANCE_M {
-                return c;
+            if c < GOVERN_TOLERANCE_M {
+                return c.min(-TOLERANCE_M);
             }
             if tau >= t_h || bound <= 0.0 {
+                done = true;
                 break;
             }
             tau = (tau + c / bound).min(t_h);
+        }
+        if !done {
+            // Not proven within the steps a control cycle affords: not allowed.
+            return -TOLERANCE_M;
         }
     }
     worst
 }
 
 /// The smallest clearance over `horizon` seconds of arm_2 going from `q` straight to `to`
-/// at `speed` and staying there, sampled every 20 ms (to compare ways out).
+/// at `speed` and staying there, sampled every 50 ms (to compare ways out).
 #[allow(clippy::too_many_arguments)]
 fn escape_room(
     probe: &mut Probe,
@@ -1254,7 +1298,7 @@ fn escape_room(
     horizon: f64,
 ) -> f64 {
     let dur = max_joint_change(q, to) / speed;
-    let n = (horizon / 0.02).ceil().max(1.0) as usize;
+    let n = (horizon / 0.05).ceil().max(1.0) as usize;
     let mut x = Vec::with_capacity(q.len());
     let mut room = f64::INFINITY;
     for k in 0..=n {
