@@ -214,9 +214,10 @@ impl InputArgs {
 #[derive(Debug, Clone, Default, clap::Args)]
 pub struct FeatureArgs {
     /// Turn off some of sera's changes to the paper's controller (an ablation),
-    /// comma-separated: memory, straight, directional, back-off, anytime, wait, unseen
-    /// (memory, directional and unseen are perception and governor, shared by every sensed
-    /// method but sera-paper; the others are SERA's controller's, so sera and sera-joint).
+    /// comma-separated: memory, directional, unseen, prediction, shortcut, unstick (memory,
+    /// directional and unseen are perception and governor, shared by every sensed method but
+    /// sera-paper; prediction, shortcut and unstick are sera's controller's, so sera, oracle
+    /// and sera-joint). On by default: all but unseen.
     #[arg(long, value_delimiter = ',')]
     pub without: Vec<String>,
     /// Turn on some that sera leaves off (same names as `--without`).

@@ -1027,11 +1027,14 @@ impl Search {
         let (begin, until) = (probe.work, probe.work.saturating_add(budget));
         while let Some(Reverse((_, pi))) = self.open.pop() {
             let p = self.pending[pi as usize];
+            // The first motion of this call goes ahead whatever it costs: one larger than a
+            // whole cycle's work would otherwise wait for ever.
+            let first = probe.work == begin;
             // The search's own bookkeeping (the queue, the neighbours queued) counts too.
             probe.work += 1;
             // A motion off the roadmap is checked whole (static and timed): about a unit per
-            // 0.05 rad each. One that would not fit what is left of this cycle's work waits
-            // for the next cycle, unless it is the first of this one.
+            // 0.05 rad each. One that would not fit what is left of this call's work waits
+            // for the next call, unless it is the first of this one.
             let cost = if p.node == goal_id || self.recs[p.parent as usize].node == start_id {
                 let (a, b) = (
                     self.q(inp, self.recs[p.parent as usize].node),
@@ -1041,7 +1044,7 @@ impl Search {
             } else {
                 0
             };
-            if probe.work >= until || (probe.work > begin && probe.work + cost > until) {
+            if !first && (probe.work >= until || probe.work + cost > until) {
                 let key = self.key_of(inp, pi);
                 self.open.push(Reverse((key.to_bits(), pi)));
                 return Found::Paused;

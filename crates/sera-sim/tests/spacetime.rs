@@ -272,6 +272,68 @@ fn every_motion_of_a_found_plan_keeps_its_margin_at_its_times() {
 }
 
 #[test]
+fn a_search_run_in_small_chunks_finds_the_plan_run_at_once() {
+    // Budgets smaller than one straight motion to the goal costs (a hull scene's, or the
+    // remains of a busy cycle): the search must still go on, and find what it finds at once.
+    let map = roadmap();
+    let graph = Graph::new(map);
+    let mut compared = 0;
+    for seed in 0..6u64 {
+        let sc = sera_sim::generate(
+            scene(),
+            seed,
+            sera_sim::Mode::A,
+            sera_sim::Behaviour::Random,
+        );
+        let goal = sc.arm2_targets[0].1.clone();
+        let mut probe = Probe::new(scene(), solo(), ADAPTIVE);
+        let entries: Vec<(u32, f64)> = Graph::nearest(map, &goal, 16)
+            .into_iter()
+            .filter(|&(_, i)| probe.static_free(&map.nodes[i as usize].q, &goal))
+            .map(|(d, i)| (i, d))
+            .collect();
+        let field = graph.time_field(&entries, 1.0);
+        let belief = Belief::Arm {
+            track: track(&sc.q1_start, &[0.0; 6]),
+            now: 0.0,
+        };
+        let inputs = SearchInputs {
+            roadmap: map,
+            graph: &graph,
+            field: &field,
+            goal_in: &entries,
+            speed: 1.0,
+            direct: true,
+            first_step: None,
+        };
+        let clear = probe.clearance(&belief, &sc.q2_start, 0.0);
+        let run = |probe: &mut Probe, budget: usize| {
+            let mut s = Search::new(
+                belief.clone(),
+                &sc.q2_start,
+                0.0,
+                &goal,
+                0.04,
+                clear,
+                map.nodes.len(),
+            );
+            for _ in 0..200_000 {
+                match s.resume(probe, &inputs, budget) {
+                    Found::Paused => continue,
+                    other => return Some(other),
+                }
+            }
+            None
+        };
+        let whole = run(&mut probe, usize::MAX).expect("at once");
+        let chunked = run(&mut probe, 5).unwrap_or_else(|| panic!("seed {seed}: paused for ever"));
+        assert_eq!(whole, chunked, "seed {seed}");
+        compared += 1;
+    }
+    assert_eq!(compared, 6);
+}
+
+#[test]
 fn a_field_built_a_few_nodes_a_cycle_is_the_field_built_at_once() {
     let map = roadmap();
     let graph = Graph::new(map);
