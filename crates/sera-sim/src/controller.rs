@@ -664,6 +664,14 @@ impl<'a> SeraController<'a> {
         })
     }
 
+    /// Follows way out `p` (evading or backing off) from its start.
+    fn take_way_out(&mut self, p: TimedPlan, state: ControlState) {
+        self.plan = Some(p);
+        self.at = 0;
+        self.checked = None;
+        self.escape = Some(state);
+    }
+
     /// 0.2 rad up the slope of the clearance at `q` (central differences, 0.01 rad): the
     /// joint motion that gains room fastest, within the joint limits; `None` on a flat spot.
     fn away_from(
@@ -691,15 +699,12 @@ impl<'a> SeraController<'a> {
         if !(m.is_finite() && m > 1e-6) {
             return None;
         }
-        let arm = &self.full.arms[self.arm];
+        let limits = self.full.arms[self.arm].robot.dof_limits();
         Some(
             q.iter()
                 .zip(&grad)
-                .zip(&arm.robot.dof_joints)
-                .map(|((a, g), j)| {
-                    let l = &arm.robot.joints[j.0].limits;
-                    (a + 0.2 * g / m).clamp(l.lower, l.upper)
-                })
+                .zip(&limits)
+                .map(|((a, g), &(lo, hi))| (a + 0.2 * g / m).clamp(lo, hi))
                 .collect(),
         )
     }
@@ -846,10 +851,7 @@ impl Controller for SeraController<'_> {
                     self.settings.separation.margin_m,
                 );
                 if let Some(p) = self.way_out(&mut probe, &belief, obs.q, now, 1.0) {
-                    self.plan = Some(p);
-                    self.at = 0;
-                    self.checked = None;
-                    self.escape = Some(ControlState::BackingOff);
+                    self.take_way_out(p, ControlState::BackingOff);
                     self.stats.evasions += 1;
                     self.next_search = now + 0.2;
                 } else {
@@ -878,10 +880,7 @@ impl Controller for SeraController<'_> {
                     if self.escape != Some(ControlState::Evading) {
                         self.stats.evasions += 1;
                     }
-                    self.plan = Some(p);
-                    self.at = 0;
-                    self.checked = None;
-                    self.escape = Some(ControlState::Evading);
+                    self.take_way_out(p, ControlState::Evading);
                 }
             }
             // 3. Searches, with the cycle's work that is left.

@@ -160,7 +160,6 @@ impl Belief {
                 // this one has arm_1 stop there: a plan checked against it is checked again
                 // within [`RECHECK_S`](crate::controller::RECHECK_S) anyway).
                 let (mut qa, mut qb) = (Vec::new(), Vec::new());
-                let _ = nb;
                 [now, (*na + a.horizon_s).max(now)].iter().all(|&t| {
                     a.predict(*na, t, &mut qa)
                         && b.predict(*nb, t, &mut qb)
@@ -946,18 +945,20 @@ impl Search {
     /// The queue key of pending motion `pi`.
     fn key_of(&self, inp: &SearchInputs, pi: u32) -> f64 {
         let p = self.pending[pi as usize];
-        let dur = max_joint_change(
-            self.q(inp, self.recs[p.parent as usize].node),
-            self.q(inp, p.node),
-        ) / inp.speed;
+        let dur = self.motion_rad(inp, &p) / inp.speed;
         p.depart + dur + self.weight * self.h(inp, p.node)
     }
 
-    fn push(&mut self, inp: &SearchInputs, p: Pending) {
-        let dur = max_joint_change(
+    /// How far pending motion `p` goes (rad, its largest joint change).
+    fn motion_rad(&self, inp: &SearchInputs, p: &Pending) -> f64 {
+        max_joint_change(
             self.q(inp, self.recs[p.parent as usize].node),
             self.q(inp, p.node),
-        ) / inp.speed;
+        )
+    }
+
+    fn push(&mut self, inp: &SearchInputs, p: Pending) {
+        let dur = self.motion_rad(inp, &p) / inp.speed;
         let arrive = p.depart + dur;
         let h = self.h(inp, p.node);
         if !h.is_finite() || arrive > self.deadline || arrive >= self.settled[p.node as usize] {
@@ -1035,12 +1036,10 @@ impl Search {
             // A motion off the roadmap is checked whole (static and timed): about a unit per
             // 0.05 rad each. One that would not fit what is left of this call's work waits
             // for the next call, unless it is the first of this one.
-            let cost = if p.node == goal_id || self.recs[p.parent as usize].node == start_id {
-                let (a, b) = (
-                    self.q(inp, self.recs[p.parent as usize].node),
-                    self.q(inp, p.node),
-                );
-                2 * probe.weight * (max_joint_change(a, b) / 0.05).ceil() as usize
+            let parent = self.recs[p.parent as usize];
+            let rad = self.motion_rad(inp, &p);
+            let cost = if p.node == goal_id || parent.node == start_id {
+                2 * probe.weight * (rad / 0.05).ceil() as usize
             } else {
                 0
             };
@@ -1049,10 +1048,9 @@ impl Search {
                 self.open.push(Reverse((key.to_bits(), pi)));
                 return Found::Paused;
             }
-            let parent = self.recs[p.parent as usize];
             let from = self.q(inp, parent.node).to_vec();
             let to = self.q(inp, p.node).to_vec();
-            let dur = max_joint_change(&from, &to) / inp.speed;
+            let dur = rad / inp.speed;
             let arrive = p.depart + dur;
             if arrive >= self.settled[p.node as usize] {
                 continue;

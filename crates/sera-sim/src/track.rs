@@ -172,15 +172,7 @@ impl ArmTrack {
     /// A track of arm `arm` of `scene`.
     pub fn new(scene: &sera_scene::Scene, arm: usize) -> Self {
         let a = &scene.arms[arm];
-        let (lower, upper) = a
-            .robot
-            .dof_joints
-            .iter()
-            .map(|j| {
-                let l = &a.robot.joints[j.0].limits;
-                (l.lower, l.upper)
-            })
-            .unzip();
+        let (lower, upper) = a.robot.dof_limits().into_iter().unzip();
         Self {
             lower,
             upper,

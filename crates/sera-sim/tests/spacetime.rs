@@ -176,6 +176,19 @@ proptest! {
     }
 }
 
+/// The goal's entries (its 16 nearest nodes that reach it straight, with their time at
+/// 1 rad/s) and the static time-to-goal field they give.
+fn goal_field(graph: &Graph, probe: &mut Probe, goal: &[f64]) -> (Vec<(u32, f64)>, Vec<f64>) {
+    let map = roadmap();
+    let entries: Vec<(u32, f64)> = Graph::nearest(map, goal, 16)
+        .into_iter()
+        .filter(|&(_, i)| probe.static_free(&map.nodes[i as usize].q, goal))
+        .map(|(d, i)| (i, d))
+        .collect();
+    let field = graph.time_field(&entries, 1.0);
+    (entries, field)
+}
+
 #[test]
 fn every_motion_of_a_found_plan_keeps_its_margin_at_its_times() {
     let map = roadmap();
@@ -190,12 +203,7 @@ fn every_motion_of_a_found_plan_keeps_its_margin_at_its_times() {
         );
         let goal = sc.arm2_targets[0].1.clone();
         let mut probe = Probe::new(scene(), solo(), ADAPTIVE);
-        let entries: Vec<(u32, f64)> = Graph::nearest(map, &goal, 16)
-            .into_iter()
-            .filter(|&(_, i)| probe.static_free(&map.nodes[i as usize].q, &goal))
-            .map(|(d, i)| (i, d))
-            .collect();
-        let field = graph.time_field(&entries, 1.0);
+        let (entries, field) = goal_field(&graph, &mut probe, &goal);
         // arm_1 at its park, across arm_2's straight leg, leaving it at 0.3 rad/s.
         let v: Vec<f64> = sc
             .q1_start
@@ -287,12 +295,7 @@ fn a_search_run_in_small_chunks_finds_the_plan_run_at_once() {
         );
         let goal = sc.arm2_targets[0].1.clone();
         let mut probe = Probe::new(scene(), solo(), ADAPTIVE);
-        let entries: Vec<(u32, f64)> = Graph::nearest(map, &goal, 16)
-            .into_iter()
-            .filter(|&(_, i)| probe.static_free(&map.nodes[i as usize].q, &goal))
-            .map(|(d, i)| (i, d))
-            .collect();
-        let field = graph.time_field(&entries, 1.0);
+        let (entries, field) = goal_field(&graph, &mut probe, &goal);
         let belief = Belief::Arm {
             track: track(&sc.q1_start, &[0.0; 6]),
             now: 0.0,
