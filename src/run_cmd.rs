@@ -125,8 +125,8 @@ pub struct InputArgs {
     /// time-of-flight one (25° field, 4 cm – 4 m, 30 Hz, σ 5 mm).
     #[arg(long, value_enum, default_value = "ultrasonic")]
     pub sensor_model: SensorModelArg,
-    /// Controller settings (JSON object with any of `SeraSettings`' fields; the separation
-    /// model in it applies to every sensed method).
+    /// Controller settings: a JSON file holding an object with any of `SeraSettings`'
+    /// fields (the separation model in it applies to every sensed method).
     #[arg(long)]
     pub settings: Option<PathBuf>,
     /// sera's changes to the paper's controller to turn on or off.

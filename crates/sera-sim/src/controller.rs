@@ -56,14 +56,23 @@ use crate::track::{ArmTrack, PerceptionKind};
 /// work).
 #[derive(Debug, Clone)]
 enum Prep {
-    /// The roadmap nodes that reach the goal straight: the candidates, nearest first, and
-    /// how many are checked.
-    GoalEntries(Vec<(f64, u32)>, usize),
+    /// The roadmap nodes that reach the goal straight: the candidates (nearest the goal
+    /// first), how many are checked, how many of the entries found are clear of arm_1, and
+    /// how many clear ones to look for (0: take the candidates as they are; see
+    /// [`SeraController::widen_entries`]).
+    GoalEntries(Vec<(f64, u32)>, usize, usize, usize),
     /// The static time-to-goal field.
     Field(FieldJob),
     /// Ready to search.
     Ready,
 }
+
+/// Goal entries clear of arm_1 that widening them looks for (see
+/// [`SeraController::widen_entries`]).
+const CLEAR_ENTRIES: usize = 4;
+
+/// The most roadmap nodes nearest the goal looked at for entries clear of arm_1.
+const MAX_ENTRY_CANDIDATES: usize = 1024;
 
 /// Nodes a field's Dijkstra settles per control cycle (about 0.2 ms on the shipped 6-D
 /// roadmap).
@@ -96,6 +105,10 @@ pub struct SeraController<'a> {
     target_index: usize,
     goal: Vec<f64>,
     prep: Prep,
+    /// Roadmap nodes nearest the goal checked for a straight motion into it so far.
+    entries_checked: usize,
+    /// The goal's entries were widened once for this target.
+    widened: bool,
     goal_in: Vec<(u32, f64)>,
     field: Vec<f64>,
     // The plan and the search.
@@ -179,6 +192,8 @@ impl<'a> SeraController<'a> {
             target_index: usize::MAX,
             goal: Vec::new(),
             prep: Prep::Ready,
+            entries_checked: 0,
+            widened: false,
             goal_in: Vec::new(),
             field: Vec::new(),
             plan: None,
@@ -284,6 +299,11 @@ impl<'a> SeraController<'a> {
         self.target_index = obs.target_index;
         self.escape = None;
         self.goal = obs.target.to_vec();
+        self.entries_checked = self
+            .settings
+            .spacetime
+            .goal_entries
+            .min(self.roadmap.nodes.len());
         self.prep = Prep::GoalEntries(
             Graph::nearest(
                 self.roadmap,
@@ -291,7 +311,10 @@ impl<'a> SeraController<'a> {
                 self.settings.spacetime.goal_entries,
             ),
             0,
+            0,
+            0,
         );
+        self.widened = false;
         self.goal_in.clear();
         self.field.clear();
         self.plan = None;
@@ -300,25 +323,67 @@ impl<'a> SeraController<'a> {
         self.best = (max_joint_change(obs.q, &self.goal), obs.t);
     }
 
+    /// Are all the goal's entries where arm_1 is believed to stand once its belief stops
+    /// changing (closer than `margin`)? A search toward them finds no way at all.
+    fn entries_blocked(&self, probe: &mut Probe, belief: &Belief, now: f64, margin: f64) -> bool {
+        if belief.is_empty() {
+            return false;
+        }
+        let at = now.max(belief.static_from());
+        self.goal_in
+            .iter()
+            .all(|&(i, _)| probe.clearance(belief, &self.roadmap.nodes[i as usize].q, at) < margin)
+    }
+
+    /// More entries into the goal: the nodes nearest it are looked at further (four times as
+    /// many at a time, up to [`MAX_ENTRY_CANDIDATES`]) until [`CLEAR_ENTRIES`] of those that
+    /// reach it straight are clear of arm_1, and the field from all of them is made again,
+    /// over the next cycles. Blocked entries are kept: arm_1 may leave.
+    fn widen_entries(&mut self) {
+        let k = (4 * self.entries_checked.max(1))
+            .min(MAX_ENTRY_CANDIDATES)
+            .min(self.roadmap.nodes.len());
+        let cands = Graph::nearest(self.roadmap, &self.goal, k);
+        let from = self.entries_checked.min(cands.len());
+        self.entries_checked = k;
+        self.widened = true;
+        self.prep = Prep::GoalEntries(cands, from, 0, CLEAR_ENTRIES);
+    }
+
     /// A target's preparation, as far as this cycle's work goes: the nodes that reach the
-    /// goal straight, then the static time-to-goal field.
-    fn prepare(&mut self, probe: &mut Probe) {
+    /// goal straight, then the static time-to-goal field (see [`Prep::GoalEntries`]).
+    fn prepare(&mut self, probe: &mut Probe, belief: &Belief, now: f64) {
         let speed = self.settings.separation.joint_speed;
         let budget = self.settings.spacetime.cycle_work;
+        let at = now.max(belief.static_from());
+        let margin = self.margin(now);
         loop {
             match &mut self.prep {
-                Prep::GoalEntries(cands, k) => {
+                Prep::GoalEntries(cands, k, clear, want) => {
                     while *k < cands.len() && probe.work < budget {
                         let (d, i) = cands[*k];
                         *k += 1;
-                        if probe.static_free(&self.roadmap.nodes[i as usize].q, &self.goal) {
+                        let q = &self.roadmap.nodes[i as usize].q;
+                        if probe.static_free(q, &self.goal) {
                             self.goal_in.push((i, d / speed));
+                            if *want > 0
+                                && (belief.is_empty() || probe.clearance(belief, q, at) >= margin)
+                            {
+                                *clear += 1;
+                            }
                         }
                     }
                     if *k < cands.len() {
                         return;
                     }
-                    self.prep = Prep::Field(FieldJob::new(self.roadmap.nodes.len(), &self.goal_in));
+                    let n = self.roadmap.nodes.len();
+                    let more = (4 * cands.len()).min(MAX_ENTRY_CANDIDATES).min(n);
+                    if *clear < *want && more > cands.len() {
+                        *cands = Graph::nearest(self.roadmap, &self.goal, more);
+                        self.entries_checked = more;
+                        continue;
+                    }
+                    self.prep = Prep::Field(FieldJob::new(n, &self.goal_in));
                 }
                 Prep::Field(job) => {
                     if !job.run(&self.graph, speed, FIELD_POPS) {
@@ -820,7 +885,7 @@ impl Controller for SeraController<'_> {
         );
         let st = self.settings.spacetime.clone();
         if !matches!(self.prep, Prep::Ready) {
-            self.prepare(&mut probe);
+            self.prepare(&mut probe, &belief, now);
             planning_ns += t0.elapsed().as_nanos() as u64;
         } else {
             // 2. The plan against what is believed now.
@@ -883,6 +948,11 @@ impl Controller for SeraController<'_> {
                     self.take_way_out(p, ControlState::Evading);
                 }
             }
+            // Nothing to follow while a search goes on (on a winding roadmap a search can
+            // take seconds): the straight way, every tenth cycle, before the search's work.
+            if self.settings.features.shortcut && self.plan.is_none() && self.cycle % 10 == 0 {
+                self.shortcut(&mut probe, &belief, obs.q, now);
+            }
             // 3. Searches, with the cycle's work that is left.
             // A straight plan without waits has nothing to improve on; a way out is no way
             // to the goal.
@@ -903,7 +973,17 @@ impl Controller for SeraController<'_> {
             } else {
                 None
             };
-            if let Some(why) = want {
+            // Every entry into the goal where arm_1 stands (a parked arm_1 beside the
+            // target): a search toward them would find no way at all, after all its work.
+            // Entries further out first, once a target.
+            let margin = self.margin(now);
+            if want.is_some()
+                && self.plan.is_none()
+                && !self.widened
+                && self.entries_blocked(&mut probe, &belief, now, margin)
+            {
+                self.widen_entries();
+            } else if let Some(why) = want {
                 let clear = probe.clearance(&belief, obs.q, now);
                 let mut s = Search::new(
                     belief.clone(),
@@ -917,6 +997,8 @@ impl Controller for SeraController<'_> {
                 .goal_margin(self.settings.separation.margin_m);
                 if why == Why::Improve {
                     s.max_expansions = 2000;
+                } else {
+                    s.max_expansions = st.search_expansions;
                 }
                 self.search = Some((s, why, 0));
             }
@@ -971,6 +1053,14 @@ impl Controller for SeraController<'_> {
                     }
                     Found::NoWay => {
                         self.next_search = now + self.perception.model().period_s().min(0.05);
+                        // No way at all, every entry into the goal where arm_1 stands (a
+                        // parked arm_1 beside the target): entries further out, once a target.
+                        if self.plan.is_none()
+                            && !self.widened
+                            && self.entries_blocked(&mut probe, &belief, now, self.margin(now))
+                        {
+                            self.widen_entries();
+                        }
                     }
                 }
             }

@@ -108,8 +108,14 @@ pub struct Spacetime {
     pub growth_m_s: f64,
     /// The most it grows to (m).
     pub growth_max_m: f64,
-    /// Roadmap nodes nearest the goal tried for a straight motion into it.
+    /// Roadmap nodes nearest the goal tried for a straight motion into it (more, once, when
+    /// arm_1 stands over all of them).
     pub goal_entries: usize,
+    /// Motions a search for a way to the goal takes out of its queue before it settles for
+    /// the best partial plan (an improvement's search: 2,000). A search that finds nothing
+    /// within this finds nothing much later either, and on a winding roadmap its work takes
+    /// seconds of cycles in which the arm has nothing to follow.
+    pub search_expansions: usize,
 }
 
 impl Default for Spacetime {
@@ -124,6 +130,7 @@ impl Default for Spacetime {
             growth_m_s: 0.05,
             growth_max_m: 0.05,
             goal_entries: 16,
+            search_expansions: 2500,
         }
     }
 }
@@ -151,6 +158,7 @@ impl Spacetime {
         for (field, v) in [
             ("spacetime.cycle_work", self.cycle_work),
             ("spacetime.goal_entries", self.goal_entries),
+            ("spacetime.search_expansions", self.search_expansions),
         ] {
             if v == 0 || v > 1_000_000 {
                 return Err(format!("{field} = {v}: must be in [1, 1000000]"));
