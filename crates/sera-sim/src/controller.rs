@@ -589,14 +589,13 @@ impl<'a> SeraController<'a> {
         }
     }
 
-    /// The straight motion from `q` to the goal, when it is free and sooner than the plan.
+    /// The straight motion from `q` to the goal, when it is free and sooner than the plan;
+    /// else (a plan without waits) the straight motion to the furthest of its waypoints it
+    /// reaches sooner, the rest of the plan moved earlier by what that saves (its motions are
+    /// checked at their new times as they come into the check's window). A roadmap's path
+    /// zig-zags between nodes; what is straight through free space need not.
     fn shortcut(&mut self, probe: &mut Probe, belief: &Belief, q: &[f64], now: f64) {
         let speed = self.settings.separation.joint_speed;
-        let dur = max_joint_change(q, &self.goal) / speed;
-        let arrival = self.plan.as_ref().map_or(f64::INFINITY, TimedPlan::arrival);
-        if now + dur + 1e-3 >= arrival {
-            return;
-        }
         if self
             .plan
             .as_ref()
@@ -605,33 +604,67 @@ impl<'a> SeraController<'a> {
             return; // already straight
         }
         let margin = self.margin(now);
-        let left = self
-            .settings
-            .spacetime
-            .cycle_work
-            .saturating_sub(probe.work);
         let belief = self.straight_belief(belief);
-        if probe.timed_free(&belief, q, &self.goal, now, now + dur, margin)
-            && probe.static_free_within(q, &self.goal, left) == Some(true)
+        let budget = self.settings.spacetime.cycle_work;
+        // The goal first, then the plan's waypoints from the furthest back.
+        let mut tries: Vec<(Vec<f64>, f64, Option<usize>)> = Vec::new();
+        let arrival = self.plan.as_ref().map_or(f64::INFINITY, TimedPlan::arrival);
+        tries.push((self.goal.clone(), arrival, None));
+        if let Some(plan) = self
+            .plan
+            .as_ref()
+            .filter(|p| p.waiting_s() <= 0.0 && self.escape.is_none())
         {
-            self.plan = Some(TimedPlan {
-                wps: vec![
+            let n = plan.wps.len();
+            for j in (self.at + 2..n.saturating_sub(1)).rev() {
+                tries.push((plan.wps[j].q.clone(), plan.wps[j].arrive, Some(j)));
+            }
+        }
+        for (to, was, j) in tries {
+            if probe.work + 20 >= budget {
+                return;
+            }
+            let dur = max_joint_change(q, &to) / speed;
+            if now + dur + 1e-3 >= was {
+                continue;
+            }
+            let left = budget.saturating_sub(probe.work);
+            if !(probe.timed_free(&belief, q, &to, now, now + dur, margin)
+                && probe.static_free_within(q, &to, left) == Some(true))
+            {
+                continue;
+            }
+            let start = Waypoint {
+                q: q.to_vec(),
+                arrive: now,
+                depart: now,
+                node: None,
+            };
+            let wps = match (j, self.plan.as_ref()) {
+                (Some(j), Some(plan)) => {
+                    let shift = now + dur - plan.wps[j].arrive;
+                    std::iter::once(start)
+                        .chain(plan.wps[j..].iter().map(|w| Waypoint {
+                            arrive: w.arrive + shift,
+                            depart: w.depart + shift,
+                            ..w.clone()
+                        }))
+                        .collect()
+                }
+                _ => vec![
+                    start,
                     Waypoint {
-                        q: q.to_vec(),
-                        arrive: now,
-                        depart: now,
-                        node: None,
-                    },
-                    Waypoint {
-                        q: self.goal.clone(),
+                        q: to,
                         arrive: now + dur,
                         depart: now + dur,
                         node: None,
                     },
                 ],
-            });
+            };
+            self.plan = Some(TimedPlan { wps });
             self.at = 0;
             self.checked = None;
+            return;
         }
     }
 

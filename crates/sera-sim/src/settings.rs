@@ -112,9 +112,12 @@ pub struct Spacetime {
     /// arm_1 stands over all of them).
     pub goal_entries: usize,
     /// Motions a search for a way to the goal takes out of its queue before it settles for
-    /// the best partial plan (an improvement's search: 2,000). A search that finds nothing
-    /// within this finds nothing much later either, and on a winding roadmap its work takes
-    /// seconds of cycles in which the arm has nothing to follow.
+    /// the best partial plan (an improvement's search, made while the arm has a plan to
+    /// follow: 2,000). Such a search runs while the arm has nothing to follow, spread over
+    /// cycles of bounded work: 2,000 motions held the arm for about 0.6 s. Settling soon for
+    /// the way toward the goal and searching again from further on is faster (tuning seeds
+    /// 0–149, sensors: T/T\* 1.6–1.8 at 200 against 1.9–2.1 at 2,500) and loses nothing
+    /// with perfect perception.
     pub search_expansions: usize,
 }
 
@@ -130,7 +133,7 @@ impl Default for Spacetime {
             growth_m_s: 0.05,
             growth_max_m: 0.05,
             goal_entries: 16,
-            search_expansions: 2500,
+            search_expansions: 200,
         }
     }
 }
