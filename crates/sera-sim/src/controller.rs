@@ -74,6 +74,18 @@ const CLEAR_ENTRIES: usize = 4;
 /// The most roadmap nodes nearest the goal looked at for entries clear of arm_1.
 const MAX_ENTRY_CANDIDATES: usize = 1024;
 
+/// How many candidate entries to look at after `have` of a roadmap of `nodes`: four times
+/// as many, up to [`MAX_ENTRY_CANDIDATES`].
+fn wider(have: usize, nodes: usize) -> usize {
+    (4 * have).min(MAX_ENTRY_CANDIDATES).min(nodes)
+}
+
+/// Is an entry into the goal at `q` clear of what arm_1 is believed to occupy at `at` (the
+/// time its belief stops changing), by `margin`?
+fn entry_clear(probe: &mut Probe, belief: &Belief, q: &[f64], at: f64, margin: f64) -> bool {
+    belief.is_empty() || probe.clearance(belief, q, at) >= margin
+}
+
 /// Nodes a field's Dijkstra settles per control cycle (about 0.2 ms on the shipped 6-D
 /// roadmap).
 const FIELD_POPS: usize = 1500;
@@ -323,16 +335,24 @@ impl<'a> SeraController<'a> {
         self.best = (max_joint_change(obs.q, &self.goal), obs.t);
     }
 
-    /// Are all the goal's entries where arm_1 is believed to stand once its belief stops
-    /// changing (closer than `margin`)? A search toward them finds no way at all.
-    fn entries_blocked(&self, probe: &mut Probe, belief: &Belief, now: f64, margin: f64) -> bool {
-        if belief.is_empty() {
+    /// With nothing to follow, once a target: are all the goal's entries (none at all
+    /// counts) where arm_1 is believed to stand once its belief stops changing? A search
+    /// toward them finds no way at all, after all its work: then the entries are widened
+    /// ([`Self::widen_entries`]) and `true` returned.
+    fn widen_if_blocked(&mut self, probe: &mut Probe, belief: &Belief, now: f64) -> bool {
+        if self.plan.is_some() || self.widened || belief.is_empty() {
             return false;
         }
-        let at = now.max(belief.static_from());
-        self.goal_in
+        let (at, margin) = (now.max(belief.static_from()), self.margin(now));
+        let roadmap = self.roadmap;
+        let blocked = self
+            .goal_in
             .iter()
-            .all(|&(i, _)| probe.clearance(belief, &self.roadmap.nodes[i as usize].q, at) < margin)
+            .all(|&(i, _)| !entry_clear(probe, belief, &roadmap.nodes[i as usize].q, at, margin));
+        if blocked {
+            self.widen_entries();
+        }
+        blocked
     }
 
     /// More entries into the goal: the nodes nearest it are looked at further (four times as
@@ -340,9 +360,7 @@ impl<'a> SeraController<'a> {
     /// reach it straight are clear of arm_1, and the field from all of them is made again,
     /// over the next cycles. Blocked entries are kept: arm_1 may leave.
     fn widen_entries(&mut self) {
-        let k = (4 * self.entries_checked.max(1))
-            .min(MAX_ENTRY_CANDIDATES)
-            .min(self.roadmap.nodes.len());
+        let k = wider(self.entries_checked.max(1), self.roadmap.nodes.len());
         let cands = Graph::nearest(self.roadmap, &self.goal, k);
         let from = self.entries_checked.min(cands.len());
         self.entries_checked = k;
@@ -366,9 +384,7 @@ impl<'a> SeraController<'a> {
                         let q = &self.roadmap.nodes[i as usize].q;
                         if probe.static_free(q, &self.goal) {
                             self.goal_in.push((i, d / speed));
-                            if *want > 0
-                                && (belief.is_empty() || probe.clearance(belief, q, at) >= margin)
-                            {
+                            if *want > 0 && entry_clear(probe, belief, q, at, margin) {
                                 *clear += 1;
                             }
                         }
@@ -377,7 +393,7 @@ impl<'a> SeraController<'a> {
                         return;
                     }
                     let n = self.roadmap.nodes.len();
-                    let more = (4 * cands.len()).min(MAX_ENTRY_CANDIDATES).min(n);
+                    let more = wider(cands.len(), n);
                     if *clear < *want && more > cands.len() {
                         *cands = Graph::nearest(self.roadmap, &self.goal, more);
                         self.entries_checked = more;
@@ -1008,15 +1024,13 @@ impl Controller for SeraController<'_> {
             };
             // Every entry into the goal where arm_1 stands (a parked arm_1 beside the
             // target): a search toward them would find no way at all, after all its work.
-            // Entries further out first, once a target.
-            let margin = self.margin(now);
-            if want.is_some()
-                && self.plan.is_none()
-                && !self.widened
-                && self.entries_blocked(&mut probe, &belief, now, margin)
-            {
-                self.widen_entries();
-            } else if let Some(why) = want {
+            // Entries further out first, once a target; the search waits for their field.
+            let want = if want.is_some() && self.widen_if_blocked(&mut probe, &belief, now) {
+                None
+            } else {
+                want
+            };
+            if let Some(why) = want {
                 let clear = probe.clearance(&belief, obs.q, now);
                 let mut s = Search::new(
                     belief.clone(),
@@ -1088,12 +1102,7 @@ impl Controller for SeraController<'_> {
                         self.next_search = now + self.perception.model().period_s().min(0.05);
                         // No way at all, every entry into the goal where arm_1 stands (a
                         // parked arm_1 beside the target): entries further out, once a target.
-                        if self.plan.is_none()
-                            && !self.widened
-                            && self.entries_blocked(&mut probe, &belief, now, self.margin(now))
-                        {
-                            self.widen_entries();
-                        }
+                        self.widen_if_blocked(&mut probe, &belief, now);
                     }
                 }
             }
