@@ -87,7 +87,10 @@ def main():
             subprocess.run(cmd, check=True, capture_output=True)
             res = json.load(open(os.path.join(out, f"episode_{e['seed']}.json")))
             if res["result"]["outcome"] != e["outcome"]:
-                print(f"  (seed {e['seed']}: {res['result']['outcome']} when re-run, {e['outcome']} in the table)")
+                # Another build, or the table's run differed: nothing to classify.
+                print(f"  (seed {e['seed']}: {res['result']['outcome']} when re-run, {e['outcome']} in the table; not classified)")
+                counts["not reproduced"] += 1
+                continue
             cls, detail = classify(e, res)
             counts[cls] += 1
             print(f"{e['mode']} {e['behaviour']:9} {e['seed']:5}  {cls:45} {detail}")

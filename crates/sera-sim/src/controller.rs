@@ -19,7 +19,10 @@
 //!    when it is free (with the sensors: also of the recalled points) and arrives sooner;
 //! 5. **gets out of the way**: with no plan, or on its way out, when standing here would be
 //!    reached within half a second, it takes the nearby node (or the clearance's slope)
-//!    that keeps the most room over the next 0.6 s;
+//!    that keeps the most room over the next 0.6 s; with no plan and no way at all (with
+//!    `shortcut`), it **approaches**: straight toward the goal as far as the plan margin
+//!    allows (a far echo's uncertainty, the cone's width at its range, can cover a goal
+//!    that a nearer look clears);
 //! 6. **executes**: holds at a waypoint until its departure time, else heads for the next
 //!    waypoint at full speed;
 //! 7. **governs** the step: the speed the separation allows (ISO/TS 15066 with directed
@@ -30,7 +33,8 @@
 //! off, stopped) is reported every cycle and logged by the simulator at each transition.
 //!
 //! **Never stuck** (feature `unstick`). A hold that does not clear — no progress toward the
-//! goal for `stuck_s` outside a wait the plan chose — is broken by backing off: the arm goes
+//! goal for `stuck_s` outside a wait the plan chose (standing at the end of a partial plan
+//! or an approach is no such wait) — is broken by backing off: the arm goes
 //! where it keeps the most room over the next second (a nearby node or the clearance's
 //! slope, a motion the governor allows, free of the table and itself) and plans on from
 //! there with 3 cm more margin for two seconds.
@@ -158,6 +162,10 @@ pub const RECHECK_S: f64 = 0.05;
 
 /// How far ahead a plan's motions are checked every cycle (s).
 pub const CHECK_WINDOW_S: f64 = 0.4;
+
+/// The shortest approach toward a goal no search reaches (rad; see
+/// [`SeraController::approach`]).
+const APPROACH_MIN_RAD: f64 = 0.05;
 
 /// How long a sensed point is recalled for straight motions off the roadmap (s): the
 /// sensors see arm_1 piece by piece, and where a piece was seen a moment ago, the rest of
@@ -684,6 +692,62 @@ impl<'a> SeraController<'a> {
         }
     }
 
+    /// No way to the goal from here and nothing to follow: the straight motion toward the
+    /// goal as far as it keeps the plan margin (all of it, into the goal with the goal's
+    /// margin; else the furthest of three quarters, half or a quarter of the way, at least
+    /// [`APPROACH_MIN_RAD`]), and room to stand there for a second. Taken as a detour (the
+    /// search goes on). A sensed point's uncertainty grows with its range (the cone's width):
+    /// a goal that a far echo's uncertainty covers is looked at again from nearer, where
+    /// nothing else would change what the arm believes while both arms stand.
+    fn approach(&mut self, probe: &mut Probe, belief: &Belief, q: &[f64], now: f64) -> bool {
+        let speed = self.settings.separation.joint_speed;
+        let d = max_joint_change(q, &self.goal);
+        if d < APPROACH_MIN_RAD {
+            return false;
+        }
+        let belief = self.straight_belief(belief);
+        let budget = self.settings.spacetime.cycle_work;
+        for s in [1.0, 0.75, 0.5, 0.25] {
+            if s * d < APPROACH_MIN_RAD || probe.work + 20 >= budget {
+                return false;
+            }
+            let margin = if s == 1.0 {
+                self.margin(now).min(self.settings.separation.margin_m)
+            } else {
+                self.margin(now)
+            };
+            let to: Vec<f64> = q
+                .iter()
+                .zip(&self.goal)
+                .map(|(a, b)| a + s * (b - a))
+                .collect();
+            let dur = s * d / speed;
+            let left = budget.saturating_sub(probe.work);
+            if probe.timed_free(&belief, q, &to, now, now + dur, margin)
+                && probe.timed_free(&belief, &to, &to, now + dur, now + dur + 1.0, margin)
+                && probe.static_free_within(q, &to, left) == Some(true)
+            {
+                let wps = vec![
+                    Waypoint {
+                        q: q.to_vec(),
+                        arrive: now,
+                        depart: now,
+                        node: None,
+                    },
+                    Waypoint {
+                        q: to,
+                        arrive: now + dur,
+                        depart: now + dur,
+                        node: None,
+                    },
+                ];
+                self.take_way_out(TimedPlan { wps }, ControlState::Detouring);
+                return true;
+            }
+        }
+        false
+    }
+
     /// The smallest clearance arm_2 keeps over the next `horizon` seconds if it moves from
     /// `q` straight to `to` at full speed and stays there (sampled every 0.1 s), stopping
     /// early once it is no more than `beat`.
@@ -952,8 +1016,10 @@ impl Controller for SeraController<'_> {
             if d_goal < self.best.0 - 0.01 {
                 self.best = (d_goal, now);
             }
+            // (A wait the plan chose ends; standing at the end of a partial plan or an
+            // approach need not.)
             if self.settings.features.unstick
-                && self.state != ControlState::Waiting
+                && (self.state != ControlState::Waiting || self.escape.is_some())
                 && now - self.best.1 > st.stuck_s
             {
                 self.best = (d_goal, now);
@@ -1102,7 +1168,12 @@ impl Controller for SeraController<'_> {
                         self.next_search = now + self.perception.model().period_s().min(0.05);
                         // No way at all, every entry into the goal where arm_1 stands (a
                         // parked arm_1 beside the target): entries further out, once a target.
-                        self.widen_if_blocked(&mut probe, &belief, now);
+                        if !self.widen_if_blocked(&mut probe, &belief, now)
+                            && self.plan.is_none()
+                            && self.settings.features.shortcut
+                        {
+                            self.approach(&mut probe, &belief, obs.q, now);
+                        }
                     }
                 }
             }

@@ -5,7 +5,8 @@
 //! arm_2 itself and the table — explains some echoes; the rest is the other arm), each with
 //! the approach speed `v_h` of what it belongs to: the least-squares rate at which the last
 //! echoes of that sensor came nearer, less the speed at which the sensor itself moved along
-//! its axis (three echoes within 0.25 s; `other_speed_m_s` before that). Blind-zone readings
+//! its axis (three echoes within 0.25 s; before that `other_speed_m_s`, or with `memory` the
+//! rate of a remembered standing point within [`STANDING_AGAIN_M`]). Blind-zone readings
 //! count as obstacles at the minimum range.
 //!
 //! [`Perception::govern`] enforces the separation distance `S` of
@@ -40,6 +41,10 @@ pub struct Obstacle {
 /// The approach speed below which a remembered point is taken for something standing
 /// (m/s): the rate estimate's noise is ~0.02 m/s at rest.
 pub const STANDING_M_S: f64 = 0.05;
+
+/// A new echo this near a remembered standing point is that point seen again (m): within
+/// the sensors' noise (3σ = 9 mm) and what a standing surface's echo moves as arm_2 moves.
+pub const STANDING_AGAIN_M: f64 = 0.02;
 
 /// The range up to which a standing point is remembered for long (m): nearer, the cone's
 /// lateral spread is small (≤ 2.6 cm) and what was seen is where it is; farther, a point
@@ -257,24 +262,32 @@ impl Perception {
             let h = &mut self.history[r.sensor];
             h.retain(|e| t - e.0 <= 0.25);
             h.push((t, range, origin, axis));
-            let v_h = if h.len() >= 3 {
-                // The closing rate of the echoes (least squares) less the arm's own motion
-                // toward what the sensor sees: what remains is the other's approach.
-                let m = h.len() as f64;
-                let tm = h.iter().map(|e| e.0).sum::<f64>() / m;
-                let rm = h.iter().map(|e| e.1).sum::<f64>() / m;
-                let (mut num, mut den) = (0.0, 0.0);
-                for e in h.iter() {
-                    num += (e.0 - tm) * (e.1 - rm);
-                    den += (e.0 - tm) * (e.0 - tm);
-                }
-                let closing = -num / den.max(1e-12);
-                let (first, last) = (h[0], h[h.len() - 1]);
-                let own = (last.2 - first.2).dot(&axis) / (last.0 - first.0).max(1e-9);
-                (closing - own).clamp(0.0, 2.0)
-            } else {
-                s.other_speed_m_s
-            };
+            let v_h =
+                if h.len() >= 3 {
+                    // The closing rate of the echoes (least squares) less the arm's own motion
+                    // toward what the sensor sees: what remains is the other's approach.
+                    let m = h.len() as f64;
+                    let tm = h.iter().map(|e| e.0).sum::<f64>() / m;
+                    let rm = h.iter().map(|e| e.1).sum::<f64>() / m;
+                    let (mut num, mut den) = (0.0, 0.0);
+                    for e in h.iter() {
+                        num += (e.0 - tm) * (e.1 - rm);
+                        den += (e.0 - tm) * (e.0 - tm);
+                    }
+                    let closing = -num / den.max(1e-12);
+                    let (first, last) = (h[0], h[h.len() - 1]);
+                    let own = (last.2 - first.2).dot(&axis) / (last.0 - first.0).max(1e-9);
+                    (closing - own).clamp(0.0, 2.0)
+                } else if let Some(m) = self.memory.iter().find(|m| {
+                    s.memory && m.v_h <= STANDING_M_S && (m.p - p).norm() <= STANDING_AGAIN_M
+                }) {
+                    // Too few echoes for a rate, where a point stood a moment ago (with
+                    // `memory`): what stood there still does (one that moved would not be seen
+                    // in the same place).
+                    m.v_h
+                } else {
+                    s.other_speed_m_s
+                };
             let o = Obstacle {
                 p,
                 seen: t,

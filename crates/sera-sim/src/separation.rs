@@ -39,7 +39,9 @@ pub struct Separation {
     /// [`crate::perception::STANDING_M_S`]) seen from near (≤
     /// [`crate::perception::PERSIST_RANGE_M`]) stays until a sensor sees past it
     /// (free-space evidence) or for `memory_max_s`, not `memory_s`; the same place seen
-    /// again refreshes it instead of adding a point.
+    /// again refreshes it instead of adding a point, and a new echo within
+    /// [`crate::perception::STANDING_AGAIN_M`] of a standing point stands too (instead of
+    /// `other_speed_m_s` until its sensor has three echoes).
     pub memory: bool,
     /// Separation with directed speeds along the braking motion
     /// ([`crate::perception::Perception::govern`]): the ISO/TS 15066 distance with arm_2's

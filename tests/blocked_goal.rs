@@ -1,0 +1,78 @@
+//! sera's controller on its 42 sensors, where no search finds a way to the goal because
+//! what the sensors saw of a parked arm_1 covers it: an echo's uncertainty is the cone's
+//! width at its range, so a point seen from afar can swallow a target that arm_1 truly
+//! leaves 10 cm clear. Before the controller approached (straight toward the goal as far as
+//! its plan margin allows, looking again from nearer) both of these tuning-seed episodes
+//! timed out with arm_2 standing still, searching and finding no way, for the last 10–15 s
+//! (seed 31 never reached its first target).
+
+use std::process::Command;
+
+use serde_json::Value;
+
+fn episode(behaviour: &str, seed: u64) -> Value {
+    let root = env!("CARGO_MANIFEST_DIR");
+    let out = std::env::temp_dir().join(format!(
+        "sera-blocked-goal-{behaviour}-{seed}-{}",
+        std::process::id()
+    ));
+    let o = Command::new(env!("CARGO_BIN_EXE_sera"))
+        .current_dir(root)
+        .args([
+            "run",
+            "--model",
+            "assets/demo/model",
+            "--graph",
+            "assets/demo/graph",
+            "--sera-graph",
+            "assets/demo/graph-6d",
+            "--mode",
+            "b",
+            "--behaviour",
+            behaviour,
+            "--seed",
+            &seed.to_string(),
+            "--episodes",
+            "1",
+            "--plots",
+            "0",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .expect("sera runs");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text =
+        std::fs::read_to_string(out.join(format!("episode_{seed}.json"))).expect("the episode");
+    let _ = std::fs::remove_dir_all(&out);
+    serde_json::from_str(&text).expect("episode JSON")
+}
+
+#[test]
+fn a_goal_covered_by_a_far_echo_is_reached_by_looking_from_nearer() {
+    for (behaviour, seed) in [("random", 31), ("scripted", 83)] {
+        let ep = episode(behaviour, seed);
+        let r = &ep["result"];
+        let states: Vec<(f64, &str)> = r["states"]
+            .as_array()
+            .expect("the state machine's transitions")
+            .iter()
+            .filter_map(|s| Some((s[0].as_f64()?, s[1].as_str()?)))
+            .collect();
+        assert_eq!(
+            r["outcome"], "success",
+            "{behaviour} seed {seed}: {} after {} targets (states {states:?})",
+            r["outcome"], r["targets_reached"]
+        );
+        // No hold of seconds on end: the longest time in one state (the last one until the
+        // episode ends).
+        let end = r["execution_s"].as_f64().expect("the execution time");
+        let mut times: Vec<f64> = states.iter().map(|s| s.0).collect();
+        times.push(end);
+        let longest = times.windows(2).map(|w| w[1] - w[0]).fold(0.0f64, f64::max);
+        assert!(
+            longest < 5.0,
+            "{behaviour} seed {seed}: {longest:.1} s in one state ({states:?})"
+        );
+    }
+}
