@@ -37,7 +37,9 @@
 //! or an approach is no such wait) — is broken by backing off: the arm goes
 //! where it keeps the most room over the next second (a nearby node or the clearance's
 //! slope, a motion the governor allows, free of the table and itself) and plans on from
-//! there with 3 cm more margin for two seconds.
+//! there with 3 cm more margin for two seconds — or, when nowhere keeps more room than here,
+//! plans for two seconds with only the governor's margin (`separation.margin_m`): a wider
+//! margin would close the narrow way it has.
 
 use std::sync::Arc;
 use std::time::Instant;
@@ -136,6 +138,8 @@ pub struct SeraController<'a> {
     next_search: f64,
     /// Extra margin after a hold was broken, until this time.
     wide_until: f64,
+    /// Only the governor's margin after a hold nothing got out of, until this time.
+    narrow_until: f64,
     state: ControlState,
     /// The plan is a way out (evading, backing off), not a way to the goal.
     escape: Option<ControlState>,
@@ -221,6 +225,7 @@ impl<'a> SeraController<'a> {
             search: None,
             next_search: 0.0,
             wide_until: f64::NEG_INFINITY,
+            narrow_until: f64::NEG_INFINITY,
             state: ControlState::Planning,
             escape: None,
             stats: ControllerStats::default(),
@@ -296,7 +301,9 @@ impl<'a> SeraController<'a> {
     /// The margin plans keep now.
     fn margin(&self, now: f64) -> f64 {
         let m = self.settings.spacetime.plan_margin_m;
-        if now < self.wide_until {
+        if now < self.narrow_until {
+            m.min(self.settings.separation.margin_m)
+        } else if now < self.wide_until {
             m + 0.03
         } else {
             m
@@ -1023,7 +1030,6 @@ impl Controller for SeraController<'_> {
                 && now - self.best.1 > st.stuck_s
             {
                 self.best = (d_goal, now);
-                self.wide_until = now + 2.0;
                 let belief = self.belief(now).capped(
                     &mut probe,
                     obs.q,
@@ -1034,10 +1040,14 @@ impl Controller for SeraController<'_> {
                     self.take_way_out(p, ControlState::BackingOff);
                     self.stats.evasions += 1;
                     self.next_search = now + 0.2;
+                    self.wide_until = now + 2.0;
                 } else {
+                    // Nowhere with more room: plans keep only the governor's margin for a
+                    // while (a wider one would close the way it has).
                     self.plan = None;
                     self.escape = None;
                     self.next_search = now;
+                    self.narrow_until = now + 2.0;
                 }
                 self.stats.waits += 1;
             }
