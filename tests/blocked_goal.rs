@@ -11,51 +11,25 @@
 //! closed the narrow way it had; now it plans with only the governor's margin for those two
 //! seconds. Before, both episodes of the second test timed out standing still.
 
-use std::process::Command;
-
-use serde_json::Value;
-
-fn episode(mode: &str, behaviour: &str, seed: u64) -> Value {
-    let root = env!("CARGO_MANIFEST_DIR");
-    let out = std::env::temp_dir().join(format!(
-        "sera-blocked-goal-{mode}-{behaviour}-{seed}-{}",
-        std::process::id()
-    ));
-    let o = Command::new(env!("CARGO_BIN_EXE_sera"))
-        .current_dir(root)
-        .args([
-            "run",
-            "--model",
-            "assets/demo/model",
-            "--graph",
-            "assets/demo/graph",
-            "--sera-graph",
-            "assets/demo/graph-6d",
-            "--mode",
-            mode,
-            "--behaviour",
-            behaviour,
-            "--seed",
-            &seed.to_string(),
-            "--episodes",
-            "1",
-            "--plots",
-            "0",
-            "--out",
-        ])
-        .arg(&out)
-        .output()
-        .expect("sera runs");
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let text =
-        std::fs::read_to_string(out.join(format!("episode_{seed}.json"))).expect("the episode");
-    let _ = std::fs::remove_dir_all(&out);
-    serde_json::from_str(&text).expect("episode JSON")
-}
+mod common;
 
 /// The episode succeeds, and never stays in one state for 5 s or more.
 fn reached_without_a_long_hold(mode: &str, behaviour: &str, seed: u64) {
-    let ep = episode(mode, behaviour, seed);
+    let seed_arg = seed.to_string();
+    let args = [
+        "--sera-graph",
+        "assets/demo/graph-6d",
+        "--mode",
+        mode,
+        "--behaviour",
+        behaviour,
+        "--seed",
+        &seed_arg,
+        "--episodes",
+        "1",
+    ];
+    let tag = format!("blocked-goal-{mode}-{behaviour}-{seed}");
+    let ep = common::episodes(&tag, &args, &[seed]).remove(0);
     let r = &ep["result"];
     let states: Vec<(f64, &str)> = r["states"]
         .as_array()

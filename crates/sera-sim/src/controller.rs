@@ -665,34 +665,22 @@ impl<'a> SeraController<'a> {
             {
                 continue;
             }
-            let start = Waypoint {
-                q: q.to_vec(),
-                arrive: now,
-                depart: now,
-                node: None,
-            };
-            let wps = match (j, self.plan.as_ref()) {
+            let plan = match (j, self.plan.as_ref()) {
                 (Some(j), Some(plan)) => {
                     let shift = now + dur - plan.wps[j].arrive;
-                    std::iter::once(start)
-                        .chain(plan.wps[j..].iter().map(|w| Waypoint {
-                            arrive: w.arrive + shift,
-                            depart: w.depart + shift,
-                            ..w.clone()
-                        }))
-                        .collect()
+                    TimedPlan {
+                        wps: std::iter::once(Waypoint::passing(q.to_vec(), now, None))
+                            .chain(plan.wps[j..].iter().map(|w| Waypoint {
+                                arrive: w.arrive + shift,
+                                depart: w.depart + shift,
+                                ..w.clone()
+                            }))
+                            .collect(),
+                    }
                 }
-                _ => vec![
-                    start,
-                    Waypoint {
-                        q: to,
-                        arrive: now + dur,
-                        depart: now + dur,
-                        node: None,
-                    },
-                ],
+                _ => TimedPlan::straight(q, to, now, dur, None),
             };
-            self.plan = Some(TimedPlan { wps });
+            self.plan = Some(plan);
             self.at = 0;
             self.checked = None;
             return;
@@ -734,21 +722,8 @@ impl<'a> SeraController<'a> {
                 && probe.timed_free(&belief, &to, &to, now + dur, now + dur + 1.0, margin)
                 && probe.static_free_within(q, &to, left) == Some(true)
             {
-                let wps = vec![
-                    Waypoint {
-                        q: q.to_vec(),
-                        arrive: now,
-                        depart: now,
-                        node: None,
-                    },
-                    Waypoint {
-                        q: to,
-                        arrive: now + dur,
-                        depart: now + dur,
-                        node: None,
-                    },
-                ];
-                self.take_way_out(TimedPlan { wps }, ControlState::Detouring);
+                let plan = TimedPlan::straight(q, to, now, dur, None);
+                self.take_way_out(plan, ControlState::Detouring);
                 return true;
             }
         }
@@ -830,22 +805,7 @@ impl<'a> SeraController<'a> {
         }
         best.map(|(_, nq, node)| {
             let dur = max_joint_change(q, &nq) / speed;
-            TimedPlan {
-                wps: vec![
-                    Waypoint {
-                        q: q.to_vec(),
-                        arrive: now,
-                        depart: now,
-                        node: None,
-                    },
-                    Waypoint {
-                        q: nq,
-                        arrive: now + dur,
-                        depart: now + dur,
-                        node,
-                    },
-                ],
-            }
+            TimedPlan::straight(q, nq, now, dur, node)
         })
     }
 

@@ -208,6 +208,18 @@ pub struct Waypoint {
     pub node: Option<u32>,
 }
 
+impl Waypoint {
+    /// A waypoint at `q` passed at `t` without waiting.
+    pub fn passing(q: Vec<f64>, t: f64, node: Option<u32>) -> Self {
+        Self {
+            q,
+            arrive: t,
+            depart: t,
+            node,
+        }
+    }
+}
+
 /// arm_2's timed plan: straight motions at full speed between waypoints, waiting at them
 /// between `arrive` and `depart`. The first waypoint is where the plan starts.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -217,6 +229,17 @@ pub struct TimedPlan {
 }
 
 impl TimedPlan {
+    /// One straight motion from `from` at `t0` to `to` (roadmap node `node`, if it is one),
+    /// taking `dur`: a shortcut, an approach, a way out.
+    pub fn straight(from: &[f64], to: Vec<f64>, t0: f64, dur: f64, node: Option<u32>) -> Self {
+        Self {
+            wps: vec![
+                Waypoint::passing(from.to_vec(), t0, None),
+                Waypoint::passing(to, t0 + dur, node),
+            ],
+        }
+    }
+
     /// When the plan arrives at its last waypoint (s).
     pub fn arrival(&self) -> f64 {
         self.wps.last().map_or(f64::INFINITY, |w| w.arrive)
