@@ -51,6 +51,15 @@ pub const STANDING_AGAIN_M: f64 = 0.02;
 /// stands for a wide patch and is seen again before it matters.
 pub const PERSIST_RANGE_M: f64 = 0.2;
 
+/// The fastest a surface of arm_1 is taken to close in between two echoes of one sensor
+/// (m/s) for the echoes to be of one surface: a range that jumps by more (less the sensor's
+/// own motion along its axis) is another surface entering the cone — as arm_2 moves past a
+/// standing arm_1, a sensor's echo leaps from one link to a nearer one, and a rate fitted
+/// across the leap reads as an approach of 0.5 m/s or more where nothing moves. Tuned on
+/// seeds 200–599 (0.5, 1 and 2 m/s tried); two leaps toward the sensor in one window are
+/// taken for what they look like, something fast coming (see [`approach_rate`]).
+pub const SURFACE_JUMP_M_S: f64 = 1.0;
+
 /// How far back [`Perception::trust`] counts lost readings (s).
 pub const TRUST_WINDOW_S: f64 = 1.0;
 
@@ -262,22 +271,15 @@ impl Perception {
             let h = &mut self.history[r.sensor];
             h.retain(|e| t - e.0 <= 0.25);
             h.push((t, range, origin, axis));
+            // (With `memory`; the paper's controller fits across every echo of the window.)
+            let jump = if s.memory {
+                SURFACE_JUMP_M_S
+            } else {
+                f64::INFINITY
+            };
             let v_h =
-                if h.len() >= 3 {
-                    // The closing rate of the echoes (least squares) less the arm's own motion
-                    // toward what the sensor sees: what remains is the other's approach.
-                    let m = h.len() as f64;
-                    let tm = h.iter().map(|e| e.0).sum::<f64>() / m;
-                    let rm = h.iter().map(|e| e.1).sum::<f64>() / m;
-                    let (mut num, mut den) = (0.0, 0.0);
-                    for e in h.iter() {
-                        num += (e.0 - tm) * (e.1 - rm);
-                        den += (e.0 - tm) * (e.0 - tm);
-                    }
-                    let closing = -num / den.max(1e-12);
-                    let (first, last) = (h[0], h[h.len() - 1]);
-                    let own = (last.2 - first.2).dot(&axis) / (last.0 - first.0).max(1e-9);
-                    (closing - own).clamp(0.0, 2.0)
+                if let Some(rate) = approach_rate(h, &axis, jump, self.model.noise_sigma_m()) {
+                    rate
                 } else if let Some(m) = self.memory.iter().find(|m| {
                     s.memory && m.v_h <= STANDING_M_S && (m.p - p).norm() <= STANDING_AGAIN_M
                 }) {
@@ -720,5 +722,109 @@ impl Perception {
             approached,
             min_distance_m: current.iter().copied().fold(f64::INFINITY, f64::min),
         }
+    }
+}
+
+/// The approach speed of what one sensor sees (m/s, ≥ 0): the least-squares closing rate
+/// of its echoes `h` (oldest first) less the sensor's own motion along `axis`, over the echoes
+/// since the last leap of the range (by more than `jump_m_s` allows, with 4σ of noise: a
+/// new surface in the cone, [`SURFACE_JUMP_M_S`]) — or over all of them when the range leapt
+/// toward the sensor twice (one surface coming faster than `jump_m_s`). `None` with fewer
+/// than three echoes to fit.
+fn approach_rate(
+    h: &[EchoRecord],
+    axis: &Vector3<f64>,
+    jump_m_s: f64,
+    sigma_m: f64,
+) -> Option<f64> {
+    let mut start = 0;
+    let mut toward = 0;
+    for (i, w) in h.windows(2).enumerate() {
+        let (a, b) = (&w[0], &w[1]);
+        // The range change the other surface made: what the sensor's motion does not explain.
+        let closing = (a.1 - b.1) - (b.2 - a.2).dot(axis);
+        if closing.abs() > jump_m_s * (b.0 - a.0) + 4.0 * sigma_m {
+            start = i + 1;
+            toward += usize::from(closing > 0.0);
+        }
+    }
+    let seg = if toward >= 2 { h } else { &h[start..] };
+    if seg.len() < 3 {
+        return None;
+    }
+    let m = seg.len() as f64;
+    let tm = seg.iter().map(|e| e.0).sum::<f64>() / m;
+    let rm = seg.iter().map(|e| e.1).sum::<f64>() / m;
+    let (mut num, mut den) = (0.0, 0.0);
+    for e in seg {
+        num += (e.0 - tm) * (e.1 - rm);
+        den += (e.0 - tm) * (e.0 - tm);
+    }
+    let closing = -num / den.max(1e-12);
+    let (first, last) = (seg[0], seg[seg.len() - 1]);
+    let own = (last.2 - first.2).dot(axis) / (last.0 - first.0).max(1e-9);
+    Some((closing - own).clamp(0.0, 2.0))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Echoes 50 ms apart of a sensor on the x axis moving along it at `own` m/s, with the
+    /// ranges given.
+    fn echoes(ranges: &[f64], own: f64) -> Vec<EchoRecord> {
+        ranges
+            .iter()
+            .enumerate()
+            .map(|(i, &r)| {
+                let t = 0.05 * i as f64;
+                (t, r, Point3::new(own * t, 0.0, 0.0), Vector3::x())
+            })
+            .collect()
+    }
+
+    const SIGMA: f64 = 0.003;
+
+    #[test]
+    fn a_steady_approach_is_its_rate_less_the_sensors_own() {
+        // The surface closes at 0.3 m/s, the sensor moves toward it at 0.1 m/s: 0.2 m/s its own.
+        let h = echoes(&[0.40, 0.385, 0.37, 0.355, 0.34], 0.1);
+        let v = approach_rate(&h, &Vector3::x(), 1.0, SIGMA).unwrap();
+        assert!((v - 0.2).abs() < 1e-9, "{v}");
+        // Receding reads as 0, not negative.
+        let h = echoes(&[0.30, 0.31, 0.32], 0.0);
+        assert_eq!(approach_rate(&h, &Vector3::x(), 1.0, SIGMA), Some(0.0));
+    }
+
+    #[test]
+    fn a_leap_to_a_nearer_standing_surface_is_no_approach() {
+        // 0.40 m, then a nearer link enters the cone at 0.20 m and stands: fitted across the
+        // leap this reads ≈ 1 m/s; since the leap, 0.
+        let h = echoes(&[0.40, 0.40, 0.20, 0.20, 0.20], 0.0);
+        let across = approach_rate(&h, &Vector3::x(), f64::INFINITY, SIGMA).unwrap();
+        assert!(across > 0.8, "{across}");
+        let since = approach_rate(&h, &Vector3::x(), 1.0, SIGMA).unwrap();
+        assert!(since.abs() < 1e-9, "{since}");
+        // Too few echoes since the leap: no rate (the caller assumes one).
+        let h = echoes(&[0.40, 0.40, 0.20, 0.20], 0.0);
+        assert_eq!(approach_rate(&h, &Vector3::x(), 1.0, SIGMA), None);
+    }
+
+    #[test]
+    fn a_surface_faster_than_the_leap_bound_is_still_seen_coming() {
+        // 1.6 m/s: every step is a "leap" (8 cm > 5 cm + 4σ); two leaps toward the sensor are
+        // one surface coming, fitted over the whole window.
+        let h = echoes(&[0.50, 0.42, 0.34, 0.26], 0.0);
+        let v = approach_rate(&h, &Vector3::x(), 1.0, SIGMA).unwrap();
+        assert!((v - 1.6).abs() < 1e-9, "{v}");
+    }
+
+    #[test]
+    fn the_sensors_own_motion_is_no_leap() {
+        // The sensor closes on a standing surface at 1.5 m/s: the range falls 7.5 cm a step,
+        // all of it the sensor's; no leap, and no approach.
+        let h = echoes(&[0.50, 0.425, 0.35, 0.275], 1.5);
+        let v = approach_rate(&h, &Vector3::x(), 1.0, SIGMA).unwrap();
+        assert!(v.abs() < 1e-9, "{v}");
     }
 }
