@@ -625,6 +625,33 @@ impl Perception {
         if scale <= 1e-3 && self.moves_away(s, ctx, q, &u, &active, current) {
             scale = 1.0;
         }
+        // Already nearer some standing points than their separation distance (their
+        // uncertainty grew while they went unseen; a wedge between points seen from several
+        // sides): moving away from those is not held either, at the speed the others allow
+        // — else every way out of the wedge would come nearer one of the rest and the arm
+        // would stand, violating, for as long as they are remembered. (Not when one of them
+        // approaches: standing, arm_2 is not at fault.)
+        if scale <= 1e-3 {
+            let t_r = s.reaction_s(&*self.model);
+            let (near, rest): (Vec<usize>, Vec<usize>) = active.iter().partition(|&&k| {
+                let o = &self.memory[k];
+                current[k]
+                    < o.v_h * t_r
+                        + Self::growth(o, s, t)
+                        + Self::unseen(o, s)
+                        + s.uncertainty(&*self.model, o.range)
+                        + s.margin_m
+            });
+            let standing = near.iter().all(|&k| self.memory[k].v_h <= STANDING_M_S);
+            if !near.is_empty() && standing && self.moves_away(s, ctx, q, &u, &near, current) {
+                for w in [1.0, 0.5, 0.25] {
+                    if self.braking_clear(s, ctx, q, &u, w * w_full, lever, &rest, t) {
+                        scale = w;
+                        break;
+                    }
+                }
+            }
+        }
         let scale = scale.min(self.trust());
         let stopped = scale <= 1e-3;
         let setpoint = if stopped {

@@ -203,4 +203,122 @@ mod directed {
             }
         }
     }
+
+    /// Wedged: nearer a standing point than its separation distance (a far look's
+    /// uncertainty), a second point where a full-speed braking motion away from the first
+    /// would come too near it and a quarter-speed one would not. Before, nothing moved the
+    /// arm (every way out came nearer a point within reach); now it moves away from the
+    /// first at a speed the second allows. Were the first approaching, it stands (standing,
+    /// arm_2 is not at fault).
+    #[test]
+    fn a_wedged_arm_may_move_away_from_the_standing_points_it_violates() {
+        let (_, base) = perception();
+        let s = Separation {
+            directional: true,
+            ..Separation::default()
+        };
+        let model = base.model().clone();
+        let known = base.known();
+        let mut ctx = QueryContext::new(&known);
+        let need = |range: f64| s.uncertainty(&*model, range) + s.margin_m;
+        let t_r = s.reaction_s(&*model);
+        let braking = |w: f64| w * t_r + w * w / (2.0 * s.joint_accel);
+        let with = |p1: Point3<f64>, v_h: f64, p2: Point3<f64>| {
+            let mut per = Perception::new(
+                &perception().0,
+                1,
+                face_centre_sites(&perception().0, 1),
+                model.clone(),
+            )
+            .unwrap();
+            per.remember([
+                // Seen 1 m away: Z_d = 9 mm + 1 m · tan 7.5° ≈ 14 cm.
+                Obstacle {
+                    p: p1,
+                    seen: 0.0,
+                    range: 1.0,
+                    v_h,
+                },
+                Obstacle {
+                    p: p2,
+                    seen: 0.0,
+                    range: 0.05,
+                    v_h: 0.0,
+                },
+            ]);
+            per
+        };
+        let mut found = 0;
+        for q in [
+            [0.0, 0.3, -0.4, 0.0, 0.5, 0.0],
+            [0.4, -0.2, 0.6, 0.3, -0.4, 0.2],
+        ] {
+            ctx.set_configuration(&[&q]);
+            let wrist = ctx.link_poses(0).last().unwrap().translation.vector;
+            for e in [
+                Vector3::x(),
+                -Vector3::x(),
+                Vector3::y(),
+                -Vector3::y(),
+                Vector3::z(),
+            ] {
+                let p1 = Point3::from(wrist + e * 0.12);
+                let d1 = with(p1, 0.0, p1).distances(&mut ctx, &q)[0];
+                if !(d1 > 0.01 && d1 < need(1.0) - 0.01) {
+                    continue;
+                }
+                for j in 0..6 {
+                    for sign in [-1.0, 1.0] {
+                        let along = |theta: f64| {
+                            let mut x = q.to_vec();
+                            x[j] += sign * theta;
+                            x
+                        };
+                        let probe = with(p1, 0.0, p1);
+                        if probe.distances(&mut ctx, &along(0.005))[0] <= d1 + 1e-4 {
+                            continue; // not away from the first
+                        }
+                        // The second point: on the way, where full-speed braking comes
+                        // within its separation distance and quarter-speed braking keeps
+                        // 15 mm more (the governor adds half a 0.02 rad step of lever).
+                        let Some(p2) = (10..80)
+                            .map(|k| Point3::from(wrist - e * (0.005 * k as f64)))
+                            .find(|&p2| {
+                                let per = with(p1, 0.0, p2);
+                                let mut d = |theta: f64| per.distances(&mut ctx, &along(theta))[1];
+                                let d0 = d(0.0);
+                                d(0.005) < d0 - 1e-4
+                                    && d0 > need(0.05) + 0.01
+                                    && d(braking(s.joint_speed)) < need(0.05)
+                                    && (0..=20).all(|i| {
+                                        d(braking(0.25 * s.joint_speed) * i as f64 / 20.0)
+                                            > need(0.05) + 0.015
+                                    })
+                            })
+                        else {
+                            continue;
+                        };
+                        let target = along(0.5);
+                        let per = with(p1, 0.0, p2);
+                        let current = per.distances(&mut ctx, &q);
+                        let g = per.govern(&s, &mut ctx, &q, &target, &current, 0.0);
+                        assert!(
+                            !g.stopped && g.scale >= 0.25,
+                            "joint {j}: held ({})",
+                            g.scale
+                        );
+                        let coming = with(p1, 0.3, p2);
+                        let current = coming.distances(&mut ctx, &q);
+                        let g = coming.govern(&s, &mut ctx, &q, &target, &current, 0.0);
+                        assert!(
+                            g.stopped,
+                            "joint {j}: moved with an approaching point violated"
+                        );
+                        found += 1;
+                    }
+                }
+            }
+        }
+        assert!(found >= 2, "only {found} wedged cases built");
+    }
 }
