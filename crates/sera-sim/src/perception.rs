@@ -57,7 +57,7 @@ pub const PERSIST_RANGE_M: f64 = 0.2;
 /// standing arm_1, a sensor's echo leaps from one link to a nearer one, and a rate fitted
 /// across the leap reads as an approach of 0.5 m/s or more where nothing moves. Tuned on
 /// seeds 200–599 (0.5, 1 and 2 m/s tried); two leaps toward the sensor in one window are
-/// taken for what they look like, something fast coming (see [`approach_rate`]).
+/// taken for what they look like, something fast coming.
 pub const SURFACE_JUMP_M_S: f64 = 1.0;
 
 /// How far back [`Perception::trust`] counts lost readings (s).
