@@ -263,7 +263,8 @@ mod directed {
                 Vector3::z(),
             ] {
                 let p1 = Point3::from(wrist + e * 0.12);
-                let d1 = with(p1, 0.0, p1).distances(&mut ctx, &q)[0];
+                let first_only = with(p1, 0.0, p1);
+                let d1 = first_only.distances(&mut ctx, &q)[0];
                 if !(d1 > 0.01 && d1 < need(1.0) - 0.01) {
                     continue;
                 }
@@ -274,8 +275,7 @@ mod directed {
                             x[j] += sign * theta;
                             x
                         };
-                        let probe = with(p1, 0.0, p1);
-                        if probe.distances(&mut ctx, &along(0.005))[0] <= d1 + 1e-4 {
+                        if first_only.distances(&mut ctx, &along(0.005))[0] <= d1 + 1e-4 {
                             continue; // not away from the first
                         }
                         // The second point: on the way, where full-speed braking comes
