@@ -28,6 +28,99 @@ pub enum BenchCommand {
     /// The sensor-fault campaign: the same certified episodes with dropouts, a stuck
     /// sensor, noise bursts and a slow period.
     Faults(Box<FaultsArgs>),
+    /// The estimate of arm_1 from the readings (a particle filter over its joints), scored
+    /// against the truth beside a method that drives arm_2: containment, position error.
+    Perception(Box<PerceptionArgs>),
+}
+
+/// `sera bench perception`.
+#[derive(Debug, Args)]
+pub struct PerceptionArgs {
+    /// Model directory (the scene).
+    #[arg(long)]
+    pub model: PathBuf,
+    /// The roadmaps, sensors and settings of the driving method.
+    #[command(flatten)]
+    pub inputs: crate::run_cmd::InputArgs,
+    /// Seeds per mode and arm_1 behaviour.
+    #[arg(long, default_value_t = 10)]
+    pub trials: u64,
+    /// First seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Time limit per arm_2 target (s of simulated time).
+    #[arg(long = "time-limit", default_value_t = 20.0)]
+    pub time_limit: f64,
+    /// The method that drives arm_2 (the estimator reads its sensors' readings).
+    #[arg(long, value_enum, default_value = "sera")]
+    pub method: sera_bench::Method,
+    /// arm_1 behaviours, comma-separated.
+    #[arg(
+        long,
+        value_enum,
+        value_delimiter = ',',
+        default_value = "scripted,random"
+    )]
+    pub behaviours: Vec<crate::run_cmd::BehaviourArg>,
+    /// Particles of the estimator.
+    #[arg(long, default_value_t = sera_sim::EstimatorSettings::default().particles)]
+    pub particles: usize,
+    /// Each kept particle's links grown by this to form the estimated volume (m).
+    #[arg(long = "inflate", default_value_t = sera_sim::EstimatorSettings::default().inflate_m)]
+    pub inflate_m: f64,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
+fn perception(a: &PerceptionArgs) -> Result<()> {
+    if a.particles == 0 {
+        anyhow::bail!("--particles must be at least 1 (got 0)");
+    }
+    if !(a.inflate_m.is_finite() && a.inflate_m >= 0.0) {
+        anyhow::bail!(
+            "--inflate must be a finite distance >= 0 m (got {})",
+            a.inflate_m
+        );
+    }
+    let mut exp = sera_bench::Experiment::table1(
+        vec![a.method],
+        a.behaviours
+            .iter()
+            .map(|&b| sera_sim::Behaviour::from(b))
+            .collect(),
+        a.seed,
+        a.trials,
+        a.time_limit,
+    );
+    exp.certify = false;
+    exp.validate()?;
+    let loaded = a.inputs.load(&a.model, &exp.methods, a.seed)?;
+    let progress = sera_pipeline::Terminal::default();
+    let update = |stage: &str, done: u64, total: u64| {
+        sera_pipeline::Progress::update(&progress, stage, done, total)
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(a.threads.unwrap_or(0))
+        .build()
+        .context("starting the worker threads")?;
+    let settings = sera_sim::EstimatorSettings {
+        particles: a.particles,
+        inflate_m: a.inflate_m,
+        ..sera_sim::EstimatorSettings::default()
+    };
+    let report = pool.install(|| -> Result<_> {
+        let drawn = sera_bench::draw(&loaded.scene, &exp, &update)?;
+        Ok(sera_bench::perception::run(
+            &loaded.inputs(),
+            &drawn,
+            a.method,
+            &settings,
+            &update,
+        )?)
+    })?;
+    progress.finish();
+    print_json(&report)
 }
 
 /// `sera bench faults`.
@@ -179,5 +272,6 @@ pub fn run(c: &BenchCommand) -> Result<()> {
         }
         BenchCommand::Table1(a) => crate::table1::run(a),
         BenchCommand::Faults(a) => faults(a),
+        BenchCommand::Perception(a) => perception(a),
     }
 }

@@ -14,6 +14,7 @@
 pub mod load;
 pub mod method;
 pub mod omniscient;
+pub mod perception;
 pub mod record;
 pub mod runner;
 pub mod speed;
