@@ -68,6 +68,9 @@ pub struct PerceptionArgs {
     /// Each kept particle's links grown by this to form the estimated volume (m).
     #[arg(long = "inflate", default_value_t = sera_sim::EstimatorSettings::default().inflate_m)]
     pub inflate_m: f64,
+    /// Also write every scored update here as CSV (per link: contained, error, reach).
+    #[arg(long)]
+    pub csv: Option<PathBuf>,
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
@@ -109,7 +112,7 @@ fn perception(a: &PerceptionArgs) -> Result<()> {
         inflate_m: a.inflate_m,
         ..sera_sim::EstimatorSettings::default()
     };
-    let report = pool.install(|| -> Result<_> {
+    let (report, scored) = pool.install(|| -> Result<_> {
         let drawn = sera_bench::draw(&loaded.scene, &exp, &update)?;
         Ok(sera_bench::perception::run(
             &loaded.inputs(),
@@ -120,6 +123,10 @@ fn perception(a: &PerceptionArgs) -> Result<()> {
         )?)
     })?;
     progress.finish();
+    if let Some(path) = &a.csv {
+        sera_bench::perception::write_csv(path, &loaded.scene, &scored)?;
+        eprintln!("{} scored updates -> {}", scored.len(), path.display());
+    }
     print_json(&report)
 }
 

@@ -30,6 +30,12 @@ pub const HEARD_WINDOW_S: f64 = 0.5;
 pub struct Scored {
     /// Episode index (in the drawn order).
     pub episode: usize,
+    /// Its seed, mode and arm_1 behaviour.
+    pub seed: u64,
+    /// See `seed`.
+    pub mode: sera_sim::Mode,
+    /// See `seed`.
+    pub behaviour: sera_sim::Behaviour,
     /// Simulated time (s).
     pub t_s: f64,
     /// True arm–arm clearance (m).
@@ -154,7 +160,7 @@ impl Controller for Watch<'_> {
 }
 
 /// Runs `method` on every drawn scenario with the estimator beside it (in parallel on the
-/// current rayon pool) and scores the estimates.
+/// current rayon pool) and scores the estimates: the summary, and every scored update.
 ///
 /// # Errors
 /// [`BenchError::Invalid`] when the method cannot be built or drives arm_2 by anything but
@@ -165,7 +171,7 @@ pub fn run(
     method: Method,
     settings: &EstimatorSettings,
     progress: ProgressFn,
-) -> Result<PerceptionReport, BenchError> {
+) -> Result<(PerceptionReport, Vec<Scored>), BenchError> {
     let scene = std::sync::Arc::new(inputs.scene.clone());
     let done = std::sync::atomic::AtomicU64::new(0);
     let total = drawn.len() as u64;
@@ -207,6 +213,9 @@ pub fn run(
                     let links = score(&scene, kept, mean, growth, &row.q1, &row.q2);
                     Some(Scored {
                         episode: e,
+                        seed: d.scenario.seed,
+                        mode: d.scenario.mode,
+                        behaviour: d.scenario.behaviour,
                         t_s: *t,
                         clearance_m: row.clearance_m,
                         heard: *heard,
@@ -224,7 +233,8 @@ pub fn run(
             Ok((r.outcome, scored, w.ns, w.est.stats.lost))
         })
         .collect::<Result<_, BenchError>>()?;
-    Ok(summarise(&scene, method, settings, &per))
+    let report = summarise(&scene, method, settings, &per);
+    Ok((report, per.into_iter().flat_map(|p| p.1).collect()))
 }
 
 fn summarise(
@@ -328,4 +338,47 @@ fn quantile(v: impl Iterator<Item = f64>, q: f64) -> f64 {
     v.sort_by(f64::total_cmp);
     let i = ((q * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1;
     v[i]
+}
+
+/// Writes every scored update as CSV (one row per update: episode, seed, mode, behaviour,
+/// time, true clearance, heard lately, all contained, then per link of arm_1 its
+/// containment, error and reach) — what a plot of an episode's estimate reads.
+///
+/// # Errors
+/// [`BenchError::File`] when the file cannot be written.
+pub fn write_csv(
+    path: &std::path::Path,
+    scene: &Scene,
+    scored: &[Scored],
+) -> Result<(), BenchError> {
+    use std::fmt::Write as _;
+    let names = link_names(scene);
+    let mut out = String::from("episode,seed,mode,behaviour,t_s,clearance_m,heard,contained,kept");
+    for n in &names {
+        let _ = write!(out, ",{n}_contained,{n}_error_m,{n}_reach_m");
+    }
+    out.push('\n');
+    for s in scored {
+        let _ = write!(
+            out,
+            "{},{},{:?},{:?},{:.3},{:.4},{},{},{}",
+            s.episode,
+            s.seed,
+            s.mode,
+            s.behaviour,
+            s.t_s,
+            s.clearance_m,
+            s.heard,
+            s.contained,
+            s.kept
+        );
+        for l in &s.links {
+            let _ = write!(out, ",{},{:.4},{:.4}", l.0, l.1, l.2);
+        }
+        out.push('\n');
+    }
+    std::fs::write(path, out).map_err(|e| BenchError::File {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })
 }

@@ -119,8 +119,13 @@ pub struct Arm1Estimator {
     w: Vec<f64>,
     rng: ChaCha8Rng,
     t: Option<f64>,
-    /// Per link of arm_1, the spread of its origin over the particles at the last update (m).
+    /// Per link of arm_1, the spread of its position over the particles at the last update
+    /// (m).
     spread: Vec<f64>,
+    /// Per link of arm_1, a point at the far side of its largest body (link frame): the
+    /// origin reflected through the body's centre. A link turned about its origin moves
+    /// there most; its spread is measured at the origin and at this point.
+    far: Vec<Option<Point3<f64>>>,
     /// The settings.
     pub settings: EstimatorSettings,
     /// Counters.
@@ -145,6 +150,17 @@ impl Arm1Estimator {
     ) -> Self {
         let (lower, upper) = scene.arms[OTHER].robot.dof_limits().into_iter().unzip();
         let bundle = model.bundle();
+        let mut far: Vec<Option<(f64, Point3<f64>)>> =
+            vec![None; scene.arms[OTHER].robot.links.len()];
+        for b in &scene.bodies {
+            if let Owner::Arm { arm: OTHER, link } = b.owner {
+                let c = b.frame_from_shape * b.sphere_center;
+                if far[link.0].is_none_or(|(r, _)| b.sphere_radius > r) {
+                    far[link.0] = Some((b.sphere_radius, Point3::from(c.coords * 2.0)));
+                }
+            }
+        }
+        let far = far.into_iter().map(|f| f.map(|(_, p)| p)).collect();
         let mut e = Self {
             scene,
             sites,
@@ -158,6 +174,7 @@ impl Arm1Estimator {
             rng: ChaCha8Rng::seed_from_u64(settings.seed),
             t: None,
             spread: Vec::new(),
+            far,
             settings,
             stats: EstimatorStats::default(),
         };
@@ -328,13 +345,18 @@ impl Arm1Estimator {
             .count();
         let mut logw: Vec<f64> = Vec::with_capacity(self.q.len());
         let mut best_l = f64::NEG_INFINITY;
-        let mut origins: Vec<Vec<Vector3<f64>>> = Vec::with_capacity(self.q.len());
+        // Per particle, per link: its origin and far point in the world.
+        let mut origins: Vec<Vec<(Vector3<f64>, Vector3<f64>)>> = Vec::with_capacity(self.q.len());
         for i in 0..self.q.len() {
             ctx.set_configuration(&[&self.q[i], q2]);
             origins.push(
                 ctx.link_poses(OTHER)
                     .iter()
-                    .map(|p| p.translation.vector)
+                    .zip(&self.far)
+                    .map(|(p, f)| {
+                        let o = p.translation.vector;
+                        (o, f.map_or(o, |f| (p * f).coords))
+                    })
                     .collect(),
             );
             // A configuration inside arm_2 is none arm_1 can be in.
@@ -368,16 +390,22 @@ impl Arm1Estimator {
             *w /= sum;
         }
         let links = origins.first().map_or(0, Vec::len);
+        let rms = |far: bool, l: usize| {
+            let pick = |o: &(Vector3<f64>, Vector3<f64>)| if far { o.1 } else { o.0 };
+            let mean: Vector3<f64> = origins
+                .iter()
+                .zip(&self.w)
+                .map(|(o, w)| pick(&o[l]) * *w)
+                .sum();
+            origins
+                .iter()
+                .zip(&self.w)
+                .map(|(o, w)| w * (pick(&o[l]) - mean).norm_squared())
+                .sum::<f64>()
+                .sqrt()
+        };
         self.spread = (0..links)
-            .map(|l| {
-                let mean: Vector3<f64> = origins.iter().zip(&self.w).map(|(o, w)| o[l] * *w).sum();
-                origins
-                    .iter()
-                    .zip(&self.w)
-                    .map(|(o, w)| w * (o[l] - mean).norm_squared())
-                    .sum::<f64>()
-                    .sqrt()
-            })
+            .map(|l| rms(false, l).max(rms(true, l)))
             .collect();
         if self.effective() < 0.5 * n as f64 {
             self.resample();
