@@ -71,6 +71,12 @@ pub struct PerceptionArgs {
     /// Also write every scored update here as CSV (per link: contained, error, reach).
     #[arg(long)]
     pub csv: Option<PathBuf>,
+    /// Also draw the estimate over the first `--plot-episodes` episodes into this directory.
+    #[arg(long)]
+    pub plots: Option<PathBuf>,
+    /// Episodes drawn with `--plots`.
+    #[arg(long = "plot-episodes", default_value_t = 4)]
+    pub plot_episodes: usize,
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
@@ -126,6 +132,32 @@ fn perception(a: &PerceptionArgs) -> Result<()> {
     if let Some(path) = &a.csv {
         sera_bench::perception::write_csv(path, &loaded.scene, &scored)?;
         eprintln!("{} scored updates -> {}", scored.len(), path.display());
+    }
+    if let Some(dir) = &a.plots {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        let names = sera_bench::perception::link_names(&loaded.scene);
+        let mut episodes: Vec<usize> = scored.iter().map(|s| s.episode).collect();
+        episodes.dedup();
+        for e in episodes.into_iter().take(a.plot_episodes) {
+            let rows: Vec<&sera_bench::perception::Scored> =
+                scored.iter().filter(|s| s.episode == e).collect();
+            let Some(first) = rows.first() else { continue };
+            let share = rows.iter().filter(|r| r.contained).count() as f64 / rows.len() as f64;
+            let path = dir.join(format!(
+                "estimate_{:?}_{:?}_{}.png",
+                first.mode, first.behaviour, first.seed
+            ));
+            let title = format!(
+                "estimate of arm_1: mode {:?}, {:?}, seed {} (contained {:.1}%)",
+                first.mode,
+                first.behaviour,
+                first.seed,
+                100.0 * share
+            );
+            sera_plot::perception::estimate_episode(&path, &title, &names, &rows)
+                .with_context(|| format!("drawing {}", path.display()))?;
+            eprintln!("-> {}", path.display());
+        }
     }
     print_json(&report)
 }

@@ -316,7 +316,7 @@ fn summarise(
 }
 
 /// arm_1's links that have bodies, in the order [`score`] reports them.
-fn link_names(scene: &Scene) -> Vec<String> {
+pub fn link_names(scene: &Scene) -> Vec<String> {
     let mut out: Vec<String> = Vec::new();
     for b in &scene.bodies {
         if let sera_scene::Owner::Arm { arm: OTHER, link } = b.owner {

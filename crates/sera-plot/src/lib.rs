@@ -4,7 +4,7 @@
 //! produce, for a person who would rather look than read — where collisions land on arm_2's
 //! faces and where the sensors go ([`placement`]), the latent manifold and the roadmap on
 //! it ([`latent`]), an episode's clearance and path ([`episode`], [`latent::episode`]),
-//! Table 1 ([`table1`]); and the self-contained HTML page they are shown in, with a 3-D
+//! Table 1 ([`table1`]), the estimate of arm_1 over an episode ([`perception`]); and the self-contained HTML page they are shown in, with a 3-D
 //! replay of episodes ([`report`]). Every figure is drawn through [`chart`]: one white bitmap
 //! ([`chart::figure`]), one frame of margins, caption and axes ([`chart::Frame`]).
 //!
@@ -14,6 +14,7 @@
 pub mod chart;
 pub mod episode;
 pub mod latent;
+pub mod perception;
 pub mod placement;
 pub mod report;
 pub mod table1;

@@ -126,6 +126,8 @@ pub struct Arm1Estimator {
     /// origin reflected through the body's centre. A link turned about its origin moves
     /// there most; its spread is measured at the origin and at this point.
     far: Vec<Option<Point3<f64>>>,
+    /// Too few particles carry the weight: resample before the next readings.
+    resample_due: bool,
     /// The settings.
     pub settings: EstimatorSettings,
     /// Counters.
@@ -175,6 +177,7 @@ impl Arm1Estimator {
             t: None,
             spread: Vec::new(),
             far,
+            resample_due: false,
             settings,
             stats: EstimatorStats::default(),
         };
@@ -301,6 +304,13 @@ impl Arm1Estimator {
     pub fn update(&mut self, t: f64, q2: &[f64], readings: &[Reading]) -> usize {
         let dt = self.t.map_or(0.0, |t0| t - t0);
         self.t = Some(t);
+        // Resampled only now, when new readings come: until then the weights are the last
+        // readings' and the volume is theirs (freshly drawn particles, weighed by nothing
+        // yet, would be part of it).
+        if self.resample_due {
+            self.resample_due = false;
+            self.resample();
+        }
         self.predict(dt);
         let used: Vec<&Reading> = readings
             .iter()
@@ -408,7 +418,7 @@ impl Arm1Estimator {
             .map(|l| rms(false, l).max(rms(true, l)))
             .collect();
         if self.effective() < 0.5 * n as f64 {
-            self.resample();
+            self.resample_due = true;
         }
         heard
     }
