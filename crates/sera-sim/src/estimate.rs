@@ -26,7 +26,6 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use sera_scene::{Owner, PairMask, QueryContext, Scene, OTHER};
-use sera_sensors::sensor::nearest_in_cone;
 use sera_sensors::{Echo, Reading, Sensor, SensorSite, Status, TargetFilter};
 use serde::{Deserialize, Serialize};
 
@@ -353,6 +352,29 @@ impl Arm1Estimator {
                 _ => false,
             })
             .count();
+        // Each cone once (arm_2's pose is known): apex and axis, for a cheap test of whether
+        // a particle's arm_1 can reach into it at all.
+        let cones: Vec<(Point3<f64>, Vector3<f64>)> = used
+            .iter()
+            .map(|r| {
+                let site = &self.sites[r.sensor];
+                let pose = ctx.link_poses(site.arm)[site.link.0] * site.link_from_sensor;
+                (
+                    Point3::from(pose.translation.vector),
+                    pose.rotation * Vector3::x(),
+                )
+            })
+            .collect();
+        let (sin_a, cos_a) = self.model.half_angle_rad().sin_cos();
+        let max_range = self.model.max_range_m();
+        let arm1_bodies: Vec<usize> = scene
+            .bodies
+            .iter()
+            .enumerate()
+            .filter(|(_, b)| matches!(b.owner, Owner::Arm { arm: OTHER, .. }))
+            .map(|(i, _)| i)
+            .collect();
+        let mut spheres: Vec<(Point3<f64>, f64)> = Vec::with_capacity(arm1_bodies.len());
         let mut logw: Vec<f64> = Vec::with_capacity(self.q.len());
         let mut best_l = f64::NEG_INFINITY;
         // Per particle, per link: its origin and far point in the world.
@@ -375,8 +397,20 @@ impl Arm1Estimator {
             } else {
                 0.0
             };
-            for (r, k) in used.iter().zip(&known) {
-                let arm1 = self.cone(&ctx, r.sensor, TargetFilter::OTHER_ARMS);
+            spheres.clear();
+            spheres.extend(arm1_bodies.iter().map(|&b| {
+                let body = &scene.bodies[b];
+                (ctx.body_pose(b) * body.sphere_center, body.sphere_radius)
+            }));
+            for ((r, k), (apex, axis)) in used.iter().zip(&known).zip(&cones) {
+                let reaches = spheres.iter().any(|(c, rad)| {
+                    sphere_meets_cone(c, *rad, apex, axis, sin_a, cos_a, max_range)
+                });
+                let arm1 = if reaches {
+                    self.cone(&ctx, r.sensor, TargetFilter::OTHER_ARMS)
+                } else {
+                    Echo::NoEcho
+                };
                 l += self.log_likelihood(r, nearer(k.echo, arm1));
             }
             best_l = best_l.max(l);
@@ -488,17 +522,7 @@ impl Arm1Estimator {
     /// What sensor `s` would read of the bodies `filter` selects, at the context's
     /// configuration.
     fn cone(&self, ctx: &QueryContext, s: usize, filter: TargetFilter) -> Echo {
-        let m = &self.model;
-        nearest_in_cone(
-            ctx,
-            &self.sites[s],
-            filter,
-            &self.bundle,
-            m.half_angle_rad(),
-            m.min_range_m(),
-            m.max_range_m(),
-        )
-        .0
+        self.model.echo(ctx, &self.sites[s], filter, &self.bundle)
     }
 
     /// The log likelihood of reading `r` when the sensor's noise-free answer is `expected`:
@@ -528,6 +552,43 @@ impl Arm1Estimator {
             (Status::BelowMinRange, _, _) => s.p_false.ln(),
             _ => 0.0,
         }
+    }
+}
+
+/// Whether the sphere (`c`, `r`) reaches into the cone of apex `apex`, unit `axis` and
+/// half angle α (`sin_a`, `cos_a`) within `range` of the apex. Conservative (a sphere it
+/// keeps may still miss the cone's exact field): it only spares the exact query for bodies
+/// that cannot be heard. No trigonometry: the distance from `c` to the cone's surface is
+/// |d × u| cos α − (d · u) sin α where the surface is nearest, |d| past the apex.
+fn sphere_meets_cone(
+    c: &Point3<f64>,
+    r: f64,
+    apex: &Point3<f64>,
+    axis: &Vector3<f64>,
+    sin_a: f64,
+    cos_a: f64,
+    range: f64,
+) -> bool {
+    let d = c - apex;
+    let dist = d.norm();
+    if dist - r > range {
+        return false;
+    }
+    if dist <= r {
+        return true;
+    }
+    let along = d.dot(axis);
+    let across = (d - axis * along).norm();
+    // Inside the cone: the angle to the axis is at most α.
+    if along * sin_a >= across * cos_a {
+        return true;
+    }
+    // Beside it: the nearest point is on the surface line unless that lies behind the apex.
+    let to_surface = across * cos_a - along * sin_a;
+    if along * cos_a + across * sin_a > 0.0 {
+        to_surface <= r
+    } else {
+        dist <= r
     }
 }
 
@@ -676,6 +737,55 @@ fn body_samples(ctx: &QueryContext, b: usize) -> Vec<Point3<f64>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Against a brute-force answer: a sphere meets the cone when one of many points of it
+    /// (sampled densely on and in it) lies in the cone within range.
+    #[test]
+    fn the_sphere_test_keeps_every_sphere_that_reaches_into_the_cone() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let alpha: f64 = 7.5f64.to_radians();
+        let (sin_a, cos_a) = alpha.sin_cos();
+        let apex = Point3::origin();
+        let axis = Vector3::x();
+        let mut kept_by_brute = 0;
+        for _ in 0..3000 {
+            let c = Point3::new(
+                rng.random_range(-0.5..1.5),
+                rng.random_range(-0.5..0.5),
+                rng.random_range(-0.5..0.5),
+            );
+            let r = rng.random_range(0.005..0.2);
+            let brute = (0..400).any(|_| {
+                let v = Vector3::new(
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0f64..1.0),
+                );
+                let p = c + v.normalize() * r * rng.random_range(0.0f64..1.0).cbrt();
+                let d = p - apex;
+                d.norm() <= 1.0 && d.dot(&axis) >= d.norm() * cos_a
+            });
+            let fast = sphere_meets_cone(&c, r, &apex, &axis, sin_a, cos_a, 1.0);
+            if brute {
+                kept_by_brute += 1;
+                assert!(
+                    fast,
+                    "sphere at {c:?} r {r} reaches into the cone but was culled"
+                );
+            }
+            // Far from the cone it culls.
+            let d = c - apex;
+            let angle = (d.dot(&axis) / d.norm()).acos();
+            if d.norm() > r && angle - (r / d.norm()).asin() > alpha + 0.01 {
+                assert!(
+                    !fast,
+                    "sphere at {c:?} r {r} is outside the cone but was kept"
+                );
+            }
+        }
+        assert!(kept_by_brute > 100);
+    }
 
     #[test]
     fn nearer_takes_the_nearest_answer() {
