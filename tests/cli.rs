@@ -830,3 +830,62 @@ fn demo_on_another_scene_needs_from_scratch_and_bad_starts_are_named() {
         &["arm[0].start", "3"],
     );
 }
+
+/// `sera bench perception`: the estimator beside a method scored against the truth — a JSON
+/// summary whose shares are shares and whose counts agree with the CSV of every update.
+#[test]
+fn bench_perception_scores_the_estimate_and_writes_its_updates() {
+    let d = temp_dir("perception");
+    let csv = d.join("updates.csv");
+    let o = sera(&[
+        "bench",
+        "perception",
+        "--model",
+        "assets/demo/model",
+        "--graph",
+        "assets/demo/graph",
+        "--sera-graph",
+        "assets/demo/graph-6d",
+        "--trials",
+        "1",
+        "--behaviours",
+        "random",
+        "--particles",
+        "60",
+        "--threads",
+        "2",
+        "--csv",
+        csv.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let b: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(b["episodes"], 2);
+    let share = b["containment_near"].as_f64().unwrap();
+    assert!((0.0..=1.0).contains(&share), "{share}");
+    let updates = b["updates"].as_u64().unwrap();
+    // Readings every 50 ms: an episode of several seconds gives dozens of updates.
+    assert!(updates > 20, "{updates}");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap();
+    assert!(header.starts_with("episode,seed,mode,behaviour,t_s,clearance_m,heard,contained"));
+    assert!(header.contains("end_link_error_m"), "{header}");
+    assert_eq!(lines.count() as u64, updates);
+}
+
+#[test]
+fn bench_perception_without_particles_names_the_flag() {
+    fails_with(
+        &[
+            "bench",
+            "perception",
+            "--model",
+            "assets/demo/model",
+            "--graph",
+            "assets/demo/graph",
+            "--particles",
+            "0",
+        ],
+        &["--particles", "0"],
+    );
+}
