@@ -9,7 +9,7 @@
 
 use rayon::prelude::*;
 use sera_scene::{Scene, OTHER};
-use sera_sim::estimate::score;
+use sera_sim::estimate::{link_errors, score};
 use sera_sim::{
     run_episode, Arm1Estimator, Controller, ControllerStats, EstimatorSettings, Observation,
     Outcome, PerceptionKind, Telemetry,
@@ -48,6 +48,8 @@ pub struct Scored {
     pub links: Vec<(bool, f64, f64)>,
     /// Configurations in the volume.
     pub kept: usize,
+    /// Per link: the error of the heaviest particle's link origin (m).
+    pub best_errors: Vec<f64>,
 }
 
 /// Per link of arm_1: the figures over the scored updates.
@@ -64,6 +66,8 @@ pub struct LinkFigures {
     pub error_heard_p95_m: f64,
     /// Median position error over every update (m).
     pub error_median_m: f64,
+    /// Median position error of the heaviest particle (not the mean), arm_1 heard lately (m).
+    pub best_error_heard_median_m: f64,
     /// Median farthest reach of the volume from the true link origin, near updates (m).
     pub reach_near_median_m: f64,
 }
@@ -89,6 +93,8 @@ pub struct PerceptionReport {
     pub wrist_error_heard_median_m: f64,
     /// See `wrist_error_heard_median_m`.
     pub wrist_error_heard_p95_m: f64,
+    /// The same median for the heaviest particle instead of the mean (m).
+    pub wrist_best_error_heard_median_m: f64,
     /// Per link.
     pub links: Vec<LinkFigures>,
     /// Median configurations in the volume, near updates.
@@ -225,6 +231,10 @@ pub fn run(
                             .map(|l| (l.contained, l.error_m, l.reach_m))
                             .collect(),
                         kept: kept.len(),
+                        best_errors: kept
+                            .first()
+                            .map(|b| link_errors(&scene, b, &row.q1, &row.q2))
+                            .unwrap_or_default(),
                     })
                 })
                 .collect();
@@ -278,6 +288,10 @@ fn summarise(
                 0.95,
             ),
             error_median_m: quantile(all.iter().filter_map(|s| s.links.get(k).map(|l| l.1)), 0.5),
+            best_error_heard_median_m: quantile(
+                heard.iter().filter_map(|s| s.best_errors.get(k).copied()),
+                0.5,
+            ),
             reach_near_median_m: quantile(
                 near.iter().filter_map(|s| s.links.get(k).map(|l| l.2)),
                 0.5,
@@ -306,6 +320,9 @@ fn summarise(
             .get(wrist)
             .map_or(f64::NAN, |l| l.error_heard_median_m),
         wrist_error_heard_p95_m: links.get(wrist).map_or(f64::NAN, |l| l.error_heard_p95_m),
+        wrist_best_error_heard_median_m: links
+            .get(wrist)
+            .map_or(f64::NAN, |l| l.best_error_heard_median_m),
         links,
         kept_near_median: quantile(near.iter().map(|s| s.kept as f64), 0.5),
         update_us_median: quantile(ns.iter().copied(), 0.5),

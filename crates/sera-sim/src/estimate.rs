@@ -695,6 +695,30 @@ pub fn score(
     out
 }
 
+/// Per link of arm_1 with bodies (in [`score`]'s order), the distance from its origin at
+/// the estimate `q_est` to its origin at the truth `q1` (arm_2 at `q2`) (m).
+pub fn link_errors(scene: &Scene, q_est: &[f64], q1: &[f64], q2: &[f64]) -> Vec<f64> {
+    let mut a = QueryContext::new(scene);
+    a.set_configuration(&[q_est, q2]);
+    let mut b = QueryContext::new(scene);
+    b.set_configuration(&[q1, q2]);
+    let mut links: Vec<usize> = Vec::new();
+    for body in &scene.bodies {
+        if let Owner::Arm { arm: OTHER, link } = body.owner {
+            if !links.contains(&link.0) {
+                links.push(link.0);
+            }
+        }
+    }
+    links
+        .iter()
+        .map(|&l| {
+            (a.link_poses(OTHER)[l].translation.vector - b.link_poses(OTHER)[l].translation.vector)
+                .norm()
+        })
+        .collect()
+}
+
 /// Points on body `b` at the context's configuration: for a cuboid its corners, edge
 /// midpoints and face centres; else its bounding sphere's centre and six points of the
 /// sphere pulled onto the body.
