@@ -68,6 +68,12 @@ pub struct PerceptionArgs {
     /// Each kept particle's links grown by this to form the estimated volume (m).
     #[arg(long = "inflate", default_value_t = sera_sim::EstimatorSettings::default().inflate_m)]
     pub inflate_m: f64,
+    /// Share of the weight the volume keeps (the heaviest particles first), in (0, 1].
+    #[arg(long, default_value_t = sera_sim::EstimatorSettings::default().confidence)]
+    pub confidence: f64,
+    /// Times the spread of a link's position over the particles it is grown by.
+    #[arg(long = "spread", default_value_t = sera_sim::EstimatorSettings::default().spread_k)]
+    pub spread_k: f64,
     /// Also write every scored update here as CSV (per link: contained, error, reach).
     #[arg(long)]
     pub csv: Option<PathBuf>,
@@ -85,6 +91,12 @@ pub struct PerceptionArgs {
 fn perception(a: &PerceptionArgs) -> Result<()> {
     if a.particles == 0 {
         anyhow::bail!("--particles must be at least 1 (got 0)");
+    }
+    if !(a.confidence > 0.0 && a.confidence <= 1.0) {
+        anyhow::bail!("--confidence must be in (0, 1] (got {})", a.confidence);
+    }
+    if !(a.spread_k.is_finite() && a.spread_k >= 0.0) {
+        anyhow::bail!("--spread must be a finite factor >= 0 (got {})", a.spread_k);
     }
     if !(a.inflate_m.is_finite() && a.inflate_m >= 0.0) {
         anyhow::bail!(
@@ -116,6 +128,8 @@ fn perception(a: &PerceptionArgs) -> Result<()> {
     let settings = sera_sim::EstimatorSettings {
         particles: a.particles,
         inflate_m: a.inflate_m,
+        confidence: a.confidence,
+        spread_k: a.spread_k,
         ..sera_sim::EstimatorSettings::default()
     };
     let (report, scored) = pool.install(|| -> Result<_> {
