@@ -118,11 +118,14 @@ pub struct InputArgs {
     #[arg(long)]
     pub sensors: Option<PathBuf>,
     /// Sensor layout when no `--sensors` file is given: `faces` (one per face of arm_2's
-    /// link boxes, 42), `grid3` (a 3 × 3 grid on every face, 378), `grid2` (2 × 2, 168).
+    /// link boxes, 42), `faces-zones` (a 4 × 4 multi-zone time-of-flight package on every
+    /// face, 672 zones; with `--sensor-model tof-zones`), `grid3` (a 3 × 3 grid on every face,
+    /// 378), `grid2` (2 × 2, 168).
     #[arg(long, default_value = "faces")]
     pub layout: String,
-    /// What each sensor is: the paper's ultrasonic sensor (15° cone, 20 Hz, σ 3 mm) or a
-    /// time-of-flight one (25° field, 4 cm – 4 m, 30 Hz, σ 5 mm).
+    /// What each sensor is: the paper's ultrasonic sensor (15° cone, 20 Hz, σ 3 mm), a
+    /// time-of-flight one (25° field, 4 cm – 4 m, 30 Hz, σ 5 mm), or one zone of a 4 × 4
+    /// multi-zone package (VL53L8CX-class: a 17° cone per zone, 2 cm – 4 m, 60 Hz).
     #[arg(long, value_enum, default_value = "ultrasonic")]
     pub sensor_model: SensorModelArg,
     /// Controller settings: a JSON file holding an object with any of `SeraSettings`'
@@ -232,6 +235,9 @@ pub enum SensorModelArg {
     Ultrasonic,
     /// A time-of-flight sensor (sera_sensors::TofModel).
     Tof,
+    /// One zone of a 4 × 4 multi-zone time-of-flight package (sera_sensors::multizone;
+    /// with `--layout faces-zones`).
+    TofZones,
 }
 
 impl SensorModelArg {
@@ -240,6 +246,7 @@ impl SensorModelArg {
         match self {
             Self::Ultrasonic => std::sync::Arc::new(UltrasonicModel::default()),
             Self::Tof => std::sync::Arc::new(sera_sensors::TofModel::default()),
+            Self::TofZones => std::sync::Arc::new(sera_sensors::multizone::zone_model(4)),
         }
     }
 }

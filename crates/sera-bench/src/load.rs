@@ -65,8 +65,9 @@ pub fn roadmap(scene: &Scene, dir: &Path) -> Result<Roadmap, BenchError> {
 }
 
 /// arm_2's sensors: the file `sensors` (from `sera place-sensors`), else the `layout`
-/// (`faces`: one per face of arm_2's link boxes; `grid2` / `grid3`: a 2 × 2 / 3 × 3 grid
-/// on every face).
+/// (`faces`: one per face of arm_2's link boxes; `faces-zones`: a 4 × 4 multi-zone package
+/// there, 16 sites each, for `--sensor-model tof-zones`; `grid2` / `grid3`: a 2 × 2 / 3 × 3
+/// grid on every face).
 ///
 /// # Errors
 /// A sensors file that cannot be read or does not fit the scene, or an unknown layout.
@@ -83,6 +84,10 @@ pub fn sites(
             .sites(scene)
             .map_err(|e| file(p, e)),
         (None, "faces") => Ok(face_centre_sites(scene, ADAPTIVE)),
+        (None, "faces-zones") => Ok(sera_sensors::multizone::zone_sites(
+            &face_centre_sites(scene, ADAPTIVE),
+            4,
+        )),
         (None, "grid2" | "grid3") => Ok(sera_sensors::placement::candidates(
             scene,
             ADAPTIVE,
@@ -93,7 +98,7 @@ pub fn sites(
             },
         )),
         (None, other) => Err(BenchError::Invalid(format!(
-            "--layout {other}: unknown sensor layout (faces, grid2, grid3)"
+            "--layout {other}: unknown sensor layout (faces, faces-zones, grid2, grid3)"
         ))),
     }
 }

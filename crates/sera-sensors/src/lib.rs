@@ -9,6 +9,7 @@
 pub mod array;
 pub mod error;
 pub mod file;
+pub mod multizone;
 pub mod place;
 pub mod placement;
 pub mod sensor;
