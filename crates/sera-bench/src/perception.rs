@@ -334,16 +334,10 @@ fn summarise(
 
 /// arm_1's links that have bodies, in the order [`score`] reports them.
 pub fn link_names(scene: &Scene) -> Vec<String> {
-    let mut out: Vec<String> = Vec::new();
-    for b in &scene.bodies {
-        if let sera_scene::Owner::Arm { arm: OTHER, link } = b.owner {
-            let n = &scene.arms[OTHER].robot.links[link.0].name;
-            if !out.contains(n) {
-                out.push(n.clone());
-            }
-        }
-    }
-    out
+    sera_sim::estimate::bodies_by_link(scene)
+        .into_iter()
+        .map(|(l, _)| scene.arms[OTHER].robot.links[l].name.clone())
+        .collect()
 }
 
 /// The `q` quantile (nearest rank) of `v`; NaN when empty.

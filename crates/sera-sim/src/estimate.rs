@@ -133,6 +133,13 @@ pub struct Arm1Estimator {
     pub stats: EstimatorStats,
 }
 
+/// What a sensor hears of the known geometry: arm_2 itself and the table.
+const KNOWN: TargetFilter = TargetFilter {
+    own_arm: true,
+    other_arms: false,
+    statics: true,
+};
+
 /// One update's known-geometry answer of a sensor: what it would read were arm_1 absent.
 #[derive(Debug, Clone, Copy)]
 struct Known {
@@ -329,15 +336,10 @@ impl Arm1Estimator {
         // What each sensor reads of the known geometry (arm_2 itself, the table): the same
         // for every particle.
         ctx.set_configuration(&[&self.q[0], q2]);
-        let known_filter = TargetFilter {
-            own_arm: true,
-            other_arms: false,
-            statics: true,
-        };
         let known: Vec<Known> = used
             .iter()
             .map(|r| Known {
-                echo: self.cone(&ctx, r.sensor, known_filter),
+                echo: self.cone(&ctx, r.sensor, KNOWN),
             })
             .collect();
         let tol = 3.0 * self.model.noise_sigma_m() + 0.01;
@@ -467,15 +469,7 @@ impl Arm1Estimator {
             .iter()
             .filter(|r| r.sensor < self.sites.len())
             .map(|r| {
-                let known = self.cone(
-                    &ctx,
-                    r.sensor,
-                    TargetFilter {
-                        own_arm: true,
-                        other_arms: false,
-                        statics: true,
-                    },
-                );
+                let known = self.cone(&ctx, r.sensor, KNOWN);
                 let arm1 = self.cone(&ctx, r.sensor, TargetFilter::OTHER_ARMS);
                 self.log_likelihood(r, nearer(known, arm1))
             })
@@ -635,16 +629,7 @@ pub fn score(
     let mut ctx = QueryContext::new(scene);
     ctx.set_configuration(&[mean, q2]);
     let robot = &scene.arms[OTHER].robot;
-    // Bodies of arm_1, by link.
-    let mut by_link: Vec<(usize, Vec<usize>)> = Vec::new();
-    for (i, b) in scene.bodies.iter().enumerate() {
-        if let Owner::Arm { arm: OTHER, link } = b.owner {
-            match by_link.iter_mut().find(|(l, _)| *l == link.0) {
-                Some((_, v)) => v.push(i),
-                None => by_link.push((link.0, vec![i])),
-            }
-        }
-    }
+    let by_link = bodies_by_link(scene);
     let samples: Vec<(usize, Vec<Vec<Point3<f64>>>)> = by_link
         .iter()
         .map(|(l, bodies)| {
@@ -695,6 +680,21 @@ pub fn score(
     out
 }
 
+/// arm_1's links that have bodies, each with its bodies (indices into the scene's), in the
+/// order of their first body: the order [`score`] and [`link_errors`] report links in.
+pub fn bodies_by_link(scene: &Scene) -> Vec<(usize, Vec<usize>)> {
+    let mut by_link: Vec<(usize, Vec<usize>)> = Vec::new();
+    for (i, b) in scene.bodies.iter().enumerate() {
+        if let Owner::Arm { arm: OTHER, link } = b.owner {
+            match by_link.iter_mut().find(|(l, _)| *l == link.0) {
+                Some((_, v)) => v.push(i),
+                None => by_link.push((link.0, vec![i])),
+            }
+        }
+    }
+    by_link
+}
+
 /// Per link of arm_1 with bodies (in [`score`]'s order), the distance from its origin at
 /// the estimate `q_est` to its origin at the truth `q1` (arm_2 at `q2`) (m).
 pub fn link_errors(scene: &Scene, q_est: &[f64], q1: &[f64], q2: &[f64]) -> Vec<f64> {
@@ -702,17 +702,9 @@ pub fn link_errors(scene: &Scene, q_est: &[f64], q1: &[f64], q2: &[f64]) -> Vec<
     a.set_configuration(&[q_est, q2]);
     let mut b = QueryContext::new(scene);
     b.set_configuration(&[q1, q2]);
-    let mut links: Vec<usize> = Vec::new();
-    for body in &scene.bodies {
-        if let Owner::Arm { arm: OTHER, link } = body.owner {
-            if !links.contains(&link.0) {
-                links.push(link.0);
-            }
-        }
-    }
-    links
+    bodies_by_link(scene)
         .iter()
-        .map(|&l| {
+        .map(|&(l, _)| {
             (a.link_poses(OTHER)[l].translation.vector - b.link_poses(OTHER)[l].translation.vector)
                 .norm()
         })
