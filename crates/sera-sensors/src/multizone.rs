@@ -4,7 +4,7 @@
 //! frames up to 60 Hz; the range noise is not on the datasheet's first page and is taken
 //! as the single-zone time-of-flight model's 5 mm (an assumption, said so in its record).
 //!
-//! sera models one zone as one cone ([`RangeSensor`] is a cone): a package becomes
+//! sera models one zone as one cone ([`crate::RangeSensor`] is a cone): a package becomes
 //! `zones × zones` sites on the same mount, each turned toward its zone's centre, read by a
 //! [`TofModel`] whose cone circumscribes one zone (so that the zones cover the whole field,
 //! slightly overlapping at their corners). Everything else in sera — the array, perception,
