@@ -125,6 +125,8 @@ pub struct Arm1Estimator {
     /// origin reflected through the body's centre. A link turned about its origin moves
     /// there most; its spread is measured at the origin and at this point.
     far: Vec<Option<Point3<f64>>>,
+    /// arm_1's bodies (indices into the scene's).
+    arm1_bodies: Vec<usize>,
     /// Too few particles carry the weight: resample before the next readings.
     resample_due: bool,
     /// The settings.
@@ -139,12 +141,6 @@ const KNOWN: TargetFilter = TargetFilter {
     other_arms: false,
     statics: true,
 };
-
-/// One update's known-geometry answer of a sensor: what it would read were arm_1 absent.
-#[derive(Debug, Clone, Copy)]
-struct Known {
-    echo: Echo,
-}
 
 impl Arm1Estimator {
     /// A filter of arm_1 ([`OTHER`]) of the two-arm `scene`, read through `sites` on arm_2
@@ -169,6 +165,10 @@ impl Arm1Estimator {
             }
         }
         let far = far.into_iter().map(|f| f.map(|(_, p)| p)).collect();
+        let arm1_bodies = bodies_by_link(&scene)
+            .into_iter()
+            .flat_map(|(_, b)| b)
+            .collect();
         let mut e = Self {
             scene,
             sites,
@@ -183,6 +183,7 @@ impl Arm1Estimator {
             t: None,
             spread: Vec::new(),
             far,
+            arm1_bodies,
             resample_due: false,
             settings,
             stats: EstimatorStats::default(),
@@ -336,22 +337,21 @@ impl Arm1Estimator {
         // What each sensor reads of the known geometry (arm_2 itself, the table): the same
         // for every particle.
         ctx.set_configuration(&[&self.q[0], q2]);
-        let known: Vec<Known> = used
+        let known: Vec<Echo> = used
             .iter()
-            .map(|r| Known {
-                echo: self.cone(&ctx, r.sensor, KNOWN),
-            })
+            .map(|r| self.cone(&ctx, r.sensor, KNOWN))
             .collect();
-        let tol = 3.0 * self.model.noise_sigma_m() + 0.01;
+        // Readings the known geometry does not explain (perception's own rule): arm_1.
         let heard = used
             .iter()
             .zip(&known)
-            .filter(|(r, k)| match (r.status, r.range_m, k.echo) {
-                (Status::Echo, Some(m), Echo::Range(e)) => (m - e).abs() > tol,
-                (Status::Echo, _, _) => true,
-                (Status::BelowMinRange, _, Echo::BelowMinRange) => false,
-                (Status::BelowMinRange, _, _) => true,
-                _ => false,
+            .filter(|(r, &k)| {
+                let range = match (r.status, r.range_m) {
+                    (Status::Echo, Some(m)) => m,
+                    (Status::BelowMinRange, _) => self.model.min_range_m(),
+                    _ => return false,
+                };
+                !crate::perception::explains(&*self.model, k, r.status, range)
             })
             .count();
         // Each cone once (arm_2's pose is known): apex and axis, for a cheap test of whether
@@ -369,14 +369,7 @@ impl Arm1Estimator {
             .collect();
         let (sin_a, cos_a) = self.model.half_angle_rad().sin_cos();
         let max_range = self.model.max_range_m();
-        let arm1_bodies: Vec<usize> = scene
-            .bodies
-            .iter()
-            .enumerate()
-            .filter(|(_, b)| matches!(b.owner, Owner::Arm { arm: OTHER, .. }))
-            .map(|(i, _)| i)
-            .collect();
-        let mut spheres: Vec<(Point3<f64>, f64)> = Vec::with_capacity(arm1_bodies.len());
+        let mut spheres: Vec<(Point3<f64>, f64)> = Vec::with_capacity(self.arm1_bodies.len());
         let mut logw: Vec<f64> = Vec::with_capacity(self.q.len());
         let mut best_l = f64::NEG_INFINITY;
         // Per particle, per link: its origin and far point in the world.
@@ -400,7 +393,7 @@ impl Arm1Estimator {
                 0.0
             };
             spheres.clear();
-            spheres.extend(arm1_bodies.iter().map(|&b| {
+            spheres.extend(self.arm1_bodies.iter().map(|&b| {
                 let body = &scene.bodies[b];
                 (ctx.body_pose(b) * body.sphere_center, body.sphere_radius)
             }));
@@ -413,7 +406,7 @@ impl Arm1Estimator {
                 } else {
                     Echo::NoEcho
                 };
-                l += self.log_likelihood(r, nearer(k.echo, arm1));
+                l += self.log_likelihood(r, nearer(*k, arm1));
             }
             best_l = best_l.max(l);
             logw.push(self.w[i].max(1e-300).ln() + self.settings.temper * l);
@@ -627,42 +620,28 @@ pub fn score(
     let mut truth = QueryContext::new(scene);
     truth.set_configuration(&[q1, q2]);
     let mut ctx = QueryContext::new(scene);
-    ctx.set_configuration(&[mean, q2]);
     let robot = &scene.arms[OTHER].robot;
     let by_link = bodies_by_link(scene);
-    let samples: Vec<(usize, Vec<Vec<Point3<f64>>>)> = by_link
-        .iter()
-        .map(|(l, bodies)| {
-            (
-                *l,
-                bodies
-                    .iter()
-                    .map(|&b| body_samples(&truth, b))
-                    .collect::<Vec<_>>(),
-            )
-        })
-        .collect();
-    let mean_origin: Vec<Vector3<f64>> = by_link
-        .iter()
-        .map(|(l, _)| ctx.link_poses(OTHER)[*l].translation.vector)
-        .collect();
+    let errors = link_errors(scene, mean, q1, q2);
     let mut out: Vec<LinkScore> = by_link
         .iter()
-        .enumerate()
-        .map(|(k, (l, _))| {
-            let true_origin = truth.link_poses(OTHER)[*l].translation.vector;
-            LinkScore {
-                link: robot.links[*l].name.clone(),
-                contained: false,
-                error_m: (mean_origin[k] - true_origin).norm(),
-                reach_m: 0.0,
-            }
+        .zip(errors)
+        .map(|((l, _), error_m)| LinkScore {
+            link: robot.links[*l].name.clone(),
+            contained: false,
+            error_m,
+            reach_m: 0.0,
         })
         .collect();
     // Per link, the true link's points not yet within some kept particle's link.
-    let mut open: Vec<Vec<Point3<f64>>> = samples
+    let mut open: Vec<Vec<Point3<f64>>> = by_link
         .iter()
-        .map(|(_, per_body)| per_body.iter().flatten().copied().collect())
+        .map(|(_, bodies)| {
+            bodies
+                .iter()
+                .flat_map(|&b| body_samples(&truth, b))
+                .collect()
+        })
         .collect();
     for k1 in kept {
         ctx.set_configuration(&[k1, q2]);

@@ -19,11 +19,23 @@ use std::sync::Arc;
 use nalgebra::{Point3, Vector3};
 use sera_graph::roadmap::distance;
 use sera_scene::{Owner, PairMask, QueryContext, Scene, SweptSettings};
-use sera_sensors::{Echo, Sensor, SensorSite, Status, TargetFilter};
+use sera_sensors::{Echo, RangeSensor, Sensor, SensorSite, Status, TargetFilter};
 
 use crate::control::Observation;
 use crate::error::SimError;
 use crate::separation::Separation;
+
+/// Whether the known geometry's answer `known` (what the sensor would read of arm_2 itself
+/// and the table) explains a reading of `status` at `range` (the minimum range for the
+/// blind zone): a range within 3σ + 1 cm of the known one, or the blind zone where the known
+/// geometry is in it. What it does not explain is arm_1.
+pub fn explains(model: &dyn RangeSensor, known: Echo, status: Status, range: f64) -> bool {
+    match known {
+        Echo::Range(e) => (e - range).abs() <= 3.0 * model.noise_sigma_m() + 0.01,
+        Echo::BelowMinRange => status == Status::BelowMinRange,
+        Echo::NoEcho => false,
+    }
+}
 
 /// A remembered obstacle point.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -252,15 +264,13 @@ impl Perception {
                 arm: 0,
                 ..site.clone()
             };
-            let explained =
-                match self
-                    .model
-                    .echo(&ctx, &known_site, TargetFilter::ALL, &self.bundle)
-                {
-                    Echo::Range(e) => (e - range).abs() <= 3.0 * self.model.noise_sigma_m() + 0.01,
-                    Echo::BelowMinRange => r.status == Status::BelowMinRange,
-                    Echo::NoEcho => false,
-                };
+            let explained = explains(
+                &*self.model,
+                self.model
+                    .echo(&ctx, &known_site, TargetFilter::ALL, &self.bundle),
+                r.status,
+                range,
+            );
             if explained {
                 continue;
             }
