@@ -217,10 +217,12 @@ impl InputArgs {
 #[derive(Debug, Clone, Default, clap::Args)]
 pub struct FeatureArgs {
     /// Turn off some of sera's changes to the paper's controller (an ablation),
-    /// comma-separated: memory, directional, unseen, prediction, shortcut, unstick (memory,
-    /// directional and unseen are perception and governor, shared by every sensed method but
-    /// sera-paper; prediction, shortcut and unstick are sera's controller's, so sera, oracle
-    /// and sera-joint). On by default: all but unseen.
+    /// comma-separated: memory, directional, unseen, prediction, shortcut, unstick, estimate
+    /// (memory, directional and unseen are perception and governor, shared by every sensed
+    /// method but sera-paper; prediction, shortcut and unstick are sera's controller's, so
+    /// sera, oracle and sera-joint; estimate, sera's on the sensors: a particle filter of
+    /// arm_1 whose mean, while it pins every link down, is planned against as a known arm in
+    /// place of the echo points). On by default: all but unseen and estimate.
     #[arg(long, value_delimiter = ',')]
     pub without: Vec<String>,
     /// Turn on some that sera leaves off (same names as `--without`).

@@ -82,7 +82,7 @@ impl WaypointFollower {
             speed_scale: g.scale,
             stopped: g.stopped,
             evading: false,
-            state: None,
+            ..Telemetry::default()
         };
         g.setpoint
     }

@@ -205,33 +205,17 @@ pub fn replay_data(
         .collect();
     let trace = episode_trace(scene, episode)?;
     let mut ctx = QueryContext::new(scene);
+    // What arm_2 believed of arm_1 (a controller with an estimate logs it while the estimate
+    // stands for arm_1): arm_1's boxes at that configuration, drawn as outlines.
+    let mut believed_ctx = QueryContext::new(scene);
+    let arm1_dof = scene.arms[0].robot.dof();
     let num = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::INFINITY);
     let mut frames = Vec::with_capacity(trace.frames.len());
     for TraceFrame { row, q1, q2 } in &trace.frames {
         ctx.set_configuration(&[q1, q2]);
         let poses: Vec<f64> = bodies
             .iter()
-            .flat_map(|&(i, _, _)| {
-                let p = ctx.body_pose(i);
-                let r = p.rotation.to_rotation_matrix();
-                let m = r.matrix();
-                let t = p.translation.vector;
-                [
-                    m[(0, 0)],
-                    m[(0, 1)],
-                    m[(0, 2)],
-                    t.x,
-                    m[(1, 0)],
-                    m[(1, 1)],
-                    m[(1, 2)],
-                    t.y,
-                    m[(2, 0)],
-                    m[(2, 1)],
-                    m[(2, 2)],
-                    t.z,
-                ]
-                .map(round)
-            })
+            .flat_map(|&(i, _, _)| pose_row(ctx.body_pose(i)))
             .collect();
         let sensors: Vec<f64> = sites
             .iter()
@@ -241,6 +225,19 @@ pub fn replay_data(
                 [round(t.x), round(t.y), round(t.z)]
             })
             .collect();
+        let believed: Vec<f64> =
+            serde_json::from_value::<Vec<f64>>(row["telemetry"]["arm1_estimate"].clone())
+                .ok()
+                .filter(|q| q.len() == arm1_dof && q.iter().all(|x| x.is_finite()))
+                .map(|qb| {
+                    believed_ctx.set_configuration(&[&qb, q2]);
+                    bodies
+                        .iter()
+                        .filter(|&&(_, kind, _)| kind == 0)
+                        .flat_map(|&(i, _, _)| pose_row(believed_ctx.body_pose(i)))
+                        .collect()
+                })
+                .unwrap_or_default();
         let target = trace.target(row).map(|x| x.map(round)).unwrap_or([0.0; 3]);
         let clearance = num(&row["clearance_m"]);
         frames.push(serde_json::json!({
@@ -252,6 +249,7 @@ pub fn replay_data(
             "clearance": if clearance.is_finite() { round(clearance) } else { 9.99 },
             "stopped": row["telemetry"]["stopped"].as_bool().unwrap_or(false),
             "state": row["telemetry"]["state"].as_str(),
+            "believed": believed,
         }));
     }
     // The controller's state machine: every transition (time, state), for the timeline.
@@ -270,6 +268,29 @@ pub fn replay_data(
         "bodies": bodies.iter().map(|(_, k, h)| serde_json::json!({"kind": k, "half": h})).collect::<Vec<_>>(),
         "frames": frames,
     }))
+}
+
+/// A body's pose as the replay reads it: the rotation's rows, each followed by that
+/// coordinate of the translation (rounded).
+fn pose_row(p: &nalgebra::Isometry3<f64>) -> [f64; 12] {
+    let m = p.rotation.to_rotation_matrix();
+    let m = m.matrix();
+    let t = p.translation.vector;
+    [
+        m[(0, 0)],
+        m[(0, 1)],
+        m[(0, 2)],
+        t.x,
+        m[(1, 0)],
+        m[(1, 1)],
+        m[(1, 2)],
+        t.y,
+        m[(2, 0)],
+        m[(2, 1)],
+        m[(2, 2)],
+        t.z,
+    ]
+    .map(round)
 }
 
 /// Writes the report to `path`.
@@ -293,7 +314,8 @@ pub fn write(
              <span id=\"frame\">0</span> <span id=\"info\"></span></div>\
              <canvas id=\"view\" width=\"900\" height=\"560\"></canvas>\
              <p class=\"legend\"><b style=\"color:#e6550d\">arm_1</b> · <b style=\"color:#3182bd\">arm_2</b> · \
-             sensors (yellow when they echo) · <b style=\"color:#2ca02c\">arm_2's target</b>. Drag to turn the view.</p></section>",
+             sensors (yellow when they echo) · <b style=\"color:#2ca02c\">arm_2's target</b> · \
+             dashed: arm_1 as arm_2 believed it (with the feature estimate, while the estimate stands for it). Drag to turn the view.</p></section>",
         );
     }
     for s in sections {
@@ -403,6 +425,20 @@ function draw(){
     g.beginPath(); g.moveTo(p.pts[0][0], p.pts[0][1]); for (let k = 1; k < 4; k++) g.lineTo(p.pts[k][0], p.pts[k][1]); g.closePath();
     g.fillStyle = 'rgb(' + p.col.join(',') + ')'; g.fill(); g.strokeStyle = 'rgba(0,0,0,0.25)'; g.stroke();
   });
+  // arm_1 as arm_2 believed it (its estimate, while that stands for arm_1): dashed outlines.
+  if (fr.believed && fr.believed.length) {
+    const arm1 = d.bodies.filter(b => b.kind === 0);
+    const edges = [[0,1],[1,2],[2,3],[3,0],[4,5],[5,6],[6,7],[7,4],[0,4],[1,5],[2,6],[3,7]];
+    g.setLineDash([5, 4]); g.strokeStyle = '#a63603'; g.lineWidth = 1.5;
+    arm1.forEach((b, i) => {
+      const m = fr.believed.slice(12*i, 12*i+12);
+      if (m.length < 12) return;
+      const pts = corners.map(c => { const l = [c[0]*b.half[0], c[1]*b.half[1], c[2]*b.half[2]];
+        return project(cam, [m[0]*l[0]+m[1]*l[1]+m[2]*l[2]+m[3], m[4]*l[0]+m[5]*l[1]+m[6]*l[2]+m[7], m[8]*l[0]+m[9]*l[1]+m[10]*l[2]+m[11]]); });
+      g.beginPath(); edges.forEach(e => { g.moveTo(pts[e[0]][0], pts[e[0]][1]); g.lineTo(pts[e[1]][0], pts[e[1]][1]); }); g.stroke();
+    });
+    g.setLineDash([]); g.lineWidth = 1;
+  }
   const lit = new Set(fr.lit);
   for (let s = 0; s < fr.sensors.length/3; s++) {
     const q = project(cam, fr.sensors.slice(3*s, 3*s+3));
@@ -449,7 +485,53 @@ if (/play/.test(h)) toggle(true);
 
 #[cfg(test)]
 mod tests {
-    use super::{base64, table_html};
+    use super::{base64, replay_data, table_html};
+
+    /// A frame draws arm_1 as arm_2 believed it: the believed configuration's arm_1 boxes,
+    /// which at the true configuration are exactly the true ones (the first of `poses`), and
+    /// nothing when the row has no estimate or one of the wrong length.
+    #[test]
+    fn the_replay_draws_the_believed_arm_1_beside_the_true_one() {
+        let scene = sera_scene::Scene::builtin("dual_manipulator_h").unwrap();
+        let q1 = [0.3, -0.2, 0.4, 0.1, -0.5, 0.2];
+        let other = [0.0, 0.5, -0.4, 0.0, 0.3, 0.0];
+        let q2 = [0.0; 6];
+        let row = |est: serde_json::Value| {
+            serde_json::json!({"t": 0.0, "q1": q1, "q2": q2, "clearance_m": 0.1, "lit": [],
+                "target": 0, "telemetry": {"stopped": false, "arm1_estimate": est}})
+        };
+        let episode = serde_json::json!({
+            "scenario": {"arm2_targets": [[[0.5, 0.0, 0.3], q2]]},
+            "result": {"outcome": "success", "trace": [
+                row(serde_json::json!(q1)), row(serde_json::json!(other)),
+                row(serde_json::Value::Null), row(serde_json::json!([0.1, 0.2]))]},
+        });
+        let d = replay_data(&scene, &[], &episode, "t").unwrap();
+        let frames = d["frames"].as_array().unwrap();
+        let arm1 = d["bodies"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|b| b["kind"] == 0)
+            .count();
+        assert!(arm1 > 0);
+        let nums = |v: &serde_json::Value| -> Vec<f64> {
+            v.as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_f64().unwrap())
+                .collect()
+        };
+        let at_truth = nums(&frames[0]["believed"]);
+        assert_eq!(at_truth.len(), 12 * arm1);
+        // arm_1's bodies come first in the scene, so first in `poses`.
+        assert_eq!(at_truth, nums(&frames[0]["poses"])[..12 * arm1].to_vec());
+        let elsewhere = nums(&frames[1]["believed"]);
+        assert_eq!(elsewhere.len(), 12 * arm1);
+        assert_ne!(elsewhere, at_truth);
+        assert!(nums(&frames[2]["believed"]).is_empty());
+        assert!(nums(&frames[3]["believed"]).is_empty());
+    }
 
     #[test]
     fn base64_matches_rfc_4648_vectors() {

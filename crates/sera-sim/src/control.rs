@@ -47,6 +47,20 @@ pub struct ControllerStats {
     pub replan_ns: Vec<u64>,
     /// Nodes tested for threats at the last replan.
     pub blocked_nodes: usize,
+    /// With the estimate of arm_1 (feature `estimate`): sets of readings it took in.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub estimate_updates: usize,
+    /// ... after which it was lost (drawn again; the echoes stood for arm_1).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub estimate_lost: usize,
+    /// ... after which it stood for arm_1 (every link pinned down); after the others the
+    /// echoes did (the fallback: `estimate_updates − estimate_used`).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub estimate_used: usize,
+}
+
+fn is_zero(n: &usize) -> bool {
+    *n == 0
 }
 
 /// What the controller is doing at this instant (for traces and plots).
@@ -66,6 +80,10 @@ pub struct Telemetry {
     /// without one).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub state: Option<ControlState>,
+    /// What arm_2 believes arm_1's joints are: its estimate's mean, while that stands for
+    /// arm_1 (feature `estimate`; `None` otherwise), for the replay to draw beside the truth.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub arm1_estimate: Option<Vec<f64>>,
 }
 
 /// The state of a controller that has a state machine (SERA's): what a trace logs at every

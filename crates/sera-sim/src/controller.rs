@@ -5,7 +5,10 @@
 //! Each control cycle it
 //! 1. **perceives**: arm_1's joint states into its [`ArmTrack`] (the `joint-states`
 //!    perception and the oracle) or the sensors' echoes into the obstacle memory of
-//!    [`Perception`] (the default), the points of the last [`RECALL_S`] recalled;
+//!    [`Perception`] (the default), the points of the last [`RECALL_S`] recalled; with
+//!    feature `estimate` the readings also update an [`Arm1Estimator`], whose mean goes into
+//!    the track while it pins every link of arm_1 down (then arm_1 is a known arm, as with
+//!    joint states, grown by the estimate's spread; else the points stand for it);
 //! 2. **checks its plan** against what it believes now: its motions of the next
 //!    [`CHECK_WINDOW_S`] must keep the plan margin at the times the plan makes them (the plan
 //!    re-timed first when the governor slowed the arm); a plan that fails is dropped;
@@ -46,10 +49,11 @@ use std::time::Instant;
 
 use sera_graph::roadmap::max_joint_change;
 use sera_graph::Roadmap;
-use sera_scene::{QueryContext, Scene};
+use sera_scene::{QueryContext, Scene, ADAPTIVE};
 use sera_sensors::{Sensor, SensorSite};
 
 use crate::control::{ControlState, Controller, ControllerStats, Observation, Telemetry};
+use crate::estimate::{Arm1Estimator, EstimatorSettings};
 use crate::perception::Perception;
 use crate::settings::SeraSettings;
 use crate::spacetime::{
@@ -152,10 +156,25 @@ pub struct SeraController<'a> {
     /// Sensed points of the last [`RECALL_S`], standing where they were seen: what a
     /// straight motion off the roadmap must also keep clear of (sensors only).
     recalled: Vec<PointObs>,
+    /// The estimate of arm_1 from the readings (feature `estimate`, sensors only).
+    estimator: Option<Box<Arm1Estimator>>,
+    /// The estimate stands for arm_1 now (in [`Self::track`]); else the echoes do.
+    estimated: bool,
     /// Progress: the best distance to the goal so far (rad) and when it was reached.
     best: (f64, f64),
     cycle: u64,
 }
+
+/// Particles of the estimate of arm_1 (feature `estimate`): half the perception bench's
+/// 400, for the cycle's sake.
+pub const ESTIMATE_PARTICLES: usize = 200;
+
+/// The estimate stands for arm_1 only while every link of it is spread over the particles
+/// by at most this (m); else the echoes do (the fallback, counted).
+pub const ESTIMATE_MAX_SPREAD_M: f64 = 0.08;
+
+/// An estimated arm_1 whose mean joint speeds are all below this stands (rad/s).
+pub const ESTIMATE_STANDING_RAD_S: f64 = 0.1;
 
 /// The plan the arm follows reaches its last waypoint within this (rad).
 const AT_RAD: f64 = 1e-9;
@@ -190,6 +209,17 @@ impl<'a> SeraController<'a> {
         model: Sensor,
         settings: SeraSettings,
     ) -> Result<Self, crate::SimError> {
+        let estimator = (settings.features.estimate && roadmap.arm == ADAPTIVE).then(|| {
+            Box::new(Arm1Estimator::new(
+                Arc::new(scene.clone()),
+                sites.clone(),
+                model.clone(),
+                EstimatorSettings {
+                    particles: ESTIMATE_PARTICLES,
+                    ..EstimatorSettings::default()
+                },
+            ))
+        });
         let perception = Perception::new(scene, roadmap.arm, sites, model)?;
         let solo = perception.known();
         let other = usize::from(roadmap.arm == 0);
@@ -234,6 +264,8 @@ impl<'a> SeraController<'a> {
             checked: None,
             late: 0.0,
             recalled: Vec::new(),
+            estimator,
+            estimated: false,
             cycle: 0,
         })
     }
@@ -243,6 +275,12 @@ impl<'a> SeraController<'a> {
     pub fn with_perception(mut self, kind: PerceptionKind) -> Self {
         self.kind = kind;
         self
+    }
+
+    /// Is arm_1 known as an arm now — by its joint states, the oracle, or (feature
+    /// `estimate`) an estimate that pins every link down — rather than by sensed points?
+    fn arm_known(&self) -> bool {
+        self.kind.knows_joints() || self.estimated
     }
 
     /// Its state now.
@@ -257,7 +295,7 @@ impl<'a> SeraController<'a> {
 
     /// What it believes of arm_1 at `now`.
     fn belief(&self, now: f64) -> Belief {
-        if self.kind.knows_joints() {
+        if self.arm_known() {
             if !self.track.known() {
                 return Belief::Nothing;
             }
@@ -317,7 +355,12 @@ impl<'a> SeraController<'a> {
             accel: s.joint_accel,
             dt: s.control_dt_s,
             margin: s.margin_m,
-            staleness: self.kind.staleness_s(),
+            // An estimate is as old as the readings it was made from, a sensor period at most.
+            staleness: if self.estimated {
+                self.perception.model().period_s()
+            } else {
+                self.kind.staleness_s()
+            },
         }
     }
 
@@ -858,7 +901,7 @@ impl<'a> SeraController<'a> {
     /// ([`govern_track`] against a known arm_1, [`Perception::govern`] against sensed
     /// points), and the distance it sees to arm_1.
     fn govern(&self, probe: &mut Probe, q: &[f64], target: &[f64], now: f64) -> (f64, f64) {
-        if self.kind.knows_joints() {
+        if self.arm_known() {
             let g = govern_track(probe, &self.track, now, q, target, &self.limits());
             (g.scale, g.clearance)
         } else {
@@ -947,6 +990,23 @@ impl Controller for SeraController<'_> {
             self.track.update(obs.joint_states);
         } else {
             self.perception.sense(obs, &self.settings.separation);
+            if let Some(e) = self.estimator.as_mut().filter(|_| !obs.readings.is_empty()) {
+                let lost = e.stats.lost;
+                e.update(now, obs.q, obs.readings);
+                self.stats.estimate_updates = e.stats.updates;
+                self.stats.estimate_lost = e.stats.lost;
+                self.estimated = e.stats.lost == lost && e.confident(ESTIMATE_MAX_SPREAD_M);
+                if self.estimated {
+                    // A standing arm_1's particles draw speeds that nearly cancel; below
+                    // this it stands (its pad covers what is left).
+                    let mut v = e.mean_velocity();
+                    if v.iter().all(|x| x.abs() < ESTIMATE_STANDING_RAD_S) {
+                        v.iter_mut().for_each(|x| *x = 0.0);
+                    }
+                    self.track.set(now, &e.mean(), &v, e.pad());
+                    self.stats.estimate_used += 1;
+                }
+            }
         }
         if obs.target_index != self.target_index {
             self.new_target(obs);
@@ -1101,7 +1161,7 @@ impl Controller for SeraController<'_> {
                     speed: self.settings.separation.joint_speed,
                     // Straight to the goal only where the belief is the whole of arm_1 (the
                     // sensors' straight motions go by `shortcut`, clear of recalled points).
-                    direct: self.settings.features.shortcut && self.kind.knows_joints(),
+                    direct: self.settings.features.shortcut && self.arm_known(),
                     first_step: Some(&allow),
                 };
                 let r = s.resume(&mut probe, &inputs, budget);
@@ -1192,6 +1252,11 @@ impl Controller for SeraController<'_> {
             stopped,
             evading: matches!(state, ControlState::Evading | ControlState::BackingOff),
             state: Some(state),
+            arm1_estimate: if self.estimated {
+                self.track.last_q().map(<[f64]>::to_vec)
+            } else {
+                None
+            },
         };
         setpoint
     }

@@ -127,6 +127,8 @@ pub struct Arm1Estimator {
     far: Vec<Option<Point3<f64>>>,
     /// arm_1's bodies (indices into the scene's).
     arm1_bodies: Vec<usize>,
+    /// arm_1's links that have bodies (link indices).
+    link_bodies: Vec<usize>,
     /// Too few particles carry the weight: resample before the next readings.
     resample_due: bool,
     /// The settings.
@@ -165,10 +167,9 @@ impl Arm1Estimator {
             }
         }
         let far = far.into_iter().map(|f| f.map(|(_, p)| p)).collect();
-        let arm1_bodies = bodies_by_link(&scene)
-            .into_iter()
-            .flat_map(|(_, b)| b)
-            .collect();
+        let by_link = bodies_by_link(&scene);
+        let link_bodies = by_link.iter().map(|(l, _)| *l).collect();
+        let arm1_bodies = by_link.into_iter().flat_map(|(_, b)| b).collect();
         let mut e = Self {
             scene,
             sites,
@@ -184,6 +185,7 @@ impl Arm1Estimator {
             spread: Vec::new(),
             far,
             arm1_bodies,
+            link_bodies,
             resample_due: false,
             settings,
             stats: EstimatorStats::default(),
@@ -240,6 +242,40 @@ impl Arm1Estimator {
                     + self.settings.spread_k * self.spread.get(l).copied().unwrap_or(0.0)
             })
             .collect()
+    }
+
+    /// Is every link of arm_1 (with bodies) pinned down: spread over the particles by at
+    /// most `max_spread_m`? (Not before the first readings.) When it is, the estimate can
+    /// stand for arm_1 as one configuration grown by [`Self::pad`]; when not, the readings
+    /// leave some link open and the echoes alone are what is known of it.
+    pub fn confident(&self, max_spread_m: f64) -> bool {
+        self.stats.updates > 0
+            && !self.spread.is_empty()
+            && self
+                .link_bodies
+                .iter()
+                .all(|&l| self.spread.get(l).is_some_and(|&s| s <= max_spread_m))
+    }
+
+    /// How much a link of the mean configuration ([`Self::mean`]) must be grown to hold the
+    /// estimate (m): the largest of [`Self::growth`] over arm_1's links with bodies.
+    pub fn pad(&self) -> f64 {
+        let g = self.growth();
+        self.link_bodies
+            .iter()
+            .map(|&l| g.get(l).copied().unwrap_or(0.0))
+            .fold(0.0, f64::max)
+    }
+
+    /// The weighted mean joint velocity of the particles (rad/s).
+    pub fn mean_velocity(&self) -> Vec<f64> {
+        let mut m = vec![0.0; self.lower.len()];
+        for (v, w) in self.v.iter().zip(&self.w) {
+            for (a, b) in m.iter_mut().zip(v) {
+                *a += w * b;
+            }
+        }
+        m
     }
 
     /// The configuration of particle `i`.

@@ -59,6 +59,15 @@ pub struct Features {
     /// [`Spacetime::stuck_s`] outside a planned wait backs the arm off to room. Off: it
     /// waits for the way to clear.
     pub unstick: bool,
+    /// See all of arm_1 from its echoes (sensors only): a particle filter over arm_1's
+    /// joints ([`crate::estimate`]) runs on the readings, and while it pins every link of
+    /// arm_1 down its mean stands for arm_1 as a known arm — planned against and governed
+    /// as joint states are, grown by the estimate's spread — in place of the echo points,
+    /// which stand for arm_1 whenever it does not (the fallback, counted). Off by default:
+    /// with the 42 ultrasonic sensors it seldom pins arm_1 down, and when it is let do so
+    /// more loosely it costs more than it gives; with a multi-zone skin it is what makes the
+    /// skin usable (README, "Estimating arm_1").
+    pub estimate: bool,
 }
 
 impl Default for Features {
@@ -73,12 +82,14 @@ impl Features {
         prediction: true,
         shortcut: true,
         unstick: true,
+        estimate: false,
     };
     /// None.
     pub const NONE: Features = Features {
         prediction: false,
         shortcut: false,
         unstick: false,
+        estimate: false,
     };
 }
 
@@ -190,13 +201,14 @@ impl Default for SeraSettings {
 impl SeraSettings {
     /// The names of the flags (for `--without` and `--with`): the perception ones
     /// ([`Separation`]'s) and the space-time controller's ([`Features`]).
-    pub const FLAGS: [&'static str; 6] = [
+    pub const FLAGS: [&'static str; 7] = [
         "memory",
         "directional",
         "unseen",
         "prediction",
         "shortcut",
         "unstick",
+        "estimate",
     ];
 
     /// The paper's controller (method `sera-paper`): no flag, in perception or controller.
@@ -249,6 +261,7 @@ impl SeraSettings {
             "prediction" => &mut f.prediction,
             "shortcut" => &mut f.shortcut,
             "unstick" => &mut f.unstick,
+            "estimate" => &mut f.estimate,
             _ => return None,
         })
     }
@@ -302,6 +315,8 @@ struct FeaturesFile {
     prediction: bool,
     shortcut: bool,
     unstick: bool,
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    estimate: bool,
 }
 
 impl Default for SettingsFile {
@@ -327,6 +342,7 @@ impl From<SeraSettings> for SettingsFile {
                 prediction: f.prediction,
                 shortcut: f.shortcut,
                 unstick: f.unstick,
+                estimate: f.estimate,
             },
             other_speed_m_s: p.other_speed_m_s,
             joint_speed: p.joint_speed,
@@ -372,6 +388,7 @@ impl From<SettingsFile> for SeraSettings {
                 prediction: g.prediction,
                 shortcut: g.shortcut,
                 unstick: g.unstick,
+                estimate: g.estimate,
             },
             prefer_m: f.prefer_m,
             prefer_penalty_rad: f.prefer_penalty_rad,

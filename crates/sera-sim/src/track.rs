@@ -161,6 +161,9 @@ pub struct ArmTrack {
     pub growth_m_s: f64,
     /// The most it grows to (m).
     pub growth_max_m: f64,
+    /// How much farther than its joints say arm_1 may be at any time (m): 0 for joint
+    /// states; for an estimate from the readings ([`Self::set`]), how far it may be off.
+    pub pad_m: f64,
     /// Messages taken in.
     pub messages: usize,
 }
@@ -182,6 +185,7 @@ impl ArmTrack {
             horizon_s: 2.0,
             growth_m_s: 0.05,
             growth_max_m: 0.05,
+            pad_m: 0.0,
             messages: 0,
         }
     }
@@ -206,6 +210,28 @@ impl ArmTrack {
             self.last = Some(m.clone());
             self.messages += 1;
         }
+    }
+
+    /// arm_1 at `q` moving at `velocity` at `stamp`, give or take `pad_m` (an estimate,
+    /// [`crate::estimate`]): the track's message and velocity replaced. Out-of-order or
+    /// malformed ones are ignored, as [`Self::update`] does.
+    pub fn set(&mut self, stamp: f64, q: &[f64], velocity: &[f64], pad_m: f64) {
+        let ok = q.len() == self.lower.len()
+            && velocity.len() == q.len()
+            && q.iter().chain(velocity).all(|x| x.is_finite())
+            && pad_m.is_finite()
+            && self.last.as_ref().is_none_or(|l| stamp > l.stamp);
+        if !ok {
+            return;
+        }
+        self.last = Some(JointState {
+            stamp,
+            q: q.to_vec(),
+        });
+        self.velocity.clear();
+        self.velocity.extend_from_slice(velocity);
+        self.pad_m = pad_m.max(0.0);
+        self.messages += 1;
     }
 
     /// Has a message arrived yet?
@@ -313,12 +339,13 @@ impl ArmTrack {
     /// prediction ([`Self::growth_max_m`] there and after); 0 for an arm that stands
     /// (whatever it does next is seen when it starts).
     pub fn growth(&self, now: f64, t: f64) -> f64 {
-        if self.moving() {
-            let h = self.horizon_s.max(1e-9);
-            self.growth_max_m.min(self.growth_m_s * h) * ((t - now) / h).clamp(0.0, 1.0)
-        } else {
-            0.0
-        }
+        self.pad_m
+            + if self.moving() {
+                let h = self.horizon_s.max(1e-9);
+                self.growth_max_m.min(self.growth_m_s * h) * ((t - now) / h).clamp(0.0, 1.0)
+            } else {
+                0.0
+            }
     }
 
     /// How fast the predicted, grown obstacle can close in on a point that stands (m/s).

@@ -236,3 +236,235 @@ fn the_estimate_is_deterministic_for_a_seed() {
     assert_eq!(run(3), run(3));
     assert_ne!(run(3), run(4));
 }
+
+/// The case the estimate is for: arm_1's wrist within 10 cm of arm_2 and never heard in 2 s
+/// of readings, while a link nearer its base was. The echoes alone say nothing of the wrist;
+/// the estimate places it from the heard link and arm_1's kinematics, and its volume holds
+/// the true wrist. Measured: 8 of the 10 cases drawn here contained (the filter states 99 %;
+/// this is the gap the containment target measures); the test holds 7, a floor
+/// against regressions, not the target.
+#[test]
+fn an_unheard_wrist_beside_a_heard_link_lies_inside_the_estimate() {
+    let w = world();
+    let by_link = sera_sim::estimate::bodies_by_link(&w.scene);
+    // The wrist: arm_1's last two links with bodies.
+    let wrist: Vec<usize> = by_link[by_link.len() - 2..]
+        .iter()
+        .map(|(l, _)| *l)
+        .collect();
+    let wrist_bodies: Vec<usize> = by_link[by_link.len() - 2..]
+        .iter()
+        .flat_map(|(_, b)| b.clone())
+        .collect();
+    let names: Vec<String> = wrist
+        .iter()
+        .map(|&l| w.scene.arms[0].robot.links[l].name.clone())
+        .collect();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(21);
+    let mut ctx = QueryContext::new(&w.scene);
+    let (mut cases, mut contained, mut tries) = (0, 0, 0);
+    while cases < 10 {
+        tries += 1;
+        assert!(tries < 20_000, "only {cases} cases found");
+        let q1 = w.scene.arms[0].robot.random_configuration(&mut rng);
+        let q2 = w.scene.arms[1].robot.random_configuration(&mut rng);
+        if ctx.in_collision_with(&[&q1, &q2], PairMask::ALL) {
+            continue;
+        }
+        ctx.set_configuration(&[&q1, &q2]);
+        let near = wrist_bodies.iter().any(|&b| {
+            let c = ctx.body_pose(b) * w.scene.bodies[b].sphere_center;
+            w.scene.bodies[b].sphere_radius + 0.10 >= ctx_distance_to_arm2(&ctx, &w.scene, &c)
+        });
+        if !near {
+            continue;
+        }
+        // Two seconds of readings: which of arm_1's links were heard?
+        let mut array = SensorArray::new(w.sites.clone(), w.sensor.clone(), tries);
+        let mut sets: Vec<(f64, Vec<Reading>)> = Vec::new();
+        let (mut wrist_heard, mut other_heard) = (false, false);
+        let period = w.sensor.period_s();
+        for k in 0..=(2.0 / period).round() as usize {
+            let t = k as f64 * period;
+            let mut out = Vec::new();
+            array.poll(t, &ctx, &mut out);
+            for r in &out {
+                if let Some(sera_scene::Owner::Arm { arm: 0, link }) =
+                    array.heard_body(r.sensor).map(|b| w.scene.bodies[b].owner)
+                {
+                    if wrist.contains(&link.0) {
+                        wrist_heard = true;
+                    } else {
+                        other_heard = true;
+                    }
+                }
+            }
+            sets.push((t, out));
+        }
+        if wrist_heard || !other_heard {
+            continue;
+        }
+        cases += 1;
+        let mut est = Arm1Estimator::new(
+            w.scene.clone(),
+            w.sites.clone(),
+            w.sensor.clone(),
+            settings(tries),
+        );
+        for (t, r) in &sets {
+            est.update(*t, &q2, r);
+        }
+        let s = score(
+            &w.scene,
+            &est.volume(),
+            &est.mean(),
+            &est.growth(),
+            &q1,
+            &q2,
+        );
+        if s.iter()
+            .filter(|l| names.contains(&l.link))
+            .all(|l| l.contained)
+        {
+            contained += 1;
+        }
+    }
+    eprintln!("the unheard wrist contained in {contained} of {cases} ({tries} draws)");
+    assert!(
+        contained >= 7,
+        "the unheard wrist contained in {contained} of {cases}"
+    );
+}
+
+/// The distance from `p` to arm_2's bodies at the context's configuration (m).
+fn ctx_distance_to_arm2(ctx: &QueryContext, scene: &Scene, p: &nalgebra::Point3<f64>) -> f64 {
+    scene
+        .bodies
+        .iter()
+        .enumerate()
+        .filter(|(_, b)| matches!(b.owner, sera_scene::Owner::Arm { arm: 1, .. }))
+        .map(|(i, _)| ctx.body_point_distance(i, p))
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// arm_1 moving on random straight joint-space lines within its limits (each joint at most
+/// its speed limit, a new line every 0.5 s, every line clear of arm_2), arm_2 standing near
+/// it, the simulator's readings with their noise: how often the truth lies inside the
+/// estimated volume once the filter has heard arm_1 for half a second. The property
+/// is "always, at the stated confidence" (99 %); **that does not hold**: over these 20
+/// motions 96.8 % of updates (507 of 524, measured), and 40 other motions (seeds drawn by proptest)
+/// 95.2 %, three of them below 85 % (the cloud drifts off the truth while arm_1 is not
+/// heard, its links 0.3–0.6 m from the mean). The test holds the aggregate at 93 %, a floor
+/// against regressions.
+#[test]
+fn a_moving_arm_1_stays_inside_its_estimate() {
+    let (mut inside, mut updates) = (0, 0);
+    for seed in 0..20 {
+        let (i, u) = moving_case(seed);
+        inside += i;
+        updates += u;
+    }
+    eprintln!("inside at {inside} of {updates} updates");
+    assert!(
+        inside as f64 >= 0.93 * updates as f64,
+        "inside at {inside} of {updates} updates"
+    );
+}
+
+/// One motion of [`a_moving_arm_1_stays_inside_its_estimate`]: (updates with the truth inside,
+/// updates scored).
+fn moving_case(seed: u64) -> (usize, usize) {
+    let w = world();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let (q1, q2) = {
+        let mut ctx = QueryContext::new(&w.scene);
+        loop {
+            let q1 = w.scene.arms[0].robot.random_configuration(&mut rng);
+            let q2 = w.scene.arms[1].robot.random_configuration(&mut rng);
+            if ctx.in_collision_with(&[&q1, &q2], PairMask::ALL) {
+                continue;
+            }
+            let c = ctx
+                .clearance_with(&[&q1, &q2], PairMask::ARM_ARM)
+                .distance_m;
+            if (0.05..=0.20).contains(&c) {
+                break (q1, q2);
+            }
+        }
+    };
+    // Corners of the motion: every 0.5 s a new point within 0.5 rad of the last, within
+    // the limits (so every joint moves at most 1 rad/s).
+    let limits = w.scene.arms[0].robot.dof_limits();
+    // Each line clear of arm_2 (as in an episode: a contact would end it).
+    let mut corners = vec![q1.clone()];
+    let mut check = QueryContext::new(&w.scene);
+    let mut tries = 0;
+    while corners.len() < 5 && tries < 200 {
+        use rand::Rng;
+        tries += 1;
+        let last = corners[corners.len() - 1].clone();
+        let next: Vec<f64> = last
+            .iter()
+            .zip(&limits)
+            .map(|(x, (lo, hi))| (x + rng.random_range(-0.5..=0.5)).clamp(*lo, *hi))
+            .collect();
+        let clear = (0..=10).all(|k| {
+            let s = k as f64 / 10.0;
+            let q: Vec<f64> = last
+                .iter()
+                .zip(&next)
+                .map(|(a, b)| a + s * (b - a))
+                .collect();
+            !check.in_collision_with(&[&q, &q2], PairMask::ARM_ARM)
+        });
+        if clear {
+            corners.push(next);
+        }
+    }
+    if corners.len() < 5 {
+        return (0, 0);
+    }
+    let at = |t: f64| -> Vec<f64> {
+        let k = ((t / 0.5).floor() as usize).min(corners.len() - 2);
+        let s = ((t - 0.5 * k as f64) / 0.5).clamp(0.0, 1.0);
+        corners[k]
+            .iter()
+            .zip(&corners[k + 1])
+            .map(|(a, b)| a + s * (b - a))
+            .collect()
+    };
+    let mut est = Arm1Estimator::new(
+        w.scene.clone(),
+        w.sites.clone(),
+        w.sensor.clone(),
+        settings(seed),
+    );
+    let (mut updates, mut inside) = (0usize, 0usize);
+    let mut ctx = QueryContext::new(&w.scene);
+    let mut array = SensorArray::new(w.sites.clone(), w.sensor.clone(), seed);
+    let period = w.sensor.period_s();
+    let mut heard_since: Option<f64> = None;
+    for k in 0..=(2.0 / period).round() as usize {
+        let t = k as f64 * period;
+        let truth = at(t);
+        ctx.set_configuration(&[&truth, &q2]);
+        let mut out = Vec::new();
+        array.poll(t, &ctx, &mut out);
+        if est.update(t, &q2, &out) > 0 && heard_since.is_none() {
+            heard_since = Some(t);
+        }
+        if heard_since.is_some_and(|h| t - h >= 0.5) {
+            updates += 1;
+            let s = score(
+                &w.scene,
+                &est.volume(),
+                &est.mean(),
+                &est.growth(),
+                &truth,
+                &q2,
+            );
+            inside += usize::from(s.iter().all(|l| l.contained));
+        }
+    }
+    (inside, updates)
+}
