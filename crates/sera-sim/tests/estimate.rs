@@ -61,22 +61,31 @@ fn readings(
 /// with a fixed seed.
 fn near_pairs(w: &World, n: usize) -> Vec<(Vec<f64>, Vec<f64>)> {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+    (0..n)
+        .map(|_| draw_pair(w, &mut rng, 0.03..=0.25))
+        .collect()
+}
+
+/// A configuration pair free of contact whose arm–arm clearance is in `clearance` (m).
+fn draw_pair(
+    w: &World,
+    rng: &mut rand_chacha::ChaCha8Rng,
+    clearance: std::ops::RangeInclusive<f64>,
+) -> (Vec<f64>, Vec<f64>) {
     let mut ctx = QueryContext::new(&w.scene);
-    let mut out = Vec::new();
-    while out.len() < n {
-        let q1 = w.scene.arms[0].robot.random_configuration(&mut rng);
-        let q2 = w.scene.arms[1].robot.random_configuration(&mut rng);
+    loop {
+        let q1 = w.scene.arms[0].robot.random_configuration(rng);
+        let q2 = w.scene.arms[1].robot.random_configuration(rng);
         if ctx.in_collision_with(&[&q1, &q2], PairMask::ALL) {
             continue;
         }
         let c = ctx
             .clearance_with(&[&q1, &q2], PairMask::ARM_ARM)
             .distance_m;
-        if (0.03..=0.25).contains(&c) {
-            out.push((q1, q2));
+        if clearance.contains(&c) {
+            return (q1, q2);
         }
     }
-    out
 }
 
 /// A standing arm_1 near arm_2, heard for 2 s from one standing arm_2: its true links lie
@@ -376,22 +385,7 @@ fn a_moving_arm_1_stays_inside_its_estimate() {
 fn moving_case(seed: u64) -> (usize, usize) {
     let w = world();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-    let (q1, q2) = {
-        let mut ctx = QueryContext::new(&w.scene);
-        loop {
-            let q1 = w.scene.arms[0].robot.random_configuration(&mut rng);
-            let q2 = w.scene.arms[1].robot.random_configuration(&mut rng);
-            if ctx.in_collision_with(&[&q1, &q2], PairMask::ALL) {
-                continue;
-            }
-            let c = ctx
-                .clearance_with(&[&q1, &q2], PairMask::ARM_ARM)
-                .distance_m;
-            if (0.05..=0.20).contains(&c) {
-                break (q1, q2);
-            }
-        }
-    };
+    let (q1, q2) = draw_pair(&w, &mut rng, 0.05..=0.20);
     // Corners of the motion: every 0.5 s a new point within 0.5 rad of the last, within
     // the limits (so every joint moves at most 1 rad/s).
     let limits = w.scene.arms[0].robot.dof_limits();
