@@ -889,3 +889,70 @@ fn bench_perception_without_particles_names_the_flag() {
         &["--particles", "0"],
     );
 }
+
+/// `--with estimate`: the estimate of arm_1 runs in sera's controller on the readings (its
+/// counters in the episode's stats: updates, and of them the ones after which it stood for
+/// arm_1), the trace carries what arm_2 believed while it did, and the replay draws exactly
+/// those frames.
+#[test]
+fn run_with_the_estimate_counts_it_and_the_replay_draws_it() {
+    let d = temp_dir("with-estimate");
+    let o = d.display().to_string();
+    let r = sera(&[
+        "run",
+        "--model",
+        "assets/demo/model",
+        "--graph",
+        "assets/demo/graph",
+        "--sera-graph",
+        "assets/demo/graph-6d",
+        "--mode",
+        "b",
+        "--behaviour",
+        "scripted",
+        "--seed",
+        "3",
+        "--with",
+        "estimate",
+        "--plots",
+        "0",
+        "--out",
+        &o,
+    ]);
+    assert!(r.status.success(), "{}", stderr(&r));
+    let ep: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("episode_3.json")).unwrap()).unwrap();
+    let stats = &ep["result"]["stats"];
+    let updates = stats["estimate_updates"].as_u64().unwrap_or(0);
+    let used = stats["estimate_used"].as_u64().unwrap_or(0);
+    assert!(updates > 20, "{stats}");
+    assert!(used > 0 && used <= updates, "{stats}");
+    let believed_rows = ep["result"]["trace"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|row| row["telemetry"]["arm1_estimate"].is_array())
+        .count();
+    assert!(believed_rows > 0);
+    let page = d.join("replay.html");
+    let r = sera(&[
+        "replay",
+        "--episode",
+        d.join("episode_3.json").to_str().unwrap(),
+        "--out",
+        page.to_str().unwrap(),
+    ]);
+    assert!(r.status.success(), "{}", stderr(&r));
+    let html = std::fs::read_to_string(&page).unwrap();
+    let start = html.find("id=\"replay-data\">").unwrap() + "id=\"replay-data\">".len();
+    let end = start + html[start..].find("</script>").unwrap();
+    let data: serde_json::Value =
+        serde_json::from_str(&html[start..end].replace("<\\/", "</")).unwrap();
+    let drawn = data[0]["frames"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|f| f["believed"].as_array().is_some_and(|b| !b.is_empty()))
+        .count();
+    assert_eq!(drawn, believed_rows);
+}
