@@ -30,6 +30,34 @@ fn cloud() -> impl Strategy<Value = Vec<Point3<f64>>> {
         })
 }
 
+/// The cloud a CI run drew where the bounding sphere and the box's sphere are the same
+/// radius (a vertex on a corner of the box): the check must hold there too.
+#[test]
+fn a_vertex_on_the_box_corner_keeps_the_sphere_within_the_boxs() {
+    let pts = [
+        [0.0, 0.0, -0.058147171792971915],
+        [0.0, 0.0, -0.05264445799443309],
+        [
+            0.15244290402863386,
+            0.15558071351467787,
+            -0.026612334728048158,
+        ],
+        [0.0351052091024259, 0.0, -0.18097274945142905],
+        [
+            -0.16535070794106482,
+            -0.1924179473258559,
+            -0.13970981901222695,
+        ],
+    ]
+    .map(|[x, y, z]| Point3::new(x, y, z));
+    let hull = ConvexPolyhedron::from_convex_hull(&pts).unwrap();
+    let v = hull.points();
+    let aabb = parry3d_f64::bounding_volume::details::local_point_cloud_aabb_ref(v);
+    let (c, r) = sera_scene::bound::bounding_sphere(v, &[aabb.center()]);
+    assert!(v.iter().all(|p| (p - c).norm() <= r));
+    assert!(r <= aabb.half_extents().norm() * (1.0 + 1e-9) * (1.0 + 1e-12) + 1e-12);
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(200))]
 
@@ -63,8 +91,10 @@ proptest! {
         for p in v {
             prop_assert!((p - c).norm() <= r, "vertex {p:?} outside ({} > {r})", (p - c).norm());
         }
-        // Never looser than the sphere around the box.
-        prop_assert!(r <= aabb.half_extents().norm() * (1.0 + 1e-9) + 1e-12);
+        // Never looser than the sphere around the box (up to rounding: with a vertex on a
+        // corner of the box the two radii are one number computed two ways, which can differ
+        // in the last bit — a CI run drew such a cloud — and both are then rounded up alike).
+        prop_assert!(r <= aabb.half_extents().norm() * (1.0 + 1e-9) * (1.0 + 1e-12) + 1e-12);
     }
 
     #[test]
