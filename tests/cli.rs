@@ -35,6 +35,16 @@ fn fails_with(args: &[&str], needles: &[&str]) {
     }
 }
 
+/// The shipped demo models: the scene and latent map, the latent roadmap, sera's 6-D one.
+const DEMO_MODELS: [&str; 6] = [
+    "--model",
+    "assets/demo/model",
+    "--graph",
+    "assets/demo/graph",
+    "--sera-graph",
+    "assets/demo/graph-6d",
+];
+
 fn temp_dir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("sera-cli-{}-{name}", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();
@@ -577,12 +587,6 @@ fn the_fault_campaign_runs_table1s_scenarios_under_every_condition() {
     let out = temp_dir("faults");
     let t1 = temp_dir("faults-t1");
     let common = [
-        "--model",
-        "assets/demo/model",
-        "--graph",
-        "assets/demo/graph",
-        "--sera-graph",
-        "assets/demo/graph-6d",
         "--trials",
         "1",
         "--seed",
@@ -597,6 +601,7 @@ fn the_fault_campaign_runs_table1s_scenarios_under_every_condition() {
     let o = sera(
         &[
             &["bench", "faults", "--out", &out.display().to_string()][..],
+            &DEMO_MODELS[..],
             &common[..],
         ]
         .concat(),
@@ -610,6 +615,7 @@ fn the_fault_campaign_runs_table1s_scenarios_under_every_condition() {
     let o = sera(
         &[
             &["bench", "table1", "--out", &t1.display().to_string()][..],
+            &DEMO_MODELS[..],
             &common[..],
         ]
         .concat(),
@@ -837,26 +843,25 @@ fn demo_on_another_scene_needs_from_scratch_and_bad_starts_are_named() {
 fn bench_perception_scores_the_estimate_and_writes_its_updates() {
     let d = temp_dir("perception");
     let csv = d.join("updates.csv");
-    let o = sera(&[
-        "bench",
-        "perception",
-        "--model",
-        "assets/demo/model",
-        "--graph",
-        "assets/demo/graph",
-        "--sera-graph",
-        "assets/demo/graph-6d",
-        "--trials",
-        "1",
-        "--behaviours",
-        "random",
-        "--particles",
-        "60",
-        "--threads",
-        "2",
-        "--csv",
-        csv.to_str().unwrap(),
-    ]);
+    let o = sera(
+        &[
+            &["bench", "perception"][..],
+            &DEMO_MODELS[..],
+            &[
+                "--trials",
+                "1",
+                "--behaviours",
+                "random",
+                "--particles",
+                "60",
+                "--threads",
+                "2",
+                "--csv",
+                csv.to_str().unwrap(),
+            ],
+        ]
+        .concat(),
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     let b: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
     assert_eq!(b["episodes"], 2);
@@ -898,27 +903,27 @@ fn bench_perception_without_particles_names_the_flag() {
 fn run_with_the_estimate_counts_it_and_the_replay_draws_it() {
     let d = temp_dir("with-estimate");
     let o = d.display().to_string();
-    let r = sera(&[
-        "run",
-        "--model",
-        "assets/demo/model",
-        "--graph",
-        "assets/demo/graph",
-        "--sera-graph",
-        "assets/demo/graph-6d",
-        "--mode",
-        "b",
-        "--behaviour",
-        "scripted",
-        "--seed",
-        "3",
-        "--with",
-        "estimate",
-        "--plots",
-        "0",
-        "--out",
-        &o,
-    ]);
+    let r = sera(
+        &[
+            &["run"][..],
+            &DEMO_MODELS[..],
+            &[
+                "--mode",
+                "b",
+                "--behaviour",
+                "scripted",
+                "--seed",
+                "3",
+                "--with",
+                "estimate",
+                "--plots",
+                "0",
+                "--out",
+                &o,
+            ],
+        ]
+        .concat(),
+    );
     assert!(r.status.success(), "{}", stderr(&r));
     let ep: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(d.join("episode_3.json")).unwrap()).unwrap();

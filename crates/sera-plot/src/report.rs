@@ -205,9 +205,6 @@ pub fn replay_data(
         .collect();
     let trace = episode_trace(scene, episode)?;
     let mut ctx = QueryContext::new(scene);
-    // What arm_2 believed of arm_1 (a controller with an estimate logs it while the estimate
-    // stands for arm_1): arm_1's boxes at that configuration, drawn as outlines.
-    let mut believed_ctx = QueryContext::new(scene);
     let arm1_dof = scene.arms[0].robot.dof();
     let num = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::INFINITY);
     let mut frames = Vec::with_capacity(trace.frames.len());
@@ -225,16 +222,19 @@ pub fn replay_data(
                 [round(t.x), round(t.y), round(t.z)]
             })
             .collect();
+        // What arm_2 believed of arm_1 (a controller with an estimate logs it while the
+        // estimate stands for arm_1): arm_1's boxes at that configuration, drawn as
+        // outlines (the context is done with the true arms by now).
         let believed: Vec<f64> =
             serde_json::from_value::<Vec<f64>>(row["telemetry"]["arm1_estimate"].clone())
                 .ok()
                 .filter(|q| q.len() == arm1_dof && q.iter().all(|x| x.is_finite()))
                 .map(|qb| {
-                    believed_ctx.set_configuration(&[&qb, q2]);
+                    ctx.set_configuration(&[&qb, q2]);
                     bodies
                         .iter()
                         .filter(|&&(_, kind, _)| kind == 0)
-                        .flat_map(|&(i, _, _)| pose_row(believed_ctx.body_pose(i)))
+                        .flat_map(|&(i, _, _)| pose_row(ctx.body_pose(i)))
                         .collect()
                 })
                 .unwrap_or_default();
@@ -398,6 +398,11 @@ function project(cam, p){
   const s = 700 / Math.max(z, 0.05);
   return [cv.width/2 + x*s, cv.height/2 - y*s, z];
 }
+// A box's eight corners in the world: its pose `m` (rotation rows, each with its translation) and half extents.
+function boxCorners(m, half){
+  return corners.map(c => { const l = [c[0]*half[0], c[1]*half[1], c[2]*half[2]];
+    return [m[0]*l[0]+m[1]*l[1]+m[2]*l[2]+m[3], m[4]*l[0]+m[5]*l[1]+m[6]*l[2]+m[7], m[8]*l[0]+m[9]*l[1]+m[10]*l[2]+m[11]]; });
+}
 function draw(){
   const d = data[ep], fr = d.frames[Math.min(frame, d.frames.length-1)];
   const cam = camera();
@@ -406,8 +411,7 @@ function draw(){
   const light = [0.3, -0.4, 0.85];
   d.bodies.forEach((b, i) => {
     const m = fr.poses.slice(12*i, 12*i+12);
-    const world = corners.map(c => { const l = [c[0]*b.half[0], c[1]*b.half[1], c[2]*b.half[2]];
-      return [m[0]*l[0]+m[1]*l[1]+m[2]*l[2]+m[3], m[4]*l[0]+m[5]*l[1]+m[6]*l[2]+m[7], m[8]*l[0]+m[9]*l[1]+m[10]*l[2]+m[11]]; });
+    const world = boxCorners(m, b.half);
     const pts = world.map(p => project(cam, p));
     faces.forEach(fc => {
       const nl = fc[4]; const n = [m[0]*nl[0]+m[1]*nl[1]+m[2]*nl[2], m[4]*nl[0]+m[5]*nl[1]+m[6]*nl[2], m[8]*nl[0]+m[9]*nl[1]+m[10]*nl[2]];
@@ -433,8 +437,7 @@ function draw(){
     arm1.forEach((b, i) => {
       const m = fr.believed.slice(12*i, 12*i+12);
       if (m.length < 12) return;
-      const pts = corners.map(c => { const l = [c[0]*b.half[0], c[1]*b.half[1], c[2]*b.half[2]];
-        return project(cam, [m[0]*l[0]+m[1]*l[1]+m[2]*l[2]+m[3], m[4]*l[0]+m[5]*l[1]+m[6]*l[2]+m[7], m[8]*l[0]+m[9]*l[1]+m[10]*l[2]+m[11]]); });
+      const pts = boxCorners(m, b.half).map(p => project(cam, p));
       g.beginPath(); edges.forEach(e => { g.moveTo(pts[e[0]][0], pts[e[0]][1]); g.lineTo(pts[e[1]][0], pts[e[1]][1]); }); g.stroke();
     });
     g.setLineDash([]); g.lineWidth = 1;

@@ -201,9 +201,14 @@ impl Arm1Estimator {
 
     /// The weighted mean configuration (joint by joint).
     pub fn mean(&self) -> Vec<f64> {
+        self.weighted_mean(&self.q)
+    }
+
+    /// The weight-averaged row of `rows` (one per particle), joint by joint.
+    fn weighted_mean(&self, rows: &[Vec<f64>]) -> Vec<f64> {
         let mut m = vec![0.0; self.lower.len()];
-        for (q, w) in self.q.iter().zip(&self.w) {
-            for (a, b) in m.iter_mut().zip(q) {
+        for (row, w) in rows.iter().zip(&self.w) {
+            for (a, b) in m.iter_mut().zip(row) {
                 *a += w * b;
             }
         }
@@ -269,13 +274,7 @@ impl Arm1Estimator {
 
     /// The weighted mean joint velocity of the particles (rad/s).
     pub fn mean_velocity(&self) -> Vec<f64> {
-        let mut m = vec![0.0; self.lower.len()];
-        for (v, w) in self.v.iter().zip(&self.w) {
-            for (a, b) in m.iter_mut().zip(v) {
-                *a += w * b;
-            }
-        }
-        m
+        self.weighted_mean(&self.v)
     }
 
     /// The configuration of particle `i`.

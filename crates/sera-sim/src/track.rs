@@ -336,8 +336,8 @@ impl ArmTrack {
 
     /// How much farther than predicted arm_1 may be at `t` (m), predicted at `now`: the
     /// uncertainty of a moving arm's line, growing with the time ahead up to the end of the
-    /// prediction ([`Self::growth_max_m`] there and after); 0 for an arm that stands
-    /// (whatever it does next is seen when it starts).
+    /// prediction ([`Self::growth_max_m`] there and after), none for an arm that stands
+    /// (whatever it does next is seen when it starts) — on top of [`Self::pad_m`].
     pub fn growth(&self, now: f64, t: f64) -> f64 {
         self.pad_m
             + if self.moving() {

@@ -6,7 +6,7 @@ use std::sync::Arc;
 use rand::SeedableRng;
 use sera_scene::{PairMask, QueryContext, Scene};
 use sera_sensors::{face_centre_sites, Reading, Sensor, SensorArray, SensorSite, UltrasonicModel};
-use sera_sim::estimate::score;
+use sera_sim::estimate::{score, LinkScore};
 use sera_sim::{Arm1Estimator, EstimatorSettings};
 
 struct World {
@@ -31,6 +31,21 @@ fn settings(seed: u64) -> EstimatorSettings {
         seed,
         ..EstimatorSettings::default()
     }
+}
+
+/// A filter of arm_1 in `w` with [`settings`]`(seed)`.
+fn estimator(w: &World, seed: u64) -> Arm1Estimator {
+    Arm1Estimator::new(
+        w.scene.clone(),
+        w.sites.clone(),
+        w.sensor.clone(),
+        settings(seed),
+    )
+}
+
+/// How the estimate `est` holds arm_1 at `q1` (arm_2 at `q2`), link by link.
+fn scored(w: &World, est: &Arm1Estimator, q1: &[f64], q2: &[f64]) -> Vec<LinkScore> {
+    score(&w.scene, &est.volume(), &est.mean(), &est.growth(), q1, q2)
 }
 
 /// Readings of arm_1 at `q1(t)` (arm_2 at `q2`) every sensor period for `seconds`, each set
@@ -101,12 +116,7 @@ fn a_standing_arm_1_near_arm_2_lies_inside_the_estimate() {
     let pairs = near_pairs(&w, 10);
     let mut contained = 0;
     for (i, (q1, q2)) in pairs.iter().enumerate() {
-        let mut est = Arm1Estimator::new(
-            w.scene.clone(),
-            w.sites.clone(),
-            w.sensor.clone(),
-            settings(i as u64),
-        );
+        let mut est = estimator(&w, i as u64);
         readings(
             &w,
             |_| q1.clone(),
@@ -117,7 +127,7 @@ fn a_standing_arm_1_near_arm_2_lies_inside_the_estimate() {
                 est.update(t, q2, r);
             },
         );
-        let s = score(&w.scene, &est.volume(), &est.mean(), &est.growth(), q1, q2);
+        let s = scored(&w, &est, q1, q2);
         if s.iter().all(|l| l.contained) {
             contained += 1;
         }
@@ -131,12 +141,7 @@ fn a_standing_arm_1_near_arm_2_lies_inside_the_estimate() {
 fn configurations_the_readings_rule_out_lie_outside_the_estimate() {
     let w = world();
     let (q1, q2) = near_pairs(&w, 1).remove(0);
-    let mut est = Arm1Estimator::new(
-        w.scene.clone(),
-        w.sites.clone(),
-        w.sensor.clone(),
-        settings(5),
-    );
+    let mut est = estimator(&w, 5);
     let mut last = Vec::new();
     readings(
         &w,
@@ -161,14 +166,7 @@ fn configurations_the_readings_rule_out_lie_outside_the_estimate() {
             continue;
         }
         tried += 1;
-        let s = score(
-            &w.scene,
-            &est.volume(),
-            &est.mean(),
-            &est.growth(),
-            &other,
-            &q2,
-        );
+        let s = scored(&w, &est, &other, &q2);
         assert!(
             !s.iter().all(|l| l.contained),
             "{other:?}, ruled out by the readings, counted as contained"
@@ -196,23 +194,11 @@ fn a_moving_arm_1_is_followed() {
             .map(|(a, b)| a + s * (b - a))
             .collect()
     };
-    let mut est = Arm1Estimator::new(
-        w.scene.clone(),
-        w.sites.clone(),
-        w.sensor.clone(),
-        settings(7),
-    );
+    let mut est = estimator(&w, 7);
     readings(&w, at, &q2, 1.5, 7, |t, r| {
         est.update(t, &q2, r);
     });
-    let s = score(
-        &w.scene,
-        &est.volume(),
-        &est.mean(),
-        &est.growth(),
-        &q1,
-        &q2,
-    );
+    let s = scored(&w, &est, &q1, &q2);
     assert!(s.iter().all(|l| l.contained), "{s:?}");
 }
 
@@ -222,12 +208,7 @@ fn the_estimate_is_deterministic_for_a_seed() {
     let w = world();
     let (q1, q2) = near_pairs(&w, 1).remove(0);
     let run = |seed: u64| {
-        let mut est = Arm1Estimator::new(
-            w.scene.clone(),
-            w.sites.clone(),
-            w.sensor.clone(),
-            settings(seed),
-        );
+        let mut est = estimator(&w, seed);
         readings(
             &w,
             |_| q1.clone(),
@@ -314,23 +295,11 @@ fn an_unheard_wrist_beside_a_heard_link_lies_inside_the_estimate() {
             continue;
         }
         cases += 1;
-        let mut est = Arm1Estimator::new(
-            w.scene.clone(),
-            w.sites.clone(),
-            w.sensor.clone(),
-            settings(tries),
-        );
+        let mut est = estimator(&w, tries);
         for (t, r) in &sets {
             est.update(*t, &q2, r);
         }
-        let s = score(
-            &w.scene,
-            &est.volume(),
-            &est.mean(),
-            &est.growth(),
-            &q1,
-            &q2,
-        );
+        let s = scored(&w, &est, &q1, &q2);
         if s.iter()
             .filter(|l| names.contains(&l.link))
             .all(|l| l.contained)
@@ -427,12 +396,7 @@ fn moving_case(seed: u64) -> (usize, usize) {
             .map(|(a, b)| a + s * (b - a))
             .collect()
     };
-    let mut est = Arm1Estimator::new(
-        w.scene.clone(),
-        w.sites.clone(),
-        w.sensor.clone(),
-        settings(seed),
-    );
+    let mut est = estimator(&w, seed);
     let (mut updates, mut inside) = (0usize, 0usize);
     let mut ctx = QueryContext::new(&w.scene);
     let mut array = SensorArray::new(w.sites.clone(), w.sensor.clone(), seed);
@@ -449,14 +413,7 @@ fn moving_case(seed: u64) -> (usize, usize) {
         }
         if heard_since.is_some_and(|h| t - h >= 0.5) {
             updates += 1;
-            let s = score(
-                &w.scene,
-                &est.volume(),
-                &est.mean(),
-                &est.growth(),
-                &truth,
-                &q2,
-            );
+            let s = scored(&w, &est, &truth, &q2);
             inside += usize::from(s.iter().all(|l| l.contained));
         }
     }
