@@ -50,6 +50,12 @@ pub struct Scored {
     pub kept: usize,
     /// Per link: the error of the heaviest particle's link origin (m).
     pub best_errors: Vec<f64>,
+    /// The estimate stood in for arm_1 as `sera --with estimate` takes it
+    /// ([`sera_sim::controller::estimate_stands_in`]) at this update.
+    pub stood_in: bool,
+    /// ... and then every link of arm_1 inside what stood in: the mean configuration, every
+    /// link grown by the estimate's pad (false when it did not stand in).
+    pub stand_in_contained: bool,
 }
 
 /// Per link of arm_1: the figures over the scored updates.
@@ -99,6 +105,12 @@ pub struct PerceptionReport {
     pub links: Vec<LinkFigures>,
     /// Median configurations in the volume, near updates.
     pub kept_near_median: f64,
+    /// Share of near updates in which the estimate would stand for arm_1 in
+    /// `sera --with estimate` (its mean grown by its pad, planned against as a known arm).
+    pub stand_in_share_near: f64,
+    /// Of those, the share with every link of arm_1 inside that stand-in: the safety figure of
+    /// what closes the loop (the volume's own is `containment_near`).
+    pub stand_in_containment_near: f64,
     /// Wall-clock of one update (µs): median and p99.
     pub update_us_median: f64,
     /// See `update_us_median`.
@@ -109,9 +121,17 @@ pub struct PerceptionReport {
     pub settings: EstimatorSettings,
 }
 
-/// The estimate at one update: step, time, heard lately, kept configurations, mean,
-/// per-link growth.
-type Snap = (usize, f64, bool, Vec<Vec<f64>>, Vec<f64>, Vec<f64>);
+/// The estimate at one update.
+struct Snap {
+    step: usize,
+    t: f64,
+    heard: bool,
+    kept: Vec<Vec<f64>>,
+    mean: Vec<f64>,
+    growth: Vec<f64>,
+    /// The pad the mean would be grown by, when the estimate would stand in for arm_1.
+    stand_in: Option<f64>,
+}
 
 /// A controller that drives arm_2 by `inner` and runs the estimator beside it on the same
 /// readings, keeping what it estimated at each update.
@@ -131,19 +151,22 @@ impl Controller for Watch<'_> {
     fn step(&mut self, obs: &Observation) -> Vec<f64> {
         if !obs.readings.is_empty() {
             let t0 = std::time::Instant::now();
+            let lost = self.est.stats.lost;
             let heard = self.est.update(obs.t, obs.q, obs.readings);
             self.ns.push(t0.elapsed().as_nanos() as u64);
             if heard > 0 {
                 self.heard_t = obs.t;
             }
-            self.snaps.push((
-                self.step,
-                obs.t,
-                obs.t - self.heard_t <= HEARD_WINDOW_S,
-                self.est.volume(),
-                self.est.mean(),
-                self.est.growth(),
-            ));
+            let stands = sera_sim::controller::estimate_stands_in(&self.est, lost);
+            self.snaps.push(Snap {
+                step: self.step,
+                t: obs.t,
+                heard: obs.t - self.heard_t <= HEARD_WINDOW_S,
+                kept: self.est.volume(),
+                mean: self.est.mean(),
+                growth: self.est.growth(),
+                stand_in: stands.then(|| self.est.pad()),
+            });
         }
         self.step += 1;
         self.inner.step(obs)
@@ -214,9 +237,31 @@ pub fn run(
             let scored = w
                 .snaps
                 .iter()
-                .filter_map(|(step, t, heard, kept, mean, growth)| {
+                .filter_map(|snap| {
+                    let Snap {
+                        step,
+                        t,
+                        heard,
+                        kept,
+                        mean,
+                        growth,
+                        stand_in,
+                    } = snap;
                     let row = r.trace.get(*step)?;
                     let links = score(&scene, kept, mean, growth, &row.q1, &row.q2);
+                    let stand_in_contained = stand_in.is_some_and(|pad| {
+                        let pads = vec![pad; growth.len()];
+                        score(
+                            &scene,
+                            std::slice::from_ref(mean),
+                            mean,
+                            &pads,
+                            &row.q1,
+                            &row.q2,
+                        )
+                        .iter()
+                        .all(|l| l.contained)
+                    });
                     Some(Scored {
                         episode: e,
                         seed: d.scenario.seed,
@@ -235,6 +280,8 @@ pub fn run(
                             .first()
                             .map(|b| link_errors(&scene, b, &row.q1, &row.q2))
                             .unwrap_or_default(),
+                        stood_in: stand_in.is_some(),
+                        stand_in_contained,
                     })
                 })
                 .collect();
@@ -325,6 +372,11 @@ fn summarise(
             .map_or(f64::NAN, |l| l.best_error_heard_median_m),
         links,
         kept_near_median: quantile(near.iter().map(|s| s.kept as f64), 0.5),
+        stand_in_share_near: share(&near, &|s| s.stood_in),
+        stand_in_containment_near: {
+            let stood: Vec<&Scored> = near.iter().copied().filter(|s| s.stood_in).collect();
+            share(&stood, &|s| s.stand_in_contained)
+        },
         update_us_median: quantile(ns.iter().copied(), 0.5),
         update_us_p99: quantile(ns.iter().copied(), 0.99),
         lost: per.iter().map(|p| p.3).sum(),
@@ -352,7 +404,8 @@ fn quantile(v: impl Iterator<Item = f64>, q: f64) -> f64 {
 }
 
 /// Writes every scored update as CSV (one row per update: episode, seed, mode, behaviour,
-/// time, true clearance, heard lately, all contained, then per link of arm_1 its
+/// time, true clearance, heard lately, all contained, configurations kept, whether the
+/// estimate stood in for arm_1 and held it, then per link of arm_1 its
 /// containment, error and reach) — what a plot of an episode's estimate reads.
 ///
 /// # Errors
@@ -364,7 +417,8 @@ pub fn write_csv(
 ) -> Result<(), BenchError> {
     use std::fmt::Write as _;
     let names = link_names(scene);
-    let mut out = String::from("episode,seed,mode,behaviour,t_s,clearance_m,heard,contained,kept");
+    let mut out = String::from("episode,seed,mode,behaviour,t_s,clearance_m,heard,contained,kept,stood_in,stand_in_contained",
+    );
     for n in &names {
         let _ = write!(out, ",{n}_contained,{n}_error_m,{n}_reach_m");
     }
@@ -372,7 +426,7 @@ pub fn write_csv(
     for s in scored {
         let _ = write!(
             out,
-            "{},{},{:?},{:?},{:.3},{:.4},{},{},{}",
+            "{},{},{:?},{:?},{:.3},{:.4},{},{},{},{},{}",
             s.episode,
             s.seed,
             s.mode,
@@ -381,7 +435,9 @@ pub fn write_csv(
             s.clearance_m,
             s.heard,
             s.contained,
-            s.kept
+            s.kept,
+            s.stood_in,
+            s.stand_in_contained
         );
         for l in &s.links {
             let _ = write!(out, ",{},{:.4},{:.4}", l.0, l.1, l.2);

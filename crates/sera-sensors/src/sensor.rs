@@ -198,9 +198,30 @@ pub fn nearest_in_cone(
             best_body = Some(i);
             continue;
         }
+        // The bundle's rays that miss the bounding sphere, or enter it beyond what is already
+        // nearer, miss the body too: only the others are cast (the same answer, cheaper —
+        // the cast is most of what a cone costs).
+        // (Tested in the sensor's frame, where the bundle is; the margin holds the rounding.)
+        let reach_r = r * (1.0 + 1e-9) + 1e-9;
+        let c_s = world_from_sensor.rotation.inverse_transform_vector(&to_c);
+        let to_c2 = dist_c * dist_c;
+        let local_apex = pose.inverse_transform_point(&apex);
         for dir in bundle {
-            let ray = Ray::new(apex, world_from_sensor.rotation * dir);
-            if let Some(toi) = body.shape.cast_ray(pose, &ray, max_range_m.min(best), true) {
+            let along = c_s.dot(dir);
+            let off2 = to_c2 - along * along;
+            if off2 > reach_r * reach_r {
+                continue;
+            }
+            let limit = max_range_m.min(best);
+            if along - (reach_r * reach_r - off2).max(0.0).sqrt() > limit + 1e-9 {
+                continue;
+            }
+            // `cast_ray` in the body's frame, its origin moved there once per body.
+            let ray = Ray::new(
+                local_apex,
+                pose.inverse_transform_vector(&(world_from_sensor.rotation * dir)),
+            );
+            if let Some(toi) = body.shape.cast_local_ray(&ray, limit, true) {
                 if toi < best {
                     best = toi;
                     best_body = Some(i);

@@ -5,7 +5,9 @@ use std::sync::Arc;
 
 use rand::SeedableRng;
 use sera_scene::{PairMask, QueryContext, Scene};
-use sera_sensors::{face_centre_sites, Reading, Sensor, SensorArray, SensorSite, UltrasonicModel};
+use sera_sensors::{
+    face_centre_sites, multizone, Reading, Sensor, SensorArray, SensorSite, UltrasonicModel,
+};
 use sera_sim::estimate::{score, LinkScore};
 use sera_sim::{Arm1Estimator, EstimatorSettings};
 
@@ -22,6 +24,17 @@ fn world() -> World {
         scene,
         sites,
         sensor: Arc::new(UltrasonicModel::default()),
+    }
+}
+
+/// The same scene read by a 4 × 4 multi-zone package on every face (672 zones).
+fn zones_world() -> World {
+    let scene = Arc::new(Scene::builtin("dual_manipulator_h").unwrap());
+    let sites = multizone::zone_sites(&face_centre_sites(&scene, 1), 4);
+    World {
+        scene,
+        sites,
+        sensor: Arc::new(multizone::zone_model(4)),
     }
 }
 
@@ -418,4 +431,69 @@ fn moving_case(seed: u64) -> (usize, usize) {
         }
     }
     (inside, updates)
+}
+
+/// The filter computes a zone's cone for a particle only when its arm_1 reaches into the
+/// package's field (and the zone's cone): it weighs every particle as the full likelihood —
+/// every cone computed, nothing skipped (`Arm1Estimator::log_likelihood_of`) — does.
+#[test]
+fn skipping_cones_arm_1_cannot_reach_weighs_particles_as_the_full_likelihood_does() {
+    let w = zones_world();
+    let mut checked = 0;
+    for (k, (q1, q2)) in near_pairs(&w, 3).into_iter().enumerate() {
+        let mut est = Arm1Estimator::new(
+            w.scene.clone(),
+            w.sites.clone(),
+            w.sensor.clone(),
+            EstimatorSettings {
+                particles: 40,
+                seed: k as u64,
+                ..EstimatorSettings::default()
+            },
+        );
+        let mut first = Vec::new();
+        readings(
+            &w,
+            |_| q1.clone(),
+            &q2,
+            0.0,
+            k as u64,
+            |_, r| first = r.to_vec(),
+        );
+        // The first readings: no motion, the prior's particles weighed as they are.
+        let drawn: Vec<Vec<f64>> = est.particles().map(|(q, _)| q.to_vec()).collect();
+        let heard = est.update(0.0, &q2, &first);
+        assert!(heard > 0, "no zone heard arm_1");
+        assert_eq!(est.stats.lost, 0);
+        let mut ctx = QueryContext::new(&w.scene);
+        let full: Vec<f64> = drawn
+            .iter()
+            .map(|q| {
+                ctx.set_configuration(&[q, &q2]);
+                let inside = if ctx.in_collision_current(PairMask::ARM_ARM) {
+                    -50.0
+                } else {
+                    0.0
+                };
+                est.settings.temper * (est.log_likelihood_of(q, &q2, &first) + inside)
+            })
+            .collect();
+        let logw: Vec<f64> = est.particles().map(|(_, p)| p.ln()).collect();
+        let top = (0..logw.len())
+            .max_by(|&a, &b| logw[a].total_cmp(&logw[b]))
+            .unwrap();
+        for i in 0..logw.len() {
+            if logw[i] < -500.0 {
+                continue; // weighed to nothing: its ratio is lost to rounding
+            }
+            let got = logw[i] - logw[top];
+            let want = full[i] - full[top];
+            assert!(
+                (got - want).abs() <= 1e-6 * want.abs().max(1.0),
+                "pair {k} particle {i}: log weight ratio {got} against the full likelihood's {want}"
+            );
+            checked += 1;
+        }
+    }
+    assert!(checked >= 10, "only {checked} particles compared");
 }
