@@ -169,10 +169,9 @@ pub struct SeraController<'a> {
 /// 400, for the cycle's sake.
 pub const ESTIMATE_PARTICLES: usize = 200;
 
-/// The estimate stands for arm_1 only while the pad its mean needs to hold every kept
-/// particle ([`Arm1Estimator::pad`]) is at most this (m); else the echoes do (the
-/// fallback, counted).
-pub const ESTIMATE_MAX_PAD_M: f64 = 0.15;
+/// The estimate stands for arm_1 only while every link of it is spread over the particles
+/// by at most this (m); else the echoes do (the fallback, counted).
+pub const ESTIMATE_MAX_SPREAD_M: f64 = 0.08;
 
 /// ... and only once its particles have been weighed by readings this long since they
 /// were drawn from the prior ([`Arm1Estimator::age`], s).
@@ -180,10 +179,12 @@ pub const ESTIMATE_SETTLE_S: f64 = 0.5;
 
 /// Whether the estimate `e` stands for arm_1 after its last update (`lost_before`: its
 /// count of losses before that update): not lost then, settled, and pinned down as
-/// [`ESTIMATE_MAX_PAD_M`] and [`ESTIMATE_SETTLE_S`] say. The controller's rule, and what the
+/// [`ESTIMATE_MAX_SPREAD_M`] and [`ESTIMATE_SETTLE_S`] say. The controller's rule, and what the
 /// perception bench scores as the stand-in.
 pub fn estimate_stands_in(e: &Arm1Estimator, lost_before: usize) -> bool {
-    e.stats.lost == lost_before && e.age() >= ESTIMATE_SETTLE_S && e.confident(ESTIMATE_MAX_PAD_M)
+    e.stats.lost == lost_before
+        && e.age() >= ESTIMATE_SETTLE_S
+        && e.confident(ESTIMATE_MAX_SPREAD_M)
 }
 
 /// An estimated arm_1 whose mean joint speeds are all below this stands (rad/s).
