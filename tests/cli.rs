@@ -875,7 +875,25 @@ fn bench_perception_scores_the_estimate_and_writes_its_updates() {
     let header = lines.next().unwrap();
     assert!(header.starts_with("episode,seed,mode,behaviour,t_s,clearance_m,heard,contained"));
     assert!(header.contains("end_link_error_m"), "{header}");
-    assert_eq!(lines.count() as u64, updates);
+    // The stand-in's share of near updates, from the CSV's rows, is the summary's.
+    let cols: Vec<&str> = header.split(',').collect();
+    let col = |name: &str| cols.iter().position(|c| *c == name).unwrap();
+    let (clearance, stood) = (col("clearance_m"), col("stood_in"));
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len() as u64, updates);
+    let near: Vec<&Vec<&str>> = rows
+        .iter()
+        .filter(|r| r[clearance].parse::<f64>().unwrap() <= 0.5)
+        .collect();
+    let stood_in = near.iter().filter(|r| r[stood] == "true").count();
+    assert_eq!(near.len() as u64, b["near_updates"].as_u64().unwrap());
+    if !near.is_empty() {
+        let share = b["stand_in_share_near"].as_f64().unwrap();
+        assert!(
+            (share - stood_in as f64 / near.len() as f64).abs() < 1e-9,
+            "{share}"
+        );
+    }
 }
 
 #[test]
