@@ -186,6 +186,9 @@ impl Controller for Watch<'_> {
     fn telemetry(&self) -> Telemetry {
         self.inner.telemetry()
     }
+    fn waited_ns(&self) -> u64 {
+        self.inner.waited_ns()
+    }
 }
 
 /// Runs `method` on every drawn scenario with the estimator beside it (in parallel on the

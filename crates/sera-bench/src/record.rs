@@ -19,7 +19,7 @@ use crate::BenchError;
 pub const WALL_CLOCK_FIELDS: [&str; 4] = ["compute_s", "total_s", "t_total_s", "replan_us"];
 
 /// The wall-clock fields of the controller's `stats`.
-pub const WALL_CLOCK_STATS: [&str; 2] = ["plan_ns", "replan_ns"];
+pub const WALL_CLOCK_STATS: [&str; 3] = ["plan_ns", "replan_ns", "estimate_ns"];
 
 /// Moves what the wall clock measured out of an episode file's JSON (`{"scenario",
 /// "result", "record"}`) and returns it in the same shape ([`WALL_CLOCK_FIELDS`],

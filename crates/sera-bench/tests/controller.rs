@@ -6,7 +6,8 @@
 //!   the omniscient bound's T\*;
 //! - arm_1 moving away from arm_2 (which starts beside it): no slowdown, arm_2 takes its
 //!   straight leg at full speed;
-//! - the same seed gives the same trace, state machine and paths.
+//! - the same seed gives the same trace, state machine and paths — with the estimate of
+//!   arm_1 updated on its own thread too.
 
 use std::path::PathBuf;
 use std::sync::OnceLock;
@@ -41,18 +42,16 @@ fn map() -> &'static SpaceTimeMap {
 }
 
 fn run(sc: &Scenario, kind: PerceptionKind) -> EpisodeResult {
+    run_with(sc, kind, SeraSettings::default())
+}
+
+fn run_with(sc: &Scenario, kind: PerceptionKind, settings: SeraSettings) -> EpisodeResult {
     let scene = scene();
     let model: sera_sensors::Sensor = std::sync::Arc::new(UltrasonicModel::default());
     let sites = face_centre_sites(scene, ADAPTIVE);
-    let mut c = SeraController::new(
-        scene,
-        roadmap(),
-        sites.clone(),
-        model.clone(),
-        SeraSettings::default(),
-    )
-    .unwrap()
-    .with_perception(kind);
+    let mut c = SeraController::new(scene, roadmap(), sites.clone(), model.clone(), settings)
+        .unwrap()
+        .with_perception(kind);
     run_episode(scene, sc, &sites, &model, &mut c, 1)
 }
 
@@ -258,4 +257,29 @@ fn the_same_seed_gives_the_same_trace_and_states() {
             assert_eq!(a.states.first().map(|s| s.1), Some(ControlState::Planning));
         }
     }
+}
+
+/// The estimate of arm_1 runs on a thread of its own and the cycle takes its result a frame
+/// late, waiting for it if need be: how the threads were scheduled does not reach the
+/// episode.
+#[test]
+fn with_the_estimate_on_its_own_thread_the_same_seed_gives_the_same_episode() {
+    let mut settings = SeraSettings::default();
+    settings.features.estimate = true;
+    let sc = generate(scene(), 5, Mode::B, Behaviour::Scripted);
+    let a = run_with(&sc, PerceptionKind::Sensors, settings.clone());
+    let b = run_with(&sc, PerceptionKind::Sensors, settings);
+    assert!(a.stats.estimate_updates > 0, "the estimate took readings");
+    assert_eq!(a.trace, b.trace);
+    assert_eq!(a.states, b.states);
+    assert_eq!(a.paths, b.paths);
+    // Every counter but the wall-clock times.
+    let counted = |r: &EpisodeResult| {
+        let mut s = r.stats.clone();
+        (s.plan_ns, s.replan_ns, s.estimate_ns) = (0, Vec::new(), Vec::new());
+        s
+    };
+    assert_eq!(counted(&a), counted(&b));
+    assert_eq!(a.stats.estimate_ns.len(), a.stats.estimate_updates);
+    assert_eq!(a.outcome, b.outcome);
 }

@@ -57,6 +57,10 @@ pub struct ControllerStats {
     /// echoes did (the fallback: `estimate_updates − estimate_used`).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub estimate_used: usize,
+    /// Each update's wall time (ns), made beside the cycle: in real time it keeps up while
+    /// every update takes less than the frames between two it takes.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub estimate_ns: Vec<u64>,
 }
 
 fn is_zero(n: &usize) -> bool {
@@ -155,6 +159,13 @@ pub trait Controller {
     /// latter two.
     fn perception(&self) -> PerceptionKind {
         PerceptionKind::Sensors
+    }
+    /// How long the last step waited for work done beside the cycle (ns): sera's estimate of
+    /// arm_1, updated on a thread of its own and taken a frame late. In real time that work
+    /// runs while the frame's cycles do; the simulator runs faster than real time, so it
+    /// times the cycle without the wait (and the controller reports the work's own times).
+    fn waited_ns(&self) -> u64 {
+        0
     }
     /// The controller's state now.
     fn telemetry(&self) -> Telemetry {

@@ -6,9 +6,10 @@
 //! 1. **perceives**: arm_1's joint states into its [`ArmTrack`] (the `joint-states`
 //!    perception and the oracle) or the sensors' echoes into the obstacle memory of
 //!    [`Perception`] (the default), the points of the last [`RECALL_S`] recalled; with
-//!    feature `estimate` the readings also update an [`Arm1Estimator`], whose mean goes into
-//!    the track while it pins every link of arm_1 down (then arm_1 is a known arm, as with
-//!    joint states, grown by the estimate's spread; else the points stand for it);
+//!    feature `estimate` the readings also go to an [`Arm1Estimator`] updated on a thread of
+//!    its own ([`EstimateWorker`], its result taken a frame late), whose mean goes into the
+//!    track while it pins every link of arm_1 down (then arm_1 is a known arm, as with joint
+//!    states, grown by the estimate's spread; else the points stand for it);
 //! 2. **checks its plan** against what it believes now: its motions of the next
 //!    [`CHECK_WINDOW_S`] must keep the plan margin at the times the plan makes them (the plan
 //!    re-timed first when the governor slowed the arm); a plan that fails is dropped;
@@ -54,6 +55,7 @@ use sera_sensors::{Sensor, SensorSite};
 
 use crate::control::{ControlState, Controller, ControllerStats, Observation, Telemetry};
 use crate::estimate::{Arm1Estimator, EstimatorSettings};
+use crate::estimate_worker::EstimateWorker;
 use crate::perception::Perception;
 use crate::settings::SeraSettings;
 use crate::spacetime::{
@@ -156,18 +158,21 @@ pub struct SeraController<'a> {
     /// Sensed points of the last [`RECALL_S`], standing where they were seen: what a
     /// straight motion off the roadmap must also keep clear of (sensors only).
     recalled: Vec<PointObs>,
-    /// The estimate of arm_1 from the readings (feature `estimate`, sensors only).
-    estimator: Option<Box<Arm1Estimator>>,
+    /// The estimate of arm_1 from the readings (feature `estimate`, sensors only), updated
+    /// beside the cycle and taken a frame late ([`EstimateWorker`]).
+    estimator: Option<EstimateWorker>,
+    /// Frames of readings so far, and every how many of them the estimate takes one
+    /// ([`crate::Spacetime::estimate_period_s`]).
+    frames: (u64, u64),
+    /// How long this cycle waited for the estimate's worker (ns; see
+    /// [`Controller::waited_ns`]).
+    waited_ns: u64,
     /// The estimate stands for arm_1 now (in [`Self::track`]); else the echoes do.
     estimated: bool,
     /// Progress: the best distance to the goal so far (rad) and when it was reached.
     best: (f64, f64),
     cycle: u64,
 }
-
-/// Particles of the estimate of arm_1 (feature `estimate`): half the perception bench's
-/// 400, for the cycle's sake.
-pub const ESTIMATE_PARTICLES: usize = 200;
 
 /// The estimate stands for arm_1 only while every link of it is spread over the particles
 /// by at most this (m); else the echoes do (the fallback, counted).
@@ -223,17 +228,23 @@ impl<'a> SeraController<'a> {
         model: Sensor,
         settings: SeraSettings,
     ) -> Result<Self, crate::SimError> {
-        let estimator = (settings.features.estimate && roadmap.arm == ADAPTIVE).then(|| {
-            Box::new(Arm1Estimator::new(
+        let estimator = if settings.features.estimate && roadmap.arm == ADAPTIVE {
+            let e = Arm1Estimator::new(
                 Arc::new(scene.clone()),
                 sites.clone(),
                 model.clone(),
                 EstimatorSettings {
-                    particles: ESTIMATE_PARTICLES,
+                    particles: settings.spacetime.estimate_particles,
                     ..EstimatorSettings::default()
                 },
-            ))
-        });
+            );
+            Some(EstimateWorker::spawn(e)?)
+        } else {
+            None
+        };
+        let estimate_every = (settings.spacetime.estimate_period_s / model.period_s() - 1e-9)
+            .ceil()
+            .max(1.0) as u64;
         let perception = Perception::new(scene, roadmap.arm, sites, model)?;
         let solo = perception.known();
         let other = usize::from(roadmap.arm == 0);
@@ -279,6 +290,8 @@ impl<'a> SeraController<'a> {
             late: 0.0,
             recalled: Vec::new(),
             estimator,
+            frames: (0, estimate_every),
+            waited_ns: 0,
             estimated: false,
             cycle: 0,
         })
@@ -369,9 +382,10 @@ impl<'a> SeraController<'a> {
             accel: s.joint_accel,
             dt: s.control_dt_s,
             margin: s.margin_m,
-            // An estimate is as old as the readings it was made from, a sensor period at most.
+            // An estimate comes a frame it takes after its readings and is the newest until
+            // the next: two of its frames old at worst.
             staleness: if self.estimated {
-                self.perception.model().period_s()
+                2.0 * self.frames.1 as f64 * self.perception.model().period_s()
             } else {
                 self.kind.staleness_s()
             },
@@ -1000,25 +1014,32 @@ impl Controller for SeraController<'_> {
     fn step(&mut self, obs: &Observation) -> Vec<f64> {
         let now = obs.t;
         self.cycle += 1;
+        self.waited_ns = 0;
         if self.kind.knows_joints() {
             self.track.update(obs.joint_states);
         } else {
             self.perception.sense(obs, &self.settings.separation);
-            if let Some(e) = self.estimator.as_mut().filter(|_| !obs.readings.is_empty()) {
-                let lost = e.stats.lost;
-                e.update(now, obs.q, obs.readings);
-                self.stats.estimate_updates = e.stats.updates;
-                self.stats.estimate_lost = e.stats.lost;
-                self.estimated = estimate_stands_in(e, lost);
-                if self.estimated {
-                    // A standing arm_1's particles draw speeds that nearly cancel; below
-                    // this it stands (its pad covers what is left).
-                    let mut v = e.mean_velocity();
-                    if v.iter().all(|x| x.abs() < ESTIMATE_STANDING_RAD_S) {
-                        v.iter_mut().for_each(|x| *x = 0.0);
+            let (frame, every) = self.frames;
+            let take = !obs.readings.is_empty() && frame % every == 0;
+            if !obs.readings.is_empty() {
+                self.frames.0 += 1;
+            }
+            if let Some(w) = self.estimator.as_mut().filter(|_| take) {
+                // This frame's readings go to the worker; the estimate of the frame before
+                // comes back (the one the cycle plans against until the next frame).
+                let got = w.exchange(now, obs.q, obs.readings);
+                self.waited_ns = w.waited_ns();
+                if let Some((e, ns)) = got {
+                    self.stats.estimate_ns.push(ns);
+                    self.stats.estimate_updates = e.stats.updates;
+                    self.stats.estimate_lost = e.stats.lost;
+                    self.estimated = e.stands_in;
+                    if e.stands_in {
+                        self.track.set(e.stamp, &e.mean, &e.velocity, e.pad_m);
+                        self.stats.estimate_used += 1;
                     }
-                    self.track.set(now, &e.mean(), &v, e.pad());
-                    self.stats.estimate_used += 1;
+                } else if w.is_dead() {
+                    self.estimated = false;
                 }
             }
         }
@@ -1289,5 +1310,9 @@ impl Controller for SeraController<'_> {
 
     fn telemetry(&self) -> Telemetry {
         self.telemetry.clone()
+    }
+
+    fn waited_ns(&self) -> u64 {
+        self.waited_ns
     }
 }

@@ -19,4 +19,7 @@ pub enum SimError {
     /// The roadmap does not fit the scene.
     #[error(transparent)]
     Graph(#[from] sera_graph::GraphError),
+    /// The thread that updates the estimate of arm_1 beside the cycle could not start.
+    #[error("cannot start the estimate's thread: {0}")]
+    Thread(#[from] std::io::Error),
 }

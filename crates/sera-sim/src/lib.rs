@@ -9,6 +9,7 @@ pub mod control;
 pub mod controller;
 pub mod error;
 pub mod estimate;
+pub mod estimate_worker;
 pub mod faults;
 pub mod paper;
 pub mod perception;

@@ -130,6 +130,18 @@ pub struct Spacetime {
     /// 0–149, sensors: T/T\* 1.6–1.8 at 200 against 1.9–2.1 at 2,500) and loses nothing
     /// with perfect perception.
     pub search_expansions: usize,
+    /// Particles of the estimate of arm_1 (feature `estimate`; half the perception bench's
+    /// 400: an update weighs every particle by every cone).
+    pub estimate_particles: usize,
+    /// The estimate takes a frame of readings at most this often (s; feature `estimate`;
+    /// 0: every frame). It is updated beside the cycle, and the cycle waits for an update
+    /// not through by the next frame it takes: where the update is slower than the sensor's
+    /// frames (a 60 Hz multi-zone skin: 40 ms median in closed loop on this project's 2-core
+    /// machine), a period of two or three frames keeps the cycle from waiting, at a price in
+    /// T (tuning seeds 0–9, 200 particles: T/T\* 1.48 / 1.29 every frame, 1.47 / 1.46 every
+    /// third). An estimate comes one of its frames after its readings, two at worst before
+    /// the next: the staleness the governor counts.
+    pub estimate_period_s: f64,
 }
 
 impl Default for Spacetime {
@@ -145,6 +157,8 @@ impl Default for Spacetime {
             growth_max_m: 0.05,
             goal_entries: 16,
             search_expansions: 200,
+            estimate_particles: 200,
+            estimate_period_s: 0.0,
         }
     }
 }
@@ -163,6 +177,7 @@ impl Spacetime {
             ("spacetime.horizon_s", self.horizon_s, 3600.0),
             ("spacetime.growth_m_s", self.growth_m_s, 100.0),
             ("spacetime.growth_max_m", self.growth_max_m, 10.0),
+            ("spacetime.estimate_period_s", self.estimate_period_s, 1.0),
         ];
         for (field, v, max) in ranges {
             if !(v.is_finite() && (0.0..=max).contains(&v)) {
@@ -173,6 +188,7 @@ impl Spacetime {
             ("spacetime.cycle_work", self.cycle_work),
             ("spacetime.goal_entries", self.goal_entries),
             ("spacetime.search_expansions", self.search_expansions),
+            ("spacetime.estimate_particles", self.estimate_particles),
         ] {
             if v == 0 || v > 1_000_000 {
                 return Err(format!("{field} = {v}: must be in [1, 1000000]"));

@@ -248,7 +248,9 @@ pub fn run_episode(
         };
         let t0 = std::time::Instant::now();
         let setpoint = controller.step(&obs);
-        cycle_ns.push(t0.elapsed().as_nanos() as u64);
+        // What the cycle waited for work beside it is that work's time, not the cycle's.
+        let spent = u64::try_from(t0.elapsed().as_nanos()).unwrap_or(u64::MAX);
+        cycle_ns.push(spent.saturating_sub(controller.waited_ns()));
         if let Some(st) = controller.telemetry().state {
             if states.last().is_none_or(|(_, s)| *s != st) {
                 states.push((t, st));

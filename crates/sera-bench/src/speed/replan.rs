@@ -50,7 +50,9 @@ impl sera_sim::Controller for Timed<'_> {
     fn step(&mut self, obs: &sera_sim::Observation) -> Vec<f64> {
         let t0 = Instant::now();
         let out = self.inner.step(obs);
-        self.cycles_ns.push(t0.elapsed().as_nanos() as u64);
+        let spent = u64::try_from(t0.elapsed().as_nanos()).unwrap_or(u64::MAX);
+        self.cycles_ns
+            .push(spent.saturating_sub(self.inner.waited_ns()));
         self.first_of_target
             .push(self.target != Some(obs.target_index));
         self.target = Some(obs.target_index);
@@ -64,6 +66,9 @@ impl sera_sim::Controller for Timed<'_> {
     }
     fn telemetry(&self) -> sera_sim::Telemetry {
         self.inner.telemetry()
+    }
+    fn waited_ns(&self) -> u64 {
+        self.inner.waited_ns()
     }
 }
 

@@ -1,0 +1,239 @@
+//! The estimate of arm_1 updated beside the control cycle, one sensor frame late.
+//!
+//! An update of the particle filter ([`Arm1Estimator::update`]) weighs every particle by
+//! every cone: milliseconds (tens of them with a multi-zone skin), where the cycle has one.
+//! On a robot it runs on a core of its own and the cycle plans against the newest estimate
+//! that is *done*. That is what this does, deterministically: at a frame of readings the
+//! cycle hands them to the worker and takes the estimate of the frame before (waiting for
+//! it if the worker is not through — a frame later it always is on a real machine, and
+//! waiting keeps the result independent of how the threads were scheduled: same seed, same
+//! episode). The estimate the cycle plans against is therefore one frame old when it comes
+//! and two at worst before the next one does: the controller's staleness.
+
+use std::sync::mpsc::{self, Receiver, Sender};
+use std::thread::JoinHandle;
+use std::time::Instant;
+
+use sera_sensors::Reading;
+
+use crate::controller::{estimate_stands_in, ESTIMATE_STANDING_RAD_S};
+use crate::estimate::{Arm1Estimator, EstimatorStats};
+
+/// What the cycle takes from one update of the estimate.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EstimateSnapshot {
+    /// When the readings it was made from were taken (s).
+    pub stamp: f64,
+    /// Whether it stands for arm_1 ([`estimate_stands_in`]).
+    pub stands_in: bool,
+    /// Its mean configuration of arm_1.
+    pub mean: Vec<f64>,
+    /// Its mean joint velocity, zero when every joint is below [`ESTIMATE_STANDING_RAD_S`]
+    /// (a standing arm_1's particles draw speeds that nearly cancel; its pad covers the
+    /// rest).
+    pub velocity: Vec<f64>,
+    /// How far arm_1 may lie from the mean ([`Arm1Estimator::pad`], m).
+    pub pad_m: f64,
+    /// The filter's counters after the update.
+    pub stats: EstimatorStats,
+}
+
+impl EstimateSnapshot {
+    /// The snapshot of `e` after its update at `stamp` (`lost_before`: its losses before).
+    pub fn of(e: &Arm1Estimator, stamp: f64, lost_before: usize) -> Self {
+        let mut velocity = e.mean_velocity();
+        if velocity.iter().all(|x| x.abs() < ESTIMATE_STANDING_RAD_S) {
+            velocity.iter_mut().for_each(|x| *x = 0.0);
+        }
+        Self {
+            stamp,
+            stands_in: estimate_stands_in(e, lost_before),
+            mean: e.mean(),
+            velocity,
+            pad_m: e.pad(),
+            stats: e.stats.clone(),
+        }
+    }
+}
+
+/// One frame of readings handed over.
+struct Job {
+    stamp: f64,
+    q2: Vec<f64>,
+    readings: Vec<Reading>,
+}
+
+/// An [`Arm1Estimator`] on a thread of its own.
+pub struct EstimateWorker {
+    jobs: Option<Sender<Job>>,
+    /// Each update's snapshot and its wall time (ns).
+    done: Receiver<(EstimateSnapshot, u64)>,
+    /// How long the last [`Self::exchange`] waited for the worker (ns).
+    waited_ns: u64,
+    /// A frame was handed over whose estimate has not been taken.
+    pending: bool,
+    /// The thread ended (it panicked): no estimate from now on.
+    dead: bool,
+    handle: Option<JoinHandle<()>>,
+}
+
+impl std::fmt::Debug for EstimateWorker {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("EstimateWorker")
+            .field("pending", &self.pending)
+            .field("dead", &self.dead)
+            .finish_non_exhaustive()
+    }
+}
+
+impl EstimateWorker {
+    /// Starts the thread that owns `estimator`.
+    ///
+    /// # Errors
+    /// When the thread cannot be started.
+    pub fn spawn(mut estimator: Arm1Estimator) -> std::io::Result<Self> {
+        let (jobs, inbox) = mpsc::channel::<Job>();
+        let (outbox, done) = mpsc::channel();
+        let handle = std::thread::Builder::new()
+            .name("sera-estimate".into())
+            .spawn(move || {
+                for job in inbox {
+                    let lost = estimator.stats.lost;
+                    let t0 = Instant::now();
+                    estimator.update(job.stamp, &job.q2, &job.readings);
+                    let snapshot = EstimateSnapshot::of(&estimator, job.stamp, lost);
+                    let ns = u64::try_from(t0.elapsed().as_nanos()).unwrap_or(u64::MAX);
+                    if outbox.send((snapshot, ns)).is_err() {
+                        break;
+                    }
+                }
+            })?;
+        Ok(Self {
+            jobs: Some(jobs),
+            done,
+            pending: false,
+            dead: false,
+            waited_ns: 0,
+            handle: Some(handle),
+        })
+    }
+
+    /// Hands the readings taken at `stamp` (arm_2 at `q2`) over and returns the estimate of
+    /// the frame handed over before with the wall time its update took (ns), waiting for it
+    /// if need be; `None` at the first frame and once the thread has ended.
+    pub fn exchange(
+        &mut self,
+        stamp: f64,
+        q2: &[f64],
+        readings: &[Reading],
+    ) -> Option<(EstimateSnapshot, u64)> {
+        self.waited_ns = 0;
+        if self.dead {
+            return None;
+        }
+        let before = if self.pending {
+            let t0 = Instant::now();
+            let got = self.done.recv();
+            self.waited_ns = u64::try_from(t0.elapsed().as_nanos()).unwrap_or(u64::MAX);
+            match got {
+                Ok(s) => Some(s),
+                Err(_) => {
+                    self.dead = true;
+                    return None;
+                }
+            }
+        } else {
+            None
+        };
+        let job = Job {
+            stamp,
+            q2: q2.to_vec(),
+            readings: readings.to_vec(),
+        };
+        self.pending = self.jobs.as_ref().is_some_and(|j| j.send(job).is_ok());
+        self.dead = !self.pending;
+        before
+    }
+
+    /// How long the last [`Self::exchange`] waited for the worker to be through (ns): the
+    /// simulator runs faster than real time, so that it waits where a robot, whose frames
+    /// are a sensor period apart, would not if the update takes less.
+    pub fn waited_ns(&self) -> u64 {
+        self.waited_ns
+    }
+
+    /// Has the thread ended early (it panicked)?
+    pub fn is_dead(&self) -> bool {
+        self.dead
+    }
+}
+
+impl Drop for EstimateWorker {
+    fn drop(&mut self) {
+        // Closing the jobs ends the thread's loop once it is through with the last one.
+        self.jobs = None;
+        if let Some(h) = self.handle.take() {
+            let _ = h.join();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::estimate::EstimatorSettings;
+    use sera_scene::{QueryContext, Scene};
+    use sera_sensors::{face_centre_sites, Sensor, SensorArray, UltrasonicModel};
+    use std::sync::Arc;
+
+    #[test]
+    fn the_worker_returns_each_frames_estimate_one_frame_late_as_the_filter_made_it() {
+        let scene = Arc::new(Scene::builtin("dual_manipulator_h").expect("builtin scene"));
+        let sites = face_centre_sites(&scene, 1);
+        let sensor: Sensor = Arc::new(UltrasonicModel::default());
+        let estimator = || {
+            Arm1Estimator::new(
+                scene.clone(),
+                sites.clone(),
+                sensor.clone(),
+                EstimatorSettings {
+                    particles: 60,
+                    seed: 3,
+                    ..EstimatorSettings::default()
+                },
+            )
+        };
+        let mut direct = estimator();
+        let mut worker = EstimateWorker::spawn(estimator()).expect("thread");
+        let mut array = SensorArray::new(sites.clone(), sensor.clone(), 5);
+        let mut ctx = QueryContext::new(&scene);
+        let q2 = [0.9, -0.2, 0.5, 0.0, 0.3, 0.0];
+        let mut expected: Vec<EstimateSnapshot> = Vec::new();
+        let mut readings = Vec::new();
+        for k in 0..8_u32 {
+            let t = sensor.period_s() * f64::from(k);
+            let q1 = [-0.6 + 0.05 * f64::from(k), -0.1, 0.7, 0.1, 0.3, 0.0];
+            ctx.set_configuration(&[&q1, &q2]);
+            readings.clear();
+            array.poll(t, &ctx, &mut readings);
+            let lost = direct.stats.lost;
+            direct.update(t, &q2, &readings);
+            expected.push(EstimateSnapshot::of(&direct, t, lost));
+            let got = worker.exchange(t, &q2, &readings);
+            if k == 0 {
+                assert!(
+                    got.is_none(),
+                    "no estimate before the first frame is through"
+                );
+            } else {
+                assert_eq!(
+                    got.map(|g| g.0).as_ref(),
+                    Some(&expected[k as usize - 1]),
+                    "frame {k}"
+                );
+            }
+        }
+        assert!(!worker.is_dead());
+        assert!(expected.iter().any(|s| s.stats.updates > 0));
+    }
+}
