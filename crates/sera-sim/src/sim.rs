@@ -40,7 +40,8 @@ pub struct TraceRow {
     pub q2: Vec<f64>,
     /// True arm–arm clearance (m).
     pub clearance_m: f64,
-    /// Echo readings this row (count).
+    /// Echoes in the newest frame of readings at this row (count; a frame of the sensors'
+    /// rate, which a logged row seldom falls on).
     pub echoes: usize,
     /// Sensors (indices into the sites) that echoed since the previous row.
     #[serde(default)]
@@ -200,6 +201,8 @@ pub fn run_episode(
     let mut target_t0 = 0.0;
     let mut readings: Vec<Reading> = Vec::new();
     let mut lit: Vec<usize> = Vec::new();
+    // Echoes of the newest frame of readings (a logged row seldom falls on a frame).
+    let mut frame_echoes = 0usize;
     let mut trace = Vec::new();
     let mut min_clear = (f64::INFINITY, 0.0);
     let mut step = 0usize;
@@ -225,6 +228,9 @@ pub fn run_episode(
         ctx.set_configuration(&[&q1, &q2]);
         readings.clear();
         sensors.poll(t, &ctx, &mut readings);
+        if !readings.is_empty() {
+            frame_echoes = readings.iter().filter(|r| r.range_m.is_some()).count();
+        }
         for r in &readings {
             if r.range_m.is_some() && !lit.contains(&r.sensor) {
                 lit.push(r.sensor);
@@ -339,7 +345,7 @@ pub fn run_episode(
                 q1: q1.clone(),
                 q2: q2.clone(),
                 clearance_m: c,
-                echoes: readings.iter().filter(|r| r.range_m.is_some()).count(),
+                echoes: frame_echoes,
                 lit: std::mem::take(&mut lit),
                 obstacles: controller.obstacles().len(),
                 replans: controller.stats().replans,

@@ -178,3 +178,26 @@ fn a_hundred_adversarial_seeds_are_a_hundred_different_scenarios() {
     // And the adversary does go for arm_2: most of them touch it.
     assert!(contacts >= 80, "{contacts} contacts: {times:?}");
 }
+
+/// A trace row's echo count is that of the newest frame of readings: logged every step, a
+/// row that falls on a frame counts the sensors that frame lit; logged every tenth step (a
+/// sensor period here), the rows still see the echoes (they once counted the row's own step,
+/// which seldom held a frame, and read 0 throughout).
+#[test]
+fn a_trace_row_counts_the_echoes_of_the_newest_frame() {
+    let scene = Scene::builtin("dual_manipulator_h").unwrap();
+    let sites = face_centre_sites(&scene, 1);
+    let model: sera_sensors::Sensor = std::sync::Arc::new(UltrasonicModel::default());
+    let mut sc = generate(&scene, 1000, Mode::A, Behaviour::Adversarial);
+    sc.time_limit_per_target_s = 4.0;
+    sc.arm2_targets[0].0 = [9.0, 9.0, 9.0];
+    let every = run_episode(&scene, &sc, &sites, &model, &mut Straight, 1);
+    let framed: Vec<_> = every.trace.iter().filter(|r| !r.lit.is_empty()).collect();
+    assert!(!framed.is_empty(), "no sensor heard arm_1");
+    for r in &framed {
+        assert_eq!(r.echoes, r.lit.len(), "t = {}", r.t);
+    }
+    let tenth = run_episode(&scene, &sc, &sites, &model, &mut Straight, 10);
+    assert!(tenth.trace.iter().any(|r| r.echoes > 0));
+    assert!(tenth.trace.iter().all(|r| r.echoes <= sites.len()));
+}
