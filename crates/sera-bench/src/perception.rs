@@ -51,7 +51,7 @@ pub struct Scored {
     /// Per link: the error of the heaviest particle's link origin (m).
     pub best_errors: Vec<f64>,
     /// The estimate stood in for arm_1 as `sera --with estimate` takes it
-    /// ([`sera_sim::controller::estimate_stands_in`]) at this update.
+    /// ([`sera_sim::estimate_worker::estimate_stands_in`]) at this update.
     pub stood_in: bool,
     /// ... and then every link of arm_1 inside what stood in: the mean configuration, every
     /// link grown by the estimate's pad (false when it did not stand in).
@@ -157,7 +157,7 @@ impl Controller for Watch<'_> {
             if heard > 0 {
                 self.heard_t = obs.t;
             }
-            let stands = sera_sim::controller::estimate_stands_in(&self.est, lost);
+            let stands = sera_sim::estimate_worker::estimate_stands_in(&self.est, lost);
             self.snaps.push(Snap {
                 step: self.step,
                 t: obs.t,

@@ -174,27 +174,6 @@ pub struct SeraController<'a> {
     cycle: u64,
 }
 
-/// The estimate stands for arm_1 only while every link of it is spread over the particles
-/// by at most this (m); else the echoes do (the fallback, counted).
-pub const ESTIMATE_MAX_SPREAD_M: f64 = 0.08;
-
-/// ... and only once its particles have been weighed by readings this long since they
-/// were drawn from the prior ([`Arm1Estimator::age`], s).
-pub const ESTIMATE_SETTLE_S: f64 = 0.5;
-
-/// Whether the estimate `e` stands for arm_1 after its last update (`lost_before`: its
-/// count of losses before that update): not lost then, settled, and pinned down as
-/// [`ESTIMATE_MAX_SPREAD_M`] and [`ESTIMATE_SETTLE_S`] say. The controller's rule, and what the
-/// perception bench scores as the stand-in.
-pub fn estimate_stands_in(e: &Arm1Estimator, lost_before: usize) -> bool {
-    e.stats.lost == lost_before
-        && e.age() >= ESTIMATE_SETTLE_S
-        && e.confident(ESTIMATE_MAX_SPREAD_M)
-}
-
-/// An estimated arm_1 whose mean joint speeds are all below this stands (rad/s).
-pub const ESTIMATE_STANDING_RAD_S: f64 = 0.1;
-
 /// The plan the arm follows reaches its last waypoint within this (rad).
 const AT_RAD: f64 = 1e-9;
 

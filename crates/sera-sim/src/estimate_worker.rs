@@ -9,6 +9,10 @@
 //! waiting keeps the result independent of how the threads were scheduled: same seed, same
 //! episode). The estimate the cycle plans against is therefore one frame old when it comes
 //! and two at worst before the next one does: the controller's staleness.
+//!
+//! What the cycle takes is what the estimate means for planning ([`EstimateSnapshot`]):
+//! whether it stands for arm_1 at all ([`estimate_stands_in`], the rule the perception
+//! bench scores too), its mean, its velocity and its pad.
 
 use std::sync::mpsc::{self, Receiver, Sender};
 use std::thread::JoinHandle;
@@ -16,8 +20,28 @@ use std::time::Instant;
 
 use sera_sensors::Reading;
 
-use crate::controller::{estimate_stands_in, ESTIMATE_STANDING_RAD_S};
 use crate::estimate::{Arm1Estimator, EstimatorStats};
+
+/// The estimate stands for arm_1 only while every link of it is spread over the particles
+/// by at most this (m); else the echoes do (the fallback, counted).
+pub const ESTIMATE_MAX_SPREAD_M: f64 = 0.08;
+
+/// ... and only once its particles have been weighed by readings this long since they
+/// were drawn from the prior ([`Arm1Estimator::age`], s).
+pub const ESTIMATE_SETTLE_S: f64 = 0.5;
+
+/// Whether the estimate `e` stands for arm_1 after its last update (`lost_before`: its
+/// count of losses before that update): not lost then, settled, and pinned down as
+/// [`ESTIMATE_MAX_SPREAD_M`] and [`ESTIMATE_SETTLE_S`] say. The controller's rule (through
+/// [`EstimateSnapshot`]), and what the perception bench scores as the stand-in.
+pub fn estimate_stands_in(e: &Arm1Estimator, lost_before: usize) -> bool {
+    e.stats.lost == lost_before
+        && e.age() >= ESTIMATE_SETTLE_S
+        && e.confident(ESTIMATE_MAX_SPREAD_M)
+}
+
+/// An estimated arm_1 whose mean joint speeds are all below this stands (rad/s).
+pub const ESTIMATE_STANDING_RAD_S: f64 = 0.1;
 
 /// What the cycle takes from one update of the estimate.
 #[derive(Debug, Clone, PartialEq)]
