@@ -7,7 +7,9 @@
 //! - arm_1 moving away from arm_2 (which starts beside it): no slowdown, arm_2 takes its
 //!   straight leg at full speed;
 //! - the same seed gives the same trace, state machine and paths — with the estimate of
-//!   arm_1 updated on its own thread too.
+//!   arm_1 updated on its own thread too;
+//! - on the sensors with the estimate, a hold beside a parked arm_1 shrinks the estimate's
+//!   pad, and arm_2 reaches targets it did not without.
 
 use std::path::PathBuf;
 use std::sync::OnceLock;
@@ -282,4 +284,26 @@ fn with_the_estimate_on_its_own_thread_the_same_seed_gives_the_same_episode() {
     assert_eq!(counted(&a), counted(&b));
     assert_eq!(a.stats.estimate_ns.len(), a.stats.estimate_updates);
     assert_eq!(a.outcome, b.outcome);
+}
+
+#[test]
+fn a_hold_beside_a_parked_arm_1_shrinks_the_estimates_pad_and_arm_2_gets_through() {
+    // Tuning seed 3, mode B, scripted: arm_1 parks beside arm_2's targets and the estimate,
+    // grown by the spread of arm_1's least-heard link, closes the way to them.
+    let sc = generate(scene(), 3, Mode::B, Behaviour::Scripted);
+    let mut settings = SeraSettings::default();
+    settings.features.estimate = true;
+    let with = run_with(&sc, PerceptionKind::Sensors, settings.clone());
+    settings.spacetime.estimate_yield_s = 0.0;
+    let without = run_with(&sc, PerceptionKind::Sensors, settings);
+    assert!(with.stats.estimate_used > 0, "the estimate stood for arm_1");
+    assert!(with.stats.estimate_yields > 0, "a hold shrank the pad");
+    assert_eq!(without.stats.estimate_yields, 0);
+    assert_eq!(with.outcome, Outcome::Success, "{:?}", with.contact);
+    assert!(
+        with.targets_reached > without.targets_reached,
+        "with the yield {} targets, without {}",
+        with.targets_reached,
+        without.targets_reached
+    );
 }

@@ -57,6 +57,10 @@ pub struct ControllerStats {
     /// echoes did (the fallback: `estimate_updates − estimate_used`).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub estimate_used: usize,
+    /// Holds that did not clear while the estimate stood for arm_1, after which its pad
+    /// shrank for a while ([`crate::Spacetime::estimate_yield_s`]).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub estimate_yields: usize,
     /// Each update's wall time (ns), made beside the cycle: in real time it keeps up while
     /// every update takes less than the frames between two it takes.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]

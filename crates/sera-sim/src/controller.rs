@@ -169,6 +169,9 @@ pub struct SeraController<'a> {
     waited_ns: u64,
     /// The estimate stands for arm_1 now (in [`Self::track`]); else the echoes do.
     estimated: bool,
+    /// Until when the estimate's pad is its inflation alone (s; see
+    /// [`crate::Spacetime::estimate_yield_s`]).
+    yield_until: f64,
     /// Progress: the best distance to the goal so far (rad) and when it was reached.
     best: (f64, f64),
     cycle: u64,
@@ -272,6 +275,7 @@ impl<'a> SeraController<'a> {
             frames: (0, estimate_every),
             waited_ns: 0,
             estimated: false,
+            yield_until: f64::NEG_INFINITY,
             cycle: 0,
         })
     }
@@ -1014,7 +1018,12 @@ impl Controller for SeraController<'_> {
                     self.stats.estimate_lost = e.stats.lost;
                     self.estimated = e.stands_in;
                     if e.stands_in {
-                        self.track.set(e.stamp, &e.mean, &e.velocity, e.pad_m);
+                        let pad = if now < self.yield_until {
+                            e.pad_m.min(EstimatorSettings::default().inflate_m)
+                        } else {
+                            e.pad_m
+                        };
+                        self.track.set(e.stamp, &e.mean, &e.velocity, pad);
                         self.stats.estimate_used += 1;
                     }
                 } else if w.is_dead() {
@@ -1064,6 +1073,12 @@ impl Controller for SeraController<'_> {
                 && now - self.best.1 > st.stuck_s
             {
                 self.best = (d_goal, now);
+                if self.estimated && st.estimate_yield_s > 0.0 {
+                    // The grown estimate may be what closes the way: the mean arm for a
+                    // while, from the next estimate on.
+                    self.yield_until = now + st.estimate_yield_s;
+                    self.stats.estimate_yields += 1;
+                }
                 let belief = self.belief(now).capped(
                     &mut probe,
                     obs.q,

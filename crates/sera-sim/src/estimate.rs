@@ -308,6 +308,19 @@ impl Arm1Estimator {
         self.weighted_mean(&self.v)
     }
 
+    /// The weighted standard deviation of each joint's velocity over the particles (rad/s):
+    /// how far they disagree on how arm_1 moves.
+    pub fn velocity_spread(&self) -> Vec<f64> {
+        let m = self.mean_velocity();
+        let mut s = vec![0.0; m.len()];
+        for (row, w) in self.v.iter().zip(&self.w) {
+            for ((a, b), c) in s.iter_mut().zip(row).zip(&m) {
+                *a += w * (b - c) * (b - c);
+            }
+        }
+        s.into_iter().map(f64::sqrt).collect()
+    }
+
     /// The configuration of particle `i`.
     pub fn particle(&self, i: usize) -> &[f64] {
         &self.q[i]

@@ -52,8 +52,8 @@ pub struct EstimateSnapshot {
     pub stands_in: bool,
     /// Its mean configuration of arm_1.
     pub mean: Vec<f64>,
-    /// Its mean joint velocity, zero when every joint is below [`ESTIMATE_STANDING_RAD_S`]
-    /// (a standing arm_1's particles draw speeds that nearly cancel; its pad covers the
+    /// Its joint velocity: the particles' mean where they agree on it ([`agreed_velocity`]),
+    /// zero when every joint is below [`ESTIMATE_STANDING_RAD_S`] (its pad covers the
     /// rest).
     pub velocity: Vec<f64>,
     /// How far arm_1 may lie from the mean ([`Arm1Estimator::pad`], m).
@@ -65,19 +65,47 @@ pub struct EstimateSnapshot {
 impl EstimateSnapshot {
     /// The snapshot of `e` after its update at `stamp` (`lost_before`: its losses before).
     pub fn of(e: &Arm1Estimator, stamp: f64, lost_before: usize) -> Self {
-        let mut velocity = e.mean_velocity();
-        if velocity.iter().all(|x| x.abs() < ESTIMATE_STANDING_RAD_S) {
-            velocity.iter_mut().for_each(|x| *x = 0.0);
-        }
         Self {
             stamp,
             stands_in: estimate_stands_in(e, lost_before),
             mean: e.mean(),
-            velocity,
+            velocity: agreed_velocity(e.mean_velocity(), &e.velocity_spread()),
             pad_m: e.pad(),
             stats: e.stats.clone(),
         }
     }
+}
+
+/// The velocity the cycle continues arm_1 along, from the particles' mean joint velocity
+/// `mean` and its spread over them (`spread`, the weighted standard deviation): a joint's
+/// mean counts only where the particles agree on it (the mean at least one spread from 0),
+/// and none does when every joint is below [`ESTIMATE_STANDING_RAD_S`].
+///
+/// Why: the readings pin down where arm_1 is far better than how it moves. The particles
+/// of a standing arm_1 keep the speeds the motion model draws (a stop, or any speed up to
+/// the limit), and their weighted mean is noise of 0.2–0.5 rad/s on the joints the echoes
+/// leave open (measured on the 42 ultrasonic sensors, arm_1 parked for seconds beside
+/// arm_2). Continued over the track's horizon that noise sweeps the estimated arm up to a
+/// radian through space arm_1 does not occupy, and the governor, told arm_1 closes in,
+/// slows arm_2 near it: in those episodes arm_2 hovered beside a parked arm_1 until the
+/// time limit.
+///
+/// What this does not give is a good velocity of a moving arm_1: with the 42 ultrasonic
+/// sensors and arm_1's first joint turning at 0.5 rad/s, the particles' mean said 0–0.36
+/// rad/s and the agreed velocity mostly 0 (the mean *position* follows, and a finite
+/// difference of it over 0.2 s gave 0.4–0.7 rad/s on that joint, but up to 2 rad/s of
+/// noise on the wrist's). Either way a moving arm_1 is covered by the pad and by the next
+/// frames, not by the prediction.
+pub fn agreed_velocity(mut mean: Vec<f64>, spread: &[f64]) -> Vec<f64> {
+    for (v, s) in mean.iter_mut().zip(spread) {
+        if v.abs() < *s {
+            *v = 0.0;
+        }
+    }
+    if mean.iter().all(|x| x.abs() < ESTIMATE_STANDING_RAD_S) {
+        mean.iter_mut().for_each(|x| *x = 0.0);
+    }
+    mean
 }
 
 /// One frame of readings handed over.
@@ -259,5 +287,74 @@ mod tests {
         }
         assert!(!worker.is_dead());
         assert!(expected.iter().any(|s| s.stats.updates > 0));
+    }
+
+    #[test]
+    fn a_joint_counts_as_moving_only_where_the_particles_agree_on_it() {
+        // Joint 0: mean inside its spread (noise); joint 1: well outside it.
+        let v = agreed_velocity(vec![0.3, -0.9, 0.05], &[0.5, 0.2, 0.01]);
+        assert_eq!(v, vec![0.0, -0.9, 0.05]);
+        // Agreed on, but every joint below the standing speed: standing.
+        let v = agreed_velocity(vec![0.05, -0.08, 0.0], &[0.0, 0.0, 0.0]);
+        assert_eq!(v, vec![0.0; 3]);
+    }
+
+    /// The velocity snapshots of a filter reading arm_1 through the 42 ultrasonic sensors,
+    /// arm_1 at `q1(t)`, from 0.5 s on (settled).
+    fn velocities(q1: impl Fn(f64) -> [f64; 6]) -> Vec<(Vec<f64>, Vec<f64>)> {
+        let scene = Arc::new(Scene::builtin("dual_manipulator_h").expect("builtin scene"));
+        let sites = face_centre_sites(&scene, 1);
+        let sensor: Sensor = Arc::new(UltrasonicModel::default());
+        let mut e = Arm1Estimator::new(
+            scene.clone(),
+            sites.clone(),
+            sensor.clone(),
+            EstimatorSettings {
+                particles: 200,
+                seed: 11,
+                ..EstimatorSettings::default()
+            },
+        );
+        let mut array = SensorArray::new(sites, sensor.clone(), 5);
+        let mut ctx = QueryContext::new(&scene);
+        let q2 = [1.0, -0.1, 0.6, -0.2, 0.1, 0.0];
+        let mut readings = Vec::new();
+        let mut out = Vec::new();
+        for k in 0..60_u32 {
+            let t = sensor.period_s() * f64::from(k);
+            let q = q1(t);
+            ctx.set_configuration(&[&q, &q2]);
+            readings.clear();
+            array.poll(t, &ctx, &mut readings);
+            let lost = e.stats.lost;
+            e.update(t, &q2, &readings);
+            if t >= 0.5 {
+                out.push((
+                    EstimateSnapshot::of(&e, t, lost).velocity,
+                    e.mean_velocity(),
+                ));
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn a_parked_arm_1_is_estimated_standing() {
+        // arm_1 parked beside arm_2 (a scripted park of the tuning episodes, 10 cm from
+        // arm_2's target): the particles' raw mean velocity is noise, the snapshot's is 0.
+        let got = velocities(|_| [-0.48, 0.2, 0.25, 0.11, 0.09, 0.0]);
+        let standing = got
+            .iter()
+            .filter(|(v, _)| v.iter().all(|x| *x == 0.0))
+            .count();
+        let raw_fast = got
+            .iter()
+            .filter(|(_, m)| m.iter().any(|x| x.abs() >= ESTIMATE_STANDING_RAD_S))
+            .count();
+        assert!(
+            standing * 10 >= got.len() * 9,
+            "standing in {standing} of {} snapshots (raw mean above the standing speed in {raw_fast})",
+            got.len()
+        );
     }
 }

@@ -142,6 +142,17 @@ pub struct Spacetime {
     /// third). An estimate comes one of its frames after its readings, two at worst before
     /// the next: the staleness the governor counts.
     pub estimate_period_s: f64,
+    /// A hold that does not clear ([`Self::stuck_s`]) while the estimate stands for arm_1
+    /// shrinks the estimate's pad to its inflation alone ([`crate::EstimatorSettings::inflate_m`],
+    /// 3 cm) for this long (s; 0: never). With the 42 ultrasonic sensors the pad is 8–12 cm
+    /// (the spread of arm_1's least-heard link, its end link); a scripted arm_1 parks 10 cm
+    /// from arm_2's target, and the grown arm closed the target: 12 of 200 tuning episodes
+    /// (seeds 0–49) ended in a timeout with arm_2 hovering beside a parked arm_1. For this
+    /// long the mean arm itself, its wrist included, is what arm_2 keeps clear of, and the
+    /// echoes correct the mean as arm_2 comes close (tuning seeds: 6 timeouts → 1, T/T\*
+    /// 1.62 / 1.75 → 1.59 / 1.61; handing over to the echo points instead also cleared the
+    /// holds but left arm_2 blind to the unheard wrist: one more contact).
+    pub estimate_yield_s: f64,
 }
 
 impl Default for Spacetime {
@@ -159,6 +170,7 @@ impl Default for Spacetime {
             search_expansions: 200,
             estimate_particles: 200,
             estimate_period_s: 0.0,
+            estimate_yield_s: 2.0,
         }
     }
 }
@@ -178,6 +190,7 @@ impl Spacetime {
             ("spacetime.growth_m_s", self.growth_m_s, 100.0),
             ("spacetime.growth_max_m", self.growth_max_m, 10.0),
             ("spacetime.estimate_period_s", self.estimate_period_s, 1.0),
+            ("spacetime.estimate_yield_s", self.estimate_yield_s, 3600.0),
         ];
         for (field, v, max) in ranges {
             if !(v.is_finite() && (0.0..=max).contains(&v)) {
