@@ -1019,7 +1019,7 @@ impl Controller for SeraController<'_> {
                     self.estimated = e.stands_in;
                     if e.stands_in {
                         let pad = if now < self.yield_until {
-                            e.pad_m.min(EstimatorSettings::default().inflate_m)
+                            e.pad_m.min(e.inflate_m)
                         } else {
                             e.pad_m
                         };

@@ -308,9 +308,10 @@ impl Arm1Estimator {
         self.weighted_mean(&self.v)
     }
 
-    /// The weighted standard deviation of each joint's velocity over the particles (rad/s):
-    /// how far they disagree on how arm_1 moves.
-    pub fn velocity_spread(&self) -> Vec<f64> {
+    /// The weighted mean joint velocity of the particles ([`Self::mean_velocity`]) and each
+    /// joint's weighted standard deviation around it (rad/s): how far they disagree on how
+    /// arm_1 moves.
+    pub fn velocity_moments(&self) -> (Vec<f64>, Vec<f64>) {
         let m = self.mean_velocity();
         let mut s = vec![0.0; m.len()];
         for (row, w) in self.v.iter().zip(&self.w) {
@@ -318,7 +319,7 @@ impl Arm1Estimator {
                 *a += w * (b - c) * (b - c);
             }
         }
-        s.into_iter().map(f64::sqrt).collect()
+        (m, s.into_iter().map(f64::sqrt).collect())
     }
 
     /// The configuration of particle `i`.

@@ -58,6 +58,9 @@ pub struct EstimateSnapshot {
     pub velocity: Vec<f64>,
     /// How far arm_1 may lie from the mean ([`Arm1Estimator::pad`], m).
     pub pad_m: f64,
+    /// The least of it: each link's inflation alone ([`crate::EstimatorSettings::inflate_m`], m),
+    /// the pad the controller shrinks to for a while after a hold that does not clear.
+    pub inflate_m: f64,
     /// The filter's counters after the update.
     pub stats: EstimatorStats,
 }
@@ -65,12 +68,14 @@ pub struct EstimateSnapshot {
 impl EstimateSnapshot {
     /// The snapshot of `e` after its update at `stamp` (`lost_before`: its losses before).
     pub fn of(e: &Arm1Estimator, stamp: f64, lost_before: usize) -> Self {
+        let (velocity, spread) = e.velocity_moments();
         Self {
             stamp,
             stands_in: estimate_stands_in(e, lost_before),
             mean: e.mean(),
-            velocity: agreed_velocity(e.mean_velocity(), &e.velocity_spread()),
+            velocity: agreed_velocity(velocity, &spread),
             pad_m: e.pad(),
+            inflate_m: e.settings.inflate_m,
             stats: e.stats.clone(),
         }
     }
