@@ -20,8 +20,8 @@ use sera_graph::Roadmap;
 use sera_scene::{PairMask, QueryContext, Scene, SweptSettings, ADAPTIVE};
 use sera_sensors::{face_centre_sites, UltrasonicModel};
 use sera_sim::{
-    generate, run_episode, Behaviour, ControlState, EpisodeResult, Mode, Outcome, PerceptionKind,
-    Scenario, SeraController, SeraSettings,
+    generate, run_episode, Behaviour, ControlState, EpisodeResult, Fault, Mode, Outcome,
+    PerceptionKind, Scenario, SeraController, SeraSettings,
 };
 
 fn scene() -> &'static Scene {
@@ -290,9 +290,12 @@ fn with_the_estimate_on_its_own_thread_the_same_seed_gives_the_same_episode() {
 fn a_hold_beside_a_parked_arm_1_shrinks_the_estimates_pad_and_arm_2_gets_through() {
     // Tuning seed 3, mode B, scripted: arm_1 parks beside arm_2's targets and the estimate,
     // grown by the spread of arm_1's least-heard link, closes the way to them.
+    // The yield alone: without the estimate's guard (with it, arm_2 takes another way
+    // here and gets through either way).
     let sc = generate(scene(), 3, Mode::B, Behaviour::Scripted);
     let mut settings = SeraSettings::default();
     settings.features.estimate = true;
+    settings.spacetime.estimate_guard = false;
     let with = run_with(&sc, PerceptionKind::Sensors, settings.clone());
     settings.spacetime.estimate_yield_s = 0.0;
     let without = run_with(&sc, PerceptionKind::Sensors, settings);
@@ -306,4 +309,24 @@ fn a_hold_beside_a_parked_arm_1_shrinks_the_estimates_pad_and_arm_2_gets_through
         with.targets_reached,
         without.targets_reached
     );
+}
+
+#[test]
+fn a_parked_wrist_no_sensor_hears_is_guarded_by_the_estimates_mean() {
+    // Tuning seed 106, mode A, scripted: arm_1 parks with its wrist across arm_2's way, and
+    // for the last half second before arm_2 gets there no cone hears it. The echo points
+    // are gone; the estimate, its particles spread out unheard, does not stand for arm_1,
+    // but its mean still has the wrist within centimetres.
+    let sc = generate(scene(), 106, Mode::A, Behaviour::Scripted);
+    let mut settings = SeraSettings::default();
+    settings.features.estimate = true;
+    let with = run_with(&sc, PerceptionKind::Sensors, settings.clone());
+    settings.spacetime.estimate_guard = false;
+    let without = run_with(&sc, PerceptionKind::Sensors, settings);
+    assert!(with.stats.estimate_guarded > 0, "the mean guarded arm_2");
+    assert_eq!(without.stats.estimate_guarded, 0);
+    assert_eq!(with.outcome, Outcome::Success, "{:?}", with.contact);
+    // Without the guard arm_2 drives into the wrist.
+    let contact = without.contact.as_ref().map(|c| c.fault);
+    assert_eq!(contact, Some(Fault::Arm2Moving), "{:?}", without.outcome);
 }

@@ -61,6 +61,10 @@ pub struct ControllerStats {
     /// shrank for a while ([`crate::Spacetime::estimate_yield_s`]).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub estimate_yields: usize,
+    /// Estimates taken that did not stand for arm_1 but guarded arm_2: settled, too spread,
+    /// their mean kept clear of beside the echo points ([`crate::Spacetime::estimate_guard`]).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub estimate_guarded: usize,
     /// Each update's wall time (ns), made beside the cycle: in real time it keeps up while
     /// every update takes less than the frames between two it takes.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]

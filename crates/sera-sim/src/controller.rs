@@ -172,6 +172,10 @@ pub struct SeraController<'a> {
     /// Until when the estimate's pad is its inflation alone (s; see
     /// [`crate::Spacetime::estimate_yield_s`]).
     yield_until: f64,
+    /// The estimate's mean while the estimate is settled but too spread to stand for arm_1
+    /// (grown by its inflation; [`crate::Spacetime::estimate_guard`]): kept clear of beside
+    /// the echo points.
+    guard: Option<ArmTrack>,
     /// Progress: the best distance to the goal so far (rad) and when it was reached.
     best: (f64, f64),
     cycle: u64,
@@ -276,6 +280,7 @@ impl<'a> SeraController<'a> {
             waited_ns: 0,
             estimated: false,
             yield_until: f64::NEG_INFINITY,
+            guard: None,
             cycle: 0,
         })
     }
@@ -339,11 +344,24 @@ impl<'a> SeraController<'a> {
                 until: o.seen + s.memory_s,
             })
             .collect();
-        if points.is_empty() {
-            Belief::Nothing
-        } else {
-            Belief::Points { points }
+        let planned = self
+            .guarding(now)
+            .filter(|_| self.settings.spacetime.estimate_guard_plans);
+        match planned {
+            Some(track) => Belief::Guarded {
+                points,
+                track: track.clone(),
+                now,
+            },
+            None if points.is_empty() => Belief::Nothing,
+            None => Belief::Points { points },
         }
+    }
+
+    /// The estimate's guard, unless a hold that did not clear has set it aside for now
+    /// ([`crate::Spacetime::estimate_yield_s`]).
+    fn guarding(&self, now: f64) -> Option<&ArmTrack> {
+        self.guard.as_ref().filter(|_| now >= self.yield_until)
     }
 
     /// The margin plans keep now.
@@ -667,6 +685,11 @@ impl<'a> SeraController<'a> {
             Belief::Points { points } => Belief::Points {
                 points: points.iter().chain(&self.recalled).copied().collect(),
             },
+            Belief::Guarded { points, track, now } => Belief::Guarded {
+                points: points.iter().chain(&self.recalled).copied().collect(),
+                track: track.clone(),
+                now: *now,
+            },
             Belief::Nothing if self.recalled.is_empty() => Belief::Nothing,
             Belief::Nothing => Belief::Points {
                 points: self.recalled.clone(),
@@ -916,6 +939,11 @@ impl<'a> SeraController<'a> {
             let g = govern_track(probe, &self.track, now, q, target, &self.limits());
             (g.scale, g.clearance)
         } else {
+            // The estimate's guard governs beside the points: the slower of the two.
+            let (guard_scale, guard_m) = self.guarding(now).map_or((1.0, f64::INFINITY), |t| {
+                let g = govern_track(probe, t, now, q, target, &self.limits());
+                (g.scale, g.clearance)
+            });
             let known = self.perception.known();
             let mut ctx = QueryContext::new(&known);
             let current = self.perception.distances(&mut ctx, q);
@@ -928,7 +956,7 @@ impl<'a> SeraController<'a> {
                 now,
             );
             probe.work += probe.weight;
-            (g.scale, g.min_distance_m)
+            (g.scale.min(guard_scale), g.min_distance_m.min(guard_m))
         }
     }
 
@@ -1017,6 +1045,17 @@ impl Controller for SeraController<'_> {
                     self.stats.estimate_updates = e.stats.updates;
                     self.stats.estimate_lost = e.stats.lost;
                     self.estimated = e.stands_in;
+                    self.guard = (!e.stands_in
+                        && e.settled
+                        && self.settings.spacetime.estimate_guard)
+                        .then(|| {
+                            let mut g = self.track.clone();
+                            g.set(e.stamp, &e.mean, &e.velocity, e.inflate_m);
+                            g
+                        });
+                    if self.guard.is_some() {
+                        self.stats.estimate_guarded += 1;
+                    }
                     if e.stands_in {
                         let pad = if now < self.yield_until {
                             e.pad_m.min(e.inflate_m)
@@ -1028,6 +1067,7 @@ impl Controller for SeraController<'_> {
                     }
                 } else if w.is_dead() {
                     self.estimated = false;
+                    self.guard = None;
                 }
             }
         }
@@ -1073,9 +1113,10 @@ impl Controller for SeraController<'_> {
                 && now - self.best.1 > st.stuck_s
             {
                 self.best = (d_goal, now);
-                if self.estimated && st.estimate_yield_s > 0.0 {
+                if (self.estimated || self.guard.is_some()) && st.estimate_yield_s > 0.0 {
                     // The grown estimate may be what closes the way: the mean arm for a
-                    // while, from the next estimate on.
+                    // while, from the next estimate on; the guard (a mean too spread to
+                    // stand for arm_1) is set aside as long.
                     self.yield_until = now + st.estimate_yield_s;
                     self.stats.estimate_yields += 1;
                 }

@@ -35,9 +35,15 @@ pub const ESTIMATE_SETTLE_S: f64 = 0.5;
 /// [`ESTIMATE_MAX_SPREAD_M`] and [`ESTIMATE_SETTLE_S`] say. The controller's rule (through
 /// [`EstimateSnapshot`]), and what the perception bench scores as the stand-in.
 pub fn estimate_stands_in(e: &Arm1Estimator, lost_before: usize) -> bool {
-    e.stats.lost == lost_before
-        && e.age() >= ESTIMATE_SETTLE_S
-        && e.confident(ESTIMATE_MAX_SPREAD_M)
+    estimate_settled(e, lost_before) && e.confident(ESTIMATE_MAX_SPREAD_M)
+}
+
+/// Whether the estimate `e` has settled after its last update: not lost then, its
+/// particles weighed by readings for [`ESTIMATE_SETTLE_S`] since they were drawn from the
+/// prior. A settled estimate too spread to stand for arm_1 still guards arm_2: its mean
+/// (see [`EstimateSnapshot::settled`]).
+pub fn estimate_settled(e: &Arm1Estimator, lost_before: usize) -> bool {
+    e.stats.lost == lost_before && e.age() >= ESTIMATE_SETTLE_S
 }
 
 /// An estimated arm_1 whose mean joint speeds are all below this stands (rad/s).
@@ -50,6 +56,10 @@ pub struct EstimateSnapshot {
     pub stamp: f64,
     /// Whether it stands for arm_1 ([`estimate_stands_in`]).
     pub stands_in: bool,
+    /// Whether it has settled ([`estimate_settled`]): when it does not stand for arm_1,
+    /// its mean grown by [`Self::inflate_m`] is kept clear of beside the echo points (the
+    /// guard, [`crate::Spacetime::estimate_guard`]).
+    pub settled: bool,
     /// Its mean configuration of arm_1.
     pub mean: Vec<f64>,
     /// Its joint velocity: the particles' mean where they agree on it ([`agreed_velocity`]),
@@ -72,6 +82,7 @@ impl EstimateSnapshot {
         Self {
             stamp,
             stands_in: estimate_stands_in(e, lost_before),
+            settled: estimate_settled(e, lost_before),
             mean: e.mean(),
             velocity: agreed_velocity(velocity, &spread),
             pad_m: e.pad(),

@@ -153,6 +153,22 @@ pub struct Spacetime {
     /// 1.62 / 1.75 → 1.59 / 1.61; handing over to the echo points instead also cleared the
     /// holds but left arm_2 blind to the unheard wrist: one more contact).
     pub estimate_yield_s: f64,
+    /// While the estimate has settled but is too spread to stand for arm_1, its mean grown
+    /// by its inflation (3 cm) is kept clear of beside the echo points — by the plan and by
+    /// the governor — unless a hold that does not clear sets it aside for
+    /// [`Self::estimate_yield_s`]. Why: the echo points say nothing of what no cone heard,
+    /// and in the arm_2-moving contacts that were left (tuning seeds 50–149, 4 of 400
+    /// episodes) arm_2 went at full speed into a parked arm_1's wrist that no sensor had
+    /// heard for a second, with no echo point left, while the estimate's mean had that
+    /// wrist within 4 cm: its particles, unheard, spread out (a link 30–70 cm wide) about a
+    /// mean that stays where arm_1 was last heard.
+    pub estimate_guard: bool,
+    /// ... and the plans keep clear of it too, not the governor alone (off: the guard is a
+    /// brake, not a map). Measured on tuning seeds 0–149 (600 episodes, 42 ultrasonic
+    /// sensors): governor alone 2 arm_2-moving contacts, 2 timeouts, T/T\* 1.61–1.68; plans
+    /// too 3 contacts, 5 timeouts, T/T\* 1.54–1.58 — arm_2 planned round a mean that was
+    /// wrong and into the unheard arm beside it.
+    pub estimate_guard_plans: bool,
 }
 
 impl Default for Spacetime {
@@ -171,6 +187,8 @@ impl Default for Spacetime {
             estimate_particles: 200,
             estimate_period_s: 0.0,
             estimate_yield_s: 2.0,
+            estimate_guard: true,
+            estimate_guard_plans: false,
         }
     }
 }

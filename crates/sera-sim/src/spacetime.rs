@@ -107,6 +107,17 @@ pub enum Belief {
         /// The points (their radii capped, see [`Belief::capped`]).
         points: Vec<PointObs>,
     },
+    /// Sensed points, and beside them an estimated arm_1 that is not trusted to stand for
+    /// arm_1 but is kept clear of as well (the estimate's guard,
+    /// [`crate::Spacetime::estimate_guard`]): what may be occupied is the union of both.
+    Guarded {
+        /// The points (their radii capped, see [`Belief::capped`]).
+        points: Vec<PointObs>,
+        /// The estimated arm_1.
+        track: ArmTrack,
+        /// When its prediction is made (s).
+        now: f64,
+    },
 }
 
 impl Belief {
@@ -116,22 +127,49 @@ impl Belief {
     /// its node radii the same way; the governor keeps the separation). A known arm_1 is
     /// kept as it is.
     pub fn capped(self, probe: &mut Probe, q: &[f64], now: f64, margin: f64) -> Belief {
+        let cap = |probe: &mut Probe, points: &mut [PointObs]| {
+            probe.solo.set_configuration(&[q]);
+            for o in points {
+                let d = probe.point_distance(&o.p);
+                let r = o.radius(now);
+                let allowed = (d - margin - 1e-3).max(0.0);
+                if r > allowed {
+                    // The radius now is `allowed`; growth on top of it as before.
+                    o.r0 -= r - allowed;
+                }
+            }
+        };
         match self {
             Belief::Points { mut points } => {
-                probe.solo.set_configuration(&[q]);
-                for o in &mut points {
-                    let d = probe.point_distance(&o.p);
-                    let r = o.radius(now);
-                    let allowed = (d - margin - 1e-3).max(0.0);
-                    if r > allowed {
-                        // The radius now is `allowed`; growth on top of it as before.
-                        o.r0 -= r - allowed;
-                    }
-                }
+                cap(probe, &mut points);
                 Belief::Points { points }
+            }
+            Belief::Guarded {
+                mut points,
+                track,
+                now: at,
+            } => {
+                cap(probe, &mut points);
+                Belief::Guarded {
+                    points,
+                    track,
+                    now: at,
+                }
             }
             b => b,
         }
+    }
+
+    fn points_approach(points: &[PointObs]) -> f64 {
+        points.iter().map(|p| p.v_h).fold(0.0, f64::max)
+    }
+
+    fn points_static_from(points: &[PointObs]) -> f64 {
+        points
+            .iter()
+            .filter(|p| p.v_h > 0.0)
+            .map(|p| p.until)
+            .fold(f64::NEG_INFINITY, f64::max)
     }
 
     /// How fast what arm_1 may occupy can close in on a point that stands (m/s).
@@ -139,7 +177,10 @@ impl Belief {
         match self {
             Belief::Nothing => 0.0,
             Belief::Arm { track, .. } => track.approach_m_s(),
-            Belief::Points { points, .. } => points.iter().map(|p| p.v_h).fold(0.0, f64::max),
+            Belief::Points { points, .. } => Self::points_approach(points),
+            Belief::Guarded { points, track, .. } => {
+                Self::points_approach(points).max(track.approach_m_s())
+            }
         }
     }
 
@@ -153,20 +194,35 @@ impl Belief {
     /// a millimetre-sized joint tolerance), or the same sensed points.
     pub fn agrees(&self, other: &Belief, now: f64) -> bool {
         const TOL_RAD: f64 = 2e-3;
+        // Both lines the same from now to where this one's prediction ends (beyond, this one
+        // has arm_1 stop there: a plan checked against it is checked again within
+        // [`RECHECK_S`](crate::controller::RECHECK_S) anyway).
+        let same_line = |a: &ArmTrack, na: f64, b: &ArmTrack, nb: f64| {
+            let (mut qa, mut qb) = (Vec::new(), Vec::new());
+            [now, (na + a.horizon_s).max(now)].iter().all(|&t| {
+                a.predict(na, t, &mut qa)
+                    && b.predict(nb, t, &mut qb)
+                    && max_joint_change(&qa, &qb) <= TOL_RAD
+            })
+        };
         match (self, other) {
             (Belief::Nothing, Belief::Nothing) => true,
             (Belief::Arm { track: a, now: na }, Belief::Arm { track: b, now: nb }) => {
-                // Both lines the same from now to where this one's prediction ends (beyond,
-                // this one has arm_1 stop there: a plan checked against it is checked again
-                // within [`RECHECK_S`](crate::controller::RECHECK_S) anyway).
-                let (mut qa, mut qb) = (Vec::new(), Vec::new());
-                [now, (*na + a.horizon_s).max(now)].iter().all(|&t| {
-                    a.predict(*na, t, &mut qa)
-                        && b.predict(*nb, t, &mut qb)
-                        && max_joint_change(&qa, &qb) <= TOL_RAD
-                })
+                same_line(a, *na, b, *nb)
             }
             (Belief::Points { points: a, .. }, Belief::Points { points: b, .. }) => a == b,
+            (
+                Belief::Guarded {
+                    points: pa,
+                    track: a,
+                    now: na,
+                },
+                Belief::Guarded {
+                    points: pb,
+                    track: b,
+                    now: nb,
+                },
+            ) => pa == pb && same_line(a, *na, b, *nb),
             _ => false,
         }
     }
@@ -177,11 +233,10 @@ impl Belief {
         match self {
             Belief::Nothing => f64::NEG_INFINITY,
             Belief::Arm { track, now } => track.static_from(*now),
-            Belief::Points { points } => points
-                .iter()
-                .filter(|p| p.v_h > 0.0)
-                .map(|p| p.until)
-                .fold(f64::NEG_INFINITY, f64::max),
+            Belief::Points { points } => Self::points_static_from(points),
+            Belief::Guarded { points, track, now } => {
+                Self::points_static_from(points).max(track.static_from(*now))
+            }
         }
     }
 
@@ -191,6 +246,7 @@ impl Belief {
             Belief::Nothing => true,
             Belief::Arm { track, .. } => !track.known(),
             Belief::Points { points, .. } => points.is_empty(),
+            Belief::Guarded { points, track, .. } => points.is_empty() && !track.known(),
         }
     }
 }
@@ -368,34 +424,46 @@ impl<'s> Probe<'s> {
         self.work += self.weight;
         match belief {
             Belief::Nothing => f64::INFINITY,
-            Belief::Arm { track, now } => {
-                let mut q1 = std::mem::take(&mut self.q1);
-                if !track.predict(*now, t, &mut q1) {
-                    self.q1 = q1;
-                    return f64::INFINITY;
-                }
-                let c = {
-                    let qs: [&[f64]; 2] = if self.other == 0 {
-                        [&q1, q2]
-                    } else {
-                        [q2, &q1]
-                    };
-                    self.full.clearance_with(&qs, PairMask::ARM_ARM).distance_m
-                };
-                self.q1 = q1;
-                c - track.growth(*now, t)
+            Belief::Guarded { points, track, now } => {
+                // Two queries.
+                self.work += self.weight;
+                let a = self.track_clearance(track, *now, q2, t);
+                a.min(self.points_clearance(points, q2, t))
             }
-            Belief::Points { points } => {
-                if points.is_empty() {
-                    return f64::INFINITY;
-                }
-                self.solo.set_configuration(&[q2]);
-                points
-                    .iter()
-                    .map(|o| self.point_distance(&o.p) - o.radius(t))
-                    .fold(f64::INFINITY, f64::min)
-            }
+            Belief::Arm { track, now } => self.track_clearance(track, *now, q2, t),
+            Belief::Points { points } => self.points_clearance(points, q2, t),
         }
+    }
+
+    /// [`Self::clearance`] to a known arm_1 (one query).
+    fn track_clearance(&mut self, track: &ArmTrack, now: f64, q2: &[f64], t: f64) -> f64 {
+        let mut q1 = std::mem::take(&mut self.q1);
+        if !track.predict(now, t, &mut q1) {
+            self.q1 = q1;
+            return f64::INFINITY;
+        }
+        let c = {
+            let qs: [&[f64]; 2] = if self.other == 0 {
+                [&q1, q2]
+            } else {
+                [q2, &q1]
+            };
+            self.full.clearance_with(&qs, PairMask::ARM_ARM).distance_m
+        };
+        self.q1 = q1;
+        c - track.growth(now, t)
+    }
+
+    /// [`Self::clearance`] to sensed points (one query, however many points).
+    fn points_clearance(&mut self, points: &[PointObs], q2: &[f64], t: f64) -> f64 {
+        if points.is_empty() {
+            return f64::INFINITY;
+        }
+        self.solo.set_configuration(&[q2]);
+        points
+            .iter()
+            .map(|o| self.point_distance(&o.p) - o.radius(t))
+            .fold(f64::INFINITY, f64::min)
     }
 
     /// Does arm_2 moving straight from `a` (at `t0`) to `b` (at `t1`) at constant speed keep
@@ -412,7 +480,10 @@ impl<'s> Probe<'s> {
         match belief {
             Belief::Nothing => true,
             Belief::Arm { track, now } => self.track_free(track, *now, a, b, t0, t1, margin),
-            Belief::Points { .. } => self.advance_free(belief, a, b, t0, t1, margin),
+            // (The estimated arm's approach bounds how fast it closes in, as a point's does.)
+            Belief::Points { .. } | Belief::Guarded { .. } => {
+                self.advance_free(belief, a, b, t0, t1, margin)
+            }
         }
     }
 

@@ -128,6 +128,50 @@ proptest! {
     }
 
     #[test]
+    fn a_motion_called_free_of_a_guarded_belief_keeps_the_margin_from_the_arm_and_the_points(
+        q1 in joints(-1.2, 1.2),
+        v in joints(-1.0, 1.0),
+        a in joints(-0.9, 0.9),
+        b in joints(-0.9, 0.9),
+        p in prop::collection::vec((0.1..0.6f64, -0.3..0.3f64, 0.0..0.4f64, 0.0..0.05f64, 0.0..0.4f64), 0..4),
+    ) {
+        let (tr, now) = (track(&q1, &v), 0.1);
+        let points: Vec<PointObs> = p
+            .iter()
+            .map(|&(x, y, z, r0, v_h)| PointObs { p: Point3::new(x, y, z), r0, v_h, seen: 0.1, until: 0.4 })
+            .collect();
+        let belief = Belief::Guarded { points: points.clone(), track: tr.clone(), now };
+        let mut probe = Probe::new(scene(), solo(), ADAPTIVE);
+        let (t0, t1) = (0.15, 0.15 + max_joint_change(&a, &b));
+        let margin = 0.02;
+        // The union's clearance is the nearer of its two parts.
+        let arm_only = probe.clearance(&Belief::Arm { track: tr.clone(), now }, &a, t0);
+        let points_only = probe.clearance(&Belief::Points { points: points.clone() }, &a, t0);
+        let both = probe.clearance(&belief, &a, t0);
+        prop_assert!((both - arm_only.min(points_only)).abs() < 1e-12);
+        if probe.timed_free(&belief, &a, &b, t0, t1, margin) {
+            let mut ctx = QueryContext::new(solo());
+            let n = ((t1 - t0) / 1e-3).ceil().max(1.0) as usize;
+            for k in 0..=n {
+                let s = k as f64 / n as f64;
+                let t = t0 + s * (t1 - t0);
+                let q: Vec<f64> = a.iter().zip(&b).map(|(x, y)| x + s * (y - x)).collect();
+                let c = truth(&tr, now, &q, t);
+                prop_assert!(c >= margin - 1e-4, "arm at {s}: {c} < {margin}");
+                ctx.set_configuration(&[&q]);
+                for o in &points {
+                    let d = (0..solo().bodies.len())
+                        .filter(|&i| matches!(solo().bodies[i].owner, sera_scene::Owner::Arm { .. }))
+                        .map(|i| ctx.body_point_distance(i, &o.p))
+                        .fold(f64::INFINITY, f64::min);
+                    let need = margin + o.radius(t);
+                    prop_assert!(d >= need - 1e-4, "point at {s}: {d} < {need}");
+                }
+            }
+        }
+    }
+
+    #[test]
     fn a_speed_the_governor_allows_keeps_the_margin_while_braking(
         q1 in joints(-0.6, 0.6),
         v in joints(-1.0, 1.0),
