@@ -63,7 +63,8 @@ pub struct Features {
     /// joints ([`crate::estimate`]) runs on the readings, and while it pins every link of
     /// arm_1 down its mean stands for arm_1 as a known arm — planned against and governed
     /// as joint states are, grown by the estimate's spread — in place of the echo points,
-    /// which stand for arm_1 whenever it does not (the fallback, counted). Off by default:
+    /// which stand for arm_1 whenever it does not (the fallback, counted; then a settled
+    /// estimate's mean still guards arm_2, [`Spacetime::estimate_guard`]). Off by default:
     /// with the 42 ultrasonic sensors it seldom pins arm_1 down, and when it is let do so
     /// more loosely it costs more than it gives; with a multi-zone skin it is what makes the
     /// skin usable (README, "Estimating arm_1").
