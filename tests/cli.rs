@@ -878,7 +878,7 @@ fn bench_perception_scores_the_estimate_and_writes_its_updates() {
     // The stand-in's share of near updates, from the CSV's rows, is the summary's.
     let cols: Vec<&str> = header.split(',').collect();
     let col = |name: &str| cols.iter().position(|c| *c == name).unwrap();
-    let (clearance, stood) = (col("clearance_m"), col("stood_in"));
+    let (clearance, stood, guarded) = (col("clearance_m"), col("stood_in"), col("guarded"));
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     assert_eq!(rows.len() as u64, updates);
     let near: Vec<&Vec<&str>> = rows
@@ -886,11 +886,21 @@ fn bench_perception_scores_the_estimate_and_writes_its_updates() {
         .filter(|r| r[clearance].parse::<f64>().unwrap() <= 0.5)
         .collect();
     let stood_in = near.iter().filter(|r| r[stood] == "true").count();
+    let guard = near.iter().filter(|r| r[guarded] == "true").count();
+    // The estimate stands in or guards, never both.
+    assert!(!rows
+        .iter()
+        .any(|r| r[stood] == "true" && r[guarded] == "true"));
     assert_eq!(near.len() as u64, b["near_updates"].as_u64().unwrap());
     if !near.is_empty() {
         let share = b["stand_in_share_near"].as_f64().unwrap();
         assert!(
             (share - stood_in as f64 / near.len() as f64).abs() < 1e-9,
+            "{share}"
+        );
+        let share = b["guard_share_near"].as_f64().unwrap();
+        assert!(
+            (share - guard as f64 / near.len() as f64).abs() < 1e-9,
             "{share}"
         );
     }

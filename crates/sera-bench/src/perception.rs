@@ -56,6 +56,12 @@ pub struct Scored {
     /// ... and then every link of arm_1 inside what stood in: the mean configuration, every
     /// link grown by the estimate's pad (false when it did not stand in).
     pub stand_in_contained: bool,
+    /// The estimate guarded arm_2 as `sera --with estimate` takes it: settled but too
+    /// spread to stand in ([`sera_sim::estimate_worker::estimate_settled`]), its mean grown
+    /// by the inflation kept clear of beside the echo points.
+    pub guarded: bool,
+    /// ... and then every link of arm_1 inside that guard (false when it did not guard).
+    pub guard_contained: bool,
 }
 
 /// Per link of arm_1: the figures over the scored updates.
@@ -111,6 +117,13 @@ pub struct PerceptionReport {
     /// Of those, the share with every link of arm_1 inside that stand-in: the safety figure of
     /// what closes the loop (the volume's own is `containment_near`).
     pub stand_in_containment_near: f64,
+    /// Share of near updates in which the estimate would guard arm_2 instead (settled, too
+    /// spread to stand in: its mean grown by the inflation governs beside the echo points).
+    #[serde(default)]
+    pub guard_share_near: f64,
+    /// Of those, the share with every link of arm_1 inside the guard.
+    #[serde(default)]
+    pub guard_containment_near: f64,
     /// Wall-clock of one update (µs): median and p99.
     pub update_us_median: f64,
     /// See `update_us_median`.
@@ -131,6 +144,8 @@ struct Snap {
     growth: Vec<f64>,
     /// The pad the mean would be grown by, when the estimate would stand in for arm_1.
     stand_in: Option<f64>,
+    /// The guard's pad (the inflation), when it would guard arm_2 instead.
+    guard: Option<f64>,
 }
 
 /// A controller that drives arm_2 by `inner` and runs the estimator beside it on the same
@@ -158,6 +173,7 @@ impl Controller for Watch<'_> {
                 self.heard_t = obs.t;
             }
             let stands = sera_sim::estimate_worker::estimate_stands_in(&self.est, lost);
+            let settled = sera_sim::estimate_worker::estimate_settled(&self.est, lost);
             self.snaps.push(Snap {
                 step: self.step,
                 t: obs.t,
@@ -166,6 +182,7 @@ impl Controller for Watch<'_> {
                 mean: self.est.mean(),
                 growth: self.est.growth(),
                 stand_in: stands.then(|| self.est.pad()),
+                guard: (settled && !stands).then_some(self.est.settings.inflate_m),
             });
         }
         self.step += 1;
@@ -249,10 +266,12 @@ pub fn run(
                         mean,
                         growth,
                         stand_in,
+                        guard,
                     } = snap;
                     let row = r.trace.get(*step)?;
                     let links = score(&scene, kept, mean, growth, &row.q1, &row.q2);
-                    let stand_in_contained = stand_in.is_some_and(|pad| {
+                    // arm_1 inside the mean, every link grown by `pad`.
+                    let holds = |pad: f64| {
                         let pads = vec![pad; growth.len()];
                         score(
                             &scene,
@@ -264,7 +283,9 @@ pub fn run(
                         )
                         .iter()
                         .all(|l| l.contained)
-                    });
+                    };
+                    let stand_in_contained = stand_in.is_some_and(holds);
+                    let guard_contained = guard.is_some_and(holds);
                     Some(Scored {
                         episode: e,
                         seed: d.scenario.seed,
@@ -285,6 +306,8 @@ pub fn run(
                             .unwrap_or_default(),
                         stood_in: stand_in.is_some(),
                         stand_in_contained,
+                        guarded: guard.is_some(),
+                        guard_contained,
                     })
                 })
                 .collect();
@@ -380,6 +403,11 @@ fn summarise(
             let stood: Vec<&Scored> = near.iter().copied().filter(|s| s.stood_in).collect();
             share(&stood, &|s| s.stand_in_contained)
         },
+        guard_share_near: share(&near, &|s| s.guarded),
+        guard_containment_near: {
+            let guarded: Vec<&Scored> = near.iter().copied().filter(|s| s.guarded).collect();
+            share(&guarded, &|s| s.guard_contained)
+        },
         update_us_median: quantile(ns.iter().copied(), 0.5),
         update_us_p99: quantile(ns.iter().copied(), 0.99),
         lost: per.iter().map(|p| p.3).sum(),
@@ -408,7 +436,7 @@ fn quantile(v: impl Iterator<Item = f64>, q: f64) -> f64 {
 
 /// Writes every scored update as CSV (one row per update: episode, seed, mode, behaviour,
 /// time, true clearance, heard lately, all contained, configurations kept, whether the
-/// estimate stood in for arm_1 and held it, then per link of arm_1 its
+/// estimate stood in for arm_1 and held it, whether it guarded arm_2 and held it, then per link of arm_1 its
 /// containment, error and reach) — what a plot of an episode's estimate reads.
 ///
 /// # Errors
@@ -420,7 +448,8 @@ pub fn write_csv(
 ) -> Result<(), BenchError> {
     use std::fmt::Write as _;
     let names = link_names(scene);
-    let mut out = String::from("episode,seed,mode,behaviour,t_s,clearance_m,heard,contained,kept,stood_in,stand_in_contained",
+    let mut out = String::from(
+        "episode,seed,mode,behaviour,t_s,clearance_m,heard,contained,kept,stood_in,stand_in_contained,guarded,guard_contained",
     );
     for n in &names {
         let _ = write!(out, ",{n}_contained,{n}_error_m,{n}_reach_m");
@@ -429,7 +458,7 @@ pub fn write_csv(
     for s in scored {
         let _ = write!(
             out,
-            "{},{},{:?},{:?},{:.3},{:.4},{},{},{},{},{}",
+            "{},{},{:?},{:?},{:.3},{:.4},{},{},{},{},{},{},{}",
             s.episode,
             s.seed,
             s.mode,
@@ -440,7 +469,9 @@ pub fn write_csv(
             s.contained,
             s.kept,
             s.stood_in,
-            s.stand_in_contained
+            s.stand_in_contained,
+            s.guarded,
+            s.guard_contained
         );
         for l in &s.links {
             let _ = write!(out, ",{},{:.4},{:.4}", l.0, l.1, l.2);
