@@ -155,8 +155,9 @@ pub struct Spacetime {
     /// holds but left arm_2 blind to the unheard wrist: one more contact).
     pub estimate_yield_s: f64,
     /// While the estimate has settled but is too spread to stand for arm_1, its mean grown
-    /// by its inflation (3 cm) is kept clear of beside the echo points — by the plan and by
-    /// the governor — unless a hold that does not clear sets it aside for
+    /// by its inflation (3 cm) is kept clear of beside the echo points — by the governor,
+    /// which takes the slower of the two, and by the plans only with
+    /// [`Self::estimate_guard_plans`] — unless a hold that does not clear sets it aside for
     /// [`Self::estimate_yield_s`]. Why: the echo points say nothing of what no cone heard,
     /// and in the arm_2-moving contacts that were left (tuning seeds 50–149, 4 of 400
     /// episodes) arm_2 went at full speed into a parked arm_1's wrist that no sensor had
