@@ -203,6 +203,8 @@ const NOT_SEEDED_KEYS: &[&str] = &[
     "cycle_max_us",
     "cycle_p99_us_p99",
     "cycles_over_1ms",
+    "cycle_cpu_max_us",
+    "cycles_over_1ms_cpu",
     "plan_ns",
     "replan_ns",
 ];

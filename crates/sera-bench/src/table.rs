@@ -86,6 +86,13 @@ pub struct Summary {
     /// Share of all control cycles that took longer than 1 ms.
     #[serde(default)]
     pub cycles_over_1ms: Option<f64>,
+    /// The largest CPU time of any control cycle of any episode (µs; the cycle's own thread,
+    /// [`sera_sim::CycleTimes`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cycle_cpu_max_us: Option<f64>,
+    /// Share of all control cycles whose CPU time was over 1 ms.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cycles_over_1ms_cpu: Option<f64>,
 }
 
 impl Summary {
@@ -152,6 +159,15 @@ impl Summary {
             cycles_over_1ms: (all_cycles > 0).then(|| {
                 timed.iter().map(|c| c.over_1ms).sum::<usize>() as f64 / all_cycles as f64
             }),
+            cycle_cpu_max_us: timed.iter().filter_map(|c| c.cpu_max_us).reduce(f64::max),
+            cycles_over_1ms_cpu: {
+                // Only over the episodes whose CPU time was measured.
+                let cpu: Vec<_> = timed.iter().filter(|c| c.cpu_over_1ms.is_some()).collect();
+                let n: usize = cpu.iter().map(|c| c.cycles).sum();
+                (n > 0).then(|| {
+                    cpu.iter().filter_map(|c| c.cpu_over_1ms).sum::<usize>() as f64 / n as f64
+                })
+            },
         }
     }
 }
@@ -571,9 +587,9 @@ impl Table1 {
                 }
             }
         }
-        let _ = writeln!(s, "\n## Control cycles (all behaviours)\n\nWall clock of each control cycle (perception, path checks and repairs, the governor; the simulator's own work excluded), per episode; the target is every cycle ≤ 1 ms. Measured with episodes running in parallel on a shared machine: an upper bound of what one core would see.\n");
-        let _ = writeln!(s, "| Method | mode | episodes | slowest cycle, median episode (µs) | slowest cycle, any episode (µs) | p99 cycle, p99 episode (µs) | cycles over 1 ms |");
-        let _ = writeln!(s, "|---|---|---|---|---|---|---|");
+        let _ = writeln!(s, "\n## Control cycles (all behaviours)\n\nWall clock of each control cycle (perception, path checks and repairs, the governor; the simulator's own work excluded), per episode; the target is every cycle ≤ 1 ms. Measured with episodes running in parallel on a shared machine: an upper bound of what one core would see. The CPU columns time the same cycles by their thread's CPU clock: the work of the cycle without the moments the machine gave its core to something else (work a controller hands to another thread, sera's estimate of arm_1, is not in it).\n");
+        let _ = writeln!(s, "| Method | mode | episodes | slowest cycle, median episode (µs) | slowest cycle, any episode (µs) | p99 cycle, p99 episode (µs) | cycles over 1 ms | slowest CPU, any episode (µs) | CPU over 1 ms |");
+        let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|");
         for &m in &self.methods {
             for mode in modes {
                 let eps: Vec<&Episode> = self
@@ -587,13 +603,16 @@ impl Table1 {
                 let c = Summary::of(&eps);
                 let _ = writeln!(
                     s,
-                    "| {} | {mode:?} | {} | {} | {} | {} | {} |",
+                    "| {} | {mode:?} | {} | {} | {} | {} | {} | {} | {} |",
                     m.label(),
                     c.episodes,
                     num(c.cycle_max_us_p50, 0),
                     num(c.cycle_max_us, 0),
                     num(c.cycle_p99_us_p99, 0),
                     c.cycles_over_1ms
+                        .map_or("—".to_string(), |x| format!("{:.3}%", 100.0 * x)),
+                    num(c.cycle_cpu_max_us, 0),
+                    c.cycles_over_1ms_cpu
                         .map_or("—".to_string(), |x| format!("{:.3}%", 100.0 * x))
                 );
             }

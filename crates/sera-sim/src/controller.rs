@@ -1026,6 +1026,7 @@ impl Controller for SeraController<'_> {
         let now = obs.t;
         self.cycle += 1;
         self.waited_ns = 0;
+        let mut hand = false;
         if self.kind.knows_joints() {
             self.track.update(obs.joint_states);
         } else {
@@ -1035,10 +1036,12 @@ impl Controller for SeraController<'_> {
             if !obs.readings.is_empty() {
                 self.frames.0 += 1;
             }
+            hand = take;
             if let Some(w) = self.estimator.as_mut().filter(|_| take) {
-                // This frame's readings go to the worker; the estimate of the frame before
-                // comes back (the one the cycle plans against until the next frame).
-                let got = w.exchange(now, obs.q, obs.readings);
+                // The estimate of the frame before comes back (the one the cycle plans
+                // against until the next frame); this frame's readings go to the worker at
+                // the end of the cycle.
+                let got = w.take();
                 self.waited_ns = w.waited_ns();
                 if let Some((e, ns)) = got {
                     self.stats.estimate_ns.push(ns);
@@ -1328,6 +1331,10 @@ impl Controller for SeraController<'_> {
                 None
             },
         };
+        // The setpoint is out: this frame's readings to the estimate's worker.
+        if let Some(w) = self.estimator.as_mut().filter(|_| hand) {
+            w.hand(now, obs.q, obs.readings);
+        }
         setpoint
     }
 

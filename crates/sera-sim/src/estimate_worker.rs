@@ -188,31 +188,50 @@ impl EstimateWorker {
 
     /// Hands the readings taken at `stamp` (arm_2 at `q2`) over and returns the estimate of
     /// the frame handed over before with the wall time its update took (ns), waiting for it
-    /// if need be; `None` at the first frame and once the thread has ended.
+    /// if need be; `None` at the first frame and once the thread has ended. The same as
+    /// [`Self::take`] then [`Self::hand`].
     pub fn exchange(
         &mut self,
         stamp: f64,
         q2: &[f64],
         readings: &[Reading],
     ) -> Option<(EstimateSnapshot, u64)> {
+        let before = self.take();
+        self.hand(stamp, q2, readings);
+        before
+    }
+
+    /// The estimate of the frame handed over last with the wall time its update took (ns),
+    /// waiting for it if need be; `None` when none is pending and once the thread has ended.
+    pub fn take(&mut self) -> Option<(EstimateSnapshot, u64)> {
         self.waited_ns = 0;
-        if self.dead {
+        if self.dead || !self.pending {
             return None;
         }
-        let before = if self.pending {
-            let t0 = Instant::now();
-            let got = self.done.recv();
-            self.waited_ns = u64::try_from(t0.elapsed().as_nanos()).unwrap_or(u64::MAX);
-            match got {
-                Ok(s) => Some(s),
-                Err(_) => {
-                    self.dead = true;
-                    return None;
-                }
+        let t0 = Instant::now();
+        let got = self.done.recv();
+        self.waited_ns = u64::try_from(t0.elapsed().as_nanos()).unwrap_or(u64::MAX);
+        self.pending = false;
+        match got {
+            Ok(s) => Some(s),
+            Err(_) => {
+                self.dead = true;
+                None
             }
-        } else {
-            None
-        };
+        }
+    }
+
+    /// Hands the readings taken at `stamp` (arm_2 at `q2`) over to the worker, whose estimate
+    /// of them the next [`Self::take`] returns.
+    ///
+    /// Why apart from [`Self::take`]: the controller takes the estimate at the start of a
+    /// cycle and hands the new frame over once its setpoint is out. A worker woken in the
+    /// middle of the cycle may be given the cycle's own core (a woken thread preempts the
+    /// one that woke it): on 2 busy cores that delay put 2 % of the cycles over 1 ms.
+    pub fn hand(&mut self, stamp: f64, q2: &[f64], readings: &[Reading]) {
+        if self.dead {
+            return;
+        }
         let job = Job {
             stamp,
             q2: q2.to_vec(),
@@ -220,7 +239,6 @@ impl EstimateWorker {
         };
         self.pending = self.jobs.as_ref().is_some_and(|j| j.send(job).is_ok());
         self.dead = !self.pending;
-        before
     }
 
     /// How long the last [`Self::exchange`] waited for the worker to be through (ns): the
@@ -303,6 +321,12 @@ mod tests {
         }
         assert!(!worker.is_dead());
         assert!(expected.iter().any(|s| s.stats.updates > 0));
+        // Taken apart, as the controller does: the last frame's estimate once, then none.
+        assert_eq!(worker.take().map(|g| g.0).as_ref(), expected.last());
+        assert!(
+            worker.take().is_none(),
+            "one estimate per frame handed over"
+        );
     }
 
     #[test]

@@ -30,5 +30,7 @@ pub use paper::PaperController;
 pub use scenario::{generate, Adversary, Aim, Behaviour, Mode, Scenario};
 pub use separation::Separation;
 pub use settings::{Features, SeraSettings, Spacetime};
-pub use sim::{run_episode, Contact, CycleTimes, EpisodeResult, Fault, Outcome, TraceRow};
+pub use sim::{
+    run_episode, thread_cpu_ns, Contact, CycleTimes, EpisodeResult, Fault, Outcome, TraceRow,
+};
 pub use track::{ArmTrack, JointState, PerceptionKind};

@@ -133,9 +133,14 @@ pub struct EpisodeResult {
     pub states: Vec<(f64, ControlState)>,
 }
 
-/// Wall-clock durations of a controller's control cycles ([`Controller::step`]: perception,
-/// path checks and repairs, the governor): what must fit in the control period of a real
-/// loop. Measured, never part of T's simulated execution; noisy on a shared machine.
+/// Durations of a controller's control cycles ([`Controller::step`]: perception, path
+/// checks and repairs, the governor): what must fit in the control period of a real loop.
+/// Measured, never part of T's simulated execution.
+///
+/// Two clocks: the wall clock (what a loop waits for, and on a shared machine also every
+/// moment another process held the core) and the cycle's own thread's CPU time (the work the
+/// cycle does, which is what a core given to the controller, as on a robot, would see; work
+/// handed to other threads, such as the estimate of arm_1, is not in it).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct CycleTimes {
     /// Control cycles.
@@ -148,6 +153,41 @@ pub struct CycleTimes {
     pub max_us: f64,
     /// Cycles that took longer than 1 ms.
     pub over_1ms: usize,
+    /// The thread's CPU time of the 99th-percentile cycle (µs; `None` where the platform has
+    /// no thread clock, and in files written before it was measured).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cpu_p99_us: Option<f64>,
+    /// The largest CPU time of any cycle (µs).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cpu_max_us: Option<f64>,
+    /// Cycles whose CPU time was over 1 ms.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cpu_over_1ms: Option<usize>,
+}
+
+/// The calling thread's CPU time so far (ns), or `None` where the platform has no thread
+/// clock (`CLOCK_THREAD_CPUTIME_ID` on Unix): a cycle timed by it does not count the moments
+/// the scheduler gave its core to another process.
+pub fn thread_cpu_ns() -> Option<u64> {
+    #[cfg(unix)]
+    {
+        let mut ts = libc::timespec {
+            tv_sec: 0,
+            tv_nsec: 0,
+        };
+        // SAFETY: `ts` is a valid, writable timespec; the call writes only into it.
+        let r = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+        if r != 0 {
+            return None;
+        }
+        let s = u64::try_from(ts.tv_sec).ok()?;
+        let ns = u64::try_from(ts.tv_nsec).ok()?;
+        Some(s.saturating_mul(1_000_000_000).saturating_add(ns))
+    }
+    #[cfg(not(unix))]
+    {
+        None
+    }
 }
 
 impl CycleTimes {
@@ -171,7 +211,29 @@ impl CycleTimes {
             p99_us: at(0.99),
             max_us: ns[ns.len() - 1] as f64 / 1e3,
             over_1ms: ns.iter().filter(|&&d| d > 1_000_000).count(),
+            ..Self::default()
         }
+    }
+
+    /// These figures with the CPU times of the same cycles, `cpu_ns` (ns; reordered; left
+    /// as they are when empty).
+    ///
+    /// ```
+    /// let mut wall = vec![300_000, 1_500_000];
+    /// let mut cpu = vec![290_000, 400_000];
+    /// let c = sera_sim::CycleTimes::of(&mut wall).with_cpu(&mut cpu);
+    /// assert_eq!((c.over_1ms, c.cpu_over_1ms), (1, Some(0)));
+    /// assert_eq!(c.cpu_max_us, Some(400.0));
+    /// ```
+    pub fn with_cpu(mut self, cpu_ns: &mut [u64]) -> Self {
+        if cpu_ns.is_empty() {
+            return self;
+        }
+        let c = Self::of(cpu_ns);
+        self.cpu_p99_us = Some(c.p99_us);
+        self.cpu_max_us = Some(c.max_us);
+        self.cpu_over_1ms = Some(c.over_1ms);
+        self
     }
 }
 
@@ -212,6 +274,7 @@ pub fn run_episode(
     };
     let mut paths: Vec<(f64, Vec<u32>)> = Vec::new();
     let mut cycle_ns: Vec<u64> = Vec::new();
+    let mut cycle_cpu_ns: Vec<u64> = Vec::new();
     // Ground truth for fault reports: arm_2's fastest joint rate over the last steps, and
     // when a sensor last heard each of arm_1's links.
     let window = (FAULT_WINDOW_S / dt).round().max(1.0) as usize;
@@ -253,10 +316,15 @@ pub fn run_episode(
             joint_states: &joint_states,
         };
         let t0 = std::time::Instant::now();
+        let c0 = thread_cpu_ns();
         let setpoint = controller.step(&obs);
-        // What the cycle waited for work beside it is that work's time, not the cycle's.
+        // What the cycle waited for work beside it is that work's time, not the cycle's
+        // (a thread blocked waiting uses no CPU time).
         let spent = u64::try_from(t0.elapsed().as_nanos()).unwrap_or(u64::MAX);
         cycle_ns.push(spent.saturating_sub(controller.waited_ns()));
+        if let (Some(a), Some(b)) = (c0, thread_cpu_ns()) {
+            cycle_cpu_ns.push(b.saturating_sub(a));
+        }
         if let Some(st) = controller.telemetry().state {
             if states.last().is_none_or(|(_, s)| *s != st) {
                 states.push((t, st));
@@ -385,7 +453,7 @@ pub fn run_episode(
         trace,
         contact,
         paths,
-        cycles: CycleTimes::of(&mut cycle_ns),
+        cycles: CycleTimes::of(&mut cycle_ns).with_cpu(&mut cycle_cpu_ns),
         states,
     }
 }
