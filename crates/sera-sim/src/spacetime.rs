@@ -329,6 +329,12 @@ pub fn point_speed(levers: &[Vec<f64>], dq: &[f64], dt: f64) -> f64 {
         / dt
 }
 
+/// Sensed points one unit of a probe's work stands for beyond the first: a query of 32
+/// points against arm_2's links takes about what one of a few points does twice (measured
+/// in searches on the 42 ultrasonic sensors: 0.9 µs a unit with fewer than 10 points,
+/// 2.4 µs with 30–39, 7–9 µs in the cycles whose CPU time passed 1 ms).
+pub const POINTS_PER_UNIT: usize = 32;
+
 /// Queries of the space-time layer: the whole scene (arm_1 predicted beside arm_2) and
 /// arm_2 alone with the statics (sensed points, the static checks), with their buffers and
 /// a count of the work done (each clearance query or swept state counts one), which bounds
@@ -454,11 +460,13 @@ impl<'s> Probe<'s> {
         c - track.growth(now, t)
     }
 
-    /// [`Self::clearance`] to sensed points (one query, however many points).
+    /// [`Self::clearance`] to sensed points (one query, and one more for every
+    /// [`POINTS_PER_UNIT`] points: its cost grows with them).
     fn points_clearance(&mut self, points: &[PointObs], q2: &[f64], t: f64) -> f64 {
         if points.is_empty() {
             return f64::INFINITY;
         }
+        self.work += self.weight * (points.len() / POINTS_PER_UNIT);
         self.solo.set_configuration(&[q2]);
         points
             .iter()
