@@ -330,3 +330,22 @@ fn a_parked_wrist_no_sensor_hears_is_guarded_by_the_estimates_mean() {
     let contact = without.contact.as_ref().map(|c| c.fault);
     assert_eq!(contact, Some(Fault::Arm2Moving), "{:?}", without.outcome);
 }
+
+#[test]
+fn after_a_hold_the_guard_keeps_governing_without_its_pad() {
+    // Tuning seed 55, mode A, scripted: arm_2 backs off a hold beside the parked arm_1 at
+    // t ≈ 2 s; with the guard set aside for the 2 s after it, arm_2 drives into the parked
+    // wrist no cone hears (sensed distance 17 cm, true 1 cm). The guard's mean without its
+    // pad still stops it.
+    let sc = generate(scene(), 55, Mode::A, Behaviour::Scripted);
+    let mut settings = SeraSettings::default();
+    settings.features.estimate = true;
+    assert!(settings.spacetime.estimate_guard_thin, "the default");
+    let thin = run_with(&sc, PerceptionKind::Sensors, settings.clone());
+    settings.spacetime.estimate_guard_thin = false;
+    let aside = run_with(&sc, PerceptionKind::Sensors, settings);
+    assert!(thin.stats.estimate_yields > 0 && aside.stats.estimate_yields > 0);
+    assert_eq!(thin.outcome, Outcome::Success, "{:?}", thin.contact);
+    let contact = aside.contact.as_ref().map(|c| c.fault);
+    assert_eq!(contact, Some(Fault::Arm2Moving), "{:?}", aside.outcome);
+}

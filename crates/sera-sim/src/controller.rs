@@ -176,6 +176,8 @@ pub struct SeraController<'a> {
     /// (grown by its inflation; [`crate::Spacetime::estimate_guard`]): kept clear of beside
     /// the echo points.
     guard: Option<ArmTrack>,
+    /// The guard with no pad (what governs during a set-aside with `estimate_guard_thin`).
+    guard_thin: Option<ArmTrack>,
     /// Progress: the best distance to the goal so far (rad) and when it was reached.
     best: (f64, f64),
     cycle: u64,
@@ -281,6 +283,7 @@ impl<'a> SeraController<'a> {
             estimated: false,
             yield_until: f64::NEG_INFINITY,
             guard: None,
+            guard_thin: None,
             cycle: 0,
         })
     }
@@ -358,10 +361,17 @@ impl<'a> SeraController<'a> {
         }
     }
 
-    /// The estimate's guard, unless a hold that did not clear has set it aside for now
-    /// ([`crate::Spacetime::estimate_yield_s`]).
+    /// The estimate's guard; after a hold that did not clear, for
+    /// [`crate::Spacetime::estimate_yield_s`], the same mean without its pad
+    /// ([`crate::Spacetime::estimate_guard_thin`]) or nothing.
     fn guarding(&self, now: f64) -> Option<&ArmTrack> {
-        self.guard.as_ref().filter(|_| now >= self.yield_until)
+        if now >= self.yield_until {
+            self.guard.as_ref()
+        } else if self.settings.spacetime.estimate_guard_thin {
+            self.guard_thin.as_ref()
+        } else {
+            None
+        }
     }
 
     /// The margin plans keep now.
@@ -1056,6 +1066,11 @@ impl Controller for SeraController<'_> {
                             g.set(e.stamp, &e.mean, &e.velocity, e.inflate_m);
                             g
                         });
+                    self.guard_thin = self.guard.as_ref().map(|_| {
+                        let mut t = self.track.clone();
+                        t.set(e.stamp, &e.mean, &e.velocity, 0.0);
+                        t
+                    });
                     if self.guard.is_some() {
                         self.stats.estimate_guarded += 1;
                     }
@@ -1071,6 +1086,7 @@ impl Controller for SeraController<'_> {
                 } else if w.is_dead() {
                     self.estimated = false;
                     self.guard = None;
+                    self.guard_thin = None;
                 }
             }
         }

@@ -157,8 +157,9 @@ pub struct Spacetime {
     /// While the estimate has settled but is too spread to stand for arm_1, its mean grown
     /// by its inflation (3 cm) is kept clear of beside the echo points — by the governor,
     /// which takes the slower of the two, and by the plans only with
-    /// [`Self::estimate_guard_plans`] — unless a hold that does not clear sets it aside for
-    /// [`Self::estimate_yield_s`]. Why: the echo points say nothing of what no cone heard,
+    /// [`Self::estimate_guard_plans`] — its pad cut to nothing for [`Self::estimate_yield_s`]
+    /// after a hold that does not clear ([`Self::estimate_guard_thin`]; else set aside as
+    /// long). Why: the echo points say nothing of what no cone heard,
     /// and in the arm_2-moving contacts that were left (tuning seeds 50–149, 4 of 400
     /// episodes) arm_2 went at full speed into a parked arm_1's wrist that no sensor had
     /// heard for a second, with no echo point left, while the estimate's mean had that
@@ -171,6 +172,13 @@ pub struct Spacetime {
     /// too 3 contacts, 5 timeouts, T/T\* 1.54–1.58 — arm_2 planned round a mean that was
     /// wrong and into the unheard arm beside it.
     pub estimate_guard_plans: bool,
+    /// A hold that does not clear cuts the guard's pad to nothing for
+    /// [`Self::estimate_yield_s`] (its mean still governs) rather than setting the guard
+    /// aside. Why: the arm_2-moving contacts left with the guard came inside a set-aside —
+    /// arm_2 backed off a hold and, the guard aside, drove into the parked wrist no cone
+    /// heard. Tuning seeds 0–299 (1,200 episodes, 42 ultrasonic sensors): set aside 8
+    /// contacts and 5 timeouts, thinned 5 contacts and 9 timeouts.
+    pub estimate_guard_thin: bool,
 }
 
 impl Default for Spacetime {
@@ -191,6 +199,7 @@ impl Default for Spacetime {
             estimate_yield_s: 2.0,
             estimate_guard: true,
             estimate_guard_plans: false,
+            estimate_guard_thin: true,
         }
     }
 }
