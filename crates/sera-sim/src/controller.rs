@@ -1135,7 +1135,8 @@ impl Controller for SeraController<'_> {
                 if (self.estimated || self.guard.is_some()) && st.estimate_yield_s > 0.0 {
                     // The grown estimate may be what closes the way: the mean arm for a
                     // while, from the next estimate on; the guard (a mean too spread to
-                    // stand for arm_1) is set aside as long.
+                    // stand for arm_1) loses its pad as long, or is set aside without
+                    // `estimate_guard_thin`.
                     self.yield_until = now + st.estimate_yield_s;
                     self.stats.estimate_yields += 1;
                 }
