@@ -143,6 +143,18 @@ fn with_arm_1_standing_still_the_arm_reaches_its_target_without_replanning() {
     assert_eq!(r.stats.replans, 0);
     assert_eq!(r.stats.stops, 0);
     assert!(r.min_clearance_m > 0.0);
+    // Every cycle timed by both clocks: a thread's CPU time never exceeds the wall time
+    // that passed (nothing here waits for another thread); 50 µs for the two clocks'
+    // different sources.
+    let c = r.cycles;
+    assert!(c.cycles > 0);
+    if cfg!(unix) {
+        // (Cycle by cycle CPU ≤ wall, so every order statistic is too.)
+        let (cpu_max, cpu_p99) = (c.cpu_max_us.unwrap(), c.cpu_p99_us.unwrap());
+        assert!(cpu_max > 0.0 && cpu_max <= c.max_us + 50.0, "{c:?}");
+        assert!(cpu_p99 <= c.p99_us + 50.0, "{c:?}");
+        assert!(c.cpu_over_1ms.unwrap() <= c.cycles);
+    }
 }
 
 #[test]
