@@ -176,7 +176,8 @@ pub struct SeraController<'a> {
     /// (grown by its inflation; [`crate::Spacetime::estimate_guard`]): kept clear of beside
     /// the echo points.
     guard: Option<ArmTrack>,
-    /// The guard with no pad (what governs during a set-aside with `estimate_guard_thin`).
+    /// The guard with no pad: what governs after a hold ([`crate::Spacetime::estimate_guard_thin`];
+    /// `None` without it).
     guard_thin: Option<ArmTrack>,
     /// Progress: the best distance to the goal so far (rad) and when it was reached.
     best: (f64, f64),
@@ -367,10 +368,8 @@ impl<'a> SeraController<'a> {
     fn guarding(&self, now: f64) -> Option<&ArmTrack> {
         if now >= self.yield_until {
             self.guard.as_ref()
-        } else if self.settings.spacetime.estimate_guard_thin {
-            self.guard_thin.as_ref()
         } else {
-            None
+            self.guard_thin.as_ref()
         }
     }
 
@@ -1066,11 +1065,15 @@ impl Controller for SeraController<'_> {
                             g.set(e.stamp, &e.mean, &e.velocity, e.inflate_m);
                             g
                         });
-                    self.guard_thin = self.guard.as_ref().map(|_| {
-                        let mut t = self.track.clone();
-                        t.set(e.stamp, &e.mean, &e.velocity, 0.0);
-                        t
-                    });
+                    self.guard_thin = self
+                        .guard
+                        .as_ref()
+                        .filter(|_| self.settings.spacetime.estimate_guard_thin)
+                        .map(|g| {
+                            let mut t = g.clone();
+                            t.pad_m = 0.0;
+                            t
+                        });
                     if self.guard.is_some() {
                         self.stats.estimate_guarded += 1;
                     }

@@ -227,7 +227,9 @@ impl EstimateWorker {
     /// Why apart from [`Self::take`]: the controller takes the estimate at the start of a
     /// cycle and hands the new frame over once its setpoint is out. A worker woken in the
     /// middle of the cycle may be given the cycle's own core (a woken thread preempts the
-    /// one that woke it): on 2 busy cores that delay put 2 % of the cycles over 1 ms.
+    /// one that woke it): with another benchmark on the other core, 0.3–0.5 % of the cycles
+    /// took over 1 ms of their thread's CPU time with the frame handed over at the start,
+    /// 0.02–0.03 % with it handed over at the end.
     pub fn hand(&mut self, stamp: f64, q2: &[f64], readings: &[Reading]) {
         if self.dead {
             return;
@@ -241,9 +243,9 @@ impl EstimateWorker {
         self.dead = !self.pending;
     }
 
-    /// How long the last [`Self::exchange`] waited for the worker to be through (ns): the
-    /// simulator runs faster than real time, so that it waits where a robot, whose frames
-    /// are a sensor period apart, would not if the update takes less.
+    /// How long the last [`Self::take`] (or [`Self::exchange`]) waited for the worker to be
+    /// through (ns): the simulator runs faster than real time, so that it waits where a
+    /// robot, whose frames are a sensor period apart, would not if the update takes less.
     pub fn waited_ns(&self) -> u64 {
         self.waited_ns
     }
