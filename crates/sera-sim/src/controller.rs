@@ -818,7 +818,8 @@ impl<'a> SeraController<'a> {
 
     /// The smallest clearance arm_2 keeps over the next `horizon` seconds if it moves from
     /// `q` straight to `to` at full speed and stays there (sampled every 0.1 s), stopping
-    /// early once it is no more than `beat`.
+    /// early once it is no more than `beat`; from the first sample after `q` when `leaving`
+    /// (see [`Self::way_out`]).
     #[allow(clippy::too_many_arguments)]
     fn room_along(
         &self,
@@ -829,12 +830,14 @@ impl<'a> SeraController<'a> {
         now: f64,
         horizon: f64,
         beat: f64,
+        leaving: bool,
     ) -> f64 {
         let dur = max_joint_change(q, to) / self.settings.separation.joint_speed;
         let mut room = f64::INFINITY;
         let mut x = Vec::with_capacity(q.len());
         let n = (horizon / 0.1).ceil().max(1.0) as usize;
-        for k in 0..=n {
+        let first = usize::from(leaving && dur > 0.0);
+        for k in first..=n {
             let tau = horizon * k as f64 / n as f64;
             let s = if dur > 0.0 { (tau / dur).min(1.0) } else { 1.0 };
             x.clear();
@@ -851,6 +854,12 @@ impl<'a> SeraController<'a> {
     /// (going there at full speed, straight, free of the table and itself), when it keeps
     /// more than standing here — to get out of the way of what comes, or to back off from a
     /// hold.
+    ///
+    /// Getting out of the way, every way's room counts the clearance where the arm stands
+    /// now: a way beats standing only when what comes would close in on it. Backing off
+    /// (`back_off`), the arm stands where nothing comes nearer — beside a parked arm_1 —
+    /// and that shared start would cap every way at standing still: each way's room is
+    /// counted from its first sample after `q`.
     fn way_out(
         &self,
         probe: &mut Probe,
@@ -858,9 +867,10 @@ impl<'a> SeraController<'a> {
         q: &[f64],
         now: f64,
         horizon: f64,
+        back_off: bool,
     ) -> Option<TimedPlan> {
         let speed = self.settings.separation.joint_speed;
-        let here = self.room_along(probe, belief, q, q, now, horizon, f64::NEG_INFINITY);
+        let here = self.room_along(probe, belief, q, q, now, horizon, f64::NEG_INFINITY, false);
         let mut best: Option<(f64, Vec<f64>, Option<u32>)> = None;
         // Its own share of a cycle's work, whatever the search took.
         let until = probe.work + self.settings.spacetime.cycle_work / 2;
@@ -881,7 +891,7 @@ impl<'a> SeraController<'a> {
                 break;
             }
             let beat = best.as_ref().map_or(here + 0.005, |b| b.0);
-            let room = self.room_along(probe, belief, q, &nq, now, horizon, beat);
+            let room = self.room_along(probe, belief, q, &nq, now, horizon, beat, back_off);
             // A way the governor lets the arm take (near sensed points, only away from
             // them), free of the table and itself.
             if room > beat && self.govern(probe, q, &nq, now).0 > 1e-3 && probe.static_free(q, &nq)
@@ -1149,7 +1159,7 @@ impl Controller for SeraController<'_> {
                     now,
                     self.settings.separation.margin_m,
                 );
-                if let Some(p) = self.way_out(&mut probe, &belief, obs.q, now, 1.0) {
+                if let Some(p) = self.way_out(&mut probe, &belief, obs.q, now, 1.0, true) {
                     self.take_way_out(p, ControlState::BackingOff);
                     self.stats.evasions += 1;
                     self.next_search = now + 0.2;
@@ -1179,7 +1189,7 @@ impl Controller for SeraController<'_> {
                     self.settings.separation.margin_m,
                 )
             {
-                if let Some(p) = self.way_out(&mut probe, &belief, obs.q, now, 0.6) {
+                if let Some(p) = self.way_out(&mut probe, &belief, obs.q, now, 0.6, false) {
                     if self.escape != Some(ControlState::Evading) {
                         self.stats.evasions += 1;
                     }
