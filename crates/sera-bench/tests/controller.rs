@@ -288,11 +288,11 @@ fn with_the_estimate_on_its_own_thread_the_same_seed_gives_the_same_episode() {
 
 #[test]
 fn a_hold_beside_a_parked_arm_1_shrinks_the_estimates_pad_and_arm_2_gets_through() {
-    // Tuning seed 3, mode B, scripted: arm_1 parks beside arm_2's targets and the estimate,
-    // grown by the spread of arm_1's least-heard link, closes the way to them.
-    // The yield alone: without the estimate's guard (with it, arm_2 takes another way
-    // here and gets through either way).
-    let sc = generate(scene(), 3, Mode::B, Behaviour::Scripted);
+    // Tuning seed 1, mode B, scripted: without the yield arm_2 reaches two of its three
+    // targets and times out on the third, beside the parked arm_1; with it, all three.
+    // The yield alone: without the estimate's guard. (Until stop 45 this was seed 3; with
+    // backing off from a parked arm_1, which works since, that episode has no hold.)
+    let sc = generate(scene(), 1, Mode::B, Behaviour::Scripted);
     let mut settings = SeraSettings::default();
     settings.features.estimate = true;
     settings.spacetime.estimate_guard = false;
@@ -333,11 +333,11 @@ fn a_parked_wrist_no_sensor_hears_is_guarded_by_the_estimates_mean() {
 
 #[test]
 fn after_a_hold_the_guard_keeps_governing_without_its_pad() {
-    // Tuning seed 55, mode A, scripted: arm_2 backs off a hold beside the parked arm_1 at
-    // t ≈ 2 s; with the guard set aside for the 2 s after it, arm_2 drives into the parked
-    // wrist no cone hears (sensed distance 17 cm, true 1 cm). The guard's mean without its
-    // pad still stops it.
-    let sc = generate(scene(), 55, Mode::A, Behaviour::Scripted);
+    // Tuning seed 61, mode B, scripted: with the guard set aside after a hold, arm_2 drives
+    // its link6 into arm_1's parked link6 at 6.7 s. The guard's mean without its pad still
+    // stops it, and arm_2 reaches its three targets. (Until stop 45 this was seed 55 mode A;
+    // backing off from a parked arm_1, which works since, changed that episode.)
+    let sc = generate(scene(), 61, Mode::B, Behaviour::Scripted);
     let mut settings = SeraSettings::default();
     settings.features.estimate = true;
     assert!(settings.spacetime.estimate_guard_thin, "the default");
@@ -348,4 +348,20 @@ fn after_a_hold_the_guard_keeps_governing_without_its_pad() {
     assert_eq!(thin.outcome, Outcome::Success, "{:?}", thin.contact);
     let contact = aside.contact.as_ref().map(|c| c.fault);
     assert_eq!(contact, Some(Fault::Arm2Moving), "{:?}", aside.outcome);
+}
+
+#[test]
+fn beside_a_parked_arm_1_a_hold_is_broken_by_backing_off() {
+    // Tuning seed 158, mode A, scripted: arm_1 parks 3 cm from arm_2 at t ≈ 2.4 s and the
+    // estimated arm, grown by its spread, covers where arm_2 stands; every search comes back
+    // empty. A way out counted from where the arm stands can never keep more room than
+    // standing there (the start is every way's first sample), so the hold was never broken
+    // and the episode timed out after 17 holds. Counted from the first step away, it backs
+    // off and reaches the target.
+    let sc = generate(scene(), 158, Mode::A, Behaviour::Scripted);
+    let mut settings = SeraSettings::default();
+    settings.features.estimate = true;
+    let r = run_with(&sc, PerceptionKind::Sensors, settings);
+    assert_eq!(r.outcome, Outcome::Success, "{:?}", r.contact);
+    assert!(r.stats.evasions > 0, "backed off: {:?}", r.stats);
 }

@@ -1389,7 +1389,8 @@ fn braking_room(
 }
 
 /// The smallest clearance over `horizon` seconds of arm_2 going from `q` straight to `to`
-/// at `speed` and staying there, sampled every 50 ms (to compare ways out).
+/// at `speed` and staying there, sampled every 50 ms (to compare ways out); from the first
+/// sample after `q` when `leaving`.
 #[allow(clippy::too_many_arguments)]
 fn escape_room(
     probe: &mut Probe,
@@ -1399,12 +1400,13 @@ fn escape_room(
     speed: f64,
     now: f64,
     horizon: f64,
+    leaving: bool,
 ) -> f64 {
     let dur = max_joint_change(q, to) / speed;
     let n = (horizon / 0.05).ceil().max(1.0) as usize;
     let mut x = Vec::with_capacity(q.len());
     let mut room = f64::INFINITY;
-    for k in 0..=n {
+    for k in usize::from(leaving && dur > 0.0)..=n {
         let tau = horizon * k as f64 / n as f64;
         let s = if dur > 0.0 { (tau / dur).min(1.0) } else { 1.0 };
         x.clear();
@@ -1474,9 +1476,15 @@ pub fn govern_track(
         // that cannot be avoided finds the arm stopped, as speed and separation monitoring
         // asks).
         let horizon = t_h.max(0.5);
-        let escape = escape_room(probe, &belief, q, target, lim.speed, now, horizon);
-        let stand = escape_room(probe, &belief, q, q, lim.speed, now, horizon);
-        let go = escape > TOLERANCE_M && escape > stand;
+        let escape = escape_room(probe, &belief, q, target, lim.speed, now, horizon, false);
+        let stand = escape_room(probe, &belief, q, q, lim.speed, now, horizon, false);
+        // Inside what arm_1 is believed to occupy (a grown estimate over where arm_2
+        // stands, untouched): no way keeps positive room, and every way shares the start.
+        // Out is the way: one that gains room from its first step on.
+        let inside = clearance < 0.0
+            && escape_room(probe, &belief, q, target, lim.speed, now, horizon, true)
+                > clearance + TOLERANCE_M;
+        let go = (escape > TOLERANCE_M && escape > stand) || inside;
         return TrackGoverned {
             scale: if go { 1.0 } else { 0.0 },
             escaping: go,

@@ -439,3 +439,93 @@ fn a_later_belief_agrees_while_arm_1_keeps_to_its_line() {
         0.12
     ));
 }
+
+/// arm_1 standing at `q1`, grown by `over` more than its gap to arm_2 at `q`: arm_2 stands
+/// inside what arm_1 may occupy (an estimate's pad over where arm_2 is, untouched).
+fn grown_over(q1: &[f64], q: &[f64], over: f64) -> Option<ArmTrack> {
+    let gap = QueryContext::new(scene())
+        .clearance_with(&[q1, q], PairMask::ARM_ARM)
+        .distance_m;
+    (gap > 0.0).then(|| {
+        let mut tr = ArmTrack::new(scene(), OTHER);
+        tr.set(0.1, q1, &[0.0; 6], gap + over);
+        tr
+    })
+}
+
+const INSIDE_LIMITS: Limits = Limits {
+    speed: 1.0,
+    accel: 2.0,
+    dt: 0.005,
+    margin: 0.02,
+    staleness: 0.0,
+};
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
+
+    #[test]
+    fn inside_a_grown_arm_1_the_governor_lets_arm_2_move_only_out(
+        q1 in joints(-0.6, 0.6),
+        q in joints(-0.6, 0.6),
+        to in joints(-0.6, 0.6),
+        over in 0.001..0.05f64,
+    ) {
+        let tr = grown_over(&q1, &q, over);
+        prop_assume!(tr.is_some());
+        let tr = tr.unwrap();
+        let now = 0.1;
+        let mut probe = Probe::new(scene(), solo(), ADAPTIVE);
+        let g = govern_track(&mut probe, &tr, now, &q, &to, &INSIDE_LIMITS);
+        prop_assert!((g.clearance + over).abs() < 1e-9, "{} vs -{over}", g.clearance);
+        let m = max_joint_change(&q, &to);
+        prop_assume!(g.scale > 0.0 && m > 1e-9);
+        // Moved on at full speed, every 5 ms of the next half second is further out than
+        // arm_2 stands now (within what the governor's 50 ms samples can miss).
+        let mut ctx = QueryContext::new(scene());
+        for k in 10..=100 {
+            let s = (k as f64 * 0.005 / m).min(1.0);
+            let x: Vec<f64> = q.iter().zip(&to).map(|(a, b)| a + s * (b - a)).collect();
+            let c = ctx.clearance_with(&[&q1, &x], PairMask::ARM_ARM).distance_m - tr.growth(now, now);
+            prop_assert!(c > -over - 0.005, "at {} s: {c} (stood at -{over})", k as f64 * 0.005);
+        }
+    }
+}
+
+#[test]
+fn inside_a_grown_arm_1_the_way_out_is_allowed_and_the_way_in_is_not() {
+    // The arms turned toward each other (clearance 9.4 cm), arm_1 standing and grown by
+    // 1 cm more than that. Up the clearance's slope is out; down it is in.
+    let q1 = [-0.3, 0.2, 0.2, 0.0, 0.3, 0.0];
+    let q = [-0.3, 0.2, 0.2, 0.0, 0.3, 0.0];
+    let tr = grown_over(&q1, &q, 0.01).expect("apart");
+    let mut ctx = QueryContext::new(scene());
+    let mut clear = |x: &[f64]| ctx.clearance_with(&[&q1, x], PairMask::ARM_ARM).distance_m;
+    let grad: Vec<f64> = (0..6)
+        .map(|j| {
+            let (mut up, mut down) = (q.to_vec(), q.to_vec());
+            up[j] += 0.01;
+            down[j] -= 0.01;
+            (clear(&up) - clear(&down)) / 0.02
+        })
+        .collect();
+    let g_max = grad.iter().fold(0.0f64, |a, g| a.max(g.abs()));
+    assert!(g_max > 1e-3, "a slope: {grad:?}");
+    let out: Vec<f64> = q
+        .iter()
+        .zip(&grad)
+        .map(|(a, g)| a + 0.3 * g / g_max)
+        .collect();
+    let inward: Vec<f64> = q
+        .iter()
+        .zip(&grad)
+        .map(|(a, g)| a - 0.3 * g / g_max)
+        .collect();
+    let mut probe = Probe::new(scene(), solo(), ADAPTIVE);
+    let now = 0.1;
+    let g_out = govern_track(&mut probe, &tr, now, &q, &out, &INSIDE_LIMITS);
+    let g_in = govern_track(&mut probe, &tr, now, &q, &inward, &INSIDE_LIMITS);
+    assert!(g_out.clearance < 0.0);
+    assert!(g_out.scale > 0.0, "out: {g_out:?}");
+    assert_eq!(g_in.scale, 0.0, "in: {g_in:?}");
+}
