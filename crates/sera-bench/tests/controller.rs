@@ -336,10 +336,14 @@ fn after_a_hold_the_guard_keeps_governing_without_its_pad() {
     // Tuning seed 61, mode B, scripted: with the guard set aside after a hold, arm_2 drives
     // its link6 into arm_1's parked link6 at 6.7 s. The guard's mean without its pad still
     // stops it, and arm_2 reaches its three targets. (Until stop 45 this was seed 55 mode A;
-    // backing off from a parked arm_1, which works since, changed that episode.)
+    // backing off from a parked arm_1, which works since, changed that episode.) The guard
+    // as a brake alone, the governor's: with the plans keeping clear of it too (the default
+    // since stop 45) arm_2 takes another way here and gets through either way.
     let sc = generate(scene(), 61, Mode::B, Behaviour::Scripted);
     let mut settings = SeraSettings::default();
     settings.features.estimate = true;
+    assert!(settings.spacetime.estimate_guard_plans, "the default");
+    settings.spacetime.estimate_guard_plans = false;
     assert!(settings.spacetime.estimate_guard_thin, "the default");
     let thin = run_with(&sc, PerceptionKind::Sensors, settings.clone());
     settings.spacetime.estimate_guard_thin = false;
