@@ -816,40 +816,6 @@ impl<'a> SeraController<'a> {
         false
     }
 
-    /// The smallest clearance arm_2 keeps over the next `horizon` seconds if it moves from
-    /// `q` straight to `to` at full speed and stays there (sampled every 0.1 s), stopping
-    /// early once it is no more than `beat`; from the first sample after `q` when `leaving`
-    /// (see [`Self::way_out`]).
-    #[allow(clippy::too_many_arguments)]
-    fn room_along(
-        &self,
-        probe: &mut Probe,
-        belief: &Belief,
-        q: &[f64],
-        to: &[f64],
-        now: f64,
-        horizon: f64,
-        beat: f64,
-        leaving: bool,
-    ) -> f64 {
-        let dur = max_joint_change(q, to) / self.settings.separation.joint_speed;
-        let mut room = f64::INFINITY;
-        let mut x = Vec::with_capacity(q.len());
-        let n = (horizon / 0.1).ceil().max(1.0) as usize;
-        let first = usize::from(leaving && dur > 0.0);
-        for k in first..=n {
-            let tau = horizon * k as f64 / n as f64;
-            let s = if dur > 0.0 { (tau / dur).min(1.0) } else { 1.0 };
-            x.clear();
-            x.extend(q.iter().zip(to).map(|(a, b)| a + s * (b - a)));
-            room = room.min(probe.clearance(belief, &x, now + tau));
-            if room <= beat {
-                break;
-            }
-        }
-        room
-    }
-
     /// A way out: the nearby node that keeps the most room over the next `horizon` seconds
     /// (going there at full speed, straight, free of the table and itself), when it keeps
     /// more than standing here — to get out of the way of what comes, or to back off from a
@@ -870,7 +836,18 @@ impl<'a> SeraController<'a> {
         back_off: bool,
     ) -> Option<TimedPlan> {
         let speed = self.settings.separation.joint_speed;
-        let here = self.room_along(probe, belief, q, q, now, horizon, f64::NEG_INFINITY, false);
+        // Each way's room at full speed, sampled every 0.1 s ([`Probe::room_along`]).
+        let here = probe.room_along(
+            belief,
+            q,
+            q,
+            now,
+            speed,
+            horizon,
+            0.1,
+            f64::NEG_INFINITY,
+            false,
+        );
         let mut best: Option<(f64, Vec<f64>, Option<u32>)> = None;
         // Its own share of a cycle's work, whatever the search took.
         let until = probe.work + self.settings.spacetime.cycle_work / 2;
@@ -891,7 +868,7 @@ impl<'a> SeraController<'a> {
                 break;
             }
             let beat = best.as_ref().map_or(here + 0.005, |b| b.0);
-            let room = self.room_along(probe, belief, q, &nq, now, horizon, beat, back_off);
+            let room = probe.room_along(belief, q, &nq, now, speed, horizon, 0.1, beat, back_off);
             // A way the governor lets the arm take (near sensed points, only away from
             // them), free of the table and itself.
             if room > beat && self.govern(probe, q, &nq, now).0 > 1e-3 && probe.static_free(q, &nq)

@@ -625,6 +625,41 @@ impl<'s> Probe<'s> {
         ok
     }
 
+    /// The smallest clearance arm_2 keeps over the next `horizon` seconds moving from `q`
+    /// straight to `to` at `speed` (rad/s, fastest joint) and staying there, sampled every
+    /// `step` seconds (to compare ways out); stopping early once it is no more than `beat`;
+    /// from the first sample after `q` when `leaving` (every way out starts where the arm
+    /// stands, so the clearance there is shared by all of them).
+    #[allow(clippy::too_many_arguments)]
+    pub fn room_along(
+        &mut self,
+        belief: &Belief,
+        q: &[f64],
+        to: &[f64],
+        now: f64,
+        speed: f64,
+        horizon: f64,
+        step: f64,
+        beat: f64,
+        leaving: bool,
+    ) -> f64 {
+        let dur = max_joint_change(q, to) / speed;
+        let n = (horizon / step).ceil().max(1.0) as usize;
+        let mut x = Vec::with_capacity(q.len());
+        let mut room = f64::INFINITY;
+        for k in usize::from(leaving && dur > 0.0)..=n {
+            let tau = horizon * k as f64 / n as f64;
+            let s = if dur > 0.0 { (tau / dur).min(1.0) } else { 1.0 };
+            x.clear();
+            x.extend(q.iter().zip(to).map(|(a, b)| a + s * (b - a)));
+            room = room.min(self.clearance(belief, &x, now + tau));
+            if room <= beat {
+                break;
+            }
+        }
+        room
+    }
+
     /// The straight motion `a → b` free of the table and arm_2 itself (swept check).
     pub fn static_free(&mut self, a: &[f64], b: &[f64]) -> bool {
         self.static_free_within(a, b, STATIC_STATES * self.weight) == Some(true)
@@ -1388,34 +1423,6 @@ fn braking_room(
     worst
 }
 
-/// The smallest clearance over `horizon` seconds of arm_2 going from `q` straight to `to`
-/// at `speed` and staying there, sampled every 50 ms (to compare ways out); from the first
-/// sample after `q` when `leaving`.
-#[allow(clippy::too_many_arguments)]
-fn escape_room(
-    probe: &mut Probe,
-    belief: &Belief,
-    q: &[f64],
-    to: &[f64],
-    speed: f64,
-    now: f64,
-    horizon: f64,
-    leaving: bool,
-) -> f64 {
-    let dur = max_joint_change(q, to) / speed;
-    let n = (horizon / 0.05).ceil().max(1.0) as usize;
-    let mut x = Vec::with_capacity(q.len());
-    let mut room = f64::INFINITY;
-    for k in usize::from(leaving && dur > 0.0)..=n {
-        let tau = horizon * k as f64 / n as f64;
-        let s = if dur > 0.0 { (tau / dur).min(1.0) } else { 1.0 };
-        x.clear();
-        x.extend(q.iter().zip(to).map(|(a, b)| a + s * (b - a)));
-        room = room.min(probe.clearance(belief, &x, now + tau));
-    }
-    room
-}
-
 /// The speed scale arm_1, known by its track, allows a step from `q` toward `target`: full
 /// speed when the braking motion from it keeps the margin (both cases of
 /// the braking room), else the fastest of halved speeds that does, else 0 — unless even
@@ -1476,15 +1483,21 @@ pub fn govern_track(
         // that cannot be avoided finds the arm stopped, as speed and separation monitoring
         // asks).
         let horizon = t_h.max(0.5);
-        let escape = escape_room(probe, &belief, q, target, lim.speed, now, horizon, false);
-        let stand = escape_room(probe, &belief, q, q, lim.speed, now, horizon, false);
-        // Inside what arm_1 is believed to occupy (a grown estimate over where arm_2
-        // stands, untouched): no way keeps positive room, and every way shares the start.
-        // Out is the way: one that gains room from its first step on.
-        let inside = clearance < 0.0
-            && escape_room(probe, &belief, q, target, lim.speed, now, horizon, true)
-                > clearance + TOLERANCE_M;
-        let go = (escape > TOLERANCE_M && escape > stand) || inside;
+        let room_along = |probe: &mut Probe, to: &[f64], leaving: bool| {
+            let no_beat = f64::NEG_INFINITY;
+            probe.room_along(
+                &belief, q, to, now, lim.speed, horizon, 0.05, no_beat, leaving,
+            )
+        };
+        let go = if clearance < 0.0 {
+            // Inside what arm_1 is believed to occupy (a grown estimate over where arm_2
+            // stands, untouched): no way keeps positive room (each starts at `clearance`).
+            // Out is the way: one that gains room from its first step on.
+            room_along(probe, target, true) > clearance + TOLERANCE_M
+        } else {
+            let escape = room_along(probe, target, false);
+            escape > TOLERANCE_M && escape > room_along(probe, q, false)
+        };
         return TrackGoverned {
             scale: if go { 1.0 } else { 0.0 },
             escaping: go,
