@@ -86,6 +86,12 @@ pub struct QueryContext<'s> {
     pair_cap: Vec<u8>,
     /// The penetration-depth polytope's buffers (a cell: distance queries take `&self`).
     epa: std::cell::RefCell<crate::epa::Epa>,
+    /// Per arm, the joint values its link poses were last computed for (bit patterns):
+    /// an arm set to the same values again keeps its poses (a parked arm beside one that
+    /// moves, a configuration queried twice), so its forward kinematics is not redone.
+    fk_of: Vec<Vec<u64>>,
+    /// The arms' bodies, in the scene's order (for [`Self::arm_point_distance`]).
+    arm_bodies: Vec<u32>,
 }
 
 impl<'s> QueryContext<'s> {
@@ -154,6 +160,10 @@ impl<'s> QueryContext<'s> {
                 })
                 .collect(),
             epa: Default::default(),
+            fk_of: vec![Vec::new(); scene.arms.len()],
+            arm_bodies: (0..scene.bodies.len() as u32)
+                .filter(|&i| matches!(scene.bodies[i as usize].owner, Owner::Arm { .. }))
+                .collect(),
         }
     }
 
@@ -180,6 +190,55 @@ impl<'s> QueryContext<'s> {
             .distance_to_point(&self.body_world[i], p, true)
     }
 
+    /// Distance from the arms' bodies (at the configuration last set with
+    /// [`Self::set_configuration`]) to the world point `p` (0 inside) when it is at most
+    /// `below`; `f64::INFINITY` when it is more. A body whose bounding sphere lies farther
+    /// than `below` is skipped, so a bound makes the query cheap far from the arm; the
+    /// distance returned is the same, bit for bit, as without one.
+    ///
+    /// # Example
+    /// ```
+    /// use nalgebra::Point3;
+    /// let scene = sera_scene::Scene::builtin("dual_manipulator_h").unwrap();
+    /// let solo = scene.only_arm(1).unwrap();
+    /// let mut ctx = sera_scene::QueryContext::new(&solo);
+    /// ctx.set_configuration(&[&[0.0; 6]]);
+    /// let p = Point3::new(0.0, 0.0, 2.0);
+    /// let d = ctx.arm_point_distance(&p, f64::INFINITY);
+    /// assert!(d > 0.0 && d.is_finite());
+    /// assert_eq!(ctx.arm_point_distance(&p, d), d);
+    /// assert_eq!(ctx.arm_point_distance(&p, 0.5 * d), f64::INFINITY);
+    /// ```
+    pub fn arm_point_distance(&self, p: &Point3<f64>, below: f64) -> f64 {
+        // Slack for rounding: a body is skipped only when its sphere is clearly beyond
+        // `below`, and a distance is exact whenever it is returned.
+        const SLACK_M: f64 = 1e-9;
+        let mut best = f64::INFINITY;
+        for &i in &self.arm_bodies {
+            let i = i as usize;
+            let body = &self.scene.bodies[i];
+            let reach = below + SLACK_M + body.sphere_radius;
+            if reach < 0.0 || (p - self.sphere_world[i]).norm_squared() > reach * reach {
+                continue;
+            }
+            let d = match &body.cuboid {
+                Some(c) => {
+                    let local = self.body_world[i].inverse_transform_point(p);
+                    (local.coords.abs() - c.half_extents)
+                        .map(|x| x.max(0.0))
+                        .norm()
+                }
+                None => self.body_point_distance(i, p),
+            };
+            best = best.min(d);
+        }
+        if best > below + SLACK_M {
+            f64::INFINITY
+        } else {
+            best
+        }
+    }
+
     /// Sets the joint values (one DoF vector per arm) and updates every pose.
     ///
     /// Unchecked, for hot loops: validate user input with [`Scene::check_joints`].
@@ -199,13 +258,29 @@ impl<'s> QueryContext<'s> {
     #[inline]
     fn set_configuration_lazy(&mut self, qs: &[&[f64]]) {
         assert_eq!(qs.len(), self.scene.arms.len(), "one joint vector per arm");
+        // Bit `ai` set when arm `ai`'s poses change.
+        let mut moved = 0u64;
         for (ai, arm) in self.scene.arms.iter().enumerate() {
+            let same = self.fk_of[ai].len() == qs[ai].len()
+                && self.fk_of[ai]
+                    .iter()
+                    .zip(qs[ai])
+                    .all(|(a, b)| *a == b.to_bits());
+            if same {
+                continue;
+            }
             arm.robot
                 .fk_into_with_base(&arm.world_from_base, qs[ai], &mut self.link_poses[ai]);
+            self.fk_of[ai].clear();
+            self.fk_of[ai].extend(qs[ai].iter().map(|x| x.to_bits()));
+            moved |= 1 << ai.min(63);
         }
         self.stamp += 1;
         for (i, body) in self.scene.bodies.iter().enumerate() {
             if let Owner::Arm { arm, link } = body.owner {
+                if moved & (1 << arm.min(63)) == 0 && arm < 63 {
+                    continue;
+                }
                 let pose = &self.link_poses[arm][link.0];
                 self.sphere_world[i] = pose * self.center_in_link[i];
                 for c in self.cap_start[i] as usize..self.cap_start[i + 1] as usize {

@@ -336,3 +336,65 @@ proptest! {
         prop_assert!((c.distance_m - truth).abs() < 1e-9, "clearance {} vs brute force {}", c.distance_m, truth);
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(300))]
+
+    /// `arm_point_distance` against parry's own point query on every arm body: exact
+    /// without a bound; with one, the same value bit for bit when within it, and infinite
+    /// when clearly beyond.
+    #[test]
+    fn a_bounded_point_distance_is_the_exact_one_or_says_farther(
+        q in q6(),
+        p in proptest::array::uniform3(-0.8f64..0.8),
+        below in 0.0f64..0.6,
+    ) {
+        let scene = Scene::builtin("dual_manipulator_h").unwrap();
+        let solo = scene.only_arm(1).unwrap();
+        let mut ctx = QueryContext::new(&solo);
+        ctx.set_configuration(&[&q]);
+        let base = solo.arms[0].world_from_base.translation.vector;
+        let p = Point3::from(base + Vector3::new(p[0], p[1], p[2] + 0.4));
+        let truth = solo
+            .bodies
+            .iter()
+            .enumerate()
+            .filter(|(_, b)| matches!(b.owner, sera_scene::Owner::Arm { .. }))
+            .map(|(i, b)| b.shape.distance_to_point(ctx.body_pose(i), &p, true))
+            .fold(f64::INFINITY, f64::min);
+        let exact = ctx.arm_point_distance(&p, f64::INFINITY);
+        prop_assert!((exact - truth).abs() < 1e-12, "{} vs {}", exact, truth);
+        let bounded = ctx.arm_point_distance(&p, below);
+        if exact <= below {
+            prop_assert_eq!(bounded.to_bits(), exact.to_bits());
+        } else if exact > below + 1e-6 {
+            prop_assert_eq!(bounded, f64::INFINITY);
+        }
+    }
+
+    /// An arm set to the same joint values again keeps its poses (its forward kinematics
+    /// is skipped): every query answers as a fresh context does, bit for bit.
+    #[test]
+    fn queries_after_setting_an_arm_again_match_a_fresh_context(
+        q1 in q6(), q2 in q6(), other in q6(),
+    ) {
+        let scene = Scene::builtin("dual_manipulator_h").unwrap();
+        let mut reused = QueryContext::new(&scene);
+        let _ = reused.clearance(&q1, &q2);
+        let _ = reused.clearance(&other, &q2);
+        let _ = reused.in_collision(&other, &q1);
+        let again = reused.clearance(&q1, &q2);
+        let fresh = QueryContext::new(&scene).clearance(&q1, &q2);
+        prop_assert_eq!(again.distance_m.to_bits(), fresh.distance_m.to_bits());
+        prop_assert_eq!(again.in_collision, fresh.in_collision);
+        prop_assert_eq!(
+            reused.in_collision(&q1, &q2),
+            QueryContext::new(&scene).in_collision(&q1, &q2)
+        );
+        let mut fresh = QueryContext::new(&scene);
+        fresh.set_configuration(&[&q1, &q2]);
+        for arm in 0..2 {
+            prop_assert_eq!(reused.link_poses(arm), fresh.link_poses(arm));
+        }
+    }
+}

@@ -50,7 +50,7 @@ use std::time::Instant;
 
 use sera_graph::roadmap::max_joint_change;
 use sera_graph::Roadmap;
-use sera_scene::{QueryContext, Scene, ADAPTIVE};
+use sera_scene::{Scene, ADAPTIVE};
 use sera_sensors::{Sensor, SensorSite};
 
 use crate::control::{ControlState, Controller, ControllerStats, Observation, Telemetry};
@@ -940,17 +940,12 @@ impl<'a> SeraController<'a> {
                 let g = govern_track(probe, t, now, q, target, &self.limits());
                 (g.scale, g.clearance)
             });
-            let known = self.perception.known();
-            let mut ctx = QueryContext::new(&known);
-            let current = self.perception.distances(&mut ctx, q);
-            let g = self.perception.govern(
-                &self.settings.separation,
-                &mut ctx,
-                q,
-                target,
-                &current,
-                now,
-            );
+            // (`solo` is the perception's known geometry: arm_2 alone with the statics.)
+            let ctx = &mut probe.solo;
+            let current = self.perception.distances(ctx, q);
+            let g =
+                self.perception
+                    .govern(&self.settings.separation, ctx, q, target, &current, now);
             probe.work += probe.weight;
             (g.scale.min(guard_scale), g.min_distance_m.min(guard_m))
         }

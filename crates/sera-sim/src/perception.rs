@@ -18,7 +18,7 @@ use std::sync::Arc;
 
 use nalgebra::{Point3, Vector3};
 use sera_graph::roadmap::distance;
-use sera_scene::{Owner, PairMask, QueryContext, Scene, SweptSettings};
+use sera_scene::{PairMask, QueryContext, Scene, SweptSettings};
 use sera_sensors::{Echo, RangeSensor, Sensor, SensorSite, Status, TargetFilter};
 
 use crate::control::Observation;
@@ -85,9 +85,6 @@ pub struct Perception {
     model: Sensor,
     /// The arm alone with the table: the known geometry.
     known: Arc<Scene>,
-    /// The known geometry's arm bodies (index, half extents of a cuboid, `None` for another
-    /// shape) for point distances.
-    arm_boxes: Vec<(usize, Option<Vector3<f64>>)>,
     bundle: Vec<Vector3<f64>>,
     /// Lever bounds of the arm's links (per link, per joint).
     levers: Vec<Vec<f64>>,
@@ -131,15 +128,6 @@ impl Perception {
     ) -> Result<Self, SimError> {
         // `only_arm` refuses an arm the scene does not have.
         let known = Arc::new(scene.only_arm(arm)?);
-        let arm_boxes = known
-            .bodies
-            .iter()
-            .enumerate()
-            .filter_map(|(i, b)| match b.owner {
-                Owner::Arm { .. } => Some((i, b.cuboid.map(|c| c.half_extents))),
-                Owner::Static { .. } => None,
-            })
-            .collect();
         let levers = scene.arms[arm].displacement_bounds.clone();
         let bundle = model.bundle();
         let n = sites.len();
@@ -147,7 +135,6 @@ impl Perception {
             sites,
             model,
             known,
-            arm_boxes,
             bundle,
             levers,
             memory: Vec::new(),
@@ -354,7 +341,7 @@ impl Perception {
         ctx.set_configuration(&[q]);
         self.memory
             .iter()
-            .map(|o| self.point_distance(ctx, &o.p))
+            .map(|o| Self::point_distance(ctx, &o.p))
             .collect()
     }
 
@@ -509,7 +496,7 @@ impl Perception {
                     + s.uncertainty(&*self.model, o.range)
                     + s.margin_m
                     + if omega > 0.0 { gap } else { 0.0 };
-                if self.point_distance(ctx, &o.p) < need {
+                if ctx.arm_point_distance(&o.p, need) < need {
                     return false;
                 }
             }
@@ -520,17 +507,8 @@ impl Perception {
     }
 
     /// Distance from the arm's links (at the context's configuration) to `p`.
-    fn point_distance(&self, ctx: &QueryContext, p: &Point3<f64>) -> f64 {
-        self.arm_boxes
-            .iter()
-            .map(|(i, h)| match h {
-                Some(h) => {
-                    let local = ctx.body_pose(*i).inverse_transform_point(p);
-                    (local.coords.abs() - h).map(|x| x.max(0.0)).norm()
-                }
-                None => ctx.body_point_distance(*i, p),
-            })
-            .fold(f64::INFINITY, f64::min)
+    fn point_distance(ctx: &QueryContext, p: &Point3<f64>) -> f64 {
+        ctx.arm_point_distance(p, f64::INFINITY)
     }
 
     /// Approached: a fresh echo, closing in faster than the rate estimate's noise
@@ -558,8 +536,10 @@ impl Perception {
         let m = dir.iter().map(|x| x.abs()).fold(0.0, f64::max);
         let h = (s.joint_speed * s.control_dt_s).min(m);
         let probe: Vec<f64> = q.iter().zip(dir).map(|(q, d)| q + d * h / m).collect();
-        let after = self.distances(ctx, &probe);
-        ks.iter().all(|&k| after[k] > current[k])
+        ctx.set_configuration(&[&probe]);
+        // Farther than `current[k]` (a bound: nearer links than that are all it computes).
+        ks.iter()
+            .all(|&k| ctx.arm_point_distance(&self.memory[k].p, current[k]) > current[k])
     }
 
     /// [`Self::govern`] with directed speeds (feature `directional`): the largest speed

@@ -26,7 +26,7 @@
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
-use nalgebra::{Point3, Vector3};
+use nalgebra::Point3;
 use sera_graph::roadmap::max_joint_change;
 use sera_graph::Roadmap;
 use sera_scene::{Owner, PairMask, QueryContext, Scene, SweptSettings};
@@ -347,8 +347,6 @@ pub struct Probe<'s> {
     pub solo: QueryContext<'s>,
     /// arm_1's index in the whole scene.
     other: usize,
-    /// arm_2's bodies in `solo` (index, half extents of a cuboid).
-    bodies: Vec<(usize, Option<Vector3<f64>>)>,
     /// arm_2's lever bounds.
     levers: Vec<Vec<f64>>,
     q1: Vec<f64>,
@@ -364,20 +362,10 @@ pub struct Probe<'s> {
 impl<'s> Probe<'s> {
     /// Queries of arm `arm` of `full`, whose alone-with-statics scene is `solo`.
     pub fn new(full: &'s Scene, solo: &'s Scene, arm: usize) -> Self {
-        let bodies = solo
-            .bodies
-            .iter()
-            .enumerate()
-            .filter_map(|(i, b)| match b.owner {
-                Owner::Arm { .. } => Some((i, b.cuboid.map(|c| c.half_extents))),
-                Owner::Static { .. } => None,
-            })
-            .collect();
         Self {
             full: QueryContext::new(full),
             solo: QueryContext::new(solo),
             other: usize::from(arm == 0),
-            bodies,
             levers: full.arms[arm].displacement_bounds.clone(),
             q1: Vec::new(),
             q: Vec::new(),
@@ -412,16 +400,7 @@ impl<'s> Probe<'s> {
     /// Distance from arm_2's links (at `solo`'s configuration) to `p`: exact for cuboids
     /// and any other shape (parry's point query).
     pub fn point_distance(&self, p: &Point3<f64>) -> f64 {
-        self.bodies
-            .iter()
-            .map(|(i, h)| match h {
-                Some(h) => {
-                    let local = self.solo.body_pose(*i).inverse_transform_point(p);
-                    (local.coords.abs() - h).map(|x| x.max(0.0)).norm()
-                }
-                None => self.solo.body_point_distance(*i, p),
-            })
-            .fold(f64::INFINITY, f64::min)
+        self.solo.arm_point_distance(p, f64::INFINITY)
     }
 
     /// The distance from arm_2 at `q2` to what `belief` says arm_1 may occupy at `t`, its
@@ -468,10 +447,14 @@ impl<'s> Probe<'s> {
         }
         self.work += self.weight * (points.len() / POINTS_PER_UNIT);
         self.solo.set_configuration(&[q2]);
-        points
-            .iter()
-            .map(|o| self.point_distance(&o.p) - o.radius(t))
-            .fold(f64::INFINITY, f64::min)
+        // Each point's distance is needed only where it beats the best so far (the bound
+        // skips the links far from it; the minimum is the same).
+        let mut best = f64::INFINITY;
+        for o in points {
+            let r = o.radius(t);
+            best = best.min(self.solo.arm_point_distance(&o.p, best + r) - r);
+        }
+        best
     }
 
     /// Does arm_2 moving straight from `a` (at `t0`) to `b` (at `t1`) at constant speed keep
