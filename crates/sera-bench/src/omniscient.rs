@@ -411,9 +411,7 @@ impl<'a> Planner<'a> {
     }
 
     fn clearance(&mut self, q1: &[f64], q2: &[f64]) -> f64 {
-        self.ctx
-            .clearance_with(&[q1, q2], PairMask::ARM_ARM)
-            .distance_m
+        self.ctx.distance_with(&[q1, q2], PairMask::ARM_ARM)
     }
 
     /// The safe intervals of arm_2 standing at node `v` during `leg`.

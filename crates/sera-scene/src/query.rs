@@ -699,6 +699,44 @@ impl<'s> QueryContext<'s> {
     /// [`QueryContext::clearance_with`] at the configuration last set with
     /// [`QueryContext::set_configuration`] (saves the FK when several queries share it).
     pub fn clearance_current(&mut self, mask: PairMask) -> Clearance {
+        match self.closest(mask) {
+            None => Clearance {
+                distance_m: f64::INFINITY,
+                in_collision: false,
+                closest: None,
+            },
+            Some((d, pair, pa, pb, in_collision)) => Clearance {
+                distance_m: if in_collision { 0.0 } else { d },
+                in_collision,
+                closest: Some(self.closest_pair(&pair, d, pa, pb)),
+            },
+        }
+    }
+
+    /// [`Self::clearance_with`]'s distance alone (the same value, bit for bit), without
+    /// naming the closest pair: what hot loops need (no link names are copied).
+    ///
+    /// # Example
+    /// ```
+    /// let scene = sera_scene::Scene::builtin("dual_manipulator_h").unwrap();
+    /// let mut ctx = sera_scene::QueryContext::new(&scene);
+    /// let (a, b) = ([1.2, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0; 6]);
+    /// let mask = sera_scene::PairMask::ARM_ARM;
+    /// let d = ctx.distance_with(&[&a, &b], mask);
+    /// assert_eq!(d, ctx.clearance_with(&[&a, &b], mask).distance_m);
+    /// ```
+    pub fn distance_with(&mut self, qs: &[&[f64]], mask: PairMask) -> f64 {
+        self.set_configuration(qs);
+        match self.closest(mask) {
+            None => f64::INFINITY,
+            Some((_, _, _, _, true)) => 0.0,
+            Some((d, ..)) => d,
+        }
+    }
+
+    /// The smallest distance over the pairs of `mask`: its pair, the closest points in each
+    /// shape's frame, and whether the pair touches.
+    fn closest(&mut self, mask: PairMask) -> Option<(f64, Pair, Point3<f64>, Point3<f64>, bool)> {
         // Best first over lower bounds that tighten in stages, each paid for only while the
         // pair can still be the closest: every pair enters with its sphere bound; popping
         // the smallest bound refines it (capsules, then a separating axis or the boxes'
@@ -757,27 +795,13 @@ impl<'s> QueryContext<'s> {
                 }
             }
         }
-        match best {
-            None => Clearance {
-                distance_m: f64::INFINITY,
-                in_collision: false,
-                closest: None,
-            },
-            Some((d, pair, index, pa, pb)) => {
-                let closest = self.closest_pair(&pair, d, pa, pb);
-                // `in_collision`'s own test (SAT for cuboids, GJK's intersection test for
-                // hulls) decides touching contact; keep both answers consistent. Beyond
-                // `CONTACT_DOUBT_M` no test can call the pair touching.
-                let in_collision = d <= 0.0
-                    || (d < CONTACT_DOUBT_M
-                        && index.is_some_and(|i| self.pair_intersects(i, &pair)));
-                Clearance {
-                    distance_m: if in_collision { 0.0 } else { d },
-                    in_collision,
-                    closest: Some(closest),
-                }
-            }
-        }
+        let (d, pair, index, pa, pb) = best?;
+        // `in_collision`'s own test (SAT for cuboids, GJK's intersection test for hulls)
+        // decides touching contact; keep both answers consistent. Beyond `CONTACT_DOUBT_M`
+        // no test can call the pair touching.
+        let in_collision = d <= 0.0
+            || (d < CONTACT_DOUBT_M && index.is_some_and(|i| self.pair_intersects(i, &pair)));
+        Some((d, pair, pa, pb, in_collision))
     }
 
     /// Clearance over every pair of a two-arm scene.

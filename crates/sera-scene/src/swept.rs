@@ -156,8 +156,15 @@ impl QueryContext<'_> {
                     *x = qa[arm][k] + t * (qb[arm][k] - qa[arm][k]);
                 }
             }
-            let refs: Vec<&[f64]> = q.iter().map(|v| v.as_slice()).collect();
-            self.set_configuration(&refs);
+            // (One or two arms: no allocation per state.)
+            match q.as_slice() {
+                [a] => self.set_configuration(&[a]),
+                [a, b] => self.set_configuration(&[a, b]),
+                _ => {
+                    let refs: Vec<&[f64]> = q.iter().map(|v| v.as_slice()).collect();
+                    self.set_configuration(&refs);
+                }
+            }
             states += 1;
             let remaining = 1.0 - t;
             let mut step = f64::INFINITY;

@@ -239,7 +239,7 @@ fn line_clearance(
                 *x = u + s * (v - u);
             }
             let qs: [&[f64]; 2] = if arm == ADAPTIVE { [q1, &q] } else { [&q, q1] };
-            ctx.clearance_with(&qs, PairMask::ARM_ARM).distance_m
+            ctx.distance_with(&qs, PairMask::ARM_ARM)
         })
         .fold(f64::INFINITY, f64::min)
 }
@@ -477,7 +477,7 @@ fn draw(
 
 /// True arm–arm clearance with arm_1 at `q1` and arm_2 at `q2` (m).
 fn clearance(ctx: &mut QueryContext, q1: &[f64], q2: &[f64]) -> f64 {
-    ctx.clearance_with(&[q1, q2], PairMask::ARM_ARM).distance_m
+    ctx.distance_with(&[q1, q2], PairMask::ARM_ARM)
 }
 
 /// The adversary of one draw: a start on arm_1's side of the table, free of the table and

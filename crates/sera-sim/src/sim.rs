@@ -402,9 +402,7 @@ pub fn run_episode(
             }
         });
         if step % log_every.max(1) == 0 || contact.is_some() {
-            let c = ctx
-                .clearance_with(&[&q1, &q2], PairMask::ARM_ARM)
-                .distance_m;
+            let c = ctx.distance_with(&[&q1, &q2], PairMask::ARM_ARM);
             if c < min_clear.0 {
                 min_clear = (c, t);
             }

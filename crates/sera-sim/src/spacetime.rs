@@ -433,7 +433,7 @@ impl<'s> Probe<'s> {
             } else {
                 [q2, &q1]
             };
-            self.full.clearance_with(&qs, PairMask::ARM_ARM).distance_m
+            self.full.distance_with(&qs, PairMask::ARM_ARM)
         };
         self.q1 = q1;
         c - track.growth(now, t)
