@@ -115,11 +115,18 @@ impl QueryContext<'_> {
         // Relative motion bound of every pair. Two links of one arm move rigidly together
         // under the joints they share, which cannot change their distance: only the joints
         // between them count.
+        // (Each body's bound over all its DoFs once; pairs outside `mask` are never read.)
+        let whole: Vec<f64> = (0..scene.bodies.len())
+            .map(|i| speed(i, u64::MAX))
+            .collect();
         let rel_speed: Vec<f64> = scene
             .pairs
             .iter()
             .map(|p| {
                 let (ma, mb) = (scene.bodies[p.a].dof_mask, scene.bodies[p.b].dof_mask);
+                if !mask.contains(p.kind) {
+                    return 0.0;
+                }
                 match p.kind {
                     crate::scene::PairKind::SelfCollision => {
                         // A DoF moves both rigidly only when it drives the same joints in
@@ -141,7 +148,7 @@ impl QueryContext<'_> {
                         }
                         speed(p.a, ma & !shared) + speed(p.b, mb & !shared)
                     }
-                    _ => speed(p.a, u64::MAX) + speed(p.b, u64::MAX),
+                    _ => whole[p.a] + whole[p.b],
                 }
             })
             .collect();
