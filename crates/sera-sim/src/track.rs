@@ -12,6 +12,7 @@
 //! [`crate::spacetime`]'s governor).
 
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 
 /// One joint-state message of arm_1: its joints at the time they were measured.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -148,10 +149,12 @@ impl JointStateChannel {
 /// arm_1 will be.
 #[derive(Debug, Clone)]
 pub struct ArmTrack {
-    lower: Vec<f64>,
-    upper: Vec<f64>,
+    // (The limits and levers never change: shared, so that a clone — every belief and
+    // braking case holds one — copies only the state.)
+    lower: Arc<[f64]>,
+    upper: Arc<[f64]>,
     /// arm_1's per-link, per-joint displacement bounds (m per rad).
-    levers: Vec<Vec<f64>>,
+    levers: Arc<[Vec<f64>]>,
     last: Option<JointState>,
     /// Joint velocity from the last two messages (rad/s).
     velocity: Vec<f64>,
@@ -175,11 +178,11 @@ impl ArmTrack {
     /// A track of arm `arm` of `scene`.
     pub fn new(scene: &sera_scene::Scene, arm: usize) -> Self {
         let a = &scene.arms[arm];
-        let (lower, upper) = a.robot.dof_limits().into_iter().unzip();
+        let (lower, upper): (Vec<f64>, Vec<f64>) = a.robot.dof_limits().into_iter().unzip();
         Self {
-            lower,
-            upper,
-            levers: a.displacement_bounds.clone(),
+            lower: lower.into(),
+            upper: upper.into(),
+            levers: a.displacement_bounds.clone().into(),
             last: None,
             velocity: vec![0.0; a.robot.dof()],
             horizon_s: 2.0,
@@ -285,7 +288,7 @@ impl ArmTrack {
         out.extend(
             l.q.iter()
                 .zip(&self.velocity)
-                .zip(self.lower.iter().zip(&self.upper))
+                .zip(self.lower.iter().zip(self.upper.iter()))
                 .map(|((q, v), (lo, hi))| (q + v * dt).clamp(*lo, *hi)),
         );
         true
@@ -305,7 +308,7 @@ impl ArmTrack {
         for ((q, v), (lo, hi)) in
             l.q.iter()
                 .zip(&self.velocity)
-                .zip(self.lower.iter().zip(&self.upper))
+                .zip(self.lower.iter().zip(self.upper.iter()))
         {
             if v.abs() <= 0.0 {
                 continue;
