@@ -1340,6 +1340,7 @@ fn braking_room(
     omega: f64,
     lever: f64,
     lim: &Limits,
+    at_rest: &mut [Option<f64>; 2],
 ) -> f64 {
     let t_r = lim.dt + lim.staleness;
     // Over the braking time at full speed whatever the speed: a slower arm rests at the
@@ -1380,14 +1381,27 @@ fn braking_room(
     let mut qs = Vec::new();
     // A standing arm_1 has nothing to stop: one case.
     let n = if track.moving() { 2 } else { 1 };
-    for (belief, b_other, extra) in &cases[..n] {
+    for (case, (belief, b_other, extra)) in cases[..n].iter().enumerate() {
         let margin = lim.margin + extra;
         let bound = b_other + b2;
         let mut tau = 0.0;
         let mut done = false;
         for _ in 0..GOVERN_STEPS {
             braking_at(q, u, omega, t_r, lim.accel, tau, &mut qs);
-            let c = probe.clearance(belief, &qs, now + tau) - margin;
+            // Every speed's motion starts where the arm stands, now: that clearance is
+            // measured once per case (and counted as the work it was each time).
+            let c = match (tau == 0.0, at_rest[case]) {
+                (true, Some(c)) => {
+                    probe.work += probe.weight;
+                    c
+                }
+                (true, None) => {
+                    let c = probe.clearance(belief, &qs, now);
+                    at_rest[case] = Some(c);
+                    c
+                }
+                (false, _) => probe.clearance(belief, &qs, now + tau),
+            } - margin;
             worst = worst.min(c);
             if c < GOVERN_TOLERANCE_M {
                 return c.min(-TOLERANCE_M);
@@ -1447,8 +1461,20 @@ pub fn govern_track(
             clearance,
         };
     }
-    let room = |probe: &mut Probe, s: f64| {
-        braking_room(probe, track, now, q, &u, s * lim.speed, lever, lim)
+    // (The clearance where the arm stands, now, to arm_1 going on as it goes: just measured.)
+    let mut at_rest = [Some(clearance), None];
+    let mut room = |probe: &mut Probe, s: f64| {
+        braking_room(
+            probe,
+            track,
+            now,
+            q,
+            &u,
+            s * lim.speed,
+            lever,
+            lim,
+            &mut at_rest,
+        )
     };
     let full = room(probe, 1.0);
     if full >= TOLERANCE_M {
