@@ -705,10 +705,10 @@ impl<'s> QueryContext<'s> {
                 in_collision: false,
                 closest: None,
             },
-            Some((d, pair, pa, pb, in_collision)) => Clearance {
-                distance_m: if in_collision { 0.0 } else { d },
-                in_collision,
-                closest: Some(self.closest_pair(&pair, d, pa, pb)),
+            Some(c) => Clearance {
+                distance_m: if c.touching { 0.0 } else { c.d },
+                in_collision: c.touching,
+                closest: Some(self.closest_pair(&c.pair, c.d, c.pa, c.pb)),
             },
         }
     }
@@ -729,14 +729,14 @@ impl<'s> QueryContext<'s> {
         self.set_configuration(qs);
         match self.closest(mask) {
             None => f64::INFINITY,
-            Some((_, _, _, _, true)) => 0.0,
-            Some((d, ..)) => d,
+            Some(c) if c.touching => 0.0,
+            Some(c) => c.d,
         }
     }
 
     /// The smallest distance over the pairs of `mask`: its pair, the closest points in each
     /// shape's frame, and whether the pair touches.
-    fn closest(&mut self, mask: PairMask) -> Option<(f64, Pair, Point3<f64>, Point3<f64>, bool)> {
+    fn closest(&mut self, mask: PairMask) -> Option<Closest> {
         // Best first over lower bounds that tighten in stages, each paid for only while the
         // pair can still be the closest: every pair enters with its sphere bound; popping
         // the smallest bound refines it (capsules, then a separating axis or the boxes'
@@ -801,7 +801,13 @@ impl<'s> QueryContext<'s> {
         // no test can call the pair touching.
         let in_collision = d <= 0.0
             || (d < CONTACT_DOUBT_M && index.is_some_and(|i| self.pair_intersects(i, &pair)));
-        Some((d, pair, pa, pb, in_collision))
+        Some(Closest {
+            d,
+            pair,
+            pa,
+            pb,
+            touching: in_collision,
+        })
     }
 
     /// Clearance over every pair of a two-arm scene.
@@ -1055,4 +1061,14 @@ fn generic_points(
         ),
         _ => (0.0, Point3::origin(), Point3::origin()),
     }
+}
+
+/// The closest pair a clearance search found (points in each shape's own frame).
+struct Closest {
+    d: f64,
+    pair: Pair,
+    pa: Point3<f64>,
+    pb: Point3<f64>,
+    /// `in_collision`'s own test calls the pair touching.
+    touching: bool,
 }
