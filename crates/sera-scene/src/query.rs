@@ -185,9 +185,21 @@ impl<'s> QueryContext<'s> {
     /// Distance from body `i` (at the last configuration set) to the world point `p`; 0
     /// inside.
     pub fn body_point_distance(&self, i: usize, p: &Point3<f64>) -> f64 {
-        self.scene.bodies[i]
-            .shape
-            .distance_to_point(&self.body_world[i], p, true)
+        let body = &self.scene.bodies[i];
+        if let Support::Hull(h) = body.support_map() {
+            // parry's own projection (GJK toward the point), on the hull's climbing support
+            // map instead of the polyhedron's scan of every vertex: the same vertices, found
+            // in a step or two (the same distance up to rounding where two vertices tie).
+            let local = self.body_world[i].inverse_transform_point(p);
+            let proj = query::point::local_point_projection_on_support_map(
+                h,
+                &mut VoronoiSimplex::new(),
+                &local,
+                true,
+            );
+            return nalgebra::distance(&local, &proj.point);
+        }
+        body.shape.distance_to_point(&self.body_world[i], p, true)
     }
 
     /// Distance from the arms' bodies (at the configuration last set with

@@ -108,3 +108,49 @@ fn hull_face_boxes_contain_the_hull() {
         assert!(d <= b.sphere_radius);
     }
 }
+
+/// The point distance of hull links (GJK on the hull's climbing support map) is parry's
+/// own (GJK on the polyhedron's scan of every vertex), on random configurations and points
+/// near and far, inside included (0).
+#[test]
+fn hull_point_distances_are_parrys() {
+    use nalgebra::{Point3, Vector3};
+    use rand::Rng;
+    let scene = Scene::from_toml_str(&ur5_scene("convex_hull", ""), "t", None).unwrap();
+    let robot = &scene.arms[0].robot;
+    let mut ctx = QueryContext::new(&scene);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let (mut checked, mut inside) = (0, 0);
+    for _ in 0..200 {
+        let q = robot.random_configuration(&mut rng);
+        ctx.set_configuration(&[&q]);
+        for (i, b) in scene.bodies.iter().enumerate() {
+            if b.hull.is_none() {
+                continue;
+            }
+            let centre = ctx.body_pose(i) * b.sphere_center;
+            for _ in 0..4 {
+                let off = Vector3::new(
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0..1.0),
+                ) * b.sphere_radius
+                    * 1.5;
+                let p = Point3::from(centre.coords + off);
+                let ours = ctx.body_point_distance(i, &p);
+                let parry = b.shape.distance_to_point(ctx.body_pose(i), &p, true);
+                assert!(
+                    (ours - parry).abs() < 1e-12,
+                    "{}: {ours} vs parry's {parry}",
+                    b.description
+                );
+                checked += 1;
+                inside += usize::from(parry == 0.0);
+            }
+        }
+    }
+    assert!(
+        checked > 1000 && inside > 10,
+        "{checked} points, {inside} inside"
+    );
+}
