@@ -234,12 +234,10 @@ impl<'s> QueryContext<'s> {
                 continue;
             }
             let d = match &body.cuboid {
-                Some(c) => {
-                    let local = self.body_world[i].inverse_transform_point(p);
-                    (local.coords.abs() - c.half_extents)
-                        .map(|x| x.max(0.0))
-                        .norm()
-                }
+                Some(c) => box_point_distance(
+                    &self.body_world[i].inverse_transform_point(p),
+                    &c.half_extents,
+                ),
                 None => self.body_point_distance(i, p),
             };
             best = best.min(d);
@@ -270,7 +268,7 @@ impl<'s> QueryContext<'s> {
     #[inline]
     fn set_configuration_lazy(&mut self, qs: &[&[f64]]) {
         assert_eq!(qs.len(), self.scene.arms.len(), "one joint vector per arm");
-        // Bit `ai` set when arm `ai`'s poses change.
+        // Bit `ai` set when arm `ai`'s poses change (arms past the 64th always count as moved).
         let mut moved = 0u64;
         for (ai, arm) in self.scene.arms.iter().enumerate() {
             let same = self.fk_of[ai].len() == qs[ai].len()
@@ -285,12 +283,15 @@ impl<'s> QueryContext<'s> {
                 .fk_into_with_base(&arm.world_from_base, qs[ai], &mut self.link_poses[ai]);
             self.fk_of[ai].clear();
             self.fk_of[ai].extend(qs[ai].iter().map(|x| x.to_bits()));
-            moved |= 1 << ai.min(63);
+            if ai < 64 {
+                moved |= 1 << ai;
+            }
         }
+        let fresh = |arm: usize| arm >= 64 || moved & (1 << arm) != 0;
         self.stamp += 1;
         for (i, body) in self.scene.bodies.iter().enumerate() {
             if let Owner::Arm { arm, link } = body.owner {
-                if moved & (1 << arm.min(63)) == 0 && arm < 63 {
+                if !fresh(arm) {
                     continue;
                 }
                 let pose = &self.link_poses[arm][link.0];
@@ -434,8 +435,7 @@ impl<'s> QueryContext<'s> {
             let c = b
                 .frame_from_shape
                 .inverse_transform_point(&self.sphere_world[p.a]);
-            let outside = (c.coords.abs() - cb.half_extents).map(|x| x.max(0.0));
-            return outside.norm() - a.sphere_radius;
+            return box_point_distance(&c, &cb.half_extents) - a.sphere_radius;
         }
         (self.sphere_world[p.a] - self.sphere_world[p.b]).norm() - a.sphere_radius - b.sphere_radius
     }
@@ -718,7 +718,7 @@ impl<'s> QueryContext<'s> {
                 closest: None,
             },
             Some(c) => Clearance {
-                distance_m: if c.touching { 0.0 } else { c.d },
+                distance_m: c.distance_m(),
                 in_collision: c.touching,
                 closest: Some(self.closest_pair(&c.pair, c.d, c.pa, c.pb)),
             },
@@ -739,11 +739,7 @@ impl<'s> QueryContext<'s> {
     /// ```
     pub fn distance_with(&mut self, qs: &[&[f64]], mask: PairMask) -> f64 {
         self.set_configuration(qs);
-        match self.closest(mask) {
-            None => f64::INFINITY,
-            Some(c) if c.touching => 0.0,
-            Some(c) => c.d,
-        }
+        self.closest(mask).map_or(f64::INFINITY, |c| c.distance_m())
     }
 
     /// The smallest distance over the pairs of `mask`: its pair, the closest points in each
@@ -1083,4 +1079,21 @@ struct Closest {
     pb: Point3<f64>,
     /// `in_collision`'s own test calls the pair touching.
     touching: bool,
+}
+
+impl Closest {
+    /// The distance a clearance reports: 0 when the pair touches.
+    fn distance_m(&self) -> f64 {
+        if self.touching {
+            0.0
+        } else {
+            self.d
+        }
+    }
+}
+
+/// Distance from a point in a box's own frame to the box of half extents `half` (0 inside).
+#[inline]
+fn box_point_distance(local: &Point3<f64>, half: &Vector3<f64>) -> f64 {
+    (local.coords.abs() - half).map(|x| x.max(0.0)).norm()
 }

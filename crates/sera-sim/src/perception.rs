@@ -341,7 +341,7 @@ impl Perception {
         ctx.set_configuration(&[q]);
         self.memory
             .iter()
-            .map(|o| Self::point_distance(ctx, &o.p))
+            .map(|o| ctx.arm_point_distance(&o.p, f64::INFINITY))
             .collect()
     }
 
@@ -504,11 +504,6 @@ impl Perception {
         // Resting at the end, the other keeps coming until the next reading: covered by
         // `τ = T_r + T_s` at the last sample.
         true
-    }
-
-    /// Distance from the arm's links (at the context's configuration) to `p`.
-    fn point_distance(ctx: &QueryContext, p: &Point3<f64>) -> f64 {
-        ctx.arm_point_distance(p, f64::INFINITY)
     }
 
     /// Approached: a fresh echo, closing in faster than the rate estimate's noise
