@@ -66,10 +66,13 @@ pub struct QueryContext<'s> {
     /// The pairs in the order `in_collision` visits them ([`Scene::collision_order`], or
     /// the pairs' own order when that is not a permutation of them).
     collision_order: Vec<u32>,
-    /// The clearance search's queue (kept to reuse its allocation).
-    heap: std::collections::BinaryHeap<Staged>,
-    /// Per pair: the capsules' separating direction found by the clearance search.
-    pair_dir: Vec<Option<Vector3<f64>>>,
+    /// Per [`mask_index`]: the pairs of that mask, in the scene's order.
+    mask_pairs: [Vec<u32>; 8],
+    /// The pair [`Self::closest`] found last (it goes first at the next query).
+    last_closest: Option<u32>,
+    /// [`Self::closest`]'s pairs left after the first, with their sphere gaps (kept to reuse
+    /// the allocation).
+    left: Vec<(f64, u32)>,
     /// Per pair: squared sum of the bounding-sphere radii (`NaN` for pairs with a static
     /// box, which use the sphere-vs-box test).
     pair_r2: Vec<f64>,
@@ -129,8 +132,18 @@ impl<'s> QueryContext<'s> {
             } else {
                 (0..scene.pairs.len() as u32).collect()
             },
-            heap: std::collections::BinaryHeap::with_capacity(2 * scene.pairs.len()),
-            pair_dir: vec![None; scene.pairs.len()],
+            mask_pairs: std::array::from_fn(|m| {
+                let mask = PairMask {
+                    arm_arm: m & 1 != 0,
+                    arm_static: m & 2 != 0,
+                    self_collision: m & 4 != 0,
+                };
+                (0..scene.pairs.len() as u32)
+                    .filter(|&k| mask.contains(scene.pairs[k as usize].kind))
+                    .collect()
+            }),
+            last_closest: None,
+            left: Vec::with_capacity(scene.pairs.len()),
             pair_r2: scene
                 .pairs
                 .iter()
@@ -745,51 +758,47 @@ impl<'s> QueryContext<'s> {
     /// The smallest distance over the pairs of `mask`: its pair, the closest points in each
     /// shape's frame, and whether the pair touches.
     fn closest(&mut self, mask: PairMask) -> Option<Closest> {
-        // Best first over lower bounds that tighten in stages, each paid for only while the
-        // pair can still be the closest: every pair enters with its sphere bound; popping
-        // the smallest bound refines it (capsules, then a separating axis or the boxes'
-        // face gap) and puts it back, or, once refined, computes the exact distance. The
-        // search ends when the smallest bound left is no smaller than the best distance.
-        let mut heap = std::mem::take(&mut self.heap).into_vec();
-        heap.clear();
-        for (i, p) in self.scene.pairs.iter().enumerate() {
-            if mask.contains(p.kind) {
-                heap.push(Staged::new(self.sphere_gap(p), i, Stage::Sphere));
+        // Lower bounds that tighten in stages, each paid for only while the pair can still
+        // be the closest: the bounding spheres, then the capsules and a separating axis (or
+        // the boxes' face gap), then the exact distance. The pair closest at the last query
+        // goes first (an arm moves little between queries, and a context's queries follow
+        // one another in space): its distance prunes the others, most of them on their
+        // spheres; those left go nearest sphere first. The minimum does not depend on the
+        // order: a pair's exact distance is the same whatever bound GJK is given, and a
+        // pair is skipped only when a lower bound of its distance is no smaller than one
+        // found.
+        let mut best: Option<(f64, usize, Point3<f64>, Point3<f64>)> = None;
+        let warm = self
+            .last_closest
+            .filter(|&k| mask.contains(self.scene.pairs[k as usize].kind));
+        if let Some(k) = warm {
+            let k = k as usize;
+            let g = self.sphere_gap(&self.scene.pairs[k]);
+            self.refine(k, g, &mut best);
+        }
+        let d = best.as_ref().map_or(f64::INFINITY, |b| b.0);
+        let mut left = std::mem::take(&mut self.left);
+        left.clear();
+        for &k in &self.mask_pairs[mask_index(mask)] {
+            if Some(k) == warm {
+                continue;
+            }
+            let g = self.sphere_gap(&self.scene.pairs[k as usize]);
+            if g < d {
+                left.push((g, k));
             }
         }
-        let mut heap = std::collections::BinaryHeap::from(heap);
-        let mut best: Option<(f64, usize, Point3<f64>, Point3<f64>)> = None;
-        while let Some(top) = heap.pop() {
-            let d = best.as_ref().map_or(f64::INFINITY, |b| b.0);
-            if top.bound >= d {
+        left.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        for &(g, k) in &left {
+            if g >= best.as_ref().map_or(f64::INFINITY, |b| b.0) {
                 break;
             }
-            let k = top.pair as usize;
-            let pair = &self.scene.pairs[k];
-            match top.stage {
-                Stage::Sphere if self.pair_cap[k] != 0 => {
-                    let (c, dir) = self.capsule_bound(k, pair);
-                    self.pair_dir[k] = dir;
-                    heap.push(Staged::new(top.bound.max(c), k, Stage::Capsule));
-                }
-                Stage::Sphere => {
-                    let g = self.face_gap(pair);
-                    heap.push(Staged::new(top.bound.max(g), k, Stage::Refined));
-                }
-                Stage::Capsule => {
-                    let g = self.pair_axis_gap(k, pair, self.pair_dir[k]);
-                    heap.push(Staged::new(top.bound.max(g), k, Stage::Refined));
-                }
-                Stage::Refined => {
-                    if let Some((d_pair, pa, pb)) = self.pair_points(pair, self.pair_dir[k], d) {
-                        if d_pair < d {
-                            best = Some((d_pair, k, pa, pb));
-                        }
-                    }
-                }
-            }
+            self.refine(k as usize, g, &mut best);
         }
-        self.heap = heap;
+        self.left = left;
+        if let Some(b) = &best {
+            self.last_closest = Some(b.1 as u32);
+        }
         let mut best = best.map(|(d, i, pa, pb)| (d, self.scene.pairs[i], Some(i), pa, pb));
         // The pairs that can never touch: only those whose bound is below the distance found.
         for &(far, bound) in &self.scene.far_pairs {
@@ -816,6 +825,35 @@ impl<'s> QueryContext<'s> {
             pb,
             touching: in_collision,
         })
+    }
+
+    /// [`Self::closest`]'s stages for pair `k` (sphere gap `g`): its exact distance into
+    /// `best` when no bound proves it no nearer than `best` already is.
+    #[inline]
+    fn refine(&self, k: usize, g: f64, best: &mut Option<(f64, usize, Point3<f64>, Point3<f64>)>) {
+        let d = best.as_ref().map_or(f64::INFINITY, |b| b.0);
+        if g >= d {
+            return;
+        }
+        let pair = &self.scene.pairs[k];
+        let (bound, dir) = if self.pair_cap[k] != 0 {
+            let (c, dir) = self.capsule_bound(k, pair);
+            let bound = g.max(c);
+            if bound >= d {
+                return;
+            }
+            (bound.max(self.pair_axis_gap(k, pair, dir)), dir)
+        } else {
+            (g.max(self.face_gap(pair)), None)
+        };
+        if bound >= d {
+            return;
+        }
+        if let Some((d_pair, pa, pb)) = self.pair_points(pair, dir, d) {
+            if d_pair < d {
+                *best = Some((d_pair, k, pa, pb));
+            }
+        }
     }
 
     /// Clearance over every pair of a two-arm scene.
@@ -923,58 +961,12 @@ pub(crate) fn collision_order(scene: &Scene, samples: usize) -> Vec<u32> {
     order
 }
 
-/// How far a pair's lower bound in the clearance search has been tightened.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Stage {
-    /// The bounding spheres' gap (or the sphere against a static box).
-    Sphere,
-    /// With the bounding capsules' gap.
-    Capsule,
-    /// With the separating-axis gap (or the boxes' face gap): next is the exact distance.
-    Refined,
-}
-
-/// A pair in the clearance search, ordered so that the smallest bound pops first from
-/// [`std::collections::BinaryHeap`] (a max-heap); ties go to the lower pair index.
-#[derive(Debug, Clone, Copy)]
-struct Staged {
-    bound: f64,
-    pair: u32,
-    stage: Stage,
-}
-
-impl Staged {
-    #[inline]
-    fn new(bound: f64, pair: usize, stage: Stage) -> Self {
-        Self {
-            bound,
-            pair: pair as u32,
-            stage,
-        }
-    }
-}
-
-impl PartialEq for Staged {
-    fn eq(&self, other: &Self) -> bool {
-        self.cmp(other) == std::cmp::Ordering::Equal
-    }
-}
-
-impl Eq for Staged {}
-
-impl PartialOrd for Staged {
-    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
-        Some(self.cmp(other))
-    }
-}
-
-impl Ord for Staged {
-    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
-        other
-            .bound
-            .total_cmp(&self.bound)
-            .then(other.pair.cmp(&self.pair))
-    }
+/// The index of `mask` into [`QueryContext`]'s per-mask pair lists.
+#[inline]
+fn mask_index(mask: PairMask) -> usize {
+    usize::from(mask.arm_arm)
+        | usize::from(mask.arm_static) << 1
+        | usize::from(mask.self_collision) << 2
 }
 
 /// GJK's closest points of two support-mapped shapes (`pos12`: the second's pose in the

@@ -372,6 +372,33 @@ proptest! {
         }
     }
 
+    /// The clearance search starts from the pair the last query found closest: after any
+    /// walk of earlier queries (near ones and far ones, other masks) a context answers as
+    /// a fresh one does, bit for bit, and the arm-arm distance is the brute-force minimum.
+    #[test]
+    fn the_clearance_after_a_walk_of_queries_is_a_fresh_contexts(
+        q1 in q6(), q2 in q6(),
+        walk in proptest::collection::vec((q6(), 0.0f64..1.0, 0usize..3), 1..6),
+    ) {
+        let scene = Scene::builtin("dual_manipulator_h").unwrap();
+        let masks = [PairMask::ARM_ARM, PairMask::ALL, PairMask::ENVIRONMENT];
+        let mut walked = QueryContext::new(&scene);
+        for (other, near, m) in &walk {
+            // Between `(q1, q2)` and somewhere else.
+            let q: Vec<f64> = q1.iter().zip(other).map(|(a, b)| a + near * (b - a)).collect();
+            let _ = walked.distance_with(&[&q, &q2], masks[*m]);
+        }
+        for mask in masks {
+            let got = walked.clearance_with(&[&q1, &q2], mask);
+            let fresh = QueryContext::new(&scene).clearance_with(&[&q1, &q2], mask);
+            prop_assert_eq!(got.distance_m.to_bits(), fresh.distance_m.to_bits());
+            prop_assert_eq!(got.in_collision, fresh.in_collision);
+        }
+        let d = walked.distance_with(&[&q1, &q2], PairMask::ARM_ARM);
+        let truth = brute_arm_arm(&scene, [&q1, &q2]);
+        prop_assert!((d - truth).abs() < 1e-9, "clearance {} vs brute force {}", d, truth);
+    }
+
     /// An arm set to the same joint values again keeps its poses (its forward kinematics
     /// is skipped): every query answers as a fresh context does, bit for bit.
     #[test]
