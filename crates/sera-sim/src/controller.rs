@@ -413,7 +413,7 @@ impl<'a> SeraController<'a> {
             .goal_entries
             .min(self.roadmap.nodes.len());
         self.prep = Prep::GoalEntries(
-            Graph::nearest(
+            self.graph.nearest_to(
                 self.roadmap,
                 &self.goal,
                 self.settings.spacetime.goal_entries,
@@ -457,7 +457,7 @@ impl<'a> SeraController<'a> {
     /// over the next cycles. Blocked entries are kept: arm_1 may leave.
     fn widen_entries(&mut self) {
         let k = wider(self.entries_checked.max(1), self.roadmap.nodes.len());
-        let cands = Graph::nearest(self.roadmap, &self.goal, k);
+        let cands = self.graph.nearest_to(self.roadmap, &self.goal, k);
         let from = self.entries_checked.min(cands.len());
         self.entries_checked = k;
         self.widened = true;
@@ -491,7 +491,7 @@ impl<'a> SeraController<'a> {
                     let n = self.roadmap.nodes.len();
                     let more = wider(cands.len(), n);
                     if *clear < *want && more > cands.len() {
-                        *cands = Graph::nearest(self.roadmap, &self.goal, more);
+                        *cands = self.graph.nearest_to(self.roadmap, &self.goal, more);
                         self.entries_checked = more;
                         continue;
                     }
@@ -858,7 +858,8 @@ impl<'a> SeraController<'a> {
             .into_iter()
             .collect();
         cands.extend(
-            Graph::nearest(self.roadmap, q, 12)
+            self.graph
+                .nearest_to(self.roadmap, q, 12)
                 .into_iter()
                 .filter(|&(d, _)| d <= self.settings.evade_radius_rad && d > 1e-6)
                 .map(|(_, i)| (self.roadmap.nodes[i as usize].q.clone(), Some(i))),

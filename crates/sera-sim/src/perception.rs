@@ -452,7 +452,7 @@ impl Perception {
         omega: f64,
         lever: f64,
         active: &[usize],
-        t: f64,
+        terms: &[PointTerms],
     ) -> bool {
         const STEP_RAD: f64 = 0.02;
         let t_r = s.reaction_s(&*self.model);
@@ -489,11 +489,11 @@ impl Perception {
             }
             ctx.set_configuration(&[&qs]);
             for &k in active {
-                let o = &self.memory[k];
+                let (o, m) = (&self.memory[k], &terms[k]);
                 let need = o.v_h * tau
-                    + Self::growth(o, s, t)
-                    + Self::unseen(o, s)
-                    + s.uncertainty(&*self.model, o.range)
+                    + m.growth
+                    + m.unseen
+                    + m.uncertainty
                     + s.margin_m
                     + if omega > 0.0 { gap } else { 0.0 };
                 if ctx.arm_point_distance(&o.p, need) < need {
@@ -571,24 +571,36 @@ impl Perception {
         let t_r = s.reaction_s(&*self.model);
         let reach_t = t_r + w_full / s.joint_accel;
         let reach = lever * (w_full * t_r + w_full * w_full / (2.0 * s.joint_accel));
+        // Each point's own terms of the separation, once (the braking checks read them at
+        // every sample of every speed they try).
+        let terms: Vec<PointTerms> = self
+            .memory
+            .iter()
+            .map(|o| PointTerms {
+                growth: Self::growth(o, s, t),
+                unseen: Self::unseen(o, s),
+                uncertainty: s.uncertainty(&*self.model, o.range),
+            })
+            .collect();
         let active: Vec<usize> = self
             .memory
             .iter()
             .zip(current)
+            .zip(&terms)
             .enumerate()
-            .filter(|(_, (o, &d))| {
+            .filter(|(_, ((o, &d), m))| {
                 d < reach
                     + o.v_h * reach_t
-                    + Self::growth(o, s, t)
-                    + Self::unseen(o, s)
-                    + s.uncertainty(&*self.model, o.range)
+                    + m.growth
+                    + m.unseen
+                    + m.uncertainty
                     + s.margin_m
                     + lever * 0.01
             })
             .map(|(k, _)| k)
             .collect();
         let clear = |ctx: &mut QueryContext, w: f64| {
-            self.braking_clear(s, ctx, q, &u, w, lever, &active, t)
+            self.braking_clear(s, ctx, q, &u, w, lever, &active, &terms)
         };
         let mut scale = if active.is_empty() || clear(ctx, w_full) {
             1.0
@@ -619,18 +631,13 @@ impl Perception {
         if scale <= 1e-3 {
             let t_r = s.reaction_s(&*self.model);
             let (near, rest): (Vec<usize>, Vec<usize>) = active.iter().partition(|&&k| {
-                let o = &self.memory[k];
-                current[k]
-                    < o.v_h * t_r
-                        + Self::growth(o, s, t)
-                        + Self::unseen(o, s)
-                        + s.uncertainty(&*self.model, o.range)
-                        + s.margin_m
+                let (o, m) = (&self.memory[k], &terms[k]);
+                current[k] < o.v_h * t_r + m.growth + m.unseen + m.uncertainty + s.margin_m
             });
             let standing = near.iter().all(|&k| self.memory[k].v_h <= STANDING_M_S);
             if !near.is_empty() && standing && self.moves_away(s, ctx, q, &u, &near, current) {
                 for w in [1.0, 0.5, 0.25] {
-                    if self.braking_clear(s, ctx, q, &u, w * w_full, lever, &rest, t) {
+                    if self.braking_clear(s, ctx, q, &u, w * w_full, lever, &rest, &terms) {
                         scale = w;
                         break;
                     }
@@ -735,6 +742,16 @@ impl Perception {
             min_distance_m: current.iter().copied().fold(f64::INFINITY, f64::min),
         }
     }
+}
+
+/// A remembered point's own terms of the separation distance at one instant: how much
+/// nearer it may have come since it was seen ([`Perception::growth`]), what an unseen link
+/// attached there may occupy ([`Perception::unseen`]) and its position's uncertainty `Z_d`.
+#[derive(Debug, Clone, Copy)]
+struct PointTerms {
+    growth: f64,
+    unseen: f64,
+    uncertainty: f64,
 }
 
 /// The approach speed of what one sensor sees (m/s, ≥ 0): the least-squares closing rate

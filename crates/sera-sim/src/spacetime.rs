@@ -680,6 +680,9 @@ pub struct Graph {
     targets: Vec<u32>,
     /// Each edge's time at full speed per rad/s (its largest joint change), beside `targets`.
     times: Vec<f64>,
+    /// Every node's joints, one row of `dof` after another (for [`Graph::nearest_to`]).
+    flat: Vec<f64>,
+    dof: usize,
 }
 
 impl Graph {
@@ -711,10 +714,22 @@ impl Graph {
                     .map(move |&j| max_joint_change(qi, &roadmap.nodes[j as usize].q))
             })
             .collect();
+        let dof = roadmap.nodes.first().map_or(0, |n| n.q.len());
+        let flat = if roadmap.nodes.iter().all(|n| n.q.len() == dof) {
+            roadmap
+                .nodes
+                .iter()
+                .flat_map(|n| n.q.iter().copied())
+                .collect()
+        } else {
+            Vec::new()
+        };
         Self {
             offsets: degree,
             targets,
             times,
+            flat,
+            dof,
         }
     }
 
@@ -734,6 +749,39 @@ impl Graph {
             .iter()
             .enumerate()
             .map(|(i, n)| (max_joint_change(&n.q, q), i as u32))
+            .collect();
+        let k = k.min(d.len());
+        if k == 0 {
+            return Vec::new();
+        }
+        d.select_nth_unstable_by(k - 1, |a, b| a.0.total_cmp(&b.0));
+        d.truncate(k);
+        d.sort_by(|a, b| a.0.total_cmp(&b.0));
+        d
+    }
+
+    /// [`Graph::nearest`] for the roadmap this graph was made from: the same answer, bit
+    /// for bit and in the same order, from the joints laid out in one array (a scan of
+    /// the roadmap's nodes follows a pointer per node).
+    pub fn nearest_to(&self, roadmap: &Roadmap, q: &[f64], k: usize) -> Vec<(f64, u32)> {
+        let n = roadmap.nodes.len();
+        if self.dof == 0 || self.flat.len() != n * self.dof {
+            return Self::nearest(roadmap, q, k);
+        }
+        let m = self.dof.min(q.len());
+        let mut d: Vec<(f64, u32)> = self
+            .flat
+            .chunks_exact(self.dof)
+            .enumerate()
+            .map(|(i, row)| {
+                // `max_joint_change(node, q)`, term by term.
+                let far = row[..m]
+                    .iter()
+                    .zip(&q[..m])
+                    .map(|(x, y)| (y - x).abs())
+                    .fold(0.0, f64::max);
+                (far, i as u32)
+            })
             .collect();
         let k = k.min(d.len());
         if k == 0 {
@@ -1096,7 +1144,9 @@ impl Search {
         let (start_id, goal_id) = (n, n + 1);
         let r = self.recs[ri as usize];
         let mut next: Vec<u32> = if r.node == start_id {
-            let mut v: Vec<u32> = Graph::nearest(inp.roadmap, &self.start, self.attach)
+            let mut v: Vec<u32> = inp
+                .graph
+                .nearest_to(inp.roadmap, &self.start, self.attach)
                 .into_iter()
                 .map(|(_, i)| i)
                 .collect();

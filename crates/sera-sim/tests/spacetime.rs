@@ -529,3 +529,23 @@ fn inside_a_grown_arm_1_the_way_out_is_allowed_and_the_way_in_is_not() {
     assert!(g_out.scale > 0.0, "out: {g_out:?}");
     assert_eq!(g_in.scale, 0.0, "in: {g_in:?}");
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
+
+    /// The graph's own scan of the nearest nodes answers as the roadmap's does: the same
+    /// nodes, distances and order.
+    #[test]
+    fn nearest_nodes_from_the_graph_are_the_roadmaps(
+        q in proptest::collection::vec(-3.0f64..3.0, 6),
+        k in prop_oneof![Just(1usize), Just(12), Just(24), Just(1024), Just(100_000)],
+    ) {
+        let map = roadmap();
+        let graph = Graph::new(map);
+        let (got, want) = (graph.nearest_to(map, &q, k), Graph::nearest(map, &q, k));
+        prop_assert_eq!(got.len(), want.len());
+        for (a, b) in got.iter().zip(&want) {
+            prop_assert_eq!((a.0.to_bits(), a.1), (b.0.to_bits(), b.1));
+        }
+    }
+}
