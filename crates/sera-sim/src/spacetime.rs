@@ -744,20 +744,13 @@ impl Graph {
 
     /// The `k` nodes nearest `q` (max-norm), nearest first.
     pub fn nearest(roadmap: &Roadmap, q: &[f64], k: usize) -> Vec<(f64, u32)> {
-        let mut d: Vec<(f64, u32)> = roadmap
+        let d: Vec<(f64, u32)> = roadmap
             .nodes
             .iter()
             .enumerate()
             .map(|(i, n)| (max_joint_change(&n.q, q), i as u32))
             .collect();
-        let k = k.min(d.len());
-        if k == 0 {
-            return Vec::new();
-        }
-        d.select_nth_unstable_by(k - 1, |a, b| a.0.total_cmp(&b.0));
-        d.truncate(k);
-        d.sort_by(|a, b| a.0.total_cmp(&b.0));
-        d
+        nearest_first(d, k)
     }
 
     /// [`Graph::nearest`] for the roadmap this graph was made from: the same answer, bit
@@ -769,7 +762,7 @@ impl Graph {
             return Self::nearest(roadmap, q, k);
         }
         let m = self.dof.min(q.len());
-        let mut d: Vec<(f64, u32)> = self
+        let d: Vec<(f64, u32)> = self
             .flat
             .chunks_exact(self.dof)
             .enumerate()
@@ -783,14 +776,7 @@ impl Graph {
                 (far, i as u32)
             })
             .collect();
-        let k = k.min(d.len());
-        if k == 0 {
-            return Vec::new();
-        }
-        d.select_nth_unstable_by(k - 1, |a, b| a.0.total_cmp(&b.0));
-        d.truncate(k);
-        d.sort_by(|a, b| a.0.total_cmp(&b.0));
-        d
+        nearest_first(d, k)
     }
 
     /// The static time to the goal from every node (s at `speed`), at once (see
@@ -800,6 +786,18 @@ impl Graph {
         while !job.run(self, speed, usize::MAX) {}
         job.field
     }
+}
+
+/// The `k` smallest of `(distance, node)`, smallest first.
+fn nearest_first(mut d: Vec<(f64, u32)>, k: usize) -> Vec<(f64, u32)> {
+    let k = k.min(d.len());
+    if k == 0 {
+        return Vec::new();
+    }
+    d.select_nth_unstable_by(k - 1, |a, b| a.0.total_cmp(&b.0));
+    d.truncate(k);
+    d.sort_by(|a, b| a.0.total_cmp(&b.0));
+    d
 }
 
 /// The static time to the goal from every node (s at `speed`), a Dijkstra from the goal's
