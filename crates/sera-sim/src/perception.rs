@@ -441,7 +441,8 @@ impl Perception {
     /// This is the ISO/TS 15066 separation with *directed* speeds: `v_r T_r + v_r T_s / 2`
     /// becomes the distance arm_2's links actually close toward each point, so moving away
     /// or sideways is not slowed; straight at a point it is the formula's own bound.
-    /// `active`: the points that can be reached at all (the others are skipped).
+    /// `active`: the points that can be reached at all (the others are skipped); `terms`:
+    /// every remembered point's own terms now, by its index.
     #[allow(clippy::too_many_arguments)]
     fn braking_clear(
         &self,
