@@ -761,20 +761,11 @@ impl Graph {
         if self.dof == 0 || self.flat.len() != n * self.dof {
             return Self::nearest(roadmap, q, k);
         }
-        let m = self.dof.min(q.len());
         let d: Vec<(f64, u32)> = self
             .flat
             .chunks_exact(self.dof)
             .enumerate()
-            .map(|(i, row)| {
-                // `max_joint_change(node, q)`, term by term.
-                let far = row[..m]
-                    .iter()
-                    .zip(&q[..m])
-                    .map(|(x, y)| (y - x).abs())
-                    .fold(0.0, f64::max);
-                (far, i as u32)
-            })
+            .map(|(i, row)| (max_joint_change(row, q), i as u32))
             .collect();
         nearest_first(d, k)
     }
