@@ -69,6 +69,22 @@ pub struct ControllerStats {
     /// every update takes less than the frames between two it takes.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub estimate_ns: Vec<u64>,
+    /// The most work one control cycle did, in the units that bound it (sera's
+    /// controller: clearance queries and swept states, `Probe::work`; 0 for controllers
+    /// that do not count it): machine-independent, so the same on every run of a seed.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub work_max: usize,
+    /// ... of it, the most before the governor (the searches and checks that
+    /// `Spacetime::cycle_cap` bounds).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub plan_work_max: usize,
+    /// ... and the most the governor did after it in one cycle (never cut: its steps
+    /// bound it).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub govern_work_max: usize,
+    /// Checks a cycle's cap cut short (undecided).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub work_cuts: usize,
 }
 
 fn is_zero(n: &usize) -> bool {

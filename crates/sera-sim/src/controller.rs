@@ -13,7 +13,9 @@
 //! 2. **checks its plan** against what it believes now: its motions of the next
 //!    [`CHECK_WINDOW_S`] must keep the plan margin at the times the plan makes them (the plan
 //!    re-timed first when the governor slowed the arm); a plan that fails is dropped;
-//! 3. **searches** — anytime, within `cycle_work` units of work — from where the arm is: on
+//! 3. **searches** — anytime, within `cycle_work` units of work, every check of a cycle's
+//!    planning stopping undecided at `cycle_cap` (the search checks such a motion again at
+//!    the next cycle) — from where the arm is: on
 //!    a new target, when the plan is dropped, after a way out, and every `improve_every_s` to
 //!    improve on the plan (taken when it arrives sooner). The search ([`Search`]) compares
 //!    waiting, going round and backing off by their arrival times; a motion out of the start
@@ -140,6 +142,9 @@ pub struct SeraController<'a> {
     /// The waypoint the arm is at or has left.
     at: usize,
     search: Option<(Search, Why, u64)>,
+    /// A search's plan whose adoption the cycle's cap cut short: taken up at the next cycle
+    /// (with its search's reason and time).
+    found: Option<(Found, Why, u64)>,
     /// No search before this time (retries after none was found, improvements).
     next_search: f64,
     /// Extra margin after a hold was broken, until this time.
@@ -267,6 +272,7 @@ impl<'a> SeraController<'a> {
             plan: None,
             at: 0,
             search: None,
+            found: None,
             next_search: 0.0,
             wide_until: f64::NEG_INFINITY,
             narrow_until: f64::NEG_INFINITY,
@@ -476,9 +482,16 @@ impl<'a> SeraController<'a> {
                 Prep::GoalEntries(cands, k, clear, want) => {
                     while *k < cands.len() && probe.work < budget {
                         let (d, i) = cands[*k];
-                        *k += 1;
                         let q = &self.roadmap.nodes[i as usize].q;
-                        if probe.static_free(q, &self.goal) {
+                        let room = probe.room();
+                        probe.cut = false;
+                        let free = probe.static_free(q, &self.goal);
+                        if probe.cut && room < budget {
+                            return; // undecided: checked again, whole, at the next cycle
+                        }
+                        // (Cut with a whole budget's room: not an entry, as one not free.)
+                        *k += 1;
+                        if free {
                             self.goal_in.push((i, d / speed));
                             if *want > 0 && entry_clear(probe, belief, q, at, margin) {
                                 *clear += 1;
@@ -947,6 +960,8 @@ impl<'a> SeraController<'a> {
             let g =
                 self.perception
                     .govern(&self.settings.separation, ctx, q, target, &current, now);
+            // One unit, though it takes about six (counting it so bounds every cycle but
+            // costs liveness: docs/results/cycles_stop48.md).
             probe.work += probe.weight;
             (g.scale.min(guard_scale), g.min_distance_m.min(guard_m))
         }
@@ -1092,6 +1107,8 @@ impl Controller for SeraController<'_> {
             self.settings.spacetime.plan_margin_m,
         );
         let st = self.settings.spacetime.clone();
+        // What this cycle plans is bounded (the checks stop undecided at the cap).
+        probe.limit = probe.work.saturating_add(st.cycle_cap);
         if !matches!(self.prep, Prep::Ready) {
             self.prepare(&mut probe, &belief, now);
             planning_ns += t0.elapsed().as_nanos() as u64;
@@ -1181,19 +1198,20 @@ impl Controller for SeraController<'_> {
                 .plan
                 .as_ref()
                 .is_some_and(|p| p.wps.len() <= 2 && p.waiting_s() <= 0.0);
-            let want = if self.search.is_some() || now + 1e-9 < self.next_search {
-                None
-            } else if self.plan.is_none() || self.escape.is_some() {
-                Some(if self.stats.plans == 0 {
-                    Why::First
+            let want =
+                if self.search.is_some() || self.found.is_some() || now + 1e-9 < self.next_search {
+                    None
+                } else if self.plan.is_none() || self.escape.is_some() {
+                    Some(if self.stats.plans == 0 {
+                        Why::First
+                    } else {
+                        Why::Replan
+                    })
+                } else if !straight {
+                    Some(Why::Improve)
                 } else {
-                    Why::Replan
-                })
-            } else if !straight {
-                Some(Why::Improve)
-            } else {
-                None
-            };
+                    None
+                };
             // Every entry into the goal where arm_1 stands (a parked arm_1 beside the
             // target): a search toward them would find no way at all, after all its work.
             // Entries further out first, once a target; the search waits for their field.
@@ -1214,6 +1232,7 @@ impl Controller for SeraController<'_> {
                     self.roadmap.nodes.len(),
                 )
                 .goal_margin(self.settings.separation.margin_m);
+                s.decide_room = st.cycle_work;
                 if why == Why::Improve {
                     s.max_expansions = 2000;
                 } else {
@@ -1222,7 +1241,11 @@ impl Controller for SeraController<'_> {
                 self.search = Some((s, why, 0));
             }
             let budget = st.cycle_work.saturating_sub(probe.work);
-            if let Some((mut s, why, ns)) = self.search.take() {
+            // A plan found last cycle whose adoption was cut goes first (once more).
+            let deferred = self.found.take().map(|(r, why, ns)| (r, why, ns, true));
+            let result = if deferred.is_some() {
+                deferred
+            } else if let Some((mut s, why, ns)) = self.search.take() {
                 let t1 = Instant::now();
                 let q_now = obs.q.to_vec();
                 let allow = |probe: &mut Probe, from: &[f64], to: &[f64]| {
@@ -1242,15 +1265,34 @@ impl Controller for SeraController<'_> {
                 };
                 let r = s.resume(&mut probe, &inputs, budget);
                 let ns = ns + t1.elapsed().as_nanos() as u64;
-                match r {
-                    Found::Paused => self.search = Some((s, why, ns)),
+                if matches!(r, Found::Paused) {
+                    self.search = Some((s, why, ns));
+                    None
+                } else {
+                    Some((r, why, ns, false))
+                }
+            } else {
+                None
+            };
+            if let Some((r, why, ns, retried)) = result {
+                // An adoption the cap cut short waits for the next cycle, once.
+                probe.cut = false;
+                let adopt = |this: &mut Self, probe: &mut Probe, p: &TimedPlan, r: &Found| {
+                    let ok = this.adopt(probe, p.clone(), obs.q, now);
+                    if probe.cut && !retried {
+                        this.found = Some((r.clone(), why, ns));
+                    }
+                    ok
+                };
+                match &r {
+                    Found::Paused => {}
                     Found::Plan(p) => {
                         let better = self.escape.is_some()
                             || self
                                 .plan
                                 .as_ref()
                                 .is_none_or(|cur| p.arrival() + 0.02 < cur.arrival());
-                        if better && self.adopt(&mut probe, p, obs.q, now) {
+                        if better && adopt(self, &mut probe, p, &r) {
                             self.stats.plans += 1;
                             if why != Why::First {
                                 self.stats.replans += 1;
@@ -1263,7 +1305,7 @@ impl Controller for SeraController<'_> {
                         // Toward a goal that cannot be reached from here now: only when there
                         // is nothing better to do, and the full search again soon.
                         if (self.plan.is_none() || self.escape.is_some())
-                            && self.adopt(&mut probe, p, obs.q, now)
+                            && adopt(self, &mut probe, p, &r)
                         {
                             self.stats.plans += 1;
                             self.escape = Some(ControlState::Detouring);
@@ -1295,6 +1337,11 @@ impl Controller for SeraController<'_> {
             planning_ns += t0.elapsed().as_nanos() as u64;
         }
         self.stats.plan_ns += planning_ns;
+        self.stats.plan_work_max = self.stats.plan_work_max.max(probe.work);
+        let planned = probe.work;
+        self.stats.work_cuts += probe.cuts;
+        // The governor is never cut: what it allows is what keeps the arm safe.
+        probe.limit = usize::MAX;
         // 5. Where to head.
         let (target, mut state) = self.heading(obs.q, now);
         // 6. The governor.
@@ -1302,6 +1349,8 @@ impl Controller for SeraController<'_> {
         let dir: Vec<f64> = target.iter().zip(obs.q).map(|(a, b)| a - b).collect();
         let m = dir.iter().fold(0.0f64, |a, x| a.max(x.abs()));
         let (scale, sensed) = self.govern(&mut probe, obs.q, &target, now);
+        self.stats.work_max = self.stats.work_max.max(probe.work);
+        self.stats.govern_work_max = self.stats.govern_work_max.max(probe.work - planned);
         let stopped = m > 1e-12 && scale <= 1e-3;
         let setpoint: Vec<f64> = if m <= 1e-12 {
             target.clone()

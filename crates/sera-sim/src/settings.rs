@@ -105,6 +105,12 @@ pub struct Spacetime {
     /// Work a control cycle may spend on searches and checks (clearance queries and swept
     /// states; about 3–5 µs each on the box scene), so that a cycle stays under 1 ms.
     pub cycle_work: usize,
+    /// The most work a control cycle's planning may reach, whatever its phases meet (a
+    /// check that would pass it stops undecided and counts as not free; a search's motion
+    /// cut that way is checked again at the next cycle, or given up when a whole budget
+    /// did not decide it). The governor that follows is not cut: its work is bounded by
+    /// its own steps.
+    pub cycle_cap: usize,
     /// A fresh search from where the arm is this often (s): the plan improves as arm_1's
     /// motion becomes known.
     pub improve_every_s: f64,
@@ -190,6 +196,7 @@ impl Default for Spacetime {
         Self {
             plan_margin_m: 0.04,
             cycle_work: 120,
+            cycle_cap: 240,
             improve_every_s: 0.25,
             lag_s: 0.05,
             stuck_s: 1.0,
@@ -232,6 +239,7 @@ impl Spacetime {
         }
         for (field, v) in [
             ("spacetime.cycle_work", self.cycle_work),
+            ("spacetime.cycle_cap", self.cycle_cap),
             ("spacetime.goal_entries", self.goal_entries),
             ("spacetime.search_expansions", self.search_expansions),
             ("spacetime.estimate_particles", self.estimate_particles),
@@ -239,6 +247,12 @@ impl Spacetime {
             if v == 0 || v > 1_000_000 {
                 return Err(format!("{field} = {v}: must be in [1, 1000000]"));
             }
+        }
+        if self.cycle_cap < self.cycle_work {
+            return Err(format!(
+                "spacetime.cycle_cap = {}: must be at least spacetime.cycle_work ({})",
+                self.cycle_cap, self.cycle_work
+            ));
         }
         Ok(())
     }
@@ -507,7 +521,7 @@ mod tests {
         assert_eq!(SeraSettings::default().validate(), Ok(()));
         assert_eq!(SeraSettings::paper().validate(), Ok(()));
         type Case = (&'static str, fn(&mut SeraSettings));
-        let cases: [Case; 9] = [
+        let cases: [Case; 10] = [
             ("joint_speed", |s| s.separation.joint_speed = -1.0),
             ("control_dt_s", |s| s.separation.control_dt_s = 0.0),
             ("memory_s", |s| s.separation.memory_s = -0.1),
@@ -516,6 +530,7 @@ mod tests {
             ("search_budget", |s| s.search_budget = 0),
             ("repair.weight", |s| s.repair.weight = f64::NAN),
             ("spacetime.cycle_work", |s| s.spacetime.cycle_work = 0),
+            ("spacetime.cycle_cap", |s| s.spacetime.cycle_cap = 10),
             ("spacetime.horizon_s", |s| {
                 s.spacetime.horizon_s = f64::INFINITY
             }),

@@ -353,15 +353,48 @@ pub struct Probe<'s> {
     q: Vec<f64>,
     /// Clearance queries and swept states so far (each weighted by [`Probe::weight`]).
     pub work: usize,
+    /// The most work the timed and static checks may reach ([`Probe::work`]; unlimited
+    /// by default): a check that would pass it stops undecided, answers "not free" and
+    /// sets [`Probe::cut`]. A control cycle sets it so that what it plans is bounded
+    /// whatever its phases meet ([`crate::Spacetime::cycle_cap`]).
+    pub limit: usize,
+    /// A check stopped at [`Probe::limit`] since this was last cleared.
+    pub cut: bool,
+    /// Checks stopped at [`Probe::limit`], in all.
+    pub cuts: usize,
     /// What one query counts for: 1 on a scene whose arms are cuboids, 2 when they have
     /// hulls or meshes (whose queries take about twice as long: the geometry benchmark's
     /// ratio), so that a cycle's work stands for about the same time on every scene.
     pub weight: usize,
+    /// What one state of a two-arm swept check counts for: [`Probe::weight`] times the
+    /// scene's arm–arm pairs over [`REFERENCE_PAIRS`], rounded up. Each state bounds every
+    /// pair's motion, where a clearance query refines only the few pairs that may be
+    /// nearest: on a pair of 11-link arms a state costs 2.5 times what it does between two
+    /// 7-link arms (measured: 6.6 against 2.4 µs a unit at the same weight).
+    pub swept_weight: usize,
 }
+
+/// The arm–arm pairs of the scenes a unit of work was measured on (two arms of 7 links).
+pub const REFERENCE_PAIRS: usize = 49;
 
 impl<'s> Probe<'s> {
     /// Queries of arm `arm` of `full`, whose alone-with-statics scene is `solo`.
     pub fn new(full: &'s Scene, solo: &'s Scene, arm: usize) -> Self {
+        let weight = if full
+            .bodies
+            .iter()
+            .all(|b| matches!(b.owner, Owner::Static { .. }) || b.cuboid.is_some())
+        {
+            1
+        } else {
+            2
+        };
+        let links = |a: usize| {
+            full.bodies
+                .iter()
+                .filter(|b| matches!(b.owner, Owner::Arm { arm, .. } if arm == a))
+                .count()
+        };
         Self {
             full: QueryContext::new(full),
             solo: QueryContext::new(solo),
@@ -370,16 +403,24 @@ impl<'s> Probe<'s> {
             q1: Vec::new(),
             q: Vec::new(),
             work: 0,
-            weight: if full
-                .bodies
-                .iter()
-                .all(|b| matches!(b.owner, Owner::Static { .. }) || b.cuboid.is_some())
-            {
-                1
-            } else {
-                2
-            },
+            limit: usize::MAX,
+            cut: false,
+            cuts: 0,
+            weight,
+            swept_weight: (weight * links(0) * links(1))
+                .div_ceil(REFERENCE_PAIRS)
+                .max(weight),
         }
+    }
+
+    fn mark_cut(&mut self) {
+        self.cut = true;
+        self.cuts += 1;
+    }
+
+    /// Work left before [`Probe::limit`].
+    pub fn room(&self) -> usize {
+        self.limit.saturating_sub(self.work)
     }
 
     /// arm_2's largest point speed moving by `dq` in `dt` (m/s).
@@ -537,6 +578,12 @@ impl<'s> Probe<'s> {
             track.predict(now, tb, &mut q1b);
             let (q2a, q2b) = (lerp(ta), lerp(tb));
             let m = margin + track.growth(now, tb);
+            // Within the limit: the states left, at most the check's own.
+            let states = (self.room() / self.swept_weight).min(CHECK_STATES);
+            if states == 0 {
+                self.mark_cut();
+                return false;
+            }
             let (qa, qb): ([&[f64]; 2], [&[f64]; 2]) = if self.other == 0 {
                 ([&q1a, &q2a], [&q1b, &q2b])
             } else {
@@ -549,15 +596,21 @@ impl<'s> Probe<'s> {
                 &SweptSettings {
                     margin_m: m,
                     tolerance_m: CHECK_TOLERANCE_M,
-                    max_states: CHECK_STATES,
+                    max_states: states,
                 },
             );
             match r {
                 sera_scene::SweptOutcome::Free { states_checked } => {
-                    self.work += states_checked * self.weight;
+                    self.work += states_checked * self.swept_weight;
                 }
-                sera_scene::SweptOutcome::Collision { states_checked, .. } => {
-                    self.work += states_checked * self.weight;
+                sera_scene::SweptOutcome::Collision {
+                    states_checked, a, ..
+                } => {
+                    self.work += states_checked * self.swept_weight;
+                    // Stopped by the limit before the check's own count of states.
+                    if states < CHECK_STATES && stopped_at_max(&a) {
+                        self.mark_cut();
+                    }
                     return false;
                 }
             }
@@ -591,6 +644,10 @@ impl<'s> Probe<'s> {
         let mut tau = t0;
         let mut ok = false;
         for _ in 0..CHECK_STATES {
+            if self.work >= self.limit {
+                self.mark_cut();
+                break;
+            }
             let s = if dur > 0.0 { (tau - t0) / dur } else { 1.0 };
             q.clear();
             q.extend(a.iter().zip(&dq).map(|(x, d)| x + s * d));
@@ -631,6 +688,11 @@ impl<'s> Probe<'s> {
         let mut x = Vec::with_capacity(q.len());
         let mut room = f64::INFINITY;
         for k in usize::from(leaving && dur > 0.0)..=n {
+            if self.work >= self.limit {
+                // Not measured to the end: no room is claimed.
+                self.mark_cut();
+                return f64::NEG_INFINITY;
+            }
             let tau = horizon * k as f64 / n as f64;
             let s = if dur > 0.0 { (tau / dur).min(1.0) } else { 1.0 };
             x.clear();
@@ -651,8 +713,16 @@ impl<'s> Probe<'s> {
     /// [`Self::static_free`] within `work` units: `None` when the check would take more
     /// (undecided: it is stopped there).
     pub fn static_free_within(&mut self, a: &[f64], b: &[f64], work: usize) -> Option<bool> {
+        let limited = work > self.room();
+        let work = work.min(self.room());
+        if work < self.weight {
+            if limited {
+                self.mark_cut();
+            }
+            return None;
+        }
         let settings = SweptSettings {
-            max_states: (work / self.weight).max(1),
+            max_states: work / self.weight,
             ..SweptSettings::default()
         };
         match self.solo.swept_check(&[a], &[b], PairMask::ALL, &settings) {
@@ -664,12 +734,19 @@ impl<'s> Probe<'s> {
                 states_checked, a, ..
             } => {
                 self.work += states_checked * self.weight;
-                // The swept check stops at `max_states` by reporting a collision of no link.
-                let stopped = a.arm.is_none() && a.name == "max_states reached";
+                let stopped = stopped_at_max(&a);
+                if stopped && limited {
+                    self.mark_cut();
+                }
                 (!stopped).then_some(false)
             }
         }
     }
+}
+
+/// The swept check stops at its `max_states` by reporting a collision of no link.
+fn stopped_at_max(a: &sera_scene::LinkRef) -> bool {
+    a.arm.is_none() && a.name == "max_states reached"
 }
 
 /// The roadmap as the space-time search reads it: adjacency rows and, per target, the
@@ -946,6 +1023,12 @@ pub struct Search {
     pub deadline: f64,
     /// Weight of the heuristic (1: A\*).
     pub weight: f64,
+    /// A call's first motion whose check the probe's limit cut with at least this much
+    /// room left is given up (it does not fit a cycle's work); one cut with less, or any
+    /// later motion of a call (checked within the call's budget), waits for the next call.
+    pub decide_room: usize,
+    /// Motions given up that way.
+    pub cut_motions: usize,
     /// When the belief stops changing, and past it each node's clearance (NaN: not yet).
     static_from: f64,
     memo: Vec<f64>,
@@ -982,6 +1065,8 @@ impl Search {
             max_expansions: 20_000,
             deadline: t0 + 30.0,
             weight: 2.0,
+            decide_room: 0,
+            cut_motions: 0,
             static_from: 0.0,
             memo: vec![f64::NAN; nodes + 2],
             nearest: (f64::INFINITY, 0),
@@ -1187,8 +1272,9 @@ impl Search {
         let (begin, until) = (probe.work, probe.work.saturating_add(budget));
         while let Some(Reverse((_, pi))) = self.open.pop() {
             let p = self.pending[pi as usize];
-            // The first motion of this call goes ahead whatever it costs: one larger than a
-            // whole cycle's work would otherwise wait for ever.
+            // The first motion of this call goes ahead whatever is left of the call's
+            // budget (one larger than the budget would otherwise wait for ever); every
+            // motion's check stops at the probe's limit.
             let first = probe.work == begin;
             // The search's own bookkeeping (the queue, the neighbours queued) counts too.
             probe.work += 1;
@@ -1227,6 +1313,8 @@ impl Search {
             // Standing at the parent until the departure, then the motion; motions that
             // leave the roadmap against the table and arm_2 itself too (roadmap edges were
             // checked when it was built).
+            probe.cut = false;
+            let room = probe.room();
             let stands = p.depart <= p.stood + 1e-12
                 || self.motion_free(
                     probe,
@@ -1237,14 +1325,27 @@ impl Search {
                     p.depart,
                     margin,
                 );
-            if !stands {
-                continue; // no later departure from there either
-            }
-            let ok = self.motion_free(probe, inp, parent.node, p.node, p.depart, arrive, margin)
+            let ok = stands
+                && self.motion_free(probe, inp, parent.node, p.node, p.depart, arrive, margin)
                 && (!(parent.node == start_id || p.node == goal_id)
                     || probe.static_free(&from, &to))
                 && (parent.node != start_id
                     || inp.first_step.is_none_or(|allow| allow(probe, &from, &to)));
+            if probe.cut {
+                probe.cut = false;
+                if !first || room < self.decide_room {
+                    // Undecided: checked again, whole, at the next call.
+                    self.expansions -= 1;
+                    let key = self.key_of(inp, pi);
+                    self.open.push(Reverse((key.to_bits(), pi)));
+                    return Found::Paused;
+                }
+                self.cut_motions += 1;
+                continue; // given up, as a motion that is not free
+            }
+            if !stands {
+                continue; // no later departure from there either
+            }
             if ok {
                 self.settled[p.node as usize] = arrive;
                 self.recs.push(Rec {
@@ -1426,6 +1527,11 @@ fn braking_room(
         let mut tau = 0.0;
         let mut done = false;
         for _ in 0..GOVERN_STEPS {
+            if probe.work >= probe.limit {
+                // A plan's check of a first step, out of the cycle's work: not allowed.
+                probe.mark_cut();
+                return -TOLERANCE_M;
+            }
             braking_at(q, u, omega, t_r, lim.accel, tau, &mut qs);
             // Every speed's motion starts where the arm stands, now: that clearance is
             // measured once per case (and counted as the work it was each time).

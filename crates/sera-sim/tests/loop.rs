@@ -184,3 +184,36 @@ fn mode_b_told_the_joints_reaches_three_targets_and_a_seed_repeats_its_trace() {
     assert_eq!(a.trace, b.trace);
     assert_eq!(a.stats.replans, b.stats.replans);
 }
+
+#[test]
+fn a_tight_cap_on_a_cycles_planning_still_goes_round_the_parked_arm() {
+    // A cycle's planning capped at a third of its default work: the checks the cap cuts are
+    // taken up again at the next cycle (a search's motion, a plan's adoption, a goal
+    // entry), so the arm still finds its way, later; and no cycle plans past the cap by
+    // more than the queries it never cuts.
+    let scene = Scene::builtin("dual_manipulator_h").unwrap();
+    let base = base(&scene);
+    let model: sera_sensors::Sensor = std::sync::Arc::new(UltrasonicModel::default());
+    let sites = face_centre_sites(&scene, 1);
+    for seed in 0..3u64 {
+        let sc = generate(&scene, seed, Mode::A, Behaviour::Scripted);
+        let map = roadmap_for(&scene, &base, &sc);
+        let mut settings = SeraSettings::default();
+        settings.spacetime.cycle_work = 40;
+        settings.spacetime.cycle_cap = 80;
+        let mut c = SeraController::new(&scene, &map, sites.clone(), model.clone(), settings)
+            .unwrap()
+            .with_perception(PerceptionKind::JOINT_STATES);
+        let r = run_episode(&scene, &sc, &sites, &model, &mut c, 10);
+        println!("seed {seed}: {:?} {:?}", r.outcome, r.stats);
+        assert_eq!(r.outcome, Outcome::Success, "seed {seed}: {:?}", r.contact);
+        assert!(r.stats.work_cuts > 0, "seed {seed}: the cap cut nothing");
+        // (Single queries are not cut: the plan check's clearance where the arm stands, a way
+        // out's slope, the goal entries looked at when none may be clear.)
+        assert!(
+            r.stats.plan_work_max <= 80 + 16,
+            "seed {seed}: {:?}",
+            r.stats
+        );
+    }
+}

@@ -549,3 +549,61 @@ proptest! {
         }
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 96, ..ProptestConfig::default() })]
+
+    /// A check within a limit of work answers as an unlimited one unless the limit cut it
+    /// short; cut, it answers "not free" and says so; and it stops within one query of the
+    /// limit (a cycle's planning is bounded whatever it meets).
+    #[test]
+    fn a_check_within_a_limit_answers_as_an_unlimited_one_or_says_it_was_cut(
+        q1 in joints(-0.8, 0.8),
+        v in joints(-1.0, 1.0),
+        a in joints(-0.9, 0.9),
+        b in joints(-0.9, 0.9),
+        p in prop::collection::vec((0.1..0.6f64, -0.3..0.3f64, 0.0..0.4f64, 0.0..0.05f64, 0.0..0.4f64), 1..6),
+        margin in 0.0..0.06f64,
+        share in 0.0..1.2f64,
+        points in any::<bool>(),
+    ) {
+        let belief = if points {
+            Belief::Points {
+                points: p
+                    .iter()
+                    .map(|&(x, y, z, r0, v_h)| PointObs { p: Point3::new(x, y, z), r0, v_h, seen: 0.0, until: 0.3 })
+                    .collect(),
+            }
+        } else {
+            Belief::Arm { track: track(&q1, &v), now: 0.1 }
+        };
+        let (t0, t1) = (0.15, 0.15 + max_joint_change(&a, &b));
+        let mut free = Probe::new(scene(), solo(), ADAPTIVE);
+        let want = free.timed_free(&belief, &a, &b, t0, t1, margin);
+        // A limit from none to more than the check takes.
+        let limit = (share * free.work as f64) as usize;
+        let before = free.work;
+        let want_static = free.static_free_within(&a, &b, 400);
+        let static_limit = (share * (free.work - before) as f64) as usize;
+        let mut cut = Probe::new(scene(), solo(), ADAPTIVE);
+        cut.limit = limit;
+        let got = cut.timed_free(&belief, &a, &b, t0, t1, margin);
+        // One query past the limit at most (a query is one unit on this scene of cuboids).
+        prop_assert!(cut.work <= limit + 1, "{} > {limit} + 1", cut.work);
+        if cut.cut {
+            prop_assert!(!got);
+            prop_assert_eq!(cut.cuts, 1);
+        } else {
+            prop_assert_eq!(got, want);
+        }
+        let mut cut = Probe::new(scene(), solo(), ADAPTIVE);
+        cut.limit = static_limit;
+        let got = cut.static_free_within(&a, &b, 400);
+        prop_assert!(cut.work <= static_limit);
+        if cut.cut {
+            prop_assert_eq!(got, None);
+        } else {
+            prop_assert_eq!(got, want_static);
+        }
+    }
+}
