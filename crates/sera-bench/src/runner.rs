@@ -293,20 +293,10 @@ pub struct Episode {
     pub evasions: usize,
     /// Replanning latencies (µs).
     pub replan_us: Vec<f64>,
-    /// The most work one control cycle did, in the controller's own units (sera: clearance
-    /// queries and swept states; 0: not counted) — the same on every run of the seed,
-    /// where the cycles' CPU times are the machine's.
-    #[serde(default, skip_serializing_if = "is_zero")]
-    pub work_max: usize,
-    /// ... of it, the most before the governor (what `spacetime.cycle_cap` bounds).
-    #[serde(default, skip_serializing_if = "is_zero")]
-    pub plan_work_max: usize,
-    /// ... and the most the governor did after it in one cycle.
-    #[serde(default, skip_serializing_if = "is_zero")]
-    pub govern_work_max: usize,
-    /// Checks that the cycle's cap stopped undecided.
-    #[serde(default, skip_serializing_if = "is_zero")]
-    pub work_cuts: usize,
+    /// The work of its control cycles in the controller's own units (sera's: clearance
+    /// queries and swept states; absent: not counted).
+    #[serde(default, skip_serializing_if = "sera_sim::CycleWork::is_zero")]
+    pub work: sera_sim::CycleWork,
     /// The control cycles' wall-clock durations (absent from records written before they
     /// were measured: zero cycles).
     #[serde(default)]
@@ -319,10 +309,6 @@ pub struct Episode {
     pub adversary: Option<Adversary>,
     /// Why the scenario is not certified.
     pub uncertified_why: Option<String>,
-}
-
-fn is_zero(n: &usize) -> bool {
-    *n == 0
 }
 
 /// JSON has no NaN/infinity (serde_json writes null): read null back as NaN.
@@ -363,10 +349,7 @@ impl Episode {
                 .iter()
                 .map(|&ns| ns as f64 / 1e3)
                 .collect(),
-            work_max: result.stats.work_max,
-            plan_work_max: result.stats.plan_work_max,
-            govern_work_max: result.stats.govern_work_max,
-            work_cuts: result.stats.work_cuts,
+            work: result.stats.work,
             cycles: result.cycles,
             contact: result.contact.clone(),
             redraws: scenario.redraws,

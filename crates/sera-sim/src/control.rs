@@ -69,22 +69,33 @@ pub struct ControllerStats {
     /// every update takes less than the frames between two it takes.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub estimate_ns: Vec<u64>,
-    /// The most work one control cycle did, in the units that bound it (sera's
-    /// controller: clearance queries and swept states, `Probe::work`; 0 for controllers
-    /// that do not count it): machine-independent, so the same on every run of a seed.
-    #[serde(default, skip_serializing_if = "is_zero")]
-    pub work_max: usize,
-    /// ... of it, the most before the governor (the searches and checks that
+    /// The work of its control cycles, in the units that bound them (sera's controller).
+    #[serde(default, skip_serializing_if = "CycleWork::is_zero")]
+    pub work: CycleWork,
+}
+
+/// The work of a controller's control cycles in the units that bound them (sera's
+/// controller: clearance queries and swept states, `Probe::work`; all 0 for controllers
+/// that do not count it). Unlike the cycles' CPU times, which are the machine's, these are the
+/// same on every run of a seed.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct CycleWork {
+    /// The most work one cycle did.
+    pub max: usize,
+    /// The most before the governor (the searches and checks that
     /// `Spacetime::cycle_cap` bounds).
-    #[serde(default, skip_serializing_if = "is_zero")]
-    pub plan_work_max: usize,
-    /// ... and the most the governor did after it in one cycle (never cut: its steps
-    /// bound it).
-    #[serde(default, skip_serializing_if = "is_zero")]
-    pub govern_work_max: usize,
+    pub plan_max: usize,
+    /// The most the governor did after them in one cycle (never cut: its steps bound it).
+    pub govern_max: usize,
     /// Checks a cycle's cap cut short (undecided).
-    #[serde(default, skip_serializing_if = "is_zero")]
-    pub work_cuts: usize,
+    pub cuts: usize,
+}
+
+impl CycleWork {
+    /// Nothing counted.
+    pub fn is_zero(&self) -> bool {
+        *self == Self::default()
+    }
 }
 
 fn is_zero(n: &usize) -> bool {

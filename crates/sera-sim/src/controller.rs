@@ -1337,9 +1337,9 @@ impl Controller for SeraController<'_> {
             planning_ns += t0.elapsed().as_nanos() as u64;
         }
         self.stats.plan_ns += planning_ns;
-        self.stats.plan_work_max = self.stats.plan_work_max.max(probe.work);
+        self.stats.work.plan_max = self.stats.work.plan_max.max(probe.work);
         let planned = probe.work;
-        self.stats.work_cuts += probe.cuts;
+        self.stats.work.cuts += probe.cuts;
         // The governor is never cut: what it allows is what keeps the arm safe.
         probe.limit = usize::MAX;
         // 5. Where to head.
@@ -1349,8 +1349,8 @@ impl Controller for SeraController<'_> {
         let dir: Vec<f64> = target.iter().zip(obs.q).map(|(a, b)| a - b).collect();
         let m = dir.iter().fold(0.0f64, |a, x| a.max(x.abs()));
         let (scale, sensed) = self.govern(&mut probe, obs.q, &target, now);
-        self.stats.work_max = self.stats.work_max.max(probe.work);
-        self.stats.govern_work_max = self.stats.govern_work_max.max(probe.work - planned);
+        self.stats.work.max = self.stats.work.max.max(probe.work);
+        self.stats.work.govern_max = self.stats.work.govern_max.max(probe.work - planned);
         let stopped = m > 1e-12 && scale <= 1e-3;
         let setpoint: Vec<f64> = if m <= 1e-12 {
             target.clone()

@@ -21,7 +21,7 @@ pub mod spacetime;
 pub mod track;
 
 pub use arm1::Arm1Motion;
-pub use control::{ControlState, Controller, ControllerStats, Observation, Telemetry};
+pub use control::{ControlState, Controller, ControllerStats, CycleWork, Observation, Telemetry};
 pub use controller::SeraController;
 pub use error::SimError;
 pub use estimate::{Arm1Estimator, EstimatorSettings, EstimatorStats};

@@ -207,11 +207,11 @@ fn a_tight_cap_on_a_cycles_planning_still_goes_round_the_parked_arm() {
         let r = run_episode(&scene, &sc, &sites, &model, &mut c, 10);
         println!("seed {seed}: {:?} {:?}", r.outcome, r.stats);
         assert_eq!(r.outcome, Outcome::Success, "seed {seed}: {:?}", r.contact);
-        assert!(r.stats.work_cuts > 0, "seed {seed}: the cap cut nothing");
+        assert!(r.stats.work.cuts > 0, "seed {seed}: the cap cut nothing");
         // (Single queries are not cut: the plan check's clearance where the arm stands, a way
         // out's slope, the goal entries looked at when none may be clear.)
         assert!(
-            r.stats.plan_work_max <= 80 + 16,
+            r.stats.work.plan_max <= 80 + 16,
             "seed {seed}: {:?}",
             r.stats
         );
