@@ -433,6 +433,7 @@ impl<'a> SeraController<'a> {
         self.field.clear();
         self.plan = None;
         self.search = None;
+        self.found = None;
         self.next_search = obs.t;
         self.best = (max_joint_change(obs.q, &self.goal), obs.t);
     }
@@ -1122,6 +1123,7 @@ impl Controller for SeraController<'_> {
             {
                 self.plan = None;
                 self.search = self.search.take().filter(|s| s.1 != Why::Improve);
+                self.found = self.found.take().filter(|f| f.1 != Why::Improve);
             }
             // Never stuck: a hold that does not clear.
             let d_goal = max_joint_change(obs.q, &self.goal);
