@@ -1244,9 +1244,8 @@ impl Controller for SeraController<'_> {
             }
             let budget = st.cycle_work.saturating_sub(probe.work);
             // A plan found last cycle whose adoption was cut goes first (once more).
-            let deferred = self.found.take().map(|(r, why, ns)| (r, why, ns, true));
-            let result = if deferred.is_some() {
-                deferred
+            let result = if let Some((r, why, ns)) = self.found.take() {
+                Some((r, why, ns, true))
             } else if let Some((mut s, why, ns)) = self.search.take() {
                 let t1 = Instant::now();
                 let q_now = obs.q.to_vec();

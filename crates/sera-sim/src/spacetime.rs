@@ -353,10 +353,11 @@ pub struct Probe<'s> {
     q: Vec<f64>,
     /// Clearance queries and swept states so far (each weighted by [`Probe::weight`]).
     pub work: usize,
-    /// The most work the timed and static checks may reach ([`Probe::work`]; unlimited
-    /// by default): a check that would pass it stops undecided, answers "not free" and
-    /// sets [`Probe::cut`]. A control cycle sets it so that what it plans is bounded
-    /// whatever its phases meet ([`crate::Spacetime::cycle_cap`]).
+    /// The most work the checks may reach ([`Probe::work`]; unlimited by default): a timed
+    /// or static check, a way out's room or a braking check that would pass it stops
+    /// undecided, answers "not free" and sets [`Probe::cut`]. A control cycle sets it so
+    /// that what it plans is bounded whatever its phases meet
+    /// ([`crate::Spacetime::cycle_cap`]).
     pub limit: usize,
     /// A check stopped at [`Probe::limit`] since this was last cleared.
     pub cut: bool,
@@ -1027,8 +1028,6 @@ pub struct Search {
     /// room left is given up (it does not fit a cycle's work); one cut with less, or any
     /// later motion of a call (checked within the call's budget), waits for the next call.
     pub decide_room: usize,
-    /// Motions given up that way.
-    pub cut_motions: usize,
     /// When the belief stops changing, and past it each node's clearance (NaN: not yet).
     static_from: f64,
     memo: Vec<f64>,
@@ -1066,7 +1065,6 @@ impl Search {
             deadline: t0 + 30.0,
             weight: 2.0,
             decide_room: 0,
-            cut_motions: 0,
             static_from: 0.0,
             memo: vec![f64::NAN; nodes + 2],
             nearest: (f64::INFINITY, 0),
@@ -1289,9 +1287,7 @@ impl Search {
                 0
             };
             if !first && (probe.work >= until || probe.work + cost > until) {
-                let key = self.key_of(inp, pi);
-                self.open.push(Reverse((key.to_bits(), pi)));
-                return Found::Paused;
+                return self.pause(inp, pi);
             }
             let from = self.q(inp, parent.node).to_vec();
             let to = self.q(inp, p.node).to_vec();
@@ -1336,11 +1332,8 @@ impl Search {
                 if !first || room < self.decide_room {
                     // Undecided: checked again, whole, at the next call.
                     self.expansions -= 1;
-                    let key = self.key_of(inp, pi);
-                    self.open.push(Reverse((key.to_bits(), pi)));
-                    return Found::Paused;
+                    return self.pause(inp, pi);
                 }
-                self.cut_motions += 1;
                 continue; // given up, as a motion that is not free
             }
             if !stands {
@@ -1382,6 +1375,13 @@ impl Search {
             }
         }
         self.no_way(inp)
+    }
+
+    /// Pending motion `pi` back on the queue for the next call.
+    fn pause(&mut self, inp: &SearchInputs, pi: u32) -> Found {
+        let key = self.key_of(inp, pi);
+        self.open.push(Reverse((key.to_bits(), pi)));
+        Found::Paused
     }
 
     /// No way to the goal: the partial plan to the reached node nearest it, if any is

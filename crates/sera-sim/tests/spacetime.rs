@@ -64,6 +64,19 @@ fn truth(track: &ArmTrack, now: f64, q2: &[f64], t: f64) -> f64 {
         - track.growth(now, t)
 }
 
+/// Sensed points from `(x, y, z, r0, v_h)`, seen at `seen` and growing until `until`.
+fn sensed(p: &[(f64, f64, f64, f64, f64)], seen: f64, until: f64) -> Vec<PointObs> {
+    p.iter()
+        .map(|&(x, y, z, r0, v_h)| PointObs {
+            p: Point3::new(x, y, z),
+            r0,
+            v_h,
+            seen,
+            until,
+        })
+        .collect()
+}
+
 fn joints(lo: f64, hi: f64) -> impl Strategy<Value = Vec<f64>> {
     prop::collection::vec(lo..hi, 6)
 }
@@ -100,10 +113,7 @@ proptest! {
         b in joints(-0.9, 0.9),
         p in prop::collection::vec((0.1..0.6f64, -0.3..0.3f64, 0.0..0.4f64, 0.0..0.05f64, 0.0..0.4f64), 1..6),
     ) {
-        let points: Vec<PointObs> = p
-            .iter()
-            .map(|&(x, y, z, r0, v_h)| PointObs { p: Point3::new(x, y, z), r0, v_h, seen: 0.0, until: 0.3 })
-            .collect();
+        let points: Vec<PointObs> = sensed(&p, 0.0, 0.3);
         let belief = Belief::Points { points: points.clone() };
         let mut probe = Probe::new(scene(), solo(), ADAPTIVE);
         let (t0, t1) = (0.0, max_joint_change(&a, &b));
@@ -136,10 +146,7 @@ proptest! {
         p in prop::collection::vec((0.1..0.6f64, -0.3..0.3f64, 0.0..0.4f64, 0.0..0.05f64, 0.0..0.4f64), 0..4),
     ) {
         let (tr, now) = (track(&q1, &v), 0.1);
-        let points: Vec<PointObs> = p
-            .iter()
-            .map(|&(x, y, z, r0, v_h)| PointObs { p: Point3::new(x, y, z), r0, v_h, seen: 0.1, until: 0.4 })
-            .collect();
+        let points: Vec<PointObs> = sensed(&p, 0.1, 0.4);
         let belief = Belief::Guarded { points: points.clone(), track: tr.clone(), now };
         let mut probe = Probe::new(scene(), solo(), ADAPTIVE);
         let (t0, t1) = (0.15, 0.15 + max_joint_change(&a, &b));
@@ -569,10 +576,7 @@ proptest! {
     ) {
         let belief = if points {
             Belief::Points {
-                points: p
-                    .iter()
-                    .map(|&(x, y, z, r0, v_h)| PointObs { p: Point3::new(x, y, z), r0, v_h, seen: 0.0, until: 0.3 })
-                    .collect(),
+                points: sensed(&p, 0.0, 0.3),
             }
         } else {
             Belief::Arm { track: track(&q1, &v), now: 0.1 }
